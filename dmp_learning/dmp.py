@@ -1,0 +1,432 @@
+"""Multi-DoF Dynamic Movement Primitive (Colome & Torras, Eqs. 1-3), fitted by least squares.
+
+Transformation system (Eq. 1 written with ``tau`` as a time constant in seconds, ``z = tau * dy/dt``)::
+
+    tau^2 y'' = alpha_z (beta_z (g - y) - tau y') + f(x),      f(x) = Theta g(x) [+ Theta_e g_e(x)]
+
+The forcing term is *not* scaled by ``g - y0`` (as in the seed); a goal change moves the attractor only.
+
+Rollout
+    Given the samples ``f_n`` of the forcing term on a uniform grid of step ``h``, the system is linear and
+    time-invariant in the error ``e = y - g``.  Interpolating ``f`` linearly between samples (first-order hold)
+    the solution is computed *exactly* at the samples with the discretisation of
+    ``scipy.signal.cont2discrete(method="foh")``, and the resulting second-order recursion is run by
+    ``scipy.signal.lfilter`` along time, for every rollout and DoF at once.  There is no Python loop.
+Fit
+    Demonstration velocities and accelerations come from a Savitzky-Golay differentiator
+    (``scipy.signal.savgol_filter``, cubic, window of ``savgol_window`` samples, by default the odd number of
+    samples nearest 0.05 s and at least 5) unless given.  Eq. 3 gives the target forcing term and
+    ``Theta`` solves ``min ||W Theta^T - F||^2 + ridge ||Theta||^2`` with ``numpy.linalg.lstsq`` on the
+    ``(N + N_f) x N_f`` stacked system: memory O(N N_f), never an N x N matrix.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+from scipy.interpolate import CubicSpline
+
+from . import kernels
+from .validation import count, finite_array, increasing_times, positive
+
+ALPHA_Z = 25.0
+FORMAT_VERSION = 1
+
+
+def minimum_jerk(y0, goal, t):
+    """Minimum-jerk trajectory from ``y0`` to ``goal`` over the times ``t`` (positions, velocities, accelerations).
+
+    ``s = (t - t0) / T``, ``y = y0 + (goal - y0) (10 s^3 - 15 s^4 + 6 s^5)``.  Shapes ``(N, d)``.
+    """
+    t = increasing_times(t)
+    y0 = np.atleast_1d(np.asarray(y0, dtype=float))
+    goal = np.atleast_1d(np.asarray(goal, dtype=float))
+    duration = t[-1] - t[0]
+    s = ((t - t[0]) / duration)[:, None]
+    delta = goal - y0
+    y = y0 + delta * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    yd = delta * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    ydd = delta * (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    return y, yd, ydd
+
+
+def differentiate(y, dt, window=None, order=3):
+    """Velocity and acceleration of uniformly sampled positions by a Savitzky-Golay differentiator.
+
+    Parameters
+    ----------
+    y : ndarray, shape (N, d)
+    dt : float
+        Sample period (s).
+    window : int, optional
+        Odd window length in samples; default: the odd number of samples nearest 0.05 s, at least
+        ``order + 2`` and at most N.
+    order : int
+        Polynomial order of the local fit (3: exact for cubic motion).
+    """
+    n = y.shape[0]
+    if window is None:
+        window = int(round(0.05 / dt)) | 1
+    window = max(int(window) | 1, (order + 2) | 1)
+    if window > n:
+        window = n if n % 2 else n - 1
+    if window <= order:
+        raise ValueError(f"y must have more than {order + 1} samples to differentiate, got {n}")
+    yd = signal.savgol_filter(y, window, order, deriv=1, delta=dt, axis=0, mode="interp")
+    ydd = signal.savgol_filter(y, window, order, deriv=2, delta=dt, axis=0, mode="interp")
+    return yd, ydd
+
+
+@lru_cache(maxsize=64)
+def _foh_filter(tau, dt, alpha_z, beta_z):
+    """Exact first-order-hold discretisation of ``e'' = (-az bz e - az tau e' + f) / tau^2``.
+
+    Returns ``(phi, b_tilde, d_tilde, num, den)``: the discrete state map, the input vector, the direct term
+    (equal to the hold correction Gamma_2, since C = I) and the transfer functions of ``(e, e')`` from ``f``.
+    """
+    a = np.array([[0.0, 1.0], [-alpha_z * beta_z / tau**2, -alpha_z / tau]])
+    b = np.array([[0.0], [1.0 / tau**2]])
+    phi, b_t, _, d_t, _ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method="foh")
+    num, den = signal.ss2tf(phi, b_t, np.eye(2), d_t)
+    return phi, b_t[:, 0], d_t[:, 0], num, den
+
+
+def integrate(forcing, y0, goal, tau, dt, yd0=None, alpha_z=ALPHA_Z, beta_z=None):
+    """Integrate the transformation system for a batch of forcing terms.
+
+    Parameters
+    ----------
+    forcing : ndarray, shape (..., N, d)
+        Samples ``f(x(t_n))`` on a uniform grid of step ``dt``.
+    y0, goal, yd0 : ndarray, shape (d,) or broadcastable to (..., d)
+    tau, dt : float
+
+    Returns
+    -------
+    y, yd, ydd : ndarray, each of shape (..., N, d)
+    """
+    f = np.swapaxes(np.asarray(forcing, dtype=float), -1, -2)
+    return tuple(np.swapaxes(a, -1, -2) for a in _integrate_time_last(f, y0, goal, tau, dt, yd0, alpha_z, beta_z))
+
+
+def _integrate_time_last(f, y0, goal, tau, dt, yd0, alpha_z, beta_z):
+    """:func:`integrate` on arrays laid out (..., d, N), time last and contiguous for ``lfilter``."""
+    beta_z = alpha_z / 4.0 if beta_z is None else beta_z
+    phi, b_t, d_t, num, den = _foh_filter(float(tau), float(dt), float(alpha_z), float(beta_z))
+    goal = np.asarray(goal, dtype=float)
+    e0 = np.broadcast_to(np.asarray(y0, dtype=float) - goal, f.shape[:-1])
+    v0 = np.broadcast_to(0.0 if yd0 is None else np.asarray(yd0, dtype=float), f.shape[:-1])
+    n = f.shape[-1]
+    # out[0] is the error e = y - g, out[1] its rate; both start from the given state.
+    out = np.empty((2,) + f.shape)
+    out[0, ..., 0], out[1, ..., 0] = e0, v0
+    col = (2,) + (1,) * (f.ndim - 1)          # broadcasts a 2-vector over the state axis of (2, ..., d)
+    if n > 1:
+        # One exact step of the hold-corrected state w = s - Gamma_2 f, s = (e, e').
+        w0 = np.stack([e0, v0]) - d_t.reshape(col) * f[..., 0]
+        w1 = np.einsum("ij,j...->i...", phi, w0) + b_t.reshape(col) * f[..., 0]
+        out[:, ..., 1] = w1 + d_t.reshape(col) * f[..., 1]
+    if n > 2:
+        # From the two exact samples on, the transfer function's recursion gives the rest; zi carries
+        # the samples 0 and 1 into lfilter's transposed direct form II state.
+        a1, a2 = den[1], den[2]
+        for row in range(2):
+            b0, b1, b2 = num[row]
+            y_1, y_2, u_1, u_2 = out[row, ..., 1], out[row, ..., 0], f[..., 1], f[..., 0]
+            zi = np.stack([b1 * u_1 - a1 * y_1 + b2 * u_2 - a2 * y_2, b2 * u_1 - a2 * y_1], axis=-1)
+            out[row, ..., 2:], _ = signal.lfilter(num[row], den, f[..., 2:], axis=-1, zi=zi)
+    e, yd = out[0], out[1]
+    ydd = (-alpha_z * beta_z * e - alpha_z * tau * yd + f) / tau**2
+    return e + goal[..., None], yd, ydd
+
+
+@dataclass
+class Dmp:
+    """A fitted multi-DoF DMP.  Build it with :meth:`Dmp.fit` or :meth:`Dmp.load`.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (d, n_basis)
+        Weights of the main kernel layer (Eq. 1); row j drives joint j.
+    theta_e : ndarray, shape (d, n_exc)
+        Weights of the dual-layer excitation (Eq. 5); zeros after a fit, empty when ``n_exc == 0``.
+    y0, goal : ndarray, shape (d,)
+    tau : float
+        Time constant (s); the fitted movement lasts ``tau``.
+    dt : float
+        Sample period of the rollout grid (s); a rollout has ``n_steps`` samples.
+    """
+
+    theta: np.ndarray
+    y0: np.ndarray
+    goal: np.ndarray
+    tau: float
+    dt: float
+    n_steps: int
+    theta_e: np.ndarray = None
+    alpha_z: float = ALPHA_Z
+    beta_z: float = None
+    alpha_x: float = kernels.ALPHA_X
+    overlap: float = 0.5
+    joint_names: list = None
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.theta = finite_array(self.theta, "theta", ndim=2)
+        d = self.theta.shape[0]
+        self.y0 = finite_array(self.y0, "y0", shape=(d,))
+        self.goal = finite_array(self.goal, "goal", shape=(d,))
+        self.theta_e = (np.zeros((d, 0)) if self.theta_e is None
+                        else finite_array(self.theta_e, "theta_e", shape=(d, None)))
+        self.tau = positive(self.tau, "tau")
+        self.dt = positive(self.dt, "dt")
+        self.n_steps = count(self.n_steps, "n_steps", low=2)
+        self.alpha_z = positive(self.alpha_z, "alpha_z")
+        self.beta_z = self.alpha_z / 4.0 if self.beta_z is None else positive(self.beta_z, "beta_z")
+        self.alpha_x = positive(self.alpha_x, "alpha_x")
+        self.joint_names = [f"joint{j + 1}" for j in range(d)] if self.joint_names is None \
+            else [str(n) for n in self.joint_names]
+        if len(self.joint_names) != d:
+            raise ValueError(f"joint_names must name the {d} DoF of theta, got {len(self.joint_names)} names")
+        self.centres, self.widths = kernels.kernel_centres_widths(self.n_basis, self.alpha_x, self.overlap)
+        if self.n_exc:
+            self.exc_centres, self.exc_widths = kernels.kernel_centres_widths(self.n_exc, self.alpha_x,
+                                                                              self.overlap)
+
+    # ----------------------------------------------------------------------------------------------------------
+    @property
+    def n_dof(self):
+        return self.theta.shape[0]
+
+    @property
+    def n_basis(self):
+        return self.theta.shape[1]
+
+    @property
+    def n_exc(self):
+        return self.theta_e.shape[1]
+
+    @property
+    def duration(self):
+        return (self.n_steps - 1) * self.dt
+
+    def times(self, tau=None):
+        """Sample times of a rollout with time constant ``tau``: the same ``dt``, ``tau / self.tau`` as long."""
+        return np.arange(self._steps_for(tau)) * self.dt
+
+    def _steps_for(self, tau):
+        if tau is None or tau == self.tau:
+            return self.n_steps
+        return int(round((self.n_steps - 1) * positive(tau, "tau") / self.tau)) + 1
+
+    def phase(self, tau=None):
+        tau = self.tau if tau is None else tau
+        return kernels.phase(self.times(tau), tau, self.alpha_x)
+
+    def kernel_matrix(self, tau=None):
+        """W of Eq. 4 on the rollout grid, shape (n_steps, n_basis)."""
+        return kernels.kernel_matrix(self.phase(tau), self.centres, self.widths)
+
+    def excitation_matrix(self, tau=None):
+        """Second-layer kernel matrix (Eq. 5) on the rollout grid, shape (n_steps, n_exc)."""
+        if not self.n_exc:
+            return np.zeros((self._steps_for(tau), 0))
+        return kernels.excitation_basis(self.phase(tau), self.exc_centres, self.exc_widths)
+
+    # ----------------------------------------------------------------------------------------------------------
+    @classmethod
+    def fit(cls, t, y, n_basis=30, *, yd=None, ydd=None, ridge=0.0, n_exc=0, alpha_z=ALPHA_Z, beta_z=None,
+            alpha_x=kernels.ALPHA_X, overlap=0.5, savgol_window=None, joint_names=None, metadata=None):
+        """Fit a DMP to a demonstration ``y`` (N, d) sampled at times ``t`` (N,) by least squares on Eq. 3.
+
+        Non-uniform samples are first resampled onto a uniform grid of the same length with a cubic spline.
+        ``y0`` and ``goal`` are the first and last samples, ``tau`` the duration.  ``n_exc > 0`` adds a zeroed
+        dual-layer excitation (Eq. 5) of that many kernels.
+        """
+        t = increasing_times(t, "t")
+        y = finite_array(y, "y", ndim=2)
+        if y.shape[0] != t.size:
+            raise ValueError(f"y must have one row per time sample: t has {t.size} samples, y has shape {y.shape}")
+        n_basis = count(n_basis, "n_basis")
+        n_exc = count(n_exc, "n_exc", low=0)
+        if t.size < n_basis:
+            raise ValueError(f"y must hold at least n_basis = {n_basis} samples to fit, got {t.size}")
+        ridge = float(ridge)
+        if not (np.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"ridge must be a non-negative number, got {ridge!r}")
+        derivs = [finite_array(v, name, shape=y.shape) if v is not None else None
+                  for v, name in ((yd, "yd"), (ydd, "ydd"))]
+        n = t.size
+        dt = (t[-1] - t[0]) / (n - 1)
+        if np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+            grid = t[0] + np.arange(n) * dt
+            y, derivs = (CubicSpline(t, y, axis=0)(grid),
+                         [None if v is None else CubicSpline(t, v, axis=0)(grid) for v in derivs])
+        yd, ydd = derivs
+        if yd is None or ydd is None:
+            yd_est, ydd_est = differentiate(y, dt, savgol_window)
+            yd = yd_est if yd is None else yd
+            ydd = ydd_est if ydd is None else ydd
+        tau = (n - 1) * dt
+        dmp = cls(theta=np.zeros((y.shape[1], n_basis)), y0=y[0], goal=y[-1], tau=tau, dt=dt, n_steps=n,
+                  theta_e=np.zeros((y.shape[1], n_exc)), alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x,
+                  overlap=overlap, joint_names=joint_names, metadata=dict(metadata or {}))
+        target = dmp.forcing_target(y, yd, ydd)
+        dmp.theta = fit_weights(dmp.kernel_matrix(), target, ridge)
+        return dmp
+
+    def forcing_target(self, y, yd, ydd, y0=None, goal=None):
+        """Eq. 3: the forcing term that makes the DMP follow ``(y, yd, ydd)`` exactly, shape (N, d)."""
+        goal = self.goal if goal is None else goal
+        return self.tau**2 * ydd + self.alpha_z * self.tau * yd - self.alpha_z * self.beta_z * (goal - y)
+
+    # ----------------------------------------------------------------------------------------------------------
+    def forcing(self, theta=None, theta_e=None, tau=None):
+        """Forcing term ``Theta g(x) + Theta_e g_e(x)`` on the rollout grid, shape (..., n_steps, d)."""
+        return np.swapaxes(self._forcing_time_last(theta, theta_e, tau), -1, -2)
+
+    def _forcing_time_last(self, theta, theta_e, tau):
+        theta = self.theta if theta is None else np.asarray(theta, dtype=float)
+        if theta.shape[-2:] != self.theta.shape:
+            raise ValueError(f"theta must have shape {self.theta.shape} or (K, {self.n_dof}, {self.n_basis}), "
+                             f"got {theta.shape}")
+        f = theta @ self._kernels(tau)[0].T
+        if self.n_exc:
+            theta_e = self.theta_e if theta_e is None else np.asarray(theta_e, dtype=float)
+            if theta_e.shape[-2:] != self.theta_e.shape:
+                raise ValueError(f"theta_e must have shape {self.theta_e.shape} or (K, {self.n_dof}, "
+                                 f"{self.n_exc}), got {theta_e.shape}")
+            f = f + theta_e @ self._kernels(tau)[1].T
+        elif theta_e is not None and np.size(theta_e):
+            raise ValueError("theta_e was given but this DMP has no excitation layer (n_exc = 0)")
+        return f
+
+    def _kernels(self, tau):
+        """(W, W_e) on the grid of ``tau``, cached: rollouts of one DMP reuse the same kernel matrices."""
+        key = self.tau if tau is None else float(tau)
+        cache = self.__dict__.setdefault("_kernel_cache", {})
+        if key not in cache:
+            if len(cache) > 8:
+                cache.clear()
+            cache[key] = (self.kernel_matrix(tau), self.excitation_matrix(tau))
+        return cache[key]
+
+    def rollout(self, theta=None, theta_e=None, *, y0=None, goal=None, tau=None, yd0=None):
+        """Positions, velocities and accelerations of the DMP, each (N, d), or (K, N, d) for a batch.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (d, n_basis) or (K, d, n_basis), optional
+            Weights to roll out (default: the fitted ``self.theta``).
+        theta_e : ndarray, shape (d, n_exc) or (K, d, n_exc), optional
+            Second-layer weights (default: ``self.theta_e``).
+        y0, goal : ndarray (d,), optional
+            New start and goal (default: the demonstration's).
+        tau : float, optional
+            Time constant; the motion is replayed ``tau / self.tau`` times as long on the same ``dt``.
+        """
+        y0 = self.y0 if y0 is None else finite_array(y0, "y0", shape=(self.n_dof,))
+        goal = self.goal if goal is None else finite_array(goal, "goal", shape=(self.n_dof,))
+        tau_r = self.tau if tau is None else positive(tau, "tau")
+        f = self._forcing_time_last(theta, theta_e, tau)
+        if not np.all(np.isfinite(f)):
+            raise ValueError("theta must be finite: the forcing term has NaN or infinite values")
+        out = _integrate_time_last(f, y0, goal, tau_r, self.dt, yd0, self.alpha_z, self.beta_z)
+        return tuple(np.swapaxes(a, -1, -2) for a in out)
+
+    def reproduction_error(self, t, y):
+        """RMS error per joint between the fitted rollout and a demonstration (resampled onto the grid)."""
+        t = increasing_times(t)
+        y = finite_array(y, "y", shape=(t.size, self.n_dof))
+        grid = t[0] + self.times()
+        y_ref = CubicSpline(t, y, axis=0)(np.clip(grid, t[0], t[-1]))
+        y_dmp, _, _ = self.rollout()
+        return np.sqrt(np.mean((y_dmp - y_ref) ** 2, axis=0))
+
+    # ----------------------------------------------------------------------------------------------------------
+    def to_dict(self):
+        return {
+            "format": "dmp_learning.Dmp", "version": FORMAT_VERSION,
+            "theta": self.theta.tolist(), "theta_e": self.theta_e.tolist(),
+            "y0": self.y0.tolist(), "goal": self.goal.tolist(), "tau": self.tau, "dt": self.dt,
+            "n_steps": self.n_steps, "alpha_z": self.alpha_z, "beta_z": self.beta_z, "alpha_x": self.alpha_x,
+            "overlap": self.overlap, "joint_names": list(self.joint_names), "metadata": self.metadata,
+        }
+
+    @classmethod
+    def from_dict(cls, data, source="model"):
+        if not isinstance(data, dict) or data.get("format") != "dmp_learning.Dmp":
+            raise ValueError(f"{source} is not a dmp_learning DMP model (missing format: dmp_learning.Dmp)")
+        if data.get("version") != FORMAT_VERSION:
+            raise ValueError(f"{source} has model version {data.get('version')!r}; this code reads "
+                             f"version {FORMAT_VERSION}")
+        required = ("theta", "y0", "goal", "tau", "dt", "n_steps")
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise ValueError(f"{source} lacks the field(s) {', '.join(missing)}")
+        theta = np.asarray(data["theta"], dtype=float)
+        theta_e = np.asarray(data.get("theta_e") or np.zeros((theta.shape[0], 0)), dtype=float)
+        if theta_e.size == 0:
+            theta_e = np.zeros((theta.shape[0], 0))
+        return cls(theta=theta, theta_e=theta_e, y0=data["y0"], goal=data["goal"], tau=data["tau"],
+                   dt=data["dt"], n_steps=data["n_steps"], alpha_z=data.get("alpha_z", ALPHA_Z),
+                   beta_z=data.get("beta_z"), alpha_x=data.get("alpha_x", kernels.ALPHA_X),
+                   overlap=data.get("overlap", 0.5), joint_names=data.get("joint_names"),
+                   metadata=dict(data.get("metadata") or {}))
+
+    def save(self, path):
+        """Write the DMP to ``path``: YAML for ``.yaml``/``.yml``, NumPy archive for ``.npz``."""
+        path = Path(path)
+        data = self.to_dict()
+        if path.suffix in (".yaml", ".yml"):
+            import yaml
+            path.write_text(yaml.safe_dump(data, sort_keys=False))
+        elif path.suffix == ".npz":
+            arrays = {k: np.asarray(v) for k, v in data.items() if k not in ("metadata", "joint_names", "format")}
+            np.savez(path, format="dmp_learning.Dmp", joint_names=np.array(self.joint_names),
+                     metadata=json.dumps(self.metadata), **arrays)
+        else:
+            raise ValueError(f"path must end in .yaml, .yml or .npz, got {path.name!r}")
+        return path
+
+    @classmethod
+    def load(cls, path):
+        """Read a DMP written by :meth:`save` (YAML or npz)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"path {str(path)!r} is not a readable file")
+        if path.suffix in (".yaml", ".yml"):
+            import yaml
+            try:
+                data = yaml.safe_load(path.read_text())
+            except yaml.YAMLError as exc:
+                raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+        elif path.suffix == ".npz":
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    data = {k: z[k] for k in z.files}
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"{path} is not a readable .npz archive: {exc}") from exc
+            data = {k: (v.item() if v.ndim == 0 else v) for k, v in data.items()}
+            data["metadata"] = json.loads(data.get("metadata", "{}"))
+            data["joint_names"] = [str(n) for n in data.get("joint_names", [])] or None
+            data["theta_e"] = data.get("theta_e")
+            if data["theta_e"] is not None:
+                data["theta_e"] = np.asarray(data["theta_e"]).tolist()
+        else:
+            raise ValueError(f"path must end in .yaml, .yml or .npz, got {path.name!r}")
+        return cls.from_dict(data, source=str(path))
+
+
+def fit_weights(W, target, ridge=0.0):
+    """Least-squares weights ``Theta`` (d, N_f) with ``W Theta^T ~ target`` (N, d), optional ridge."""
+    n_f = W.shape[1]
+    if ridge > 0:
+        W = np.vstack([W, np.sqrt(ridge) * np.eye(n_f)])
+        target = np.vstack([target, np.zeros((n_f, target.shape[1]))])
+    sol, *_ = np.linalg.lstsq(W, target, rcond=None)
+    return sol.T

@@ -1,0 +1,52 @@
+"""ament_python package definition for dmp_learning.
+
+Runtime dependencies that exist on PyPI under the same distribution name on a ROS install are listed in
+``install_requires``; the ROS client libraries and the robot/bag stack are extras, because on a Jazzy
+machine they come from apt (see package.xml) under other distribution names.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "dmp_learning"
+
+EXTRAS = {
+    "ros": [
+        "ros-jazzy-rclpy[fastrtps]",
+        "ros-jazzy-builtin-interfaces",
+        "ros-jazzy-std-msgs",
+        "ros-jazzy-std-srvs",
+        "ros-jazzy-sensor-msgs",
+        "ros-jazzy-trajectory-msgs",
+    ],
+    "robot": ["pin>=3", "example-robot-data"],
+    "bags": ["rosbags>=0.10", "mcap>=1.1", "mcap-ros2-support>=0.5"],
+    "plot": ["matplotlib>=3.6"],
+    "test": ["pytest>=7", "hypothesis>=6", "colcon-common-extensions"],
+}
+EXTRAS["all"] = sorted({req for name in ("ros", "robot", "bags", "plot") for req in EXTRAS[name]})
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*.msg")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools", "numpy>=2", "scipy>=1.10", "PyYAML>=6"],
+    extras_require=EXTRAS,
+    zip_safe=True,
+    maintainer="dmp_learning maintainers",
+    maintainer_email="dmp-learning@example.com",
+    description="DMP learning from demonstration with PI2, exploration strategies and coordination matrices",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "dmp-learning = dmp_learning.cli:main",
+        ],
+    },
+)
