@@ -1,0 +1,155 @@
+"""The learning loop: PI2 on a DMP policy with an exploration strategy and optional coordination / CMU.
+
+:class:`Learner` is an ask/tell object: ``ask`` draws exploration noise, the caller executes the rollouts
+anywhere (in-process here, on simulator workers over ROS in ``dmp_learning.nodes``) and turns each into
+per-timestep costs with a task, and ``tell`` updates the parameters (and the coordination matrix when
+``coordination == "cmu"``).  :func:`learn` runs the loop in-process for a task that scores DMP rollouts.
+
+Coordination
+    ``"none"``: ``K_co = I``.  An integer ``r``: the PCA coordination matrix of the demonstration's forcing
+    term (Sec. III-B; the DMP's fitted forcing ``Theta g`` stands for the demonstrated one).  ``"cmu"``: start
+    from the full-rank PCA matrix (r = d) and run Algorithm 1 after every update.  An explicit matrix
+    (for example from coaching, :func:`dmp_learning.coordination.coordination_matrix`) can be passed as
+    ``k_co``.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import coordination as coord
+from .exploration import STRATEGIES, make_policy
+from .pi2 import DECAY, ELITENESS, Pi2
+from .validation import choice, count, positive
+
+CMU_ETA = 20.0
+CMU_ALPHA = 0.5
+
+
+@dataclass
+class LearnConfig:
+    """Settings of one learning run; the defaults are the seed's where it gives them."""
+
+    strategy: str = "standard"
+    n_explore: int = 5            # relevant directions M, or second-layer kernels, per DoF
+    coordination: object = "none"  # "none", an int r, or "cmu"
+    variance: float = 1e4         # initial exploration variance
+    eliteness: float = ELITENESS
+    cma: bool = False
+    decay: float = DECAY
+    floor: float = None           # minimum exploration variance; None: 1 % of the initial one
+    eta: float = CMU_ETA          # CMU threshold on sigma_1 / sigma_r
+    alpha: float = CMU_ALPHA      # CMU filter weight
+    r_min: int = 1                # CMU never goes below this dimension
+    n_updates: int = 100
+    n_rollouts: int = 10
+    seed: int = 0
+
+    def __post_init__(self):
+        choice(self.strategy, "strategy", STRATEGIES)
+        if not (self.coordination in ("none", "cmu") or _is_int(self.coordination)):
+            raise ValueError(f"coordination must be 'none', 'cmu' or an integer r, got {self.coordination!r}")
+        self.variance = positive(self.variance, "variance")
+        self.n_updates = count(self.n_updates, "n_updates", low=0)
+        self.n_rollouts = count(self.n_rollouts, "n_rollouts", low=2)
+
+    def to_dict(self):
+        return asdict(self)
+
+
+def _is_int(value):
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+class Learner:
+    """PI2 / PI2-CMA with CMU, as an ask/tell loop.
+
+    Parameters
+    ----------
+    dmp : Dmp
+        The fitted demonstration.
+    config : LearnConfig
+    k_co : ndarray (d, r), optional
+        Explicit coordination matrix (e.g. from coaching); overrides an integer ``config.coordination``.
+    """
+
+    def __init__(self, dmp, config=None, k_co=None):
+        self.config = config or LearnConfig()
+        cfg = self.config
+        d = dmp.n_dof
+        demo_forcing = dmp.forcing().T                        # (d, N): Theta g of the demonstration
+        self.cmu = cfg.coordination == "cmu"
+        if k_co is None and cfg.coordination != "none":
+            r = d if self.cmu else count(cfg.coordination, "coordination", high=d)
+            k_co, _ = coord.pca(demo_forcing, r)
+        self.policy = make_policy(dmp, cfg.strategy, cfg.n_explore, k_co)
+        self.f_co = demo_forcing
+        self.updater = Pi2(self.policy.zero_parameters(), cfg.variance, eliteness=cfg.eliteness, cma=cfg.cma,
+                           decay=cfg.decay, floor=cfg.floor, rng=np.random.default_rng(cfg.seed))
+        self.last_cmu = None
+
+    @property
+    def r(self):
+        return self.policy.r
+
+    @property
+    def mean(self):
+        return self.updater.mean
+
+    def ask(self, n_rollouts=None):
+        """Exploration noise ``eps`` (K x r x P); rollout k executes ``mean + eps[k]``."""
+        return self.updater.sample(self.config.n_rollouts if n_rollouts is None else n_rollouts)
+
+    def tell(self, eps, costs):
+        """Update from the noise ``eps`` of the last :meth:`ask` and the rollouts' immediate costs (K x N).
+
+        Returns the PI2 probabilities (K x N).
+        """
+        executed = self.mean + eps
+        probs = self.updater.update(eps, costs, self.policy.basis)
+        if self.cmu:
+            res = coord.cmu_step(probs, self.policy.forcing(executed), self.f_co, self.r, self.config.eta,
+                                 self.config.alpha, self.config.r_min)
+            self.f_co = res.f_co
+            self.updater.remap(self.policy.reassign(res.k_co))
+            self.last_cmu = res
+        return probs
+
+    def weights(self, parameters=None):
+        """Full-space DMP weights ``(theta, theta_e)`` of ``parameters`` (default: the current mean)."""
+        return self.policy.weights(self.mean if parameters is None else parameters)
+
+    def to_dmp(self):
+        """The learned policy as a standalone DMP."""
+        return self.policy.to_dmp(self.mean)
+
+
+@dataclass
+class History:
+    """Learning curve of one run: noise-free cost and r after each update (index 0: the initial policy)."""
+
+    cost: np.ndarray
+    r: np.ndarray
+
+
+def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
+    """Run PI2 in-process: each update rolls out the K explorations and the current mean in one batch.
+
+    ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
+    is called after each update.  Returns a :class:`History` of ``n_updates + 1`` entries.
+    """
+    n_updates = learner.config.n_updates if n_updates is None else n_updates
+    k = learner.config.n_rollouts if n_rollouts is None else n_rollouts
+    cost = np.empty(n_updates + 1)
+    dims = np.empty(n_updates + 1, dtype=int)
+    for u in range(n_updates + 1):
+        eps = learner.ask(k) if u < n_updates else np.zeros((0,) + learner.mean.shape)
+        batch = np.concatenate([learner.mean + eps, learner.mean[None]])
+        c = task.costs(*learner.policy.rollout(batch))
+        cost[u], dims[u] = c[-1].sum(), learner.r
+        if u < n_updates:
+            learner.tell(eps, c[:-1])
+            if callback is not None:
+                callback(u + 1, cost[u])
+    return History(cost=cost, r=dims)
