@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .validation import count
+
 ALPHA_X = 2.0
 
 
@@ -46,9 +48,7 @@ def kernel_centres_widths(n_basis, alpha_x=ALPHA_X, overlap=0.5):
     neighbours cross at ``overlap`` of their peak.  Depends on the duration only through ``tau``, so the same
     kernels serve any time scaling.
     """
-    n_basis = int(n_basis)
-    if n_basis < 1:
-        raise ValueError(f"n_basis must be a positive integer, got {n_basis!r}")
+    n_basis = count(n_basis, "n_basis")
     if not 0.0 < overlap < 1.0:
         raise ValueError(f"overlap must be in (0, 1), got {overlap!r}")
     if n_basis == 1:
@@ -102,11 +102,7 @@ def relevant_directions(W, n_directions):
     kernels always give the same directions.  Returns ``(V_M, sigma)`` with all singular values ``sigma``.
     """
     W = np.asarray(W, dtype=float)
-    n_f = W.shape[1]
-    n_directions = int(n_directions)
-    if not 1 <= n_directions <= n_f:
-        raise ValueError(f"n_directions must be an integer in [1, {n_f}] (the number of kernels), "
-                         f"got {n_directions!r}")
+    n_directions = count(n_directions, "n_directions", high=W.shape[1])
     _, sigma, vt = np.linalg.svd(W, full_matrices=False)
     v = vt[:n_directions].T
     return fix_signs(v), sigma

@@ -44,7 +44,7 @@ class LearnConfig:
     r_min: int = 1                # CMU never goes below this dimension
     n_updates: int = 100
     n_rollouts: int = 10
-    seed: int = 0
+    seed: object = 0             # int or sequence of ints, as numpy.random.default_rng takes
 
     def __post_init__(self):
         choice(self.strategy, "strategy", STRATEGIES)

@@ -1,0 +1,189 @@
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.interpolate import interp1d
+
+from dmp_learning.dmp import Dmp, differentiate, integrate, minimum_jerk
+
+Y0 = np.array([0.0, 0.5, -0.3])
+GOAL = np.array([1.0, -0.5, 0.2])
+
+
+def demo(t):
+    """Smooth 3-DoF demonstration starting and ending at rest (min jerk plus a bump that vanishes at the ends)."""
+    y, _, _ = minimum_jerk(Y0, GOAL, t)
+    return y + 0.1 * np.sin(np.pi * t / t[-1])[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    t = np.linspace(0, 2, 1001)
+    return t, demo(t), Dmp.fit(t, demo(t), n_basis=30)
+
+
+def test_fit_reproduces_demonstration(fitted):
+    # Bound: the demonstration moves up to 1 rad; with 30 kernels over 2 s the least-squares forcing term leaves
+    # a residual well below 0.1 % of that (the stable DMP dynamics filter it twice), and the Savitzky-Golay
+    # derivatives are exact for cubic motion, so the reproduction error must stay under 1e-3 rad.
+    t, y, dmp = fitted
+    err = dmp.reproduction_error(t, y)
+    assert err.shape == (3,)
+    assert np.all(err < 1e-3)
+
+
+def test_fit_error_falls_with_more_kernels():
+    t = np.linspace(0, 2, 1001)
+    errs = [Dmp.fit(t, demo(t), n_basis=n).reproduction_error(t, demo(t)).max() for n in (5, 10, 20)]
+    assert errs[0] > 3 * errs[1] > 9 * errs[2]
+
+
+def test_rollout_matches_fine_step_ode_solution(fitted):
+    _, _, dmp = fitted
+    theta = dmp.theta + np.random.default_rng(3).normal(scale=20.0, size=dmp.theta.shape)
+    y, yd, ydd = dmp.rollout(theta)
+    f = interp1d(dmp.times(), dmp.forcing(theta), axis=0)          # first-order hold, as the rollout assumes
+
+    def rhs(t, s):
+        pos, vel = s[:3], s[3:]
+        acc = (dmp.alpha_z * (dmp.beta_z * (dmp.goal - pos) - dmp.tau * vel) + f(min(t, dmp.duration))) / dmp.tau**2
+        return np.concatenate([vel, acc])
+
+    sol = solve_ivp(rhs, (0, dmp.duration), np.concatenate([dmp.y0, np.zeros(3)]), t_eval=dmp.times(),
+                    rtol=1e-10, atol=1e-12, max_step=1e-3)
+    assert np.max(np.abs(sol.y[:3].T - y)) < 1e-6
+    assert np.max(np.abs(sol.y[3:].T - yd)) < 1e-5
+    acc_ref = np.array([rhs(tt, s)[3:] for tt, s in zip(sol.t, sol.y.T)])
+    assert np.max(np.abs(acc_ref - ydd)) < 1e-4
+
+
+def test_batch_rollout_equals_individual_rollouts(fitted):
+    _, _, dmp = fitted
+    thetas = dmp.theta + np.random.default_rng(0).normal(scale=5.0, size=(4,) + dmp.theta.shape)
+    batch = dmp.rollout(thetas)
+    assert batch[0].shape == (4, dmp.n_steps, 3)
+    for k in range(4):
+        single = dmp.rollout(thetas[k])
+        for b, s in zip(batch, single):
+            assert np.array_equal(b[k], s)
+
+
+def test_goal_change_converges_to_new_goal(fitted):
+    _, _, dmp = fitted
+    new_goal = dmp.goal + np.array([0.3, -0.2, 0.1])
+    y, _, _ = dmp.rollout(goal=new_goal, tau=dmp.tau)
+    # f -> 0 as the phase decays, so the spring-damper settles on the goal; the remaining offset is what the
+    # forcing term still pushes at t = tau (the same as for the original goal).
+    y_orig, _, _ = dmp.rollout()
+    assert np.allclose(y[-1] - new_goal, y_orig[-1] - dmp.goal, atol=0.05)
+    assert np.linalg.norm(y[-1] - new_goal) < np.linalg.norm(y[-1] - dmp.goal)
+    # The change is linear in the goal: the offset trajectory is the step response of the transformation
+    # system (zero forcing) from the start's error.
+    zero_f = np.zeros((dmp.n_steps, 3))
+    step_new = integrate(zero_f, dmp.y0, new_goal, dmp.tau, dmp.dt)[0]
+    step_old = integrate(zero_f, dmp.y0, dmp.goal, dmp.tau, dmp.dt)[0]
+    assert np.allclose(y - y_orig, step_new - step_old, atol=1e-10)
+
+
+def test_start_change_moves_initial_state(fitted):
+    _, _, dmp = fitted
+    y, yd, _ = dmp.rollout(y0=dmp.y0 + 0.1)
+    assert np.allclose(y[0], dmp.y0 + 0.1) and np.allclose(yd[0], 0)
+
+
+def test_tau_scaling_replays_the_same_path_slower(fitted):
+    _, _, dmp = fitted
+    y1, yd1, ydd1 = dmp.rollout()
+    y2, yd2, ydd2 = dmp.rollout(tau=2 * dmp.tau)
+    assert y2.shape[0] == 2 * (dmp.n_steps - 1) + 1
+    # y_2(2 t) = y_1(t), y_2' = y_1' / 2, y_2'' = y_1'' / 4: the DMP equations are invariant under t -> 2t,
+    # tau -> 2 tau (up to the first-order-hold interpolation of f, which differs on the finer grid).
+    assert np.max(np.abs(y2[::2] - y1)) < 1e-4
+    assert np.max(np.abs(yd2[::2] - yd1 / 2)) < 1e-3
+    assert np.max(np.abs(ydd2[::2] - ydd1 / 4)) < 1e-2
+
+
+def test_non_uniform_samples_are_resampled(fitted):
+    t, y, dmp = fitted
+    rng = np.random.default_rng(1)
+    t_nu = np.sort(np.concatenate([[0.0, 2.0], rng.uniform(0, 2, 999)]))
+    dmp_nu = Dmp.fit(t_nu, demo(t_nu), n_basis=30)
+    assert dmp_nu.n_steps == t_nu.size
+    assert np.all(dmp_nu.reproduction_error(t, y) < 2e-3)
+
+
+def test_differentiator_is_exact_for_cubics():
+    t = np.linspace(0, 1, 201)
+    y = (t**3 - 2 * t**2)[:, None]
+    yd, ydd = differentiate(y, t[1] - t[0])
+    assert np.allclose(yd[:, 0], 3 * t**2 - 4 * t, atol=1e-9)
+    assert np.allclose(ydd[:, 0], 6 * t - 4, atol=1e-7)
+
+
+def test_dual_layer_weights_start_at_zero_and_act(fitted):
+    t, y, _ = fitted
+    dmp = Dmp.fit(t, y, n_basis=30, n_exc=5)
+    assert dmp.theta_e.shape == (3, 5) and not np.any(dmp.theta_e)
+    y0, _, _ = dmp.rollout()
+    y1, _, ydd1 = dmp.rollout(theta_e=np.full((3, 5), 50.0))
+    assert not np.allclose(y0, y1)
+    # g_e vanishes at x = 1, so the second layer adds no acceleration at the first sample
+    assert np.allclose(ydd1[0], dmp.rollout()[2][0])
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".npz"])
+def test_save_and_load_round_trip(fitted, tmp_path, suffix):
+    t, y, _ = fitted
+    dmp = Dmp.fit(t, y, n_basis=12, n_exc=4, joint_names=["a", "b", "c"], metadata={"robot": "test"})
+    dmp.theta_e[:] = 1.5
+    back = Dmp.load(dmp.save(tmp_path / f"model{suffix}"))
+    assert back.joint_names == ["a", "b", "c"] and back.metadata == {"robot": "test"}
+    for name in ("theta", "theta_e", "y0", "goal"):
+        assert np.array_equal(getattr(back, name), getattr(dmp, name))
+    assert back.tau == dmp.tau and back.dt == dmp.dt and back.n_steps == dmp.n_steps
+    assert np.array_equal(back.rollout()[0], dmp.rollout()[0])
+
+
+def test_load_rejects_foreign_files(tmp_path):
+    (tmp_path / "x.yaml").write_text("just: a mapping\n")
+    with pytest.raises(ValueError, match="not a dmp_learning DMP model"):
+        Dmp.load(tmp_path / "x.yaml")
+    with pytest.raises(ValueError, match="not a readable file"):
+        Dmp.load(tmp_path / "missing.yaml")
+    (tmp_path / "m.txt").write_text("theta: []\n")
+    with pytest.raises(ValueError, match=r"\.yaml, \.yml or \.npz"):
+        Dmp.load(tmp_path / "m.txt")
+    (tmp_path / "broken.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable .npz"):
+        Dmp.load(tmp_path / "broken.npz")
+
+
+T = np.linspace(0, 1, 50)
+Y = np.zeros((50, 2))
+
+
+@pytest.mark.parametrize("args, kwargs, message", [
+    ((T, np.zeros((49, 2))), {}, "one row per time sample"),
+    ((T, np.zeros(50)), {}, "y must have"),
+    ((T[::-1], Y), {}, "strictly increasing"),
+    ((np.r_[T[:10], T[9:49]], Y), {}, "strictly increasing"),
+    ((T, np.where(np.arange(100).reshape(50, 2) == 7, np.nan, 0.0)), {}, "y must be finite"),
+    ((np.r_[T[:-1], np.inf], Y), {}, "t must be finite"),
+    ((T, Y), {"n_basis": 60}, "at least n_basis"),
+    ((T, Y), {"n_basis": 0}, "n_basis"),
+    ((T, Y), {"ridge": -1}, "ridge"),
+])
+def test_fit_rejects_bad_input(args, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Dmp.fit(*args, **kwargs)
+
+
+def test_rollout_rejects_bad_theta(fitted):
+    _, _, dmp = fitted
+    with pytest.raises(ValueError, match="theta must have shape"):
+        dmp.rollout(np.zeros((3, 7)))
+    bad = dmp.theta.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="theta must be finite"):
+        dmp.rollout(bad)
+    with pytest.raises(ValueError, match="no excitation layer"):
+        dmp.rollout(theta_e=np.ones((3, 2)))
