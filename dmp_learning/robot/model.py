@@ -1,0 +1,379 @@
+"""Robot models for the simulator: Pinocchio models built from URDF files, with limits and a wrist frame.
+
+Robots
+    ``"wam7"``
+        The 7-DOF Barrett WAM of ``config/wam7.urdf`` (written from the published figures: DH chain, manual
+        position limits, OpenRAVE velocity limits, continuous effort limits, libbarrett 2008 inertials).  The
+        end-effector frame is ``wrist_centre``; the tool plate is the frame ``toolplate`` (d7 = 0.06 m).  With
+        ``armature=True`` the reflected rotor inertias (rotor inertia x ratio^2, Barrett motor table) are set as
+        ``model.armature``; Pinocchio's ``rnea``, ``crba`` and ``aba`` then all include them.
+    example-robot-data names (see :data:`EXAMPLE_ROBOT_DATA`)
+        ``"panda"`` (fingers locked at 0 with ``pinocchio.buildReducedModel``, so ``nv = 7``; end-effector
+        ``panda_hand``), ``"ur3"``, ``"ur5"``, ``"ur10"`` (``tool0``) and ``"xarm7"`` (``link_eef``).  The URDFs
+        come from the ``example-robot-data`` wheel, found under ``<site-packages>/cmeel.prefix/share``.
+    a path to a ``.urdf`` file
+        Any fixed-base URDF; the end-effector frame defaults to the last body frame on the last joint.
+
+Limits are taken from the URDF as Pinocchio parses it (``lowerPositionLimit``, ``upperPositionLimit``,
+``velocityLimit``, ``effortLimit``); a velocity or effort limit of 0 (unset in the URDF) is reported as ``inf``.
+No meshes are loaded (only the kinematic/dynamic model is built).
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+import site
+import sys
+import sysconfig
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..resources import config_file
+from ..validation import finite_array
+
+
+#: Reflected rotor inertia of the WAM joints (kg m^2), wam7.md table 4c, "computed" column:
+#: rotor inertia x ratio^2, x 2 motors for the differential joints J2, J3, J5, J6.
+WAM7_ARMATURE = np.array([0.164, 0.148, 0.053, 0.030, 0.0028, 0.0028, 0.00030])
+
+#: The recommended WAM working configuration q_c (wam7.md section 5): wrist centre at (0.5835, 0, 0.2377) in
+#: the shoulder frame, far from joint limits and from the elbow singularity.
+WAM7_Q_WORK = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])
+
+#: Robots shipped by example-robot-data: name -> (URDF path under ``.../example-robot-data/robots``,
+#: end-effector frame, joints locked at their neutral value).
+EXAMPLE_ROBOT_DATA = {
+    "panda": ("panda_description/urdf/panda.urdf", "panda_hand", ("panda_finger_joint1", "panda_finger_joint2")),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0", ()),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0", ()),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0", ()),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef", ()),
+}
+
+_WAM7_EE_FRAME = "wrist_centre"
+
+
+@dataclass
+class RobotModel:
+    """A Pinocchio model with the limits and the end-effector frame the simulator needs.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+        Kinematic and dynamic model (fixed base, gravity ``(0, 0, -9.81)`` in the base frame).
+    data : pinocchio.Data
+        Scratch data for ``model``; the functions of this module overwrite it.
+    joint_names : list of str
+        Names of the actuated joints, in configuration order.
+    q_lower, q_upper : ndarray, shape (nv,)
+        Joint position limits (rad; ``-inf``/``inf`` for joints without a position limit).
+    v_max : ndarray, shape (nv,)
+        Joint velocity limits (rad/s).
+    tau_max : ndarray, shape (nv,)
+        Joint effort limits (N m), used for saturation by the simulator.
+    ee_frame : str
+        Name of the frame used as wrist / end-effector by :func:`forward_kinematics`.
+    name : str
+        ``"wam7"``, an example-robot-data name, or the URDF file's stem.
+    urdf : pathlib.Path or None
+        The URDF file the model was built from.
+    """
+
+    model: pin.Model
+    data: pin.Data
+    joint_names: list
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    v_max: np.ndarray
+    tau_max: np.ndarray
+    ee_frame: str
+    name: str
+    urdf: Path | None = field(default=None)
+
+    @property
+    def nq(self):
+        """Dimension of the configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self):
+        """Number of degrees of freedom (dimension of the velocity vector)."""
+        return self.model.nv
+
+    @property
+    def ee_frame_id(self):
+        """Pinocchio index of :attr:`ee_frame`."""
+        return self.frame_id(self.ee_frame)
+
+    def frame_id(self, frame):
+        """Index of the frame called ``frame``.
+
+        Raises
+        ------
+        ValueError
+            If the model has no such frame (the message lists the frames it has).
+        """
+        if not isinstance(frame, str) or not self.model.existFrame(frame):
+            names = ", ".join(f.name for f in self.model.frames)
+            raise ValueError(f"frame must be the name of a frame of robot {self.name!r}; got {frame!r}. "
+                             f"Frames: {names}")
+        return self.model.getFrameId(frame)
+
+
+def available_robots():
+    """Robot names accepted by :func:`load_robot` (besides a path to a URDF file).
+
+    Returns
+    -------
+    list of str
+        ``"wam7"`` and the :data:`EXAMPLE_ROBOT_DATA` names whose URDF file is installed.
+    """
+    try:
+        root = _example_robot_data_dir()
+    except ValueError:
+        return ["wam7"]
+    return ["wam7", *(name for name, (relative, _, _) in EXAMPLE_ROBOT_DATA.items() if (root / relative).is_file())]
+
+
+def load_robot(robot="wam7", armature=True, ee_frame=None):
+    """Build a :class:`RobotModel`.
+
+    Parameters
+    ----------
+    robot : str or os.PathLike
+        ``"wam7"``, a name from :data:`EXAMPLE_ROBOT_DATA` (e.g. ``"panda"``), or a path to a ``.urdf`` file.
+    armature : bool or array_like, shape (nv,)
+        Reflected rotor inertia (kg m^2) added to the joint-space inertia.  ``True``: the published values
+        for the WAM (:data:`WAM7_ARMATURE`), no change for other robots (URDF has no such field, so 0);
+        ``False``: zero; an array: these values, for any robot.
+    ee_frame : str, optional
+        End-effector frame; default ``wrist_centre`` (WAM), the frame listed in :data:`EXAMPLE_ROBOT_DATA`, or
+        for a URDF file the last body frame attached to the last joint.
+
+    Returns
+    -------
+    RobotModel
+
+    Raises
+    ------
+    ValueError
+        For an unknown robot name (the message lists the accepted names), a missing URDF file (naming its
+        path), a file the URDF parser rejects (naming the file and quoting the parser), or an unknown
+        ``ee_frame``.
+    """
+    is_name = isinstance(robot, str) and (robot == "wam7" or robot in EXAMPLE_ROBOT_DATA)
+    if not is_name and (isinstance(robot, os.PathLike) or (isinstance(robot, str) and _looks_like_path(robot))):
+        path = Path(robot).expanduser()
+        model = _build_model(path)
+        name, default_ee = path.stem, _last_body_frame(model)
+    elif robot == "wam7":
+        path = _wam7_urdf()
+        model = _build_model(path)
+        name, default_ee = "wam7", _WAM7_EE_FRAME
+    elif robot in EXAMPLE_ROBOT_DATA:
+        relative, default_ee, locked = EXAMPLE_ROBOT_DATA[robot]
+        path = _example_robot_data_dir() / relative
+        model = _build_model(path)
+        if locked:
+            ids = [model.getJointId(joint) for joint in locked]
+            model = pin.buildReducedModel(model, ids, pin.neutral(model))
+        name = robot
+    else:
+        accepted = ", ".join(repr(n) for n in available_robots())
+        raise ValueError(f"robot must be one of {accepted}, or a path to a .urdf file; got {robot!r}")
+
+    _set_armature(model, armature, name)
+    joint_names = [model.names[j] for j in range(1, model.njoints)]
+    q_lower, q_upper = _position_limits(model)
+    result = RobotModel(model=model, data=model.createData(), joint_names=joint_names,
+                        q_lower=q_lower, q_upper=q_upper,
+                        v_max=_positive_or_inf(model.velocityLimit), tau_max=_positive_or_inf(model.effortLimit),
+                        ee_frame=default_ee if ee_frame is None else ee_frame, name=name, urdf=path)
+    result.frame_id(result.ee_frame)  # validates the frame name
+    return result
+
+
+def frame_position(robot, q, frame):
+    """Position of ``frame`` in the base (world) frame for one or a batch of configurations.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    q : array_like, shape (nq,), (N, nq) or (K, N, nq)
+        Joint configurations.
+    frame : str
+        Frame name (e.g. ``"toolplate"`` on the WAM).
+
+    Returns
+    -------
+    ndarray, shape q.shape[:-1] + (3,)
+        Positions in metres, in the URDF base frame (for the WAM: the base mounting face, 0.346 m below the
+        shoulder frame 0 that libbarrett reports in).
+
+    Notes
+    -----
+    One ``pinocchio.forwardKinematics`` + ``updateFramePlacement`` per configuration (about 1 us each).
+    """
+    fid = robot.frame_id(frame)
+    model, data = robot.model, robot.data
+    q = finite_array(q, "q", ndim=(1, 2, 3))
+    if q.shape[-1] != model.nq:
+        raise ValueError(f"q must have shape (nq,), (N, nq) or (K, N, nq) with nq = {model.nq}, got {q.shape}")
+    flat = q.reshape(-1, model.nq)
+    out = np.empty((flat.shape[0], 3))
+    for i, qi in enumerate(flat):
+        pin.forwardKinematics(model, data, qi)
+        out[i] = pin.updateFramePlacement(model, data, fid).translation
+    return out.reshape(q.shape[:-1] + (3,))
+
+
+def forward_kinematics(robot, q):
+    """Position of the robot's end-effector frame (:attr:`RobotModel.ee_frame`) for a batch of configurations.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    q : array_like, shape (nq,), (N, nq) or (K, N, nq)
+
+    Returns
+    -------
+    ndarray, shape q.shape[:-1] + (3,)
+        End-effector positions (m) in the base frame.
+
+    See Also
+    --------
+    frame_position : the same for any named frame.
+    """
+    return frame_position(robot, q, robot.ee_frame)
+
+
+# --------------------------------------------------------------------------------------------------- helpers
+
+
+def _looks_like_path(text):
+    return (text.lower().endswith(".urdf") or os.sep in text or bool(os.altsep and os.altsep in text)
+            or Path(text).exists())
+
+
+def _wam7_urdf():
+    """``config/wam7.urdf`` next to the sources, else in the installed share directory (ament index)."""
+    try:
+        return config_file("wam7.urdf")
+    except FileNotFoundError as exc:
+        raise ValueError(f"wam7.urdf not found: {exc}") from exc
+
+
+def _example_robot_data_dir():
+    """``.../share/example-robot-data/robots`` of the installed example-robot-data wheel (or a ROS install)."""
+    roots = []
+    spec = importlib.util.find_spec("cmeel")
+    if spec is not None and spec.submodule_search_locations:
+        roots.extend(Path(p).parent for p in spec.submodule_search_locations)
+    paths = sysconfig.get_paths()
+    roots.extend(Path(paths[key]) for key in ("purelib", "platlib"))
+    try:
+        roots.extend(Path(p) for p in site.getsitepackages())
+    except AttributeError:  # some virtualenv flavours lack it
+        pass
+    candidates = []
+    for root in dict.fromkeys(roots):
+        candidates.append(root / "cmeel.prefix" / "share" / "example-robot-data" / "robots")
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            candidates.append(Path(prefix) / "share" / "example-robot-data" / "robots")
+    if os.environ.get("EXAMPLE_ROBOT_DATA_MODEL_DIR"):
+        candidates.insert(0, Path(os.environ["EXAMPLE_ROBOT_DATA_MODEL_DIR"]))
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise ValueError("example-robot-data is not installed (pip install example-robot-data); looked in "
+                     + ", ".join(str(p) for p in candidates))
+
+
+def _build_model(path):
+    """``pinocchio.buildModelFromUrdf`` with the parser's own message in the error.
+
+    urdfdom reports why a file is rejected on the C-level stderr only, so file descriptor 2 is redirected to a
+    temporary file for the duration of the call (anything written there on success is passed on to stderr).
+    The redirection is process-wide: whatever other threads write to fd 2 meanwhile is passed on after the call
+    (or, if the file is rejected, quoted in the error message).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"URDF file not found: {path}")
+    with tempfile.TemporaryFile() as captured:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            os.dup2(captured.fileno(), 2)
+            try:
+                model = pin.buildModelFromUrdf(str(path))
+                error = None
+            except Exception as exc:  # pinocchio raises ValueError/RuntimeError depending on the failure
+                model, error = None, exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        text = captured.read().decode(errors="replace")
+    if error is None:
+        if text:
+            sys.stderr.write(text)
+        return model
+    lines = (line.strip() for line in text.splitlines())
+    messages = [_xml_error(path)] + [line.removeprefix("Error:").strip() for line in lines
+                                     if line and not line.startswith("at line ")]
+    detail = "; ".join(m for m in messages if m) or str(error)
+    raise ValueError(f"could not parse URDF file {path}: {detail} ({error})") from error
+
+
+def _xml_error(path):
+    try:
+        ET.parse(path)
+    except ET.ParseError as exc:
+        return f"XML syntax error: {exc}"
+    return ""
+
+
+def _last_body_frame(model):
+    last_joint = model.njoints - 1
+    for frame in reversed(model.frames):
+        if frame.type == pin.FrameType.BODY and frame.parentJoint == last_joint:
+            return frame.name
+    return model.frames[len(model.frames) - 1].name
+
+
+def _set_armature(model, armature, name):
+    if armature is True:
+        if name == "wam7":
+            model.armature = WAM7_ARMATURE.copy()
+        return
+    if armature is False or armature is None:
+        model.armature = np.zeros(model.nv)
+        return
+    model.armature = finite_array(armature, "armature", shape=(model.nv,)).copy()
+    if np.any(model.armature < 0):
+        raise ValueError("armature must be non-negative")
+
+
+def _position_limits(model):
+    """Per-DoF position limits (length nv); joints whose nq differs from nv (continuous, spherical) get +-inf."""
+    lower = np.full(model.nv, -np.inf)
+    upper = np.full(model.nv, np.inf)
+    for joint in model.joints[1:]:
+        if joint.nq == joint.nv:
+            qs, vs = slice(joint.idx_q, joint.idx_q + joint.nq), slice(joint.idx_v, joint.idx_v + joint.nv)
+            lower[vs] = model.lowerPositionLimit[qs]
+            upper[vs] = model.upperPositionLimit[qs]
+    return lower, upper
+
+
+def _positive_or_inf(values):
+    values = np.array(values, dtype=float)
+    values[~(values > 0)] = np.inf
+    return values

@@ -1,0 +1,447 @@
+"""Batch computed-torque simulation of a joint-space reference on a rigid-body plant (Pinocchio, ROS-free).
+
+Control law (at the control rate, on the *nominal* model: the :class:`~dmp_learning.robot.model.RobotModel`
+given to the simulator, armature included)::
+
+    a_cmd = qdd_ref + Kd (qd_ref - qd_m) + Kp (q_ref - q_m)
+    tau   = M(q_m) a_cmd + h(q_m, qd_m)   = pinocchio.rnea(model, data, q_m, qd_m, a_cmd)
+    tau   = clip(tau, -tau_max, tau_max)                  (effort saturation)
+
+where ``q_m, qd_m`` are the measured state (true state + optional Gaussian noise) and ``h`` holds the
+Coriolis, centrifugal and gravity terms.  With a perfect model, no saturation and no noise the joint error
+obeys ``e'' + Kd e' + Kp e = 0`` in continuous time; the defaults ``Kp = wn^2``, ``Kd = 2 zeta wn`` with
+``wn = 30 rad/s``, ``zeta = 1`` give a critically damped error with a 1/30 s time constant.
+
+Plant
+    ``qdd = pinocchio.aba(plant, q, qd, tau - B qd)``: the nominal model plus the mismatch terms present only in
+    the plant: a point mass ``payload`` (kg) at ``payload_frame`` (default: the robot's end-effector frame;
+    the WAM's ``wrist_centre``), added to the inertia of that frame's parent joint, and viscous joint friction
+    ``B = viscous_friction`` (N m s/rad).  A different plant model can be passed as ``plant``.
+Integration
+    Semi-implicit (symplectic) Euler with the torque held over the control period (zero-order hold), split into
+    ``substeps`` plant steps of ``h = 1 / (rate * substeps)``: ``qd += h qdd(q, qd); q += h qd``.  Each
+    control period shifts the position by ``dt^2 qdd (1 + 1/substeps) / 2`` instead of the exact ``dt^2 qdd / 2``,
+    so even a perfect model tracks with a small lag of about ``(Kd / Kp) dt qdd / (2 substeps)`` (1e-4 rad for
+    ``qdd = 3 rad/s^2`` at 1 kHz).  ``integrator="rk4"`` uses classical Runge-Kutta per substep instead (four
+    ``aba`` calls, same zero-order-hold torque), as a reference.
+Joint limits
+    After each plant step ``q`` is clamped to ``[q_lower, q_upper]`` and the velocity component of a clamped
+    joint that points out of the range is set to zero (a perfectly inelastic stop; a velocity pointing back
+    into the range is kept).  ``limit_hits`` counts the control samples whose state was clamped.
+Reference
+    ``t_ref`` may have any (uniform or not) sampling; ``q_ref``, ``qd_ref`` and ``qdd_ref`` are each linearly
+    interpolated to the control grid ``t_ref[0] + k / rate`` (``k = 0 .. floor(duration * rate)``).  The three
+    interpolants are not exactly consistent with one another; the resulting error is O(h_ref^2).
+Noise
+    Gaussian, zero mean, standard deviation ``noise_std`` on the measured positions and ``velocity_noise_std``
+    (default: ``noise_std``) on the measured velocities; drawn from ``numpy.random.default_rng(seed)`` created
+    with the simulator, so a simulator's successive runs get fresh noise and two simulators with the same seed
+    produce identical runs.  The measurements are what the controller sees and what ``SimResult.q``/``qd``
+    report; the true plant state is in ``q_true``/``qd_true``.
+Friction stability
+    The friction term is integrated explicitly; :meth:`ComputedTorqueSim.run` raises ``ValueError`` when
+    ``h * lambda_max(B^1/2 M^-1 B^1/2)`` at the start state reaches the integrator's stability limit (2 for
+    semi-implicit Euler), with the number of substeps needed.  Keep ``h lambda`` below 1 for accurate results.
+Speed
+    One ``rnea`` and ``substeps`` ``aba`` calls per control step from a preallocated Python loop (about
+    10-15 us per step for the WAM, i.e. a 20 s trajectory at 1 kHz in well under 0.4 s; see
+    ``benchmarks/bench_sim.py``).  Batches of K trajectories are run one after the other.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..validation import choice, count, finite_array, increasing_times, positive
+from .model import RobotModel
+
+INTEGRATORS = ("semi-implicit-euler", "rk4")
+OUTPUTS = ("reference", "control")
+
+_SNAP = 1e-9  # interpolation weights this close to 0 or 1 (in sample periods) are snapped: samples are copied
+
+
+@dataclass
+class SimResult:
+    """Output of :meth:`ComputedTorqueSim.run`.
+
+    Shapes are ``(M, nv)`` for one trajectory and ``(K, M, nv)`` for a batch of K, with M the number of
+    output samples (reference or control times); counts are ints, or arrays of shape ``(K,)`` for a batch.
+
+    Attributes
+    ----------
+    t : ndarray, shape (M,)
+        Output times (s).
+    q, qd : ndarray
+        Measured joint positions (rad) and velocities (rad/s): the plant state plus measurement noise.
+    qdd : ndarray
+        Plant joint accelerations (rad/s^2) at the start of each control period.
+    effort : ndarray
+        Applied joint torques (N m), after saturation, held over each control period.
+    saturated : int or ndarray
+        Number of control samples at which at least one joint's torque was saturated.
+    limit_hits : int or ndarray
+        Number of control samples at which at least one joint was clamped to its position limit.
+    q_true, qd_true : ndarray
+        Plant state without measurement noise.
+    q_ref, qd_ref : ndarray
+        Reference at the output times.
+    saturated_per_joint, limit_hits_per_joint : ndarray, shape (nv,) or (K, nv)
+        The same counts per joint.
+    overspeed : int or ndarray
+        Number of control samples at which some ``|qd_true|`` exceeded the robot's velocity limit (not
+        enforced, only reported).
+    rate : float
+        Control rate (Hz).
+    output : str
+        ``"reference"`` or ``"control"``: which time grid the arrays are on.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    effort: np.ndarray
+    saturated: int | np.ndarray
+    limit_hits: int | np.ndarray
+    q_true: np.ndarray
+    qd_true: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    saturated_per_joint: np.ndarray
+    limit_hits_per_joint: np.ndarray
+    overspeed: int | np.ndarray
+    rate: float
+    output: str
+
+    def tracking_error(self):
+        """``q_true - q_ref`` (rad), same shape as :attr:`q`."""
+        return self.q_true - self.q_ref
+
+
+class ComputedTorqueSim:
+    """Computed-torque controller on a (possibly mismatched) rigid-body plant, simulated offline.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        Nominal model, used by the controller (and, with the mismatch terms below, by the plant).
+    kp, kd : float or array_like, shape (nv,)
+        Proportional (1/s^2) and derivative (1/s) gains of the error dynamics; default ``wn^2`` and
+        ``2 zeta wn`` with ``wn = 30 rad/s``, ``zeta = 1``.
+    rate : float
+        Control rate (Hz), default 1 kHz.
+    payload : float
+        Point mass (kg) carried by the plant only, at ``payload_frame``.
+    viscous_friction : float or array_like, shape (nv,)
+        Viscous joint friction (N m s/rad) of the plant only.
+    noise_std : float or array_like, shape (nv,)
+        Standard deviation of the position measurement noise (rad).
+    seed : int or None
+        Seed of the simulator's ``numpy.random.Generator``.
+    integrator : {"semi-implicit-euler", "rk4"}
+        Plant integrator (see the module docstring).
+    substeps : int
+        Plant steps per control period (torque held constant over them).
+    velocity_noise_std : float or array_like, optional
+        Standard deviation of the velocity measurement noise (rad/s); default ``noise_std``.
+    payload_frame : str, optional
+        Frame carrying the payload; default ``robot.ee_frame``.
+    plant : RobotModel, optional
+        Plant model if it should differ from ``robot`` in more than payload and friction (same nv); its
+        position and effort limits are the ones enforced.
+
+    Raises
+    ------
+    ValueError
+        For gains, rates, masses, friction or noise levels of the wrong shape or sign, or a model whose
+        configuration is not a plain vector (nq != nv).
+    """
+
+    def __init__(self, robot: RobotModel, kp=900.0, kd=60.0, rate=1000.0, payload=0.0, viscous_friction=0.0,
+                 noise_std=0.0, seed=0, integrator="semi-implicit-euler", substeps=1, velocity_noise_std=None,
+                 payload_frame=None, plant: RobotModel | None = None):
+        if not isinstance(robot, RobotModel):
+            raise ValueError(f"robot must be a RobotModel (see load_robot), got {type(robot).__name__}")
+        plant = robot if plant is None else plant
+        if not isinstance(plant, RobotModel):
+            raise ValueError(f"plant must be a RobotModel or None, got {type(plant).__name__}")
+        nv = robot.nv
+        if robot.nq != nv:
+            raise ValueError(f"robot must have nq == nv (revolute/prismatic joints only), got nq={robot.nq}, nv={nv}")
+        if plant.nq != plant.nv or plant.nv != nv:
+            raise ValueError(f"plant must have nq == nv == {nv} like robot, got nq={plant.nq}, nv={plant.nv}")
+        self.robot = robot
+        self.nv = nv
+        self.kp = _per_joint(kp, "kp", nv)
+        self.kd = _per_joint(kd, "kd", nv)
+        self.rate = positive(rate, "rate")
+        self.dt = 1.0 / self.rate
+        self.substeps = count(substeps, "substeps")
+        self.integrator = choice(integrator, "integrator", INTEGRATORS)
+        self.payload = _non_negative(payload, "payload")
+        self.viscous_friction = _per_joint(viscous_friction, "viscous_friction", nv)
+        self.noise_std = _per_joint(noise_std, "noise_std", nv)
+        self.velocity_noise_std = (self.noise_std.copy() if velocity_noise_std is None
+                                   else _per_joint(velocity_noise_std, "velocity_noise_std", nv))
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+        self._ctrl_model = robot.model
+        self._ctrl_data = robot.model.createData()
+        self._plant_model = pin.Model(plant.model)
+        self.payload_frame = robot.ee_frame if payload_frame is None else payload_frame
+        if self.payload > 0:
+            frame = self._plant_model.frames[plant.frame_id(self.payload_frame)]
+            point_mass = pin.Inertia(self.payload, np.array(frame.placement.translation), np.zeros((3, 3)))
+            self._plant_model.inertias[frame.parentJoint] = self._plant_model.inertias[frame.parentJoint] + point_mass
+        self._plant_data = self._plant_model.createData()
+        self._tau_max = np.array(plant.tau_max, dtype=float)
+        self._q_lower = np.array(plant.q_lower, dtype=float)
+        self._q_upper = np.array(plant.q_upper, dtype=float)
+        self._v_max = np.array(plant.v_max, dtype=float)
+
+    # ------------------------------------------------------------------------------------------------ public
+
+    def run(self, t_ref, q_ref, qd_ref, qdd_ref, q0=None, qd0=None, output="reference"):
+        """Simulate tracking of a reference trajectory (or a batch of them).
+
+        Parameters
+        ----------
+        t_ref : array_like, shape (N,)
+            Strictly increasing reference times (s), spanning at least one control period.
+        q_ref, qd_ref, qdd_ref : array_like, shape (N, nv) or (K, N, nv)
+            Reference positions, velocities and accelerations; linearly interpolated to the control rate.
+        q0, qd0 : array_like, shape (nv,) or (K, nv), optional
+            Initial plant state; default the first reference sample.
+        output : {"reference", "control"}
+            Report at the reference times (control-rate results linearly interpolated, or copied where the
+            times coincide with control samples) or at the control times.
+
+        Returns
+        -------
+        SimResult
+
+        Raises
+        ------
+        ValueError
+            Naming the argument and the expected shape, for wrong shapes, NaN or infinite values, or times
+            that are not strictly increasing.
+        """
+        nv = self.nv
+        output = choice(output, "output", OUTPUTS)
+        t_ref = increasing_times(t_ref, "t_ref")
+        n_ref = t_ref.size
+        q_ref = self._reference(q_ref, "q_ref", n_ref)
+        batched = q_ref.ndim == 3
+        qd_ref = self._reference(qd_ref, "qd_ref", n_ref, like=q_ref)
+        qdd_ref = self._reference(qdd_ref, "qdd_ref", n_ref, like=q_ref)
+        if not batched:
+            q_ref, qd_ref, qdd_ref = q_ref[None], qd_ref[None], qdd_ref[None]
+        n_traj = q_ref.shape[0]
+        q0 = self._initial(q0, "q0", q_ref[:, 0], batched)
+        qd0 = self._initial(qd0, "qd0", qd_ref[:, 0], batched)
+
+        n_ctrl = int(math.floor((t_ref[-1] - t_ref[0]) * self.rate + 1e-9)) + 1
+        if n_ctrl < 2:
+            raise ValueError(f"t_ref must span at least one control period ({self.dt} s), "
+                             f"got {t_ref[-1] - t_ref[0]} s")
+        t_ctrl = t_ref[0] + np.arange(n_ctrl) * self.dt
+        qr, vr, ar = (_resample(t_ref, y, t_ctrl) for y in (q_ref, qd_ref, qdd_ref))
+        for k in range(n_traj):
+            self._check_friction_stability(q0[k])
+
+        shape = (n_traj, n_ctrl, nv)
+        out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
+        hits = np.zeros(shape, dtype=bool)
+        noise_q = np.zeros(shape)
+        noise_v = np.zeros(shape)
+        noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
+        for k in range(n_traj):
+            if noisy_q:
+                noise_q[k] = self.rng.standard_normal((n_ctrl, nv)) * self.noise_std
+            if noisy_v:
+                noise_v[k] = self.rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
+            self._simulate(qr[k], vr[k], ar[k], q0[k], qd0[k],
+                           noise_q[k] if noisy_q else None, noise_v[k] if noisy_v else None,
+                           out["q_true"][k], out["qd_true"][k], out["qdd"][k], out["tau_cmd"][k],
+                           out["effort"][k], hits[k])
+
+        q_meas = out["q_true"] + noise_q
+        qd_meas = out["qd_true"] + noise_v
+        sat = out["tau_cmd"] != out["effort"]
+        fast = np.abs(out["qd_true"]) > self._v_max
+        counts = {
+            "saturated": sat.any(axis=2).sum(axis=1),
+            "limit_hits": hits.any(axis=2).sum(axis=1),
+            "saturated_per_joint": sat.sum(axis=1),
+            "limit_hits_per_joint": hits.sum(axis=1),
+            "overspeed": fast.any(axis=2).sum(axis=1),
+        }
+        arrays = {"q": q_meas, "qd": qd_meas, "qdd": out["qdd"], "effort": out["effort"],
+                  "q_true": out["q_true"], "qd_true": out["qd_true"], "q_ref": qr, "qd_ref": vr}
+        if output == "reference":
+            arrays = {key: _resample(t_ctrl, value, t_ref) for key, value in arrays.items()}
+            arrays["q_ref"], arrays["qd_ref"] = q_ref.copy(), qd_ref.copy()
+            t_out = t_ref.copy()
+        else:
+            t_out = t_ctrl
+        if not batched:
+            arrays = {key: value[0] for key, value in arrays.items()}
+            counts = {key: (int(value[0]) if value.ndim == 1 else value[0]) for key, value in counts.items()}
+        return SimResult(t=t_out, **arrays, **counts, rate=self.rate, output=output)
+
+    # ----------------------------------------------------------------------------------------------- private
+
+    def _reference(self, value, name, n_ref, like=None):
+        nv = self.nv
+        arr = finite_array(value, name)
+        if like is None:
+            ok = arr.ndim in (2, 3) and arr.shape[-2:] == (n_ref, nv)
+            expected = f"(N, nv) = ({n_ref}, {nv}) or (K, {n_ref}, {nv}), with N = len(t_ref)"
+        else:
+            ok = arr.shape == like.shape
+            expected = f"{like.shape} like q_ref"
+        if not ok:
+            raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
+        return arr
+
+    def _initial(self, value, name, default, batched):
+        if value is None:
+            return default.copy()
+        arr = finite_array(value, name)
+        n_traj = default.shape[0]
+        if arr.shape == (self.nv,):
+            return np.broadcast_to(arr, default.shape).copy()
+        if batched and arr.shape == default.shape:
+            return arr.copy()
+        expected = f"({self.nv},)" + (f" or ({n_traj}, {self.nv})" if batched else "")
+        raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
+
+    def _check_friction_stability(self, q):
+        """Friction is integrated explicitly: ``qdd`` contains ``-M^-1 B qd``, stable only for ``h lambda < 2``
+        (semi-implicit Euler; 2.785 for RK4), lambda the largest eigenvalue of ``B^1/2 M^-1 B^1/2`` at ``q``.
+        Light wrist links make this bite: on the WAM J7 (M77 = 3.8e-4 kg m^2 with armature) 1 N m s/rad is
+        unstable at 1 kHz."""
+        friction = self.viscous_friction
+        if not np.any(friction > 0):
+            return
+        m_inv = pin.computeMinverse(self._plant_model, self._plant_data, q)
+        m_inv = np.triu(m_inv) + np.triu(m_inv, 1).T
+        root = np.sqrt(friction)
+        lam = float(np.linalg.eigvalsh(root[:, None] * m_inv * root[None, :]).max())
+        h = self.dt / self.substeps
+        bound = 2.785 if self.integrator == "rk4" else 2.0
+        if h * lam >= bound:
+            need = int(math.ceil(self.dt * lam))
+            raise ValueError(f"viscous_friction is too stiff for the integration step: h * lambda = {h * lam:.3g} "
+                             f">= {bound} (lambda = {lam:.4g} 1/s, largest eigenvalue of B^1/2 M^-1 B^1/2 at q0) "
+                             f"would make the {self.integrator} integration unstable; use substeps >= {need}, a "
+                             f"higher rate, or less friction on the light joints")
+
+    def _simulate(self, qr, vr, ar, q0, v0, noise_q, noise_v, Q, V, A, TAU, EFF, HITS):
+        """One trajectory; fills the preallocated (n, nv) arrays Q, V (true state), A, TAU (commanded torque),
+        EFF (applied torque) and HITS (joints clamped at that sample)."""
+        rnea, aba = pin.rnea, pin.aba
+        mc, dc, mp, dp = self._ctrl_model, self._ctrl_data, self._plant_model, self._plant_data
+        kp, kd = self.kp, self.kd
+        hi = self._tau_max
+        lo = -hi
+        qlo, qhi = self._q_lower, self._q_upper
+        friction = self.viscous_friction
+        has_friction = bool(np.any(friction > 0))
+        sub = self.substeps
+        h = self.dt / sub
+        rk4 = self.integrator == "rk4"
+        ff = ar + kd * vr + kp * qr  # feedforward part of a_cmd, computed for all samples at once
+        q = np.array(q0, dtype=float)
+        v = np.array(v0, dtype=float)
+        below = np.empty(self.nv, dtype=bool)
+        above = np.empty(self.nv, dtype=bool)
+        n = Q.shape[0]
+        for k in range(n):
+            Q[k] = q
+            V[k] = v
+            if noise_q is None:
+                qm = q
+            else:
+                qm = q + noise_q[k]
+            if noise_v is None:
+                vm = v
+            else:
+                vm = v + noise_v[k]
+            tau = rnea(mc, dc, qm, vm, ff[k] - kd * vm - kp * qm)
+            TAU[k] = tau
+            eff = EFF[k]
+            np.minimum(tau, hi, out=eff)
+            np.maximum(eff, lo, out=eff)
+            if k == n - 1:
+                A[k] = aba(mp, dp, q, v, eff - friction * v if has_friction else eff)
+                break
+            for s in range(sub):
+                if rk4:
+                    a = self._rk4_step(q, v, eff, h, friction, has_friction)
+                else:
+                    a = aba(mp, dp, q, v, eff - friction * v if has_friction else eff)
+                    v += h * a
+                    q += h * v
+                if s == 0:
+                    A[k] = a
+                np.less(q, qlo, out=below)
+                np.greater(q, qhi, out=above)
+                if below.any() or above.any():
+                    np.clip(q, qlo, qhi, out=q)
+                    v[below & (v < 0)] = 0.0
+                    v[above & (v > 0)] = 0.0
+                    HITS[k + 1] |= below | above
+
+    def _rk4_step(self, q, v, eff, h, friction, has_friction):
+        """Classical RK4 over one substep with the torque held; updates q, v in place, returns qdd(q, v)."""
+        mp, dp, aba = self._plant_model, self._plant_data, pin.aba
+
+        def acc(qq, vv):
+            return aba(mp, dp, qq, vv, eff - friction * vv if has_friction else eff).copy()
+
+        a1 = acc(q, v)
+        v2 = v + 0.5 * h * a1
+        a2 = acc(q + 0.5 * h * v, v2)
+        v3 = v + 0.5 * h * a2
+        a3 = acc(q + 0.5 * h * v2, v3)
+        v4 = v + h * a3
+        a4 = acc(q + h * v3, v4)
+        q += (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v += (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return a1
+
+
+def _per_joint(value, name, nv):
+    arr = finite_array(value, name, ndim=(0, 1))
+    if arr.ndim == 1 and arr.shape != (nv,):
+        raise ValueError(f"{name} must be a scalar or have shape ({nv},), got {arr.shape}")
+    if np.any(arr < 0):
+        raise ValueError(f"{name} must be non-negative, got {value!r}")
+    return np.broadcast_to(arr, (nv,)).astype(float)
+
+
+def _non_negative(value, name):
+    arr = finite_array(value, name, ndim=0)
+    if arr < 0:
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    return float(arr)
+
+
+def _resample(t_src, y, t_dst):
+    """Linear interpolation of ``y`` (shape (K, len(t_src), nv)) along axis 1 at ``t_dst``, holding the end values.
+
+    Where a destination time coincides with a source sample (to ``_SNAP`` of a sample period) the sample is
+    copied exactly.
+    """
+    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, t_src.size - 2)
+    w = np.clip((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0.0, 1.0)
+    w[w < _SNAP] = 0.0
+    w[w > 1.0 - _SNAP] = 1.0
+    w = w[:, None]
+    return y[:, idx] * (1.0 - w) + y[:, idx + 1] * w

@@ -1,0 +1,260 @@
+"""Robot models: the WAM URDF against the published sanity values of wam7.md (section 8), other robots, errors.
+
+Published values are written as strings so that each comparison uses the precision they were printed with:
+the tolerance is half a unit of the last printed digit (``_published``).  Positions in wam7.md are in the
+shoulder frame 0; the URDF base frame is the base plate, 0.346 m lower.
+"""
+import os
+import subprocess
+import sys
+from decimal import Decimal
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dmp_learning.robot.model import (EXAMPLE_ROBOT_DATA, RobotModel, available_robots, forward_kinematics,
+                                      frame_position, load_robot)
+
+SHOULDER_HEIGHT = 0.346  # wam7.md 1: frame 0 above the base mounting face
+Q_ZERO = np.zeros(7)
+Q_TEST = np.array([0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+Q_C = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])
+Q_HOME = np.array([0.0, -2.0, 0.0, 3.13, 0.0, 0.0, 0.0])
+Q_HORIZONTAL = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0])
+SHOULDER = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+
+
+def _published(*texts, floor=0.0):
+    """Values printed as ``texts`` and the tolerance of each: half a unit in its last digit (at least ``floor``).
+
+    A bare integer such as ``"0"`` (a zero by symmetry in wam7.md) gets the tolerance ``floor``.
+    """
+    values = np.array([float(t) for t in texts])
+    tol = np.array([max(floor, 0.5 * 10.0 ** Decimal(t).as_tuple().exponent) if "." in t else floor
+                    for t in texts])
+    return values, tol
+
+
+def _assert_published(actual, texts, floor=0.0, what=""):
+    expected, tol = _published(*texts, floor=floor)
+    err = np.abs(np.asarray(actual, dtype=float) - expected)
+    assert np.all(err <= tol * (1 + 1e-9)), f"{what}: got {np.round(actual, 6)}, published {texts}"
+
+
+@pytest.fixture(scope="module")
+def wam():
+    return load_robot("wam7", armature=False)
+
+
+@pytest.fixture(scope="module")
+def wam_armature():
+    return load_robot("wam7", armature=True)
+
+
+# ----------------------------------------------------------------------------------------------- kinematics
+
+
+def test_wam7_zero_configuration_is_exact(wam):
+    # 8.1: straight up; these follow from the DH lengths alone (0.55 + 0.3, + d7 = 0.06), hence 1e-12.
+    np.testing.assert_allclose(forward_kinematics(wam, Q_ZERO) - SHOULDER, [0, 0, 0.85], atol=1e-12)
+    np.testing.assert_allclose(frame_position(wam, Q_ZERO, "toolplate") - SHOULDER, [0, 0, 0.91], atol=1e-12)
+    np.testing.assert_allclose(frame_position(wam, Q_ZERO, "link4") - SHOULDER, [0.045, 0, 0.55], atol=1e-12)
+    pin.framesForwardKinematics(wam.model, wam.data, Q_ZERO)
+    np.testing.assert_allclose(wam.data.oMf[wam.frame_id("toolplate")].rotation, np.eye(3), atol=1e-12)
+
+
+def test_wam7_ee_frame_is_the_wrist_centre(wam):
+    assert wam.ee_frame == "wrist_centre"
+    rng = np.random.default_rng(1)
+    q = rng.uniform(wam.q_lower, wam.q_upper, size=(20, 7))
+    wrist = forward_kinematics(wam, q)
+    q_wrist_moved = q.copy()
+    q_wrist_moved[:, 4:] = rng.uniform(wam.q_lower[4:], wam.q_upper[4:], size=(20, 3))
+    # The J5, J6, J7 axes meet at the wrist centre: it does not move with the wrist joints, the plate does.
+    np.testing.assert_allclose(forward_kinematics(wam, q_wrist_moved), wrist, atol=1e-12)
+    plate = frame_position(wam, q, "toolplate")
+    np.testing.assert_allclose(np.linalg.norm(plate - wrist, axis=1), 0.06, atol=1e-12)
+    assert np.abs(frame_position(wam, q_wrist_moved, "toolplate") - plate).max() > 0.01
+
+
+def test_wam7_test_pose(wam):
+    # 8.4
+    _assert_published(frame_position(wam, Q_TEST, "link4") - SHOULDER, ("0.25148", "0.16197", "0.46374"),
+                      what="elbow")
+    _assert_published(forward_kinematics(wam, Q_TEST) - SHOULDER, ("0.43735", "0.38814", "0.54323"),
+                      what="wrist centre")
+    _assert_published(frame_position(wam, Q_TEST, "toolplate") - SHOULDER, ("0.45534", "0.44341", "0.52835"),
+                      what="tool plate")
+    pin.framesForwardKinematics(wam.model, wam.data, Q_TEST)
+    rotation = wam.data.oMf[wam.frame_id("toolplate")].rotation
+    _assert_published(rotation.ravel(), ("-0.92802", "-0.22123", "0.29973", "0.22123", "0.32007", "0.92120",
+                                         "-0.29973", "0.92120", "-0.24809"), what="tool rotation")
+
+
+def test_wam7_working_configuration_and_home(wam):
+    # 5 (q_c) and 8.3 (home)
+    _assert_published(forward_kinematics(wam, Q_C) - SHOULDER, ("0.5835", "0", "0.2377"), floor=1e-9,
+                      what="q_c wrist centre")
+    _assert_published(frame_position(wam, Q_C, "link4") - SHOULDER, ("0.3477", "0", "0.4285"), floor=1e-9,
+                      what="q_c elbow")
+    _assert_published(frame_position(wam, Q_C, "toolplate") - SHOULDER, ("0.6240", "0", "0.1935"), floor=1e-9,
+                      what="q_c tool plate")
+    assert np.linalg.norm(forward_kinematics(wam, Q_C) - SHOULDER) == pytest.approx(0.630, abs=5e-4)
+    _assert_published(forward_kinematics(wam, Q_HOME) - SHOULDER, ("-0.2667", "0", "-0.0193"), floor=1e-9,
+                      what="home wrist centre")
+    _assert_published(frame_position(wam, Q_HOME, "toolplate") - SHOULDER, ("-0.2125", "0", "0.0063"),
+                      floor=1e-9, what="home tool plate")
+
+
+def test_forward_kinematics_batches(wam):
+    rng = np.random.default_rng(2)
+    q = rng.uniform(wam.q_lower, wam.q_upper, size=(3, 4, 7))
+    batch = forward_kinematics(wam, q)
+    assert batch.shape == (3, 4, 3)
+    assert forward_kinematics(wam, q[0]).shape == (4, 3)
+    assert forward_kinematics(wam, q[0, 0]).shape == (3,)
+    fid = wam.frame_id("wrist_centre")
+    for k in range(3):
+        for n in range(4):
+            pin.framesForwardKinematics(wam.model, wam.data, q[k, n])
+            np.testing.assert_allclose(batch[k, n], wam.data.oMf[fid].translation, atol=1e-14)
+
+
+@pytest.mark.parametrize("bad, words", [(np.zeros((4, 6)), ["q", "nq = 7"]),
+                                        (np.zeros((2, 2, 2, 7)), ["q"]),
+                                        (np.full((2, 7), np.nan), ["q", "finite"])])
+def test_forward_kinematics_rejects_bad_input(wam, bad, words):
+    with pytest.raises(ValueError) as info:
+        forward_kinematics(wam, bad)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_unknown_frame_is_reported(wam):
+    with pytest.raises(ValueError, match="frame.*'tool'.*toolplate"):
+        frame_position(wam, Q_ZERO, "tool")
+
+
+# -------------------------------------------------------------------------------------------------- dynamics
+
+
+def test_wam7_masses_and_centre_of_mass(wam):
+    moving = sum(wam.model.inertias[j].mass for j in range(1, wam.model.njoints))
+    _assert_published([moving], ("19.4588",), what="moving mass")
+    _assert_published([moving + wam.model.inertias[0].mass], ("29.429",), what="with base")
+    assert pin.computeTotalMass(wam.model) == pytest.approx(moving)
+    com = pin.centerOfMass(wam.model, wam.data, Q_ZERO) - SHOULDER
+    _assert_published(com, ("-0.0017", "0.0055", "0.0790"), what="COM at q = 0")
+
+
+@pytest.mark.parametrize("q, published", [
+    (Q_ZERO, ("0", "-0.147", "0", "1.212", "0", "0.0001", "0")),
+    (Q_HORIZONTAL, ("0", "-27.96", "-0.060", "-5.056", "-0.062", "-0.139", "0.0001")),
+    (Q_C, ("0", "-18.36", "-0.034", "-4.31", "-0.042", "-0.094", "0")),
+])
+def test_wam7_gravity_torques(wam, wam_armature, q, published):
+    # 8.6: RNEA(q, 0, 0) with g = 9.81; tolerance 1e-3 N m or half the last printed digit.  Rotor inertia
+    # (armature) only multiplies accelerations, so it must not change these.
+    assert np.allclose(wam.model.gravity.linear, [0, 0, -9.81])
+    zero = np.zeros(7)
+    _assert_published(pin.rnea(wam.model, wam.data, q, zero, zero), published, floor=1e-3, what="g(q)")
+    _assert_published(pin.rnea(wam_armature.model, wam_armature.data, q, zero, zero), published, floor=1e-3,
+                      what="g(q) with armature")
+
+
+@pytest.mark.parametrize("q, published", [
+    (Q_ZERO, ("0.1399", "1.8851", "0.00705", "0.1261", "0.00084", "0.00076", "0.000076")),
+    (Q_C, ("0.9752", "1.3806", "0.1818", "0.1261", "0.00084", "0.00076", "0.000076")),
+])
+def test_wam7_mass_matrix_diagonal(wam, wam_armature, q, published):
+    # 8.7 (links only); with armature=True the diagonal grows by exactly the 4c "computed" rotor inertias.
+    diagonal = np.diag(pin.crba(wam.model, wam.data, q))
+    _assert_published(diagonal, published, what="diag M(q)")
+    rotor = ("0.164", "0.148", "0.053", "0.030", "0.0028", "0.0028", "0.00030")
+    with_rotor = np.diag(pin.crba(wam_armature.model, wam_armature.data, q))
+    np.testing.assert_allclose(with_rotor - diagonal, [float(r) for r in rotor], rtol=0, atol=1e-12)
+    assert np.all(wam.model.armature == 0)
+
+
+def test_wam7_limits_and_names(wam):
+    assert wam.name == "wam7" and wam.nq == wam.nv == 7
+    assert wam.joint_names == [f"wam_j{i}" for i in range(1, 8)]
+    # 3a manual column, 3b OpenRAVE column, 3c continuous column
+    np.testing.assert_array_equal(wam.q_lower, [-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0])
+    np.testing.assert_array_equal(wam.q_upper, [2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
+    np.testing.assert_array_equal(wam.v_max, [1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047])
+    np.testing.assert_array_equal(wam.tau_max, [62.6, 84.2, 50.1, 26.8, 6.9, 6.9, 1.36])
+    assert Path(wam.urdf).name == "wam7.urdf" and Path(wam.urdf).is_file()
+
+
+def test_wam7_loaded_by_path_and_custom_frame(wam):
+    by_path = load_robot(str(wam.urdf), armature=False, ee_frame="toolplate")
+    assert isinstance(by_path, RobotModel) and by_path.ee_frame == "toolplate"
+    np.testing.assert_allclose(forward_kinematics(by_path, Q_TEST), frame_position(wam, Q_TEST, "toolplate"))
+    with pytest.raises(ValueError, match="frame"):
+        load_robot("wam7", ee_frame="no_such_frame")
+
+
+# ----------------------------------------------------------------------------------------- other robots
+
+
+def test_panda_loads_with_fingers_locked():
+    panda = load_robot("panda")
+    assert panda.nq == panda.nv == 7
+    assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert panda.ee_frame == "panda_hand"
+    assert panda.q_lower.shape == panda.tau_max.shape == (7,) and np.all(panda.q_lower < panda.q_upper)
+    # Franka's published DH: a7 = 0.088 forward; d1 + d3 + d5 - d_flange = 0.333 + 0.316 + 0.384 - 0.107 up.
+    np.testing.assert_allclose(forward_kinematics(panda, np.zeros(7)), [0.088, 0.0, 0.926], atol=1e-9)
+    q = np.random.default_rng(3).uniform(panda.q_lower, panda.q_upper, size=(5, 7))
+    positions = forward_kinematics(panda, q)
+    assert positions.shape == (5, 3) and np.all(np.isfinite(positions))
+    assert np.all(np.linalg.norm(positions - [0, 0, 0.333], axis=1) < 1.0)  # within the arm's reach
+
+
+def test_available_robots_all_load():
+    names = available_robots()
+    assert names[0] == "wam7" and "panda" in names
+    assert set(names) <= {"wam7", *EXAMPLE_ROBOT_DATA}
+    for name in names[1:]:
+        robot = load_robot(name)
+        assert robot.nq == robot.nv and robot.model.existFrame(robot.ee_frame)
+
+
+def test_unknown_robot_name_lists_the_accepted_names():
+    with pytest.raises(ValueError) as info:
+        load_robot("wam8")
+    message = str(info.value)
+    assert "'wam8'" in message and "'wam7'" in message and "'panda'" in message and ".urdf" in message
+
+
+def test_missing_urdf_file_is_named(tmp_path):
+    missing = tmp_path / "nowhere" / "robot.urdf"
+    with pytest.raises(ValueError, match="not found") as info:
+        load_robot(missing)
+    assert str(missing) in str(info.value)
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("<robot name='broken'><link name='a'>", "XML syntax error"),
+    ("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/>"
+     "<child link='ghost'/><axis xyz='0 0 1'/><limit lower='-1' upper='1' effort='1' velocity='1'/></joint>"
+     "</robot>", "ghost"),
+])
+def test_broken_urdf_names_the_file_and_the_parser_message(tmp_path, text, reason):
+    path = tmp_path / "broken.urdf"
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        load_robot(str(path))
+    message = str(info.value)
+    assert str(path) in message and reason in message
+
+
+def test_model_modules_do_not_import_rclpy():
+    code = ("import sys, dmp_learning.robot.model, dmp_learning.robot.simulator; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ),
+                            cwd=Path(__file__).resolve().parents[1], check=True)
+    assert result.stdout.strip() == "[]"
