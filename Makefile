@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+BENCH  := .venv-bench
 OUT    ?= output
 
 .PHONY: venv demo test bench clean
@@ -22,8 +23,16 @@ demo: venv
 test: venv
 	$(PY) -m pytest -q test
 
-bench: venv
-	$(PY) benchmarks/bench_dmp.py --out $(OUT)/bench
+# The libraries we compare against are installed only into a separate venv, never as our dependencies.
+$(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt
+	test -x $(BENCH)/bin/python || $(PYTHON) -m venv $(BENCH)
+	$(BENCH)/bin/python -m pip install --quiet 'setuptools<80' wheel
+	$(BENCH)/bin/python -m pip install --quiet --use-pep517 -e . -r benchmarks/requirements.txt
+	touch $(BENCH)/.installed
+
+bench: venv $(BENCH)/.installed
+	$(BENCH)/bin/python benchmarks/bench_dmp.py --out $(OUT)/bench
+	$(PY) benchmarks/bench_sim.py --out $(OUT)/bench
 
 clean:
-	rm -rf $(VENV) build install log $(OUT) *.egg-info
+	rm -rf $(VENV) $(BENCH) build install log $(OUT) *.egg-info

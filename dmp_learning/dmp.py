@@ -27,7 +27,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
+from scipy import linalg, signal
 from scipy.interpolate import CubicSpline
 
 from . import kernels
@@ -121,27 +121,29 @@ def _integrate_time_last(f, y0, goal, tau, dt, yd0, alpha_z, beta_z):
     e0 = np.broadcast_to(np.asarray(y0, dtype=float) - goal, f.shape[:-1])
     v0 = np.broadcast_to(0.0 if yd0 is None else np.asarray(yd0, dtype=float), f.shape[:-1])
     n = f.shape[-1]
-    # out[0] is the error e = y - g, out[1] its rate; both start from the given state.
-    out = np.empty((2,) + f.shape)
-    out[0, ..., 0], out[1, ..., 0] = e0, v0
-    col = (2,) + (1,) * (f.ndim - 1)          # broadcasts a 2-vector over the state axis of (2, ..., d)
-    if n > 1:
-        # One exact step of the hold-corrected state w = s - Gamma_2 f, s = (e, e').
-        w0 = np.stack([e0, v0]) - d_t.reshape(col) * f[..., 0]
-        w1 = np.einsum("ij,j...->i...", phi, w0) + b_t.reshape(col) * f[..., 0]
-        out[:, ..., 1] = w1 + d_t.reshape(col) * f[..., 1]
-    if n > 2:
-        # From the two exact samples on, the transfer function's recursion gives the rest; zi carries
-        # the samples 0 and 1 into lfilter's transposed direct form II state.
-        a1, a2 = den[1], den[2]
+    s0 = np.stack([e0, v0])                   # state (e, e') at sample 0, shape (2, ..., d)
+    if n == 1:
+        e, yd = s0[0][..., None].copy(), s0[1][..., None].copy()
+    else:
+        # One exact step of the hold-corrected state w = s - Gamma_2 f gives sample 1.
+        col = (2,) + (1,) * (f.ndim - 1)      # broadcasts a 2-vector over the state axis of (2, ..., d)
+        w0 = s0 - d_t.reshape(col) * f[..., 0]
+        s1 = np.einsum("ij,j...->i...", phi, w0) + b_t.reshape(col) * f[..., 0] + d_t.reshape(col) * f[..., 1]
+        # From there the transfer function's recursion gives every sample.  lfilter's transposed direct form
+        # II state zi is chosen so that its first two outputs are exactly samples 0 and 1.
+        outputs = []
         for row in range(2):
-            b0, b1, b2 = num[row]
-            y_1, y_2, u_1, u_2 = out[row, ..., 1], out[row, ..., 0], f[..., 1], f[..., 0]
-            zi = np.stack([b1 * u_1 - a1 * y_1 + b2 * u_2 - a2 * y_2, b2 * u_1 - a2 * y_1], axis=-1)
-            out[row, ..., 2:], _ = signal.lfilter(num[row], den, f[..., 2:], axis=-1, zi=zi)
-    e, yd = out[0], out[1]
-    ydd = (-alpha_z * beta_z * e - alpha_z * tau * yd + f) / tau**2
-    return e + goal[..., None], yd, ydd
+            b0, b1, _ = num[row]
+            y0_, y1_, u0, u1 = s0[row], s1[row], f[..., 0], f[..., 1]
+            zi = np.stack([y0_ - b0 * u0, y1_ - b0 * u1 - b1 * u0 + den[1] * y0_], axis=-1)
+            outputs.append(signal.lfilter(num[row], den, f, axis=-1, zi=zi)[0])
+        e, yd = outputs
+    # y'' from the transformation system itself, computed in place: (f - az bz e - az tau e') / tau^2
+    ydd = np.multiply(e, -alpha_z * beta_z / tau**2)
+    ydd += (-alpha_z / tau) * yd
+    ydd += f / tau**2
+    e += goal[..., None]                      # e is our own buffer: it becomes y
+    return e, yd, ydd
 
 
 @dataclass
@@ -276,7 +278,7 @@ class Dmp:
                   theta_e=np.zeros((y.shape[1], n_exc)), alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x,
                   overlap=overlap, joint_names=joint_names, metadata=dict(metadata or {}))
         target = dmp.forcing_target(y, yd, ydd)
-        dmp.theta = fit_weights(dmp.kernel_matrix(), target, ridge)
+        dmp.theta = fit_weights(dmp._kernels(None)[0], target, ridge)
         return dmp
 
     def forcing_target(self, y, yd, ydd, y0=None, goal=None):
@@ -289,31 +291,71 @@ class Dmp:
         """Forcing term ``Theta g(x) + Theta_e g_e(x)`` on the rollout grid, shape (..., n_steps, d)."""
         return np.swapaxes(self._forcing_time_last(theta, theta_e, tau), -1, -2)
 
-    def _forcing_time_last(self, theta, theta_e, tau):
+    def _weights(self, theta, theta_e):
+        """Validated ``(theta, theta_e)``: defaults, shapes (single or batch) and finiteness."""
         theta = self.theta if theta is None else np.asarray(theta, dtype=float)
-        if theta.shape[-2:] != self.theta.shape:
+        if theta.shape[-2:] != self.theta.shape or theta.ndim > 3:
             raise ValueError(f"theta must have shape {self.theta.shape} or (K, {self.n_dof}, {self.n_basis}), "
                              f"got {theta.shape}")
-        f = theta @ self._kernels(tau)[0].T
         if self.n_exc:
             theta_e = self.theta_e if theta_e is None else np.asarray(theta_e, dtype=float)
             if theta_e.shape[-2:] != self.theta_e.shape:
                 raise ValueError(f"theta_e must have shape {self.theta_e.shape} or (K, {self.n_dof}, "
                                  f"{self.n_exc}), got {theta_e.shape}")
-            f = f + theta_e @ self._kernels(tau)[1].T
         elif theta_e is not None and np.size(theta_e):
             raise ValueError("theta_e was given but this DMP has no excitation layer (n_exc = 0)")
+        else:
+            theta_e = None
+        for name, w in (("theta", theta), ("theta_e", theta_e)):
+            if w is not None and not np.all(np.isfinite(w)):
+                raise ValueError(f"{name} must be finite: NaN or infinite weights found")
+        return theta, theta_e
+
+    def _forcing_time_last(self, theta, theta_e, tau):
+        theta, theta_e = self._weights(theta, theta_e)
+        w, w_e = self._kernels(tau)
+        f = theta @ w.T
+        if theta_e is not None:
+            f = f + theta_e @ w_e.T
         return f
 
     def _kernels(self, tau):
         """(W, W_e) on the grid of ``tau``, cached: rollouts of one DMP reuse the same kernel matrices."""
+        return self._grid_cache(tau)["kernels"]
+
+    def _grid_cache(self, tau):
         key = self.tau if tau is None else float(tau)
-        cache = self.__dict__.setdefault("_kernel_cache", {})
+        cache = self.__dict__.setdefault("_cache", {})
         if key not in cache:
             if len(cache) > 8:
                 cache.clear()
-            cache[key] = (self.kernel_matrix(tau), self.excitation_matrix(tau))
+            cache[key] = {"kernels": (self.kernel_matrix(tau), self.excitation_matrix(tau))}
         return cache[key]
+
+    def _responses(self, tau):
+        """Exact responses of the transformation system, stacked so that a rollout is one matrix product.
+
+        The DMP is linear in its weights, in the initial state and in the goal, and every DoF shares the same
+        dynamics.  So ``[y | y' | y''] = [theta, theta_e, e0, yd0, goal] @ R`` with ``R`` of shape
+        (n_basis + n_exc + 3, 3 N): its rows are the integration (:func:`integrate`) of each kernel column as a
+        forcing term, the zero-forcing responses to a unit initial error and a unit initial velocity, and the
+        constant goal (which adds to y only).  ``R`` is computed once per time grid.
+        """
+        entry = self._grid_cache(tau)
+        if "responses" not in entry:
+            w, w_e = entry["kernels"]
+            tau_r = self.tau if tau is None else float(tau)
+            n = w.shape[0]
+
+            def run(f, e0=0.0, v0=None):        # (rows, N) forcing -> (rows, 3 N): y | y' | y''
+                return np.concatenate(_integrate_time_last(f, e0, 0.0, tau_r, self.dt, v0, self.alpha_z,
+                                                           self.beta_z), axis=-1)
+
+            goal_row = np.concatenate([np.ones(n), np.zeros(2 * n)])[None]
+            entry["responses"] = np.vstack([run(w.T), run(w_e.T) if w_e.size else np.zeros((0, 3 * n)),
+                                            run(np.zeros((2, n)), np.array([1.0, 0.0]), np.array([0.0, 1.0])),
+                                            goal_row])
+        return entry["responses"]
 
     def rollout(self, theta=None, theta_e=None, *, y0=None, goal=None, tau=None, yd0=None):
         """Positions, velocities and accelerations of the DMP, each (N, d), or (K, N, d) for a batch.
@@ -328,15 +370,25 @@ class Dmp:
             New start and goal (default: the demonstration's).
         tau : float, optional
             Time constant; the motion is replayed ``tau / self.tau`` times as long on the same ``dt``.
+        yd0 : ndarray (d,), optional
+            Initial velocity (default: at rest).
+
+        The result equals :func:`integrate` of :meth:`forcing` to rounding (see :meth:`_responses`).
         """
         y0 = self.y0 if y0 is None else finite_array(y0, "y0", shape=(self.n_dof,))
         goal = self.goal if goal is None else finite_array(goal, "goal", shape=(self.n_dof,))
-        tau_r = self.tau if tau is None else positive(tau, "tau")
-        f = self._forcing_time_last(theta, theta_e, tau)
-        if not np.all(np.isfinite(f)):
-            raise ValueError("theta must be finite: the forcing term has NaN or infinite values")
-        out = _integrate_time_last(f, y0, goal, tau_r, self.dt, yd0, self.alpha_z, self.beta_z)
-        return tuple(np.swapaxes(a, -1, -2) for a in out)
+        if tau is not None:
+            positive(tau, "tau")
+        yd0 = np.zeros(self.n_dof) if yd0 is None else finite_array(yd0, "yd0", shape=(self.n_dof,))
+        theta, theta_e = self._weights(theta, theta_e)
+        batch = theta.shape[:-2]
+        state = np.broadcast_to(np.stack([y0 - goal, yd0, goal], axis=-1), batch + (self.n_dof, 3))
+        parts = [theta] + ([np.broadcast_to(theta_e, batch + theta_e.shape[-2:])] if theta_e is not None else [])
+        if theta_e is None and self.n_exc:
+            parts.append(np.zeros(batch + (self.n_dof, self.n_exc)))
+        out = np.concatenate(parts + [state], axis=-1) @ self._responses(tau)      # (..., d, 3 N)
+        n = out.shape[-1] // 3
+        return tuple(np.swapaxes(out[..., i * n:(i + 1) * n], -1, -2) for i in range(3))
 
     def reproduction_error(self, t, y):
         """RMS error per joint between the fitted rollout and a demonstration (resampled onto the grid)."""
@@ -423,8 +475,22 @@ class Dmp:
 
 
 def fit_weights(W, target, ridge=0.0):
-    """Least-squares weights ``Theta`` (d, N_f) with ``W Theta^T ~ target`` (N, d), optional ridge."""
+    """Least-squares weights ``Theta`` (d, N_f) with ``W Theta^T ~ target`` (N, d), optional ridge.
+
+    Solves the normal equations ``(W^T W + ridge I) Theta^T = W^T target`` by Cholesky: ``W^T W`` is only
+    N_f x N_f, so memory stays O(N N_f).  If they are numerically singular (kernels far narrower than the
+    sampling, say), falls back to ``numpy.linalg.lstsq`` on the stacked system, which is slower but robust.
+    """
     n_f = W.shape[1]
+    gram = W.T @ W
+    gram[np.diag_indices(n_f)] += ridge
+    rhs = W.T @ target
+    try:
+        factor = linalg.cho_factor(gram, check_finite=False)
+        if np.linalg.cond(gram) < 1e12:
+            return linalg.cho_solve(factor, rhs, check_finite=False).T
+    except linalg.LinAlgError:
+        pass
     if ridge > 0:
         W = np.vstack([W, np.sqrt(ridge) * np.eye(n_f)])
         target = np.vstack([target, np.zeros((n_f, target.shape[1]))])

@@ -62,8 +62,14 @@ def kernel_centres_widths(n_basis, alpha_x=ALPHA_X, overlap=0.5):
 
 def gaussians(x, centres, widths):
     """Unnormalised Gaussians ``phi_i(x) = exp(-0.5 (x - c_i)^2 / d_i)``, shape ``x.shape + (n_basis,)``."""
-    x = np.asarray(x, dtype=float)[..., None]
-    return np.exp(-0.5 * (x - centres) ** 2 / widths)
+    a = np.asarray(x, dtype=float)[..., None] - centres          # one buffer, updated in place below
+    a *= a
+    a *= -0.5 / np.asarray(widths, dtype=float)
+    # Far from a centre the exponent reaches -1e4 and exp() would return denormals, which are slow to compute
+    # and slow every later product with W.  exp(-300) ~ 5e-131 is zero next to any other kernel, and products
+    # of two such values stay normal numbers (no denormals in W^T W either).
+    np.maximum(a, -300.0, out=a)
+    return np.exp(a, out=a)
 
 
 def _normalised(x, centres, widths):
@@ -71,13 +77,16 @@ def _normalised(x, centres, widths):
     # Exponent underflow far from every centre cannot happen with the overlap rule on x in (0, 1], but guard
     # against a sum of zero so that an unusual width never yields NaN.
     total = phi.sum(axis=-1, keepdims=True)
-    return phi / np.where(total > 0.0, total, 1.0)
+    phi /= np.where(total > 0.0, total, 1.0)
+    return phi
 
 
 def basis(x, centres, widths):
     """Normalised kernels times phase, Eq. 2: ``g_i(x) = phi_i(x) / sum_j phi_j(x) * x``."""
     x = np.asarray(x, dtype=float)
-    return _normalised(x, centres, widths) * x[..., None]
+    g = _normalised(x, centres, widths)
+    g *= x[..., None]
+    return g
 
 
 def excitation_basis(x, centres, widths):
@@ -87,7 +96,9 @@ def excitation_basis(x, centres, widths):
     jump in acceleration there.
     """
     x = np.asarray(x, dtype=float)
-    return _normalised(x, centres, widths) * (x * (1.0 - x) ** 2)[..., None]
+    g = _normalised(x, centres, widths)
+    g *= (x * (1.0 - x) ** 2)[..., None]
+    return g
 
 
 def kernel_matrix(x, centres, widths):

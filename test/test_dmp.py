@@ -64,7 +64,10 @@ def test_batch_rollout_equals_individual_rollouts(fitted):
     for k in range(4):
         single = dmp.rollout(thetas[k])
         for b, s in zip(batch, single):
-            assert np.array_equal(b[k], s)
+            # one matrix product either way; only BLAS's blocking may differ, so equal to rounding
+            assert np.allclose(b[k], s, rtol=0, atol=1e-12)
+        assert np.allclose(batch[0][k], integrate(dmp.forcing(thetas[k]), dmp.y0, dmp.goal, dmp.tau, dmp.dt)[0],
+                           rtol=0, atol=1e-10)
 
 
 def test_goal_change_converges_to_new_goal(fitted):
