@@ -47,6 +47,8 @@ setup(
     entry_points={
         "console_scripts": [
             "dmp-learning = dmp_learning.cli:main",
+            "sim = dmp_learning.nodes.sim:main",
+            "recorder = dmp_learning.nodes.recorder:main",
         ],
     },
 )

@@ -7,11 +7,20 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 EPILOG_BENCH = """examples:
   dmp-learning bench viapoint                          # the seed's settings, 10 reps, into output/viapoint
   dmp-learning bench viapoint --reps 3 --updates 50 --strategies standard,dual
   dmp-learning bench viapoint --exploration standard=100,dual=1000
   dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
+"""
+
+
+EPILOG_FIT = """examples:
+  dmp-learning fit demo_bag -o demo.yaml
+  dmp-learning fit demo_bag --n-basis 30 --coordination 4 -o demo.yaml
+  dmp-learning fit robot.mcap --topic /wam/joint_states --joints j1,j2,j3,j4,j5,j6,j7 -o demo.npz
 """
 
 
@@ -73,6 +82,21 @@ def build_parser():
                      help="first find each strategy's best initial exploration on a 1e0..1e5 grid")
     via.add_argument("--out", default="output/viapoint", help="output folder (default output/viapoint)")
     via.set_defaults(func=_cmd_viapoint)
+
+    fit = sub.add_parser("fit", help="fit a DMP to a demonstration recorded in a bag",
+                         epilog=EPILOG_FIT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3) or .mcap file with sensor_msgs/JointState")
+    fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
+    fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
+    fit.add_argument("--joints", default=None,
+                     help="comma-separated joints to fit (default: the recording's, else all in the messages)")
+    fit.add_argument("--n-basis", type=_positive_int, default=30, help="kernels per joint (default 30)")
+    fit.add_argument("--rate", type=float, default=None, help="resampling rate in Hz (default: the recording's)")
+    fit.add_argument("--still-threshold", type=float, default=0.02,
+                     help="rad/s below which the start and end are trimmed as still (default 0.02)")
+    fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
+                     help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
+    fit.set_defaults(func=_cmd_fit)
     return parser
 
 
@@ -86,6 +110,46 @@ def _cmd_viapoint(args):
         settings.n_basis = args.n_basis
     viapoint.main(settings, args.out, do_sweep=args.sweep)
     print(f"\nwrote {args.out}/viapoint.csv, viapoint.png, viapoint.md")
+    return 0
+
+
+def _cmd_fit(args):
+    from pathlib import Path
+
+    from .bags.reader import Bag, joint_states
+    from .bags.types import RECORDING_INFO
+    from .coordination import pca, reconstruction_error
+    from .demonstration import fit_recording
+
+    out = Path(args.output)
+    if out.suffix not in (".yaml", ".yml", ".npz"):
+        raise ValueError(f"--output must end in .yaml, .yml or .npz, got {out.name!r}")
+    bag = Bag(args.bag)
+    joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
+    meta = {"source": str(bag.path)}
+    info_topics = [t for t, m in bag.types.items() if m == RECORDING_INFO]
+    if info_topics:
+        info = next(msg for *_, msg in bag.messages(info_topics[:1]))
+        meta.update(robot=str(info.robot), topic=str(info.topic))
+        joints = joints or [str(j) for j in info.joint_names] or None
+    t, names, q, _, _ = joint_states(bag, args.topic, joints)
+    for warning in bag.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    report = fit_recording(t, q, n_basis=args.n_basis, rate=args.rate, still_threshold=args.still_threshold,
+                           joint_names=names, metadata=meta)
+    print(report.text())
+    if args.coordination:
+        if args.coordination > len(names):
+            raise ValueError(f"--coordination must be at most the number of joints ({len(names)}), "
+                             f"got {args.coordination}")
+        forcing = report.dmp.forcing().T
+        k_co, sigma = pca(forcing, args.coordination)
+        kept = 1.0 - reconstruction_error(forcing, k_co) / max(float(np.sum(sigma**2)), 1e-300)
+        report.dmp.metadata["k_co"] = k_co.tolist()
+        print(f"coordination matrix r = {args.coordination}: keeps {100 * kept:.2f} % of the forcing term's "
+              f"variance (singular values {', '.join(f'{s:.3g}' for s in sigma)})")
+    report.dmp.save(out)
+    print(f"wrote {out}")
     return 0
 
 

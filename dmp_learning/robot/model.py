@@ -252,6 +252,25 @@ def forward_kinematics(robot, q):
     return frame_position(robot, q, robot.ee_frame)
 
 
+def inverse_dynamics(robot, q, qd, qdd):
+    """Joint torques ``M(q) qdd + h(q, qd)`` (Pinocchio's rnea) for every sample of a trajectory.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    q, qd, qdd : array_like, shape (N, nv)
+
+    Returns
+    -------
+    ndarray, shape (N, nv)
+    """
+    q = finite_array(q, "q", shape=(None, robot.nv))
+    qd = finite_array(qd, "qd", shape=q.shape)
+    qdd = finite_array(qdd, "qdd", shape=q.shape)
+    data = robot.model.createData()
+    return np.array([pin.rnea(robot.model, data, a, b, c) for a, b, c in zip(q, qd, qdd)])
+
+
 # --------------------------------------------------------------------------------------------------- helpers
 
 

@@ -1,0 +1,68 @@
+"""Turning a recorded joint trajectory into a DMP: resampling, trimming still ends, fitting (ROS-free).
+
+Steps of :func:`fit_recording`:
+
+1. Resample the recorded positions onto a uniform grid at ``rate`` Hz (default: the recording's median rate,
+   rounded) by linear interpolation: recorders deliver jittery stamps and a DMP rollout needs a fixed step.
+2. Trim the still ends: drop the leading and trailing samples where every joint moves slower than
+   ``still_threshold`` rad/s (speed estimated with the same Savitzky-Golay differentiator as the fit, so sensor
+   noise does not count as motion).  A person starts and stops a kinesthetic demonstration by holding still.
+3. Fit the DMP (Eq. 3) with derivatives from the differentiator, report the reproduction RMS error per joint.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dmp import Dmp, differentiate
+from .validation import finite_array, increasing_times, positive
+
+
+@dataclass
+class FitReport:
+    dmp: Dmp
+    rms: np.ndarray           # reproduction RMS error per joint (rad), on the trimmed, resampled demonstration
+    t: np.ndarray             # the trimmed, uniform times used for the fit (from 0)
+    q: np.ndarray
+    trimmed: tuple            # seconds removed at (start, end)
+
+    def text(self):
+        lines = [f"fitted {self.dmp.n_dof} joints x {self.dmp.n_basis} kernels on {self.t.size} samples "
+                 f"({self.dmp.duration:.2f} s at {1 / self.dmp.dt:.0f} Hz; trimmed {self.trimmed[0]:.2f} s at "
+                 f"the start and {self.trimmed[1]:.2f} s at the end)", "reproduction RMS error per joint:"]
+        lines += [f"  {name:>12}: {err:.3e} rad" for name, err in zip(self.dmp.joint_names, self.rms)]
+        return "\n".join(lines)
+
+
+def resample(t, q, rate=None):
+    """Linear resampling of (t, q) onto a uniform grid at ``rate`` Hz from ``t[0]``."""
+    t = increasing_times(t, "t")
+    q = finite_array(q, "q", shape=(t.size, None))
+    if rate is None:
+        rate = float(np.round(1.0 / np.median(np.diff(t))))
+    rate = positive(rate, "rate")
+    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1) / rate
+    return grid - t[0], np.stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])], axis=1)
+
+
+def trim_still(t, q, still_threshold=0.02, window=None):
+    """Indices ``(first, last)`` of the moving part: outside them every joint is slower than the threshold."""
+    qd, _ = differentiate(q, t[1] - t[0], window)
+    moving = np.flatnonzero(np.max(np.abs(qd), axis=1) > still_threshold)
+    if moving.size == 0:
+        raise ValueError(f"q never moves faster than still_threshold = {still_threshold} rad/s: nothing to fit")
+    return int(moving[0]), int(moving[-1])
+
+
+def fit_recording(t, q, n_basis=30, rate=None, still_threshold=0.02, joint_names=None, metadata=None, **fit_kw):
+    """Resample, trim and fit a recorded trajectory; returns a :class:`FitReport`."""
+    t_u, q_u = resample(t, q, rate)
+    first, last = trim_still(t_u, q_u, still_threshold)
+    if last - first + 1 < max(n_basis, 5):
+        raise ValueError(f"the moving part of the recording has {last - first + 1} samples, fewer than "
+                         f"n_basis = {n_basis}")
+    t_fit, q_fit = t_u[first:last + 1] - t_u[first], q_u[first:last + 1]
+    dmp = Dmp.fit(t_fit, q_fit, n_basis=n_basis, joint_names=joint_names, metadata=metadata, **fit_kw)
+    return FitReport(dmp=dmp, rms=dmp.reproduction_error(t_fit, q_fit), t=t_fit, q=q_fit,
+                     trimmed=(t_u[first], t_u[-1] - t_u[last]))

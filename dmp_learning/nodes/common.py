@@ -1,0 +1,84 @@
+"""What every dmp_learning node shares: start-up, parameters, a clean stop on SIGINT/SIGTERM.
+
+Discovery is limited to this machine unless the user says otherwise: ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+defaults to ``LOCALHOST`` for our processes.  To reach a robot on the network, export
+``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (or set ``ROS_STATIC_PEERS``) before starting the nodes.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+DISCOVERY_DEFAULT = "LOCALHOST"
+
+
+class ParameterError(ValueError):
+    """An invalid node parameter; the message names it and the expected form."""
+
+
+def node_main(node_class, args=None):
+    """Run ``node_class()`` until it finishes or the process gets SIGINT/SIGTERM; return the exit code.
+
+    The node may set ``self.done = True`` (and ``self.exit_code``) to stop; ``node.close()`` runs in every case
+    before the context is shut down, so files are always closed.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_DEFAULT)
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        node = node_class()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+        code = getattr(node, "exit_code", 0)
+    except ParameterError as exc:
+        print(f"[{node_class.__name__}] invalid parameter: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = getattr(node, "exit_code", 0) if node is not None else 0
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def declare(node, name, default, description="", check=None):
+    """Declare a parameter and return its value, validated by ``check(value)`` -> value or ParameterError."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    value = node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+    if check is not None:
+        try:
+            value = check(value)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"{name}: {exc}") from exc
+    return value
+
+
+def positive(value):
+    if not float(value) > 0:
+        raise ValueError(f"expected a positive number, got {value!r}")
+    return float(value)
+
+
+def non_negative(value):
+    if not float(value) >= 0:
+        raise ValueError(f"expected a number >= 0, got {value!r}")
+    return float(value)
+
+
+def one_of(*options):
+    def check(value):
+        if value not in options:
+            raise ValueError(f"expected one of {', '.join(options)}, got {value!r}")
+        return value
+    return check

@@ -1,0 +1,135 @@
+"""How bulk arrays travel between the nodes on standard ``std_msgs/Float64MultiArray`` messages (ROS-free).
+
+A whole trajectory crosses processes as one flat array (about 10x cheaper here than one message object per
+point).  The two dimensions of the ``layout`` carry the metadata as ``key=value`` words in their labels::
+
+    dim[0]  label "kind=<kind> id=<request id> [status=<ok|...>] [worker=<ns>] [more=...]"  size N rows
+    dim[1]  label "columns=<c1>,<c2>,... joints=<j1>,<j2>,..."                              size C columns
+
+``data`` holds N x C doubles, row-major.  Column groups are named ``t`` (one column) or ``q``, ``qd``, ``qdd``,
+``effort``, ``theta``, ... (one column per joint each).  Values must not contain spaces; ``detail`` text is
+percent-encoded.  Kinds used by the package:
+
+``trajectory_request``  generator -> simulator: columns t,q,qd,qdd (the reference to execute)
+``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured)
+``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major)
+``rollout_result``      generator -> learner: the trajectory_result, or status=refused with a detail
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from urllib.parse import quote, unquote
+
+import numpy as np
+
+GROUP_WIDTH_ONE = ("t",)
+
+
+@dataclass
+class Packet:
+    kind: str
+    id: str
+    columns: list                     # column group names, in order
+    joints: list
+    data: np.ndarray                  # (N, C)
+    meta: dict = field(default_factory=dict)
+
+    def group(self, name):
+        """The columns of one group: (N,) for ``t``, (N, width) otherwise."""
+        start = 0
+        for col, width in zip(self.columns, self.widths):
+            if col == name:
+                block = self.data[:, start:start + width]
+                return block[:, 0] if col in GROUP_WIDTH_ONE else block
+            start += width
+        raise ValueError(f"packet {self.kind} {self.id} has no column group {name!r}; it has {self.columns}")
+
+    @property
+    def widths(self):
+        if "widths" in self.meta:
+            return [int(w) for w in self.meta["widths"].split(",")]
+        return [1 if c in GROUP_WIDTH_ONE else len(self.joints) for c in self.columns]
+
+
+def pack(kind, request_id, groups, joints, **meta):
+    """Build (labels, sizes, flat data) from ordered ``groups`` {name: array (N,) or (N, w)}.
+
+    Returns a dict with ``dim0``, ``dim1`` (label, size, stride triples) and ``data`` (1-D float64 array).
+    """
+    blocks, names, widths = [], [], []
+    n = None
+    for name, arr in groups.items():
+        arr = np.asarray(arr, dtype=float)
+        arr = arr[:, None] if arr.ndim == 1 else arr
+        if n is None:
+            n = arr.shape[0]
+        elif arr.shape[0] != n:
+            raise ValueError(f"column group {name!r} has {arr.shape[0]} rows, expected {n}")
+        blocks.append(arr)
+        names.append(name)
+        widths.append(arr.shape[1])
+    data = np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((0, 0))
+    n = 0 if n is None else n
+    if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
+        meta["widths"] = ",".join(str(w) for w in widths)
+    words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
+    c = data.shape[1] if data.ndim == 2 else 0
+    return {"dim0": (" ".join(words), n, n * c), "dim1": (f"columns={','.join(names)} joints={','.join(joints)}", c, c),
+            "data": data.reshape(-1)}
+
+
+def unpack(dim0_label, dim0_size, dim1_label, dim1_size, data):
+    """Inverse of :func:`pack`; raises ValueError naming what is malformed."""
+    head, cols = _words(dim0_label), _words(dim1_label)
+    for key, words in (("kind", head), ("id", head), ("columns", cols)):
+        if key not in words:
+            raise ValueError(f"layout label lacks {key}=...: {dim0_label!r} / {dim1_label!r}")
+    data = np.asarray(data, dtype=float)
+    n, c = int(dim0_size), int(dim1_size)
+    if data.size != n * c:
+        raise ValueError(f"data has {data.size} values but the layout says {n} x {c}")
+    columns = [x for x in cols["columns"].split(",") if x]
+    joints = [x for x in cols.get("joints", "").split(",") if x]
+    meta = {k: _dec(v) for k, v in head.items() if k not in ("kind", "id")}
+    pkt = Packet(head["kind"], head["id"], columns, joints, data.reshape(n, c), meta)
+    if sum(pkt.widths) != c:
+        raise ValueError(f"columns {columns} with {len(joints)} joints make {sum(pkt.widths)} values per row, "
+                         f"the layout says {c}")
+    return pkt
+
+
+def _words(label):
+    out = {}
+    for word in label.split():
+        key, sep, value = word.partition("=")
+        if sep:
+            out[key] = value
+    return out
+
+
+def _enc(value):
+    return quote(str(value), safe=",:/._-")
+
+
+def _dec(value):
+    return unquote(value)
+
+
+# --------------------------------------------------------------------------------------------- ROS adapters
+def to_msg(packet_dict):
+    """A ``std_msgs/Float64MultiArray`` from :func:`pack`'s output (imports std_msgs lazily)."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=l, size=int(s), stride=int(st))
+                      for l, s, st in (packet_dict["dim0"], packet_dict["dim1"])]
+    msg.data = packet_dict["data"]
+    return msg
+
+
+def from_msg(msg):
+    """:class:`Packet` from a received ``Float64MultiArray``."""
+    if len(msg.layout.dim) != 2:
+        raise ValueError(f"expected a 2-dimensional layout, got {len(msg.layout.dim)} dimensions")
+    d0, d1 = msg.layout.dim
+    return unpack(d0.label, d0.size, d1.label, d1.size, np.asarray(msg.data))

@@ -1,0 +1,136 @@
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmp_learning.bags import types
+from dmp_learning.bags.reader import Bag, joint_states
+from dmp_learning.bags.writer import BagWriter
+
+
+def joint_state(i, names=("a", "b"), nan=False):
+    store = types.typestore()
+    header = store.types["std_msgs/msg/Header"](stamp=types.time_msg(i * 10_000_000), frame_id="")
+    pos = np.array([0.01 * i, -0.02 * i])
+    if nan:
+        pos[0] = np.nan
+    return types.make(types.JOINT_STATE, header=header, name=list(names), position=pos, velocity=np.zeros(2),
+                      effort=np.zeros(0))
+
+
+def rollout_msg(update, index):
+    return types.make(types.ROLLOUT, stamp=update * 10**9 + index, update=update, index=index, strategy="dual",
+                      r=3, status="ok", detail="", worker="/w1", n_dof=2, n_steps=3, parameters=np.ones(6),
+                      noise=np.full(6, 0.5), theta=np.arange(8.0), theta_e=np.zeros(4), t=np.arange(3.0),
+                      q=np.arange(6.0), qd=np.zeros(6), qdd=np.zeros(6), effort=np.zeros(6),
+                      cost=np.array([1.0, 2.0, 3.0]), total_cost=6.0)
+
+
+def write_sample_bag(path, n=50):
+    with BagWriter(path) as w:
+        for i in range(n):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+        for k in range(3):
+            w.write("/rollouts", types.ROLLOUT, rollout_msg(1, k), 10**9 + k)
+    return path
+
+
+def test_round_trip_with_rosbags_and_mcap(tmp_path):
+    bag_path = write_sample_bag(tmp_path / "bag")
+    bag = Bag(bag_path)
+    assert bag.counts == {"/joint_states": 50, "/rollouts": 3} and not bag.warnings
+    assert bag.types["/rollouts"] == "dmp_learning/msg/Rollout"
+    rolls = [m for _, _, _, m in bag.messages(["/rollouts"])]
+    assert [r.index for r in rolls] == [0, 1, 2] and np.array_equal(rolls[0].theta, np.arange(8.0))
+    t, names, q, qd, eff = joint_states(bag)
+    assert names == ["a", "b"] and q.shape == (50, 2) and np.allclose(t[1] - t[0], 0.01)
+    assert eff is None and np.allclose(q[:, 0], 0.01 * np.arange(50))
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(next(bag_path.glob("*.mcap")), "rb") as fh:
+        decoded = [(c.topic, m) for _, c, _, m in
+                   make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert sum(1 for t, _ in decoded if t == "/joint_states") == 50
+    roll = next(m for t, m in decoded if t == "/rollouts")
+    assert roll.strategy == "dual" and list(roll.cost) == [1.0, 2.0, 3.0]
+
+
+def test_custom_types_hash_like_rosidl():
+    # rosbags computes the RIHS01 hash from the definition; a changed .msg would change it
+    store = types.typestore()
+    assert store.hash_rihs01(types.ROLLOUT).startswith("RIHS01_")
+    assert store.hash_rihs01(types.ROLLOUT) != store.hash_rihs01(types.UPDATE)
+
+
+def test_existing_path_is_refused_and_untouched(tmp_path):
+    bag_path = write_sample_bag(tmp_path / "bag")
+    before = sorted((p.name, p.stat().st_size) for p in bag_path.iterdir())
+    with pytest.raises(ValueError, match="already exists"):
+        BagWriter(bag_path)
+    assert sorted((p.name, p.stat().st_size) for p in bag_path.iterdir()) == before
+
+
+def test_unfinished_bag_reads_up_to_last_flush(tmp_path):
+    bag_path = tmp_path / "killed"
+    w = BagWriter(bag_path, flush_period=1e9)
+    for i in range(30):
+        w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+    w.flush()                                     # the crash-safety point
+    for i in range(30, 40):
+        w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+    # simulate SIGKILL: the writer is never closed, so no metadata.yaml and no MCAP summary
+    w._writer.storage.bio.flush()
+    copy = tmp_path / "copy"
+    shutil.copytree(bag_path, copy)
+    assert not (copy / "metadata.yaml").exists()
+    bag = Bag(copy)
+    assert bag.counts["/joint_states"] == 30
+    assert any("no metadata.yaml" in w for w in bag.warnings)
+    _, _, q, _, _ = joint_states(bag)
+    assert np.allclose(q[:, 0], 0.01 * np.arange(30))
+
+
+def test_truncated_mcap_file_reads_complete_chunks(tmp_path):
+    bag_path = tmp_path / "bag"
+    with BagWriter(bag_path, flush_period=1e9) as w:
+        for i in range(60):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+            if i % 20 == 19:
+                w.flush()
+    mcap = next(bag_path.glob("*.mcap"))
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.8)])   # loses the end of the last chunk and the summary
+    bag = Bag(cut)
+    assert bag.counts["/joint_states"] == 40
+    assert any("truncated" in w for w in bag.warnings)
+
+
+def test_bag_written_by_rosbags_own_writer_sqlite3(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    store = types.typestore()
+    path = tmp_path / "foreign"
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/robot/joint_states", types.JOINT_STATE, typestore=store)
+        for i in range(20):
+            w.write(conn, i * 10_000_000, store.serialize_cdr(joint_state(i, names=("j1", "j2")), types.JOINT_STATE))
+    bag = Bag(path)
+    t, names, q, _, _ = joint_states(bag, joints=["j2", "j1"])
+    assert names == ["j2", "j1"] and np.allclose(q[:, 1], 0.01 * np.arange(20))
+
+
+def test_not_a_bag_and_unknown_topic(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="is not a bag"):
+        Bag(tmp_path / "empty")
+    bag = Bag(write_sample_bag(tmp_path / "bag"))
+    with pytest.raises(ValueError, match="not in"):
+        list(bag.messages(["/nope"]))
+    with pytest.raises(ValueError, match="is not sensor_msgs/msg/JointState"):
+        joint_states(bag, "/rollouts")
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "metadata.yaml").write_text("not: a bag\n")
+    with pytest.raises(ValueError, match="not a readable rosbag2 bag"):
+        Bag(tmp_path / "junk")
