@@ -92,8 +92,10 @@ def build_parser():
                      help="comma-separated joints to fit (default: the recording's, else all in the messages)")
     fit.add_argument("--n-basis", type=_positive_int, default=30, help="kernels per joint (default 30)")
     fit.add_argument("--rate", type=float, default=None, help="resampling rate in Hz (default: the recording's)")
-    fit.add_argument("--still-threshold", type=float, default=0.02,
-                     help="rad/s below which the start and end are trimmed as still (default 0.02)")
+    fit.add_argument("--still-threshold", type=float, default=0.005,
+                     help="rad/s below which the start and end are trimmed as still (default 0.005)")
+    fit.add_argument("--smoothing", type=float, default=0.5,
+                     help="s of the Savitzky-Golay window used to differentiate the recording (default 0.5)")
     fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
                      help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
     fit.set_defaults(func=_cmd_fit)
@@ -136,7 +138,7 @@ def _cmd_fit(args):
     for warning in bag.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     report = fit_recording(t, q, n_basis=args.n_basis, rate=args.rate, still_threshold=args.still_threshold,
-                           joint_names=names, metadata=meta)
+                           smoothing=args.smoothing, joint_names=names, metadata=meta)
     print(report.text())
     if args.coordination:
         if args.coordination > len(names):

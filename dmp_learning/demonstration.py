@@ -8,6 +8,14 @@ Steps of :func:`fit_recording`:
    ``still_threshold`` rad/s (speed estimated with the same Savitzky-Golay differentiator as the fit, so sensor
    noise does not count as motion).  A person starts and stops a kinesthetic demonstration by holding still.
 3. Fit the DMP (Eq. 3) with derivatives from the differentiator, report the reproduction RMS error per joint.
+
+Smoothing
+    Recorded joint states carry sensor noise, and Eq. 3 multiplies the demonstrated acceleration by
+    ``tau^2`` (about 400 for a 20 s movement).  A cubic Savitzky-Golay second derivative over ``W`` samples
+    amplifies white noise of standard deviation ``s`` to roughly ``s / (W^2.5 dt^2)``: with 2e-4 rad of noise at
+    500 Hz that is ~16 rad/s^2 for a 0.05 s window but ~0.05 rad/s^2 for 0.5 s.  Recordings are therefore
+    differentiated over ``smoothing = 0.5`` s by default, both for trimming and for the fit; a cleaner or
+    faster recording can use less.
 """
 from __future__ import annotations
 
@@ -46,7 +54,12 @@ def resample(t, q, rate=None):
     return grid - t[0], np.stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])], axis=1)
 
 
-def trim_still(t, q, still_threshold=0.02, window=None):
+def smoothing_window(smoothing, dt):
+    """Odd number of samples covering ``smoothing`` seconds (at least 5)."""
+    return max(int(round(positive(smoothing, "smoothing") / dt)) | 1, 5)
+
+
+def trim_still(t, q, still_threshold=0.005, window=None):
     """Indices ``(first, last)`` of the moving part: outside them every joint is slower than the threshold."""
     qd, _ = differentiate(q, t[1] - t[0], window)
     moving = np.flatnonzero(np.max(np.abs(qd), axis=1) > still_threshold)
@@ -55,14 +68,17 @@ def trim_still(t, q, still_threshold=0.02, window=None):
     return int(moving[0]), int(moving[-1])
 
 
-def fit_recording(t, q, n_basis=30, rate=None, still_threshold=0.02, joint_names=None, metadata=None, **fit_kw):
+def fit_recording(t, q, n_basis=30, rate=None, still_threshold=0.005, smoothing=0.5, joint_names=None,
+                  metadata=None, **fit_kw):
     """Resample, trim and fit a recorded trajectory; returns a :class:`FitReport`."""
     t_u, q_u = resample(t, q, rate)
-    first, last = trim_still(t_u, q_u, still_threshold)
+    window = smoothing_window(smoothing, t_u[1] - t_u[0])
+    first, last = trim_still(t_u, q_u, still_threshold, window)
     if last - first + 1 < max(n_basis, 5):
         raise ValueError(f"the moving part of the recording has {last - first + 1} samples, fewer than "
                          f"n_basis = {n_basis}")
     t_fit, q_fit = t_u[first:last + 1] - t_u[first], q_u[first:last + 1]
+    fit_kw.setdefault("savgol_window", window)
     dmp = Dmp.fit(t_fit, q_fit, n_basis=n_basis, joint_names=joint_names, metadata=metadata, **fit_kw)
     return FitReport(dmp=dmp, rms=dmp.reproduction_error(t_fit, q_fit), t=t_fit, q=q_fit,
                      trimmed=(t_u[first], t_u[-1] - t_u[last]))

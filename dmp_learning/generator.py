@@ -1,0 +1,69 @@
+"""From DMP weights to a checked joint reference: what the ``generator`` node does for each rollout (ROS-free).
+
+The same object serves the node and the in-process benchmarks, so both go through one safety gate.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import safety
+from .dmp import Dmp
+
+
+@dataclass
+class Reference:
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+class ReferenceGenerator:
+    """Turns weight sets into references for one robot, refusing any that would leave its limits.
+
+    Parameters
+    ----------
+    dmp : Dmp
+        The movement; its joint names must be the robot's (in order).
+    limits : safety.Limits
+    """
+
+    def __init__(self, dmp: Dmp, limits: safety.Limits):
+        if tuple(dmp.joint_names) != tuple(limits.joint_names):
+            raise ValueError(f"model joints {list(dmp.joint_names)} do not match the robot's "
+                             f"{list(limits.joint_names)}: the model was made for another robot")
+        self.dmp = dmp
+        self.limits = limits
+        self.refused = 0
+
+    def reference(self, theta, theta_e=None):
+        """The reference of one weight set; raises :class:`safety.Refused` if unsafe or malformed."""
+        theta = np.asarray(theta, dtype=float)
+        expected = self.dmp.n_dof * self.dmp.n_basis
+        if theta.size != expected:
+            self.refused += 1
+            raise safety.Refused(f"theta has {theta.size} values, expected {expected} "
+                                 f"({self.dmp.n_dof} joints x {self.dmp.n_basis} kernels)")
+        theta = theta.reshape(self.dmp.theta.shape)
+        if theta_e is not None and np.size(theta_e):
+            theta_e = np.asarray(theta_e, dtype=float)
+            if theta_e.size != self.dmp.theta_e.size or not self.dmp.n_exc:
+                self.refused += 1
+                raise safety.Refused(f"theta_e has {theta_e.size} values, expected {self.dmp.theta_e.size}")
+            theta_e = theta_e.reshape(self.dmp.theta_e.shape)
+        else:
+            theta_e = None
+        if not np.all(np.isfinite(theta)) or (theta_e is not None and not np.all(np.isfinite(theta_e))):
+            self.refused += 1
+            raise safety.Refused("weights contain NaN or infinite values")
+        with np.errstate(over="ignore", invalid="ignore"):
+            q, qd, qdd = self.dmp.rollout(theta, theta_e)
+        t = self.dmp.times()
+        try:
+            safety.check(t, q, qd, qdd, self.limits)
+        except safety.Refused:
+            self.refused += 1
+            raise
+        return Reference(t, q, qd, qdd)

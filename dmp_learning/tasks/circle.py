@@ -1,0 +1,431 @@
+"""The WAM circle-tracking task of Sec. IV-B: fit a circle to a demonstrated wrist path, cost rollouts against it.
+
+The seed teaches a 7-DoF WAM to move its wrist around a circle by hand ("very inaccurate"), fits "the best
+circle" to that motion and learns with PI2 on "a point-to-point deviation from that circle, plus an
+acceleration-penalizing term".  This module supplies the three pieces; it is ROS-free.
+
+Circle fit (:func:`fit_circle`)
+    1. Plane: the centroid of the points and the SVD of the centred points; the normal is the right singular
+       vector of the smallest singular value (the total-least-squares plane: it minimises the sum of squared
+       point-to-plane distances).
+    2. The points are projected onto the plane and written in an orthonormal in-plane basis.
+    3. Algebraic (Kasa) fit in 2-D: ``x^2 + y^2 = 2 a x + 2 b y + c`` by linear least squares gives the centre
+       ``(a, b)`` and radius ``sqrt(c + a^2 + b^2)``.  It is biased towards small radii for partial arcs and
+       noisy data, so it only starts
+    4. the geometric fit: ``scipy.optimize.least_squares`` (analytic Jacobian) minimises the sum of squared
+       in-plane point-to-circle distances ``sum (|p_i - centre| - R)^2`` over the centre and radius.
+    Conventions: the normal is oriented so that the points run counterclockwise about it (positive signed
+    area), ``u`` points from the centre towards the first point and ``v = normal x u``; the angle of a point
+    is ``atan2((p - c).v, (p - c).u)``, so the first point has angle 0 and angles grow along the path.
+
+Tracking cost: time-indexed targets (``mode="time"``, default) rather than the nearest circle point
+    Target ``i`` is ``circle.point(phi_i)`` where ``phi_i`` is the demonstration's own unwrapped angle about
+    the fitted circle at step ``i``, smoothed with a Savitzky-Golay filter (cubic, ``smoothing`` s window) so
+    that sensor noise does not become part of the target.  This keeps the demonstrated timing and penalises
+    only the geometric error of the demonstration (radial and out-of-plane wobble).  The alternative,
+    ``mode="nearest"`` (squared distance to the nearest point of the circle), is also available but has a
+    degenerate optimum: standing still anywhere on the circle costs nothing, and any partial arc is as good
+    as the full loop, so PI2 would be rewarded for shrinking the motion (the acceleration term pushes that
+    way too).
+
+Immediate cost per timestep (:meth:`CircleTask.costs`)::
+
+    J_i = track_weight * |p(q_i) - target_i|^2  +  accel_weight * sum_j qdd_ij^2
+
+with ``p`` the wrist-centre position (m) from forward kinematics and ``qdd`` in rad/s^2.  Units and scales:
+
+* ``track_weight = 1e4`` m^-2 (default): the tracking term is the squared error in cm^2.  The built-in
+  demonstration (:func:`~dmp_learning.robot.teach.circle_demonstration`, seed 0) deviates from its own
+  time-indexed targets by 1.4 mm RMS, i.e. 0.02 cm^2 per step (225 summed over its 11001 steps at 500 Hz).
+* ``accel_weight`` in s^4/rad^2.  The same demonstration's joint accelerations (Savitzky-Golay over 0.5 s, which
+  removes the sensor noise and matches the noise-free value) sum to 14 (rad/s^2)^2 over the steps, about
+  1.3e-3 per step.  :meth:`CircleTask.from_demonstration` by default *calibrates* the weight so that the
+  acceleration term is ``accel_share = 0.2`` of the demonstration's total cost (the tracking term dominates,
+  the smoothness term still matters); on the built-in demonstration this gives 3.98, the value of
+  :data:`ACCEL_WEIGHT` = 4 used when a task is built directly.  Other seeds give 4-17 (their tracking error
+  differs); pass ``accel_weight`` to fix it instead.
+* Costs are not normalised by the number of steps (as in the via-point task, Eq. 12), so they scale with the
+  sample rate; PI2 only compares rollouts, so this does not matter for learning.
+
+Time grid
+    A task is built for a fixed number of steps ``N``: the grid of the DMP being learned, i.e. the
+    demonstration resampled uniformly at its rate and trimmed of its still ends exactly as
+    :func:`~dmp_learning.demonstration.fit_recording` does (optionally resampled again to ``n_steps``
+    samples).  :meth:`CircleTask.costs` requires trajectories with exactly ``N`` steps and raises
+    ``ValueError`` otherwise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy import optimize, signal
+
+from ..robot.model import forward_kinematics
+from ..validation import choice, finite_array, positive
+
+#: Default weight of the tracking term (m^-2): the squared wrist error counts in cm^2.
+TRACK_WEIGHT = 1e4
+#: Default weight of the acceleration term (s^4 / rad^2); see the module docstring.
+ACCEL_WEIGHT = 4.0
+#: Default share of the acceleration term in the demonstration's cost, for :meth:`CircleTask.from_demonstration`.
+ACCEL_SHARE = 0.2
+MODES = ("time", "nearest")
+
+
+@dataclass(frozen=True, eq=False)
+class Circle:
+    """A circle in 3-D: ``centre + radius (cos a u + sin a v)``.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (3,)
+    normal : ndarray, shape (3,)
+        Unit normal of the circle's plane, ``normal = u x v``.
+    radius : float
+    u, v : ndarray, shape (3,)
+        Orthonormal basis of the plane; angle 0 is along ``u``, angle pi/2 along ``v``.
+    """
+
+    centre: np.ndarray
+    normal: np.ndarray
+    radius: float
+    u: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self):
+        for name in ("centre", "normal", "u", "v"):
+            arr = finite_array(getattr(self, name), name, shape=(3,)).copy()
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "radius", positive(self.radius, "radius"))
+        gram = np.array([self.u, self.v, self.normal]) @ np.array([self.u, self.v, self.normal]).T
+        if not np.allclose(gram, np.eye(3), atol=1e-9) or not np.allclose(np.cross(self.u, self.v), self.normal,
+                                                                         atol=1e-9):
+            raise ValueError("u, v and normal must form a right-handed orthonormal basis (normal = u x v)")
+
+    def point(self, angle):
+        """Points of the circle at ``angle`` (rad, any shape) -> shape ``angle.shape + (3,)``."""
+        a = np.asarray(angle, dtype=float)[..., None]
+        return self.centre + self.radius * (np.cos(a) * self.u + np.sin(a) * self.v)
+
+    def angle_of(self, points):
+        """Angle (rad, in (-pi, pi]) of the projection of ``points`` (..., 3) onto the plane, about the centre."""
+        d = np.asarray(points, dtype=float) - self.centre
+        return np.arctan2(d @ self.v, d @ self.u)
+
+    def nearest(self, points):
+        """Nearest points of the circle to ``points`` (..., 3) (undefined on the axis: angle 0 is used there)."""
+        return self.point(self.angle_of(points))
+
+    def distance(self, points):
+        """Distance (m) of ``points`` (..., 3) from the circle: ``sqrt(h^2 + (rho - R)^2)``."""
+        d = np.asarray(points, dtype=float) - self.centre
+        h = d @ self.normal
+        rho = np.hypot(d @ self.u, d @ self.v)
+        return np.hypot(h, rho - self.radius)
+
+    def plane_offset(self, points):
+        """Signed distance (m) of ``points`` (..., 3) from the circle's plane, along ``normal``."""
+        return (np.asarray(points, dtype=float) - self.centre) @ self.normal
+
+
+def fit_circle(points):
+    """Best circle through 3-D points (plane by SVD, then a Kasa start and a geometric least-squares fit).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        At least 3 points, not all on one line.
+
+    Returns
+    -------
+    Circle
+        Oriented as described in the module docstring (points counterclockwise about ``normal``, first point
+        at angle 0).
+    """
+    p = finite_array(points, "points", shape=(None, 3))
+    if p.shape[0] < 3:
+        raise ValueError(f"points must hold at least 3 points to fit a circle, got {p.shape[0]}")
+    centroid = p.mean(axis=0)
+    d = p - centroid
+    _, s, vt = np.linalg.svd(d, full_matrices=False)
+    if s[1] <= 1e-12 * max(s[0], 1e-300):
+        raise ValueError("points must not all lie on one line (or coincide) to fit a circle")
+    e1, e2 = vt[0], vt[1]
+    x, y = d @ e1, d @ e2
+
+    # Kasa: x^2 + y^2 = 2 a x + 2 b y + c
+    a_mat = np.column_stack([2 * x, 2 * y, np.ones_like(x)])
+    (a, b, c), *_ = np.linalg.lstsq(a_mat, x**2 + y**2, rcond=None)
+    r0 = np.sqrt(max(c + a**2 + b**2, 1e-24))
+
+    def residual(params):
+        return np.hypot(x - params[0], y - params[1]) - params[2]
+
+    def jacobian(params):
+        dist = np.maximum(np.hypot(x - params[0], y - params[1]), 1e-300)
+        return np.column_stack([-(x - params[0]) / dist, -(y - params[1]) / dist, -np.ones_like(x)])
+
+    sol = optimize.least_squares(residual, np.array([a, b, r0]), jac=jacobian, method="lm",
+                                 xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    a, b, radius = sol.x
+    radius = abs(radius)  # (a negative R is never a minimum, but keep the result valid regardless)
+    centre = centroid + a * e1 + b * e2
+
+    # orientation: counterclockwise about the normal (positive signed area of the polygon of points)
+    xs, ys = x - a, y - b
+    area = 0.5 * np.sum(xs * np.roll(ys, -1) - np.roll(xs, -1) * ys)
+    normal = np.cross(e1, e2)
+    if area < 0:
+        normal = -normal
+    first = p[0] - centre
+    first = first - (first @ normal) * normal
+    if np.linalg.norm(first) < 1e-12:
+        first = e1 - (e1 @ normal) * normal
+    u = first / np.linalg.norm(first)
+    v = np.cross(normal, u)
+    return Circle(centre=centre, normal=normal / np.linalg.norm(normal), radius=float(radius), u=u, v=v)
+
+
+def wrist_path(robot, q):
+    """Wrist (end-effector frame) positions (m) of joint trajectories ``q`` (N, nq) or (K, N, nq)."""
+    return forward_kinematics(robot, q)
+
+
+class TrackingError(NamedTuple):
+    """RMS and maximum deviation (m); floats for one path, arrays of shape (K,) for a batch."""
+
+    rms: float | np.ndarray
+    max: float | np.ndarray
+
+
+def tracking_error(circle, points, targets=None):
+    """Deviation of a wrist path from the circle (``targets=None``) or from time-indexed target points.
+
+    Parameters
+    ----------
+    circle : Circle
+    points : array_like, shape (N, 3) or (K, N, 3)
+        Wrist positions (m), e.g. :func:`wrist_path` of a trajectory.
+    targets : array_like, shape (N, 3), optional
+        Target points; if given, the distance ``|points_i - targets_i|`` is reported instead of the distance
+        to the nearest point of the circle.
+
+    Returns
+    -------
+    TrackingError
+        ``rms`` and ``max`` over the N steps, per path.
+    """
+    points = finite_array(points, "points", ndim=(2, 3))
+    if points.shape[-1] != 3:
+        raise ValueError(f"points must have shape (N, 3) or (K, N, 3), got {points.shape}")
+    if targets is None:
+        dist = circle.distance(points)
+    else:
+        targets = finite_array(targets, "targets", shape=(points.shape[-2], 3))
+        dist = np.linalg.norm(points - targets, axis=-1)
+    rms, peak = np.sqrt(np.mean(dist**2, axis=-1)), np.max(dist, axis=-1)
+    if points.ndim == 2:
+        return TrackingError(float(rms), float(peak))
+    return TrackingError(rms, peak)
+
+
+def smooth_angles(angles, dt, smoothing=0.5):
+    """Savitzky-Golay (cubic) smoothing of an unwrapped angle sequence over a window of ``smoothing`` s."""
+    angles = finite_array(angles, "angles", ndim=1)
+    window = _window(smoothing, dt, angles.size)
+    if window <= 3:
+        return angles.copy()
+    return signal.savgol_filter(angles, window, 3, mode="interp")
+
+
+class CircleTask:
+    """Circle tracking with the wrist centre: immediate costs of executed joint trajectories for PI2.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        Supplies the forward kinematics of the wrist (its ``ee_frame``).
+    circle : Circle
+        The circle to track (normally :func:`fit_circle` of the demonstrated wrist path).
+    target_angles : array_like, shape (N,)
+        Angle (rad) of the target point on ``circle`` at each of the N steps (used by ``mode="time"``; it also
+        fixes N in both modes).
+    track_weight : float
+        Weight (m^-2) of the squared wrist error; default 1e4 (error counted in cm^2).
+    accel_weight : float
+        Weight (s^4/rad^2) of the summed squared joint accelerations; default :data:`ACCEL_WEIGHT`.
+    mode : {"time", "nearest"}
+        Compare the wrist with the time-indexed target point (default) or with the nearest circle point.
+    dt : float, optional
+        Step of the grid (s), kept for reference (``times``).
+    """
+
+    def __init__(self, robot, circle, target_angles, track_weight=TRACK_WEIGHT, accel_weight=ACCEL_WEIGHT,
+                 mode="time", dt=None):
+        if not isinstance(circle, Circle):
+            raise ValueError(f"circle must be a Circle, got {type(circle).__name__}")
+        self.robot = robot
+        self.circle = circle
+        self.target_angles = finite_array(target_angles, "target_angles", ndim=1).copy()
+        if self.target_angles.size < 2:
+            raise ValueError(f"target_angles must hold at least 2 steps, got {self.target_angles.size}")
+        self.targets = circle.point(self.target_angles)
+        self.track_weight = _non_negative(track_weight, "track_weight")
+        self.accel_weight = _non_negative(accel_weight, "accel_weight")
+        self.mode = choice(mode, "mode", MODES)
+        self.dt = None if dt is None else positive(dt, "dt")
+
+    @property
+    def n_steps(self):
+        return self.target_angles.size
+
+    @property
+    def times(self):
+        """Times of the grid (s, from 0); requires ``dt``."""
+        if self.dt is None:
+            raise ValueError("this task was built without dt: its times are unknown")
+        return np.arange(self.n_steps) * self.dt
+
+    # ----------------------------------------------------------------------------------------------------------
+    @classmethod
+    def from_demonstration(cls, robot, t, q, *, rate=None, n_steps=None, trim=True, still_threshold=0.02,
+                           mode="time", smoothing=0.5, track_weight=TRACK_WEIGHT, accel_weight=None,
+                           accel_share=ACCEL_SHARE):
+        """Build the task from a demonstrated joint trajectory.
+
+        Steps: resample ``(t, q)`` uniformly at ``rate`` Hz (default: its median rate) and, if ``trim``, drop
+        the still ends exactly as :func:`~dmp_learning.demonstration.fit_recording` does (so the grid is the
+        DMP's); if ``n_steps`` is given, resample the result linearly onto ``n_steps`` uniform samples over the
+        same duration.  The wrist path (forward kinematics) is fitted with :func:`fit_circle`, and the target
+        angles are its unwrapped angles about the circle smoothed over ``smoothing`` s.
+
+        Parameters
+        ----------
+        rate : float, optional
+            Resampling rate (Hz); default: the recording's median rate.
+        n_steps : int, optional
+            Number of steps of the task's grid (default: whatever resampling and trimming leave).
+        trim, still_threshold
+            Trim the still ends with :func:`~dmp_learning.demonstration.trim_still` at this threshold (rad/s).
+        mode : {"time", "nearest"}
+        smoothing : float
+            Window (s) of the Savitzky-Golay smoothing of the target angles (and of the calibration below).
+        track_weight : float
+            Weight of the tracking term (m^-2).
+        accel_weight : float, optional
+            Weight of the acceleration term (s^4/rad^2).  Default: calibrated with ``accel_share``.
+        accel_share : float in (0, 1)
+            Used when ``accel_weight`` is None: the weight is set so that on the demonstration (positions
+            smoothed over ``smoothing`` s for the tracking term, accelerations from a Savitzky-Golay
+            differentiator over the same window, which removes the sensor noise) the acceleration term makes up
+            this fraction of the total cost.
+
+        Returns
+        -------
+        CircleTask
+        """
+        from ..demonstration import resample, trim_still
+        from ..dmp import differentiate
+
+        t_u, q_u = resample(t, q, rate)
+        if q_u.shape[1] != robot.nq:
+            raise ValueError(f"q must have {robot.nq} columns (the robot's joints), got {q_u.shape[1]}")
+        if trim:
+            first, last = trim_still(t_u, q_u, still_threshold)
+            t_u, q_u = t_u[first:last + 1] - t_u[first], q_u[first:last + 1]
+        if n_steps is not None:
+            n_steps = int(n_steps)
+            if n_steps < 2:
+                raise ValueError(f"n_steps must be an integer >= 2, got {n_steps}")
+            grid = np.linspace(0.0, t_u[-1], n_steps)
+            q_u = np.stack([np.interp(grid, t_u, q_u[:, j]) for j in range(q_u.shape[1])], axis=1)
+            t_u = grid
+        dt = float(t_u[1] - t_u[0])
+        wrist = wrist_path(robot, q_u)
+        circle = fit_circle(wrist)
+        angles = smooth_angles(np.unwrap(circle.angle_of(wrist)), dt, smoothing)
+        if accel_weight is None:
+            share = float(accel_share)
+            if not 0.0 < share < 1.0:
+                raise ValueError(f"accel_share must be in (0, 1), got {accel_share!r}")
+            probe = cls(robot, circle, angles, track_weight=track_weight, accel_weight=1.0, mode=mode, dt=dt)
+            q_s = smooth_joints(q_u, dt, smoothing)
+            _, ydd = differentiate(q_u, dt, window=_window(smoothing, dt, q_u.shape[0]))
+            track, accel = probe.cost_terms(q_s, None, ydd)
+            accel_weight = share / (1.0 - share) * track.sum() / max(accel.sum(), 1e-300)
+        return cls(robot, circle, angles, track_weight=track_weight, accel_weight=accel_weight, mode=mode, dt=dt)
+
+    # ----------------------------------------------------------------------------------------------------------
+    def cost_terms(self, y, yd, ydd):
+        """The weighted tracking and acceleration terms separately: ``(track, accel)``, each (N,) or (K, N)."""
+        y = finite_array(y, "y", ndim=(2, 3))
+        nq = self.robot.nq
+        if y.shape[-2:] != (self.n_steps, nq):
+            raise ValueError(f"y must have shape (N, {nq}) or (K, N, {nq}) with N = {self.n_steps} steps "
+                             f"(the task's grid), got {y.shape}")
+        ydd = finite_array(ydd, "ydd", ndim=(2, 3))
+        if ydd.shape != y.shape:
+            raise ValueError(f"ydd must have the shape of y, {y.shape}, got {ydd.shape}")
+        if yd is not None:
+            yd = finite_array(yd, "yd", ndim=(2, 3))
+            if yd.shape != y.shape:
+                raise ValueError(f"yd must have the shape of y, {y.shape}, got {yd.shape}")
+        wrist = wrist_path(self.robot, y)
+        if self.mode == "time":
+            err2 = np.sum((wrist - self.targets) ** 2, axis=-1)
+        else:
+            err2 = self.circle.distance(wrist) ** 2
+        return self.track_weight * err2, self.accel_weight * np.sum(ydd**2, axis=-1)
+
+    def costs(self, y, yd, ydd):
+        """Immediate costs per timestep of executed joint trajectories.
+
+        Parameters
+        ----------
+        y, yd, ydd : array_like, shape (N, nq) or (K, N, nq)
+            Joint positions, velocities (unused; may be None) and accelerations, with N = :attr:`n_steps`.
+
+        Returns
+        -------
+        ndarray, shape (N,) or (K, N)
+
+        Raises
+        ------
+        ValueError
+            If ``y`` does not have N steps and the robot's joints, or ``yd``/``ydd`` differ from it in shape.
+        """
+        track, accel = self.cost_terms(y, yd, ydd)
+        return track + accel
+
+    def tracking_error(self, y):
+        """:func:`tracking_error` of joint trajectories ``y``: from the targets (``mode="time"``) or the circle."""
+        y = finite_array(y, "y", ndim=(2, 3))
+        wrist = wrist_path(self.robot, y)
+        return tracking_error(self.circle, wrist, self.targets if self.mode == "time" else None)
+
+
+def smooth_joints(q, dt, smoothing=0.5):
+    """Savitzky-Golay (cubic) smoothing of joint trajectories ``q`` (N, d) along time over ``smoothing`` s."""
+    window = _window(smoothing, dt, q.shape[0])
+    if window <= 3:
+        return np.array(q, dtype=float)
+    return signal.savgol_filter(q, window, 3, axis=0, mode="interp")
+
+
+def _window(smoothing, dt, n):
+    """Odd number of samples nearest ``smoothing`` seconds, at most ``n``."""
+    window = int(round(positive(smoothing, "smoothing") / dt)) | 1
+    return min(window, n if n % 2 else n - 1)
+
+
+def _non_negative(value, name):
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from exc
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    return value
