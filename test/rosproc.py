@@ -42,7 +42,8 @@ class Proc:
                                       stderr=subprocess.STDOUT, start_new_session=True)
 
     def log(self):
-        self._fh.flush()
+        if not self._fh.closed:
+            self._fh.flush()
         return self.out.read_text()
 
     def running(self):

@@ -77,7 +77,7 @@ class Sim(Node):
         elif self.mode == "realtime":
             self.reference = None
             self.create_subscription(JointTrajectory, "joint_reference", self.on_reference, QoSProfile(depth=10))
-            self._clock = time.monotonic()
+            self._wall_last = time.monotonic()
             self.create_timer(1.0 / self.publish_rate, self.on_realtime_tick)
         else:
             self._start_teach()
@@ -123,8 +123,8 @@ class Sim(Node):
 
     def on_realtime_tick(self):
         now = time.monotonic()
-        elapsed = min(now - self._clock, 0.1)          # never try to catch up more than 100 ms at once
-        self._clock = now
+        elapsed = min(now - self._wall_last, 0.1)          # never try to catch up more than 100 ms at once
+        self._wall_last = now
         steps = max(int(round(elapsed * self.sim.rate)), 1)
         q_ref, qd_ref, qdd_ref = self.reference if self.reference is not None else \
             (self.q, np.zeros_like(self.q), np.zeros_like(self.q))

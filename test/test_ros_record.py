@@ -1,0 +1,215 @@
+"""Issue 3 over real DDS: sim (teach and batch modes) and recorder as separate processes."""
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from rosproc import BIN, Proc, pick_domain_id, ros_env, wait_for
+
+
+@pytest.fixture
+def env(tmp_path):
+    return ros_env(tmp_path, pick_domain_id())
+
+
+def test_teach_and_record_then_fit(tmp_path, env):
+    bag = tmp_path / "demo_bag"
+    recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=motion",
+                                 "-p", "still_time:=0.5", "-p", "rate:=250.0"], env, tmp_path)
+    sim = Proc("sim", ["sim", "--ros-args", "-p", "mode:=teach", "-p", "teach_duration:=4.0",
+                       "-p", "publish_rate:=250.0", "-p", "teach_tail:=1.5"], env, tmp_path)
+    try:
+        # the recorder stops by itself once the arm has been still for still_time
+        assert recorder.wait(timeout=40) == 0, recorder.log()
+        assert sim.wait(timeout=20) == 0, sim.log()
+    finally:
+        codes = recorder.stop(), sim.stop()
+    assert codes == (0, 0)
+    assert "motion detected" in recorder.log()
+
+    from rosbags.highlevel import AnyReader
+
+    from dmp_learning.bags.types import typestore
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts["/recording_info"] == 1
+    n = counts["/joint_states"]
+    # motion detection starts after the teacher's slow ramp-up and stops still_time after the ramp-down:
+    # most of the 4 s loop at 250 Hz
+    assert 600 <= n <= 1250, counts
+    from dmp_learning.bags.reader import Bag, joint_states
+    t_rec, _, _, _, _ = joint_states(Bag(bag))
+    # nothing lost in between: consecutive stamps one publish period (4 ms) apart, allowing timer jitter
+    assert np.max(np.diff(t_rec)) < 3 * 0.004, np.max(np.diff(t_rec))
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(next(bag.glob("*.mcap")), "rb") as fh:
+        msgs = [m for _, c, _, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+                if c.topic == "/joint_states"]
+    assert len(msgs) == n and len(msgs[0].position) == 7 and msgs[0].name[0] == "wam_j1"
+
+    model = tmp_path / "demo.yaml"
+    fit = subprocess.run([str(BIN / "dmp-learning"), "fit", str(bag), "--n-basis", "20", "--coordination", "4",
+                          "-o", str(model)], capture_output=True, text=True, timeout=120, env=env)
+    assert fit.returncode == 0, fit.stderr
+    assert "reproduction RMS error per joint" in fit.stdout
+    from dmp_learning.dmp import Dmp
+    dmp = Dmp.load(model)
+    assert dmp.joint_names == [f"wam_j{i}" for i in range(1, 8)] and dmp.metadata["robot"] == "wam7"
+    assert np.array(dmp.metadata["k_co"]).shape == (7, 4)
+    errors = [float(line.split(":")[1].split()[0]) for line in fit.stdout.splitlines() if "wam_j" in line]
+    # Bound: the taught loop moves J1, J2, J4 by ~0.3 rad; 20 kernels over ~3.5 s and the 0.5 s smoothing of
+    # 2e-4 rad sensor noise reproduce it to a few milliradians (about 2 mm at the wrist).
+    assert len(errors) == 7 and max(errors) < 5e-3, fit.stdout
+
+
+def test_recorder_services_and_bad_messages(tmp_path, env):
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    bag = tmp_path / "svc_bag"
+    recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/arm/states",
+                                 "-p", "joints:=[a, b]"], env, tmp_path)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node("tester", context=ctx)
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spin = lambda dt: ex.spin_once(timeout_sec=dt)
+    try:
+        pub = node.create_publisher(JointState, "/arm/states", 100)
+        start = node.create_client(Trigger, "/recorder/start")
+        stop = node.create_client(Trigger, "/recorder/stop")
+        assert wait_for(lambda: pub.get_subscription_count() > 0 and start.service_is_ready(), 20, spin)
+
+        def send(i, names=("b", "a", "extra"), pos=None, stamp_ns=None):
+            m = JointState()
+            ns = (i + 1) * 10_000_000 if stamp_ns is None else stamp_ns
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            m.name = list(names)
+            m.position = [0.1 * i, -0.1 * i, 5.0] if pos is None else pos
+            pub.publish(m)
+
+        send(0)                                             # before start: not recorded
+        fut = start.call_async(Trigger.Request())
+        assert wait_for(fut.done, 10, spin) and fut.result().success
+        for i in range(1, 11):
+            send(i)
+        send(11, pos=[float("nan"), 0.0, 0.0])              # NaN: rejected
+        send(12, names=("a",), pos=[0.0])                   # missing joint b: rejected
+        send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected
+        for i in range(14, 20):
+            send(i)
+        time.sleep(0.5)
+        spin(0.1)
+        fut = stop.call_async(Trigger.Request())
+        assert wait_for(fut.done, 10, spin) and fut.result().success
+        assert recorder.wait(timeout=15) == 0, recorder.log()
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        code = recorder.stop()
+    assert code == 0
+    log = recorder.log()
+    for reason in ("NaN or infinite values: b", "missing joints: b", "non-monotonic stamp"):
+        assert reason in log, log
+    from dmp_learning.bags.reader import Bag, joint_states
+    t, names, q, _, _ = joint_states(Bag(bag), "/arm/states", ["a", "b"])
+    assert names == ["a", "b"] and len(q) == 16
+    assert np.allclose(q[:, 0], -0.1 * np.r_[1:11, 14:20]) and np.allclose(q[:, 1], 0.1 * np.r_[1:11, 14:20])
+
+
+def test_recorder_sigterm_closes_the_bag(tmp_path, env):
+    bag = tmp_path / "term_bag"
+    sim = Proc("sim", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=200.0"], env, tmp_path)
+    recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate"],
+                    env, tmp_path)
+    try:
+        assert wait_for(lambda: "recording" in recorder.log() and (bag / "term_bag.mcap").exists(), 20)
+        time.sleep(2.0)
+        import signal
+        code = recorder.stop(sig=signal.SIGTERM)
+    finally:
+        sim_code = sim.stop()
+        recorder.stop()
+    assert code == 0 and sim_code == 0, recorder.log()
+    assert (bag / "metadata.yaml").exists()
+    from dmp_learning.bags.reader import Bag
+    b = Bag(bag)
+    assert not b.warnings and b.counts["/joint_states"] > 100      # ~200 Hz for ~2 s
+
+
+def test_existing_bag_path_is_an_error_and_untouched(tmp_path, env):
+    bag = tmp_path / "exists"
+    bag.mkdir()
+    (bag / "keep.txt").write_text("precious")
+    rec = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}"], env, tmp_path)
+    assert rec.wait(timeout=20) == 2
+    rec.stop()
+    assert "already exists" in rec.log() and (bag / "keep.txt").read_text() == "precious"
+
+
+def test_unknown_robot_is_a_clear_error(tmp_path, env):
+    sim = Proc("sim", ["sim", "--ros-args", "-p", "robot:=no_such_robot"], env, tmp_path)
+    assert sim.wait(timeout=20) == 2
+    sim.stop()
+    assert "no_such_robot" in sim.log() and "must be one of" in sim.log() and ".urdf" in sim.log()
+
+
+def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+    from dmp_learning.dmp import minimum_jerk
+
+    sims = {"/nominal": Proc("nominal", ["sim", "--ros-args", "-r", "__ns:=/nominal"], env, tmp_path),
+            "/mismatch": Proc("mismatch", ["sim", "--ros-args", "-r", "__ns:=/mismatch", "-p", "payload:=2.0",
+                                           "-p", "viscous_friction:=0.2"], env, tmp_path)}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node("client", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spin = lambda dt: ex.spin_once(timeout_sec=dt)
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    results = {}
+    try:
+        pubs = {}
+        for ns in sims:
+            pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
+            node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
+                                     lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
+        assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
+        t = np.arange(1501) * 0.002
+        q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
+        y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)
+        names = [f"wam_j{i}" for i in range(1, 8)]
+        for ns, pub in pubs.items():
+            pub.publish(wire.to_msg(wire.pack("trajectory_request", f"req{ns}", {"t": t, "q": y, "qd": yd,
+                                                                                  "qdd": ydd}, names)))
+        assert wait_for(lambda: len(results) == 2, 30, spin)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        codes = [p.stop() for p in sims.values()]
+    assert codes == [0, 0]
+    errs = {}
+    for ns, pkt in results.items():
+        assert pkt.kind == "trajectory_result" and pkt.id == f"req{ns}" and pkt.meta["status"] == "ok"
+        assert pkt.meta["worker"] == ns
+        errs[ns] = np.max(np.abs(pkt.group("q") - y))
+    # Nominal model: the controller cancels the dynamics, leaving only the one-step lag of the discrete
+    # controller (Kd/Kp dt/2 max|qdd| ~ 1e-4 rad here); a 2 kg payload and friction unknown to it add far more.
+    assert errs["/nominal"] < 2e-4
+    assert errs["/mismatch"] > 10 * errs["/nominal"]
