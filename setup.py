@@ -49,6 +49,8 @@ setup(
             "dmp-learning = dmp_learning.cli:main",
             "sim = dmp_learning.nodes.sim:main",
             "recorder = dmp_learning.nodes.recorder:main",
+            "generator = dmp_learning.nodes.generator:main",
+            "learner = dmp_learning.nodes.learner:main",
         ],
     },
 )

@@ -117,8 +117,12 @@ class LearningRun:
         self._outcomes[job_id] = outcome
         return True
 
-    def finish_update(self):
-        """PI2 (and CMU) from the current update's outcomes; returns an :class:`UpdateRecord`."""
+    def finish_update(self, before_tell=None):
+        """PI2 (and CMU) from the current update's outcomes; returns an :class:`UpdateRecord`.
+
+        ``before_tell(jobs, outcomes)`` runs once every outcome is scored (penalties included) and before the
+        parameters change: the learner logs the rollouts there, so a crash never loses a rollout an update used.
+        """
         if self.pending:
             raise RuntimeError(f"{len(self.pending)} rollout(s) of update {self.update} are still pending")
         jobs = sorted(self._jobs.values(), key=lambda j: j.index)
@@ -128,6 +132,8 @@ class LearningRun:
         for o in outcomes:
             if o.status != "ok" and worst is not None:
                 o.costs = self.penalty * np.maximum(worst, 0.0)
+        if before_tell is not None:
+            before_tell(jobs, outcomes)
         nf = outcomes[-1]
         nf_cost = float(nf.costs.sum()) if nf.status == "ok" else float("nan")
         explore = [(j, o) for j, o in zip(jobs, outcomes) if not j.noise_free]

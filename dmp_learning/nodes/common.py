@@ -7,6 +7,7 @@ defaults to ``LOCALHOST`` for our processes.  To reach a robot on the network, e
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 DISCOVERY_DEFAULT = "LOCALHOST"
@@ -25,15 +26,21 @@ def node_main(node_class, args=None):
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_DEFAULT)
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args if args is not None else sys.argv)
+    # Our own SIGINT/SIGTERM handlers only ask the loop to stop, so close() runs while the context is still
+    # valid (files are closed, the last log lines still reach /rosout) and the exit code is 0.
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = node_class()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "done", False):
+        while rclpy.ok() and not getattr(node, "done", False) and not stop:
             executor.spin_once(timeout_sec=0.1)
         code = getattr(node, "exit_code", 0)
     except ParameterError as exc:

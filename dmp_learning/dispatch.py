@@ -1,0 +1,107 @@
+"""Spreading an update's rollouts over the simulator workers that are up (ROS-free bookkeeping).
+
+Each worker takes up to ``max_in_flight`` rollouts at a time (two by default, so it never idles between a
+result and the next request).  A rollout that does not come back within ``timeout`` seconds, or whose worker
+disappears, is queued again and preferably sent to another worker; after ``max_attempts`` tries it is
+reported as failed.  Results that arrive for a rollout no longer in flight (a late duplicate after a retry)
+are ignored.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Worker:
+    name: str
+    in_flight: dict = field(default_factory=dict)     # job id -> time sent
+    completed: int = 0
+    lost: int = 0
+
+
+class Dispatcher:
+    def __init__(self, timeout=30.0, max_attempts=3, max_in_flight=2):
+        self.timeout = float(timeout)
+        self.max_attempts = int(max_attempts)
+        self.max_in_flight = int(max_in_flight)
+        self.workers = {}
+        self.queue = deque()
+        self.attempts = {}
+        self.avoid = {}                                 # job id -> workers that lost it
+
+    # ------------------------------------------------------------------------------------------ workers
+    def set_workers(self, names):
+        """Workers now up; returns the job ids taken back from workers that disappeared."""
+        names = set(names)
+        back = []
+        for name in list(self.workers):
+            if name not in names:
+                worker = self.workers.pop(name)
+                for jid in worker.in_flight:
+                    self.avoid.setdefault(jid, set()).add(name)
+                    back.append(jid)
+                worker.lost += len(worker.in_flight)
+        for name in sorted(names - set(self.workers)):
+            self.workers[name] = Worker(name)
+        self.queue.extendleft(reversed(back))
+        return back
+
+    # --------------------------------------------------------------------------------------------- jobs
+    def submit(self, job_ids):
+        for jid in job_ids:
+            self.attempts.setdefault(jid, 0)
+            self.queue.append(jid)
+
+    @property
+    def in_flight(self):
+        return sum(len(w.in_flight) for w in self.workers.values())
+
+    @property
+    def idle(self):
+        return not self.queue and self.in_flight == 0
+
+    def assign(self, now):
+        """Pairs ``(job id, worker)`` to send now, least-loaded worker first."""
+        out = []
+        while self.queue:
+            jid = self.queue.popleft()
+            free = [w for w in self.workers.values() if len(w.in_flight) < self.max_in_flight]
+            if not free:
+                self.queue.appendleft(jid)
+                break
+            preferred = [w for w in free if w.name not in self.avoid.get(jid, ())] or free
+            worker = min(preferred, key=lambda w: (len(w.in_flight), w.name))
+            worker.in_flight[jid] = now
+            self.attempts[jid] += 1
+            out.append((jid, worker.name))
+        return out
+
+    def complete(self, job_id, worker=None):
+        """Mark a result as received; False if the job was not in flight (there or anywhere)."""
+        for w in ([self.workers[worker]] if worker in self.workers else self.workers.values()):
+            if job_id in w.in_flight:
+                del w.in_flight[job_id]
+                w.completed += 1
+                self.attempts.pop(job_id, None)
+                self.avoid.pop(job_id, None)
+                return True
+        return False
+
+    def expire(self, now):
+        """Time out rollouts in flight too long: ``(job id, worker, gave_up)`` each; retried unless gave_up."""
+        out = []
+        for w in self.workers.values():
+            for jid, sent in list(w.in_flight.items()):
+                if now - sent > self.timeout:
+                    del w.in_flight[jid]
+                    w.lost += 1
+                    self.avoid.setdefault(jid, set()).add(w.name)
+                    gave_up = self.attempts[jid] >= self.max_attempts
+                    if gave_up:
+                        self.attempts.pop(jid, None)
+                        self.avoid.pop(jid, None)
+                    else:
+                        self.queue.appendleft(jid)
+                    out.append((jid, w.name, gave_up))
+        return out
