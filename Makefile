@@ -18,7 +18,7 @@ $(STAMP): setup.py setup.cfg package.xml
 	touch $(STAMP)
 
 demo: venv
-	$(VENV)/bin/dmp-learning bench viapoint --out $(OUT)/viapoint
+	$(VENV)/bin/dmp-learning demo
 
 test: venv
 	$(PY) -m pytest -q test

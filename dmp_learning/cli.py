@@ -24,6 +24,12 @@ EPILOG_FIT = """examples:
 """
 
 
+EPILOG_CIRCLE = """examples:
+  dmp-learning bench circle --reps 2 --updates 200          # the paper's comparison, fewer repetitions
+  dmp-learning bench circle --variants r=4,cmu --reps 1 --updates 50 --sim-rate 500
+"""
+
+
 def _strategies(text):
     from .experiments.viapoint import STRATEGIES
     names = tuple(s.strip() for s in text.split(",") if s.strip())
@@ -99,6 +105,28 @@ def build_parser():
     fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
                      help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
     fit.set_defaults(func=_cmd_fit)
+
+    demo = sub.add_parser("demo", help="the main job on the simulated WAM: record, fit, learn (separate nodes)")
+    demo.add_argument("--out", default=None, help="output folder (default output/demo_<date>_<time>)")
+    demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 150, ~5 min)")
+    demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
+    demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(func=_cmd_demo)
+
+    circ = bench_sub.add_parser("circle", help="WAM circle task: fixed r against CMU (Fig. 5)",
+                                epilog=EPILOG_CIRCLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    circ.add_argument("--reps", type=_positive_int, default=10, help="repetitions per variant (default 10)")
+    circ.add_argument("--updates", type=_positive_int, default=200, help="PI2 updates (default 200)")
+    circ.add_argument("--rollouts", type=_positive_int, default=10, help="rollouts per update (default 10)")
+    circ.add_argument("--variants", default=None, help="comma-separated subset of r=3,r=4,r=5,r=6,r=7,cmu")
+    circ.add_argument("--variance", type=float, default=None, help="initial exploration variance (default 1)")
+    circ.add_argument("--sim-rate", type=float, default=1000.0, help="simulator control rate in Hz (default 1000)")
+    circ.add_argument("--eta", type=float, default=None, help="CMU threshold on sigma_1 / sigma_r")
+    circ.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: cores)")
+    circ.add_argument("--seed", type=int, default=0)
+    circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
+    circ.set_defaults(func=_cmd_circle)
     return parser
 
 
@@ -152,6 +180,35 @@ def _cmd_fit(args):
               f"variance (singular values {', '.join(f'{s:.3g}' for s in sigma)})")
     report.dmp.save(out)
     print(f"wrote {out}")
+    return 0
+
+
+def _cmd_demo(args):
+    import time
+
+    from . import demo
+    out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
+    return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
+                    strategy=args.strategy, seed=args.seed)
+
+
+def _cmd_circle(args):
+    from .experiments import circle
+    s = circle.CircleSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed,
+                              sim_rate=args.sim_rate, eta=args.eta, jobs=args.jobs)
+    if args.variance is not None:
+        if not args.variance > 0:
+            raise ValueError(f"--variance must be positive, got {args.variance}")
+        s.variance = args.variance
+    if args.variants:
+        names = tuple(v.strip() for v in args.variants.split(",") if v.strip())
+        bad = [v for v in names if v not in circle.VARIANTS]
+        if bad or not names:
+            raise ValueError(f"--variants expected a comma-separated subset of {','.join(circle.VARIANTS)}, "
+                             f"got {args.variants!r}")
+        s.variants = names
+    circle.bench(s, args.out)
+    print(f"\nwrote {args.out}/circle.csv, circle.png, circle.md")
     return 0
 
 

@@ -5,6 +5,11 @@ outcomes as they come back (executed trajectory, or refused by the safety gate, 
 trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  The learner
 node drives it over ROS; :func:`run_inprocess` drives it with an in-process simulator for benchmarks.
 
+What is scored
+    The task's tracking term is computed on the *executed* trajectory (what the robot did), its acceleration
+    penalty on the *commanded* DMP accelerations of the rollout's parameters: the seed penalises the policy's
+    accelerations, and a measured plant acceleration also holds the controller's reaction to sensor noise,
+    which no policy can remove (with 1e-4 rad of noise it dominated the cost).
 Penalty for rollouts that did not execute
     A refused or failed rollout gets, at every timestep, ``penalty`` times the largest immediate cost of the
     update's executed rollouts there; after the per-timestep min-max normalisation its probability is then
@@ -113,7 +118,8 @@ class LearningRun:
         if job_id not in self._jobs:
             return False
         if outcome.status == "ok":
-            outcome.costs = np.asarray(self.task.costs(outcome.q, outcome.qd, outcome.qdd), dtype=float)
+            _, qd_cmd, qdd_cmd = self.learner.policy.rollout(self._jobs[job_id].parameters)
+            outcome.costs = np.asarray(self.task.costs(outcome.q, qd_cmd, qdd_cmd), dtype=float)
         self._outcomes[job_id] = outcome
         return True
 

@@ -166,7 +166,6 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray
 
     from dmp_learning import wire
@@ -181,7 +180,8 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     spin = lambda dt: ex.spin_once(timeout_sec=dt)
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    from dmp_learning.nodes.common import bulk_qos
+    qos = bulk_qos()
     results = {}
     try:
         pubs = {}

@@ -13,6 +13,14 @@ import sys
 DISCOVERY_DEFAULT = "LOCALHOST"
 
 
+def bulk_qos():
+    """QoS of the trajectory request/result topics: reliable, and transient-local so that a message published
+    just before DDS matched a new subscriber (a worker or learner that started a moment ago) still arrives."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 class ParameterError(ValueError):
     """An invalid node parameter; the message names it and the expected form."""
 

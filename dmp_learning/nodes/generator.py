@@ -13,14 +13,13 @@ acceleration_limit (see ``config/generator.yaml``).
 from __future__ import annotations
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from .. import safety, wire
 from ..dmp import Dmp
 from ..generator import ReferenceGenerator
 from ..robot.model import load_robot
-from .common import ParameterError, declare, node_main, non_negative, positive
+from .common import ParameterError, bulk_qos, declare, node_main, non_negative, positive
 
 
 class Generator(Node):
@@ -39,7 +38,7 @@ class Generator(Node):
         except ValueError as exc:
             raise ParameterError(f"model/robot: {exc}") from exc
         self.joints = list(robot.joint_names)
-        self.qos = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+        self.qos = bulk_qos()
         self.workers = {}
         self.refusals = self.create_publisher(Float64MultiArray, "rollout/result", self.qos)
         self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, self.qos)

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from .. import wire
@@ -31,7 +30,7 @@ from ..dmp import Dmp
 from ..experiments.circle import circle_task, write_summary
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
 
 RESULT_SUFFIX = "/batch/result"
 REQUEST_SUFFIX = "/batch/request"
@@ -112,7 +111,7 @@ class LearnerNode(Node):
                        "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
                        "resumed_at_update": self.run.update if self.resumed else None}
         records.write_run_config(self.bag, self.config, time.time_ns())
-        self.qos = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+        self.qos = bulk_qos()
         self.requests = self.create_publisher(Float64MultiArray, "rollout/request", self.qos)
         self.create_subscription(Float64MultiArray, "rollout/result", self.on_refusal, self.qos)
         self.explicit_workers = [w for w in workers if w != "auto"]
@@ -120,7 +119,7 @@ class LearnerNode(Node):
         self.result_subs = {}
         self.done, self.exit_code = False, 0
         self.started = time.monotonic()
-        self.no_worker_since = time.monotonic()
+        self.no_worker_since, self.warned = time.monotonic(), False
         self.update_started = None
         self.rollouts_done = 0
         self._last_discovery = 0.0
@@ -148,10 +147,12 @@ class LearnerNode(Node):
                           if t.endswith(REQUEST_SUFFIX)]
         for ns in candidates:
             if self.count_subscribers(ns + REQUEST_SUFFIX) > 0:
-                names.add(ns)
                 if ns not in self.result_subs:
                     self.result_subs[ns] = self.create_subscription(
                         Float64MultiArray, ns + RESULT_SUFFIX, lambda m, ns=ns: self.on_result(ns, m), self.qos)
+                # a worker counts once its results can reach us and the generator can reach it
+                if self.result_subs[ns].get_publisher_count() > 0 and self.requests.get_subscription_count() > 0:
+                    names.add(ns)
         back = self.dispatcher.set_workers(names)
         if back:
             self.get_logger().warning(f"worker(s) lost; {len(back)} rollout(s) will run elsewhere")
@@ -163,11 +164,16 @@ class LearnerNode(Node):
         if now - self._last_discovery > 0.5:
             self._last_discovery = now
             if self.discover():
-                self.no_worker_since = None
-            elif self.no_worker_since is None:
-                self.no_worker_since = now
-                self.get_logger().warning("no worker is up; waiting (start a sim, or check ROS_DOMAIN_ID)")
-            elif now - self.no_worker_since > self.no_worker_timeout:
+                self.no_worker_since, self.warned = None, False
+            else:
+                if self.no_worker_since is None:
+                    self.no_worker_since = now
+                if not self.warned:
+                    what = "no worker is up" if self.requests.get_subscription_count() else "the generator is not up"
+                    self.get_logger().warning(f"{what}; waiting up to {self.no_worker_timeout:.0f} s (start it, or "
+                                              f"check ROS_DOMAIN_ID)")
+                    self.warned = True
+            if self.no_worker_since is not None and now - self.no_worker_since > self.no_worker_timeout:
                 self.get_logger().error(f"no worker for {self.no_worker_timeout:.0f} s; stopping with everything "
                                         f"done so far saved in {self.output}")
                 self.exit_code, self.done = 1, True

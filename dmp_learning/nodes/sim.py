@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -28,7 +28,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
 
 DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
 
@@ -68,7 +68,7 @@ class Sim(Node):
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.robot.nv)
         self.done, self.exit_code = False, 0
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        reliable = bulk_qos()
         self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
         if self.mode == "batch":
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)

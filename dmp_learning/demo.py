@@ -1,0 +1,128 @@
+"""``dmp-learning demo`` / ``make demo``: the whole job on the built-in simulated WAM, as separate processes.
+
+1. Start two simulator workers (``/sim1``, ``/sim2``, batch mode) and, for teaching, a third simulator in
+   teach mode (``/teacher``) with a recorder listening to ``/teacher/joint_states`` (motion-triggered).
+2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit`` logic) on a 100 Hz grid.
+3. Start the generator and the learner (CMU by default) and wait for the learner to finish.
+4. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
+
+All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else a random one (printed), with discovery
+on this machine only.  Everything lands in one output folder.
+"""
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_UPDATES = 150
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+class Processes:
+    """The demo's child processes; :meth:`stop_all` ends every one of them."""
+
+    def __init__(self, env, logdir):
+        self.env, self.logdir, self.procs = env, Path(logdir), {}
+
+    def start(self, name, *args):
+        exe = shutil.which(args[0], path=str(Path(sys.executable).parent)) or shutil.which(args[0])
+        if exe is None:
+            raise RuntimeError(f"executable {args[0]!r} not found next to {sys.executable} or on PATH")
+        log = open(self.logdir / f"{name}.log", "w")
+        self.procs[name] = (subprocess.Popen([exe, *args[1:]], env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                             start_new_session=True), log)
+        return self.procs[name][0]
+
+    def stop(self, name, grace=10.0):
+        proc, log = self.procs.pop(name)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        log.close()
+        return proc.returncode
+
+    def stop_all(self):
+        return {name: self.stop(name) for name in list(self.procs)[::-1]}
+
+
+def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard", seed=0, echo=print):
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_HOME", str(out / "logs" / "ros"))
+    echo(f"demo in {out} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']})")
+    procs = Processes(env, out / "logs")
+    previous = signal.signal(signal.SIGTERM, _interrupt)        # SIGTERM stops the demo like Ctrl-C
+    started = time.monotonic()
+    try:
+        for i, ns in enumerate(("sim1", "sim2"), start=1):
+            procs.start(ns, "sim", "--ros-args", "-r", f"__ns:=/{ns}", "-p", f"seed:={i}", "-p", "noise_std:=1e-4")
+        bag = out / "demonstration"
+        recorder = procs.start("recorder", "recorder", "--ros-args", "-p", f"output:={bag}",
+                               "-p", "topic:=/teacher/joint_states", "-p", "start_mode:=motion",
+                               "-p", "motion_threshold:=0.01", "-p", "still_time:=1.5", "-p", "rate:=500.0",
+                               "-p", "no_data_timeout:=60.0")
+        procs.start("teacher", "sim", "--ros-args", "-r", "__ns:=/teacher", "-p", "mode:=teach",
+                    "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}")
+        echo("1/3 recording the taught circle (about 25 s) ...")
+        if recorder.wait(timeout=120) != 0:
+            raise RuntimeError(f"the recorder failed (see {out / 'logs' / 'recorder.log'})")
+        procs.stop("recorder")
+        procs.stop("teacher")
+
+        echo("2/3 fitting the demonstration ...")
+        model = out / "demonstration.yaml"
+        from .cli import main as cli_main
+        if cli_main(["fit", str(bag), "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
+            raise RuntimeError("fitting the demonstration failed")
+
+        echo(f"3/3 learning the circle: {n_updates} updates of 10 rollouts on 2 workers ...")
+        procs.start("generator", "generator", "--ros-args", "-p", f"model:={model}")
+        learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={model}",
+                              "-p", f"output:={out}", "-p", f"n_updates:={n_updates}",
+                              "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",
+                              "-p", f"seed:={seed}")
+        log = out / "logs" / "learner.log"
+        shown = 0
+        while learner.poll() is None:
+            time.sleep(1.0)
+            lines = log.read_text().splitlines()
+            for line in lines[shown:]:
+                if "update" in line or "done" in line or "WARN" in line or "ERROR" in line:
+                    echo("   " + line.split("]: ", 1)[-1])
+            shown = len(lines)
+        if learner.returncode != 0:
+            raise RuntimeError(f"the learner exited with {learner.returncode} (see {log})")
+    except KeyboardInterrupt:
+        echo("interrupted: stopping every process")
+        codes = procs.stop_all()
+        echo("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
+        return 130
+    finally:
+        codes = procs.stop_all()
+        signal.signal(signal.SIGTERM, previous)
+    bad = {n: c for n, c in codes.items() if c not in (0, None)}
+    echo("")
+    echo((out / "summary.md").read_text())
+    echo(f"all done in {(time.monotonic() - started) / 60:.1f} min; processes stopped"
+         + (f" (non-zero exits: {bad})" if bad else " cleanly"))
+    echo(f"outputs in {out}: demonstration/ (bag), demonstration.yaml, rollouts/ (bag), learned.yaml, "
+         f"learning_curve.png, summary.md")
+    return 0
