@@ -1,0 +1,25 @@
+# Learner (ros2 run dmp_learning learner --ros-args --params-file config/learner.yaml -p model:=demo.yaml)
+/**:
+  ros__parameters:
+    model: ""                 # required: DMP model from `dmp-learning fit`
+    robot: wam7
+    task: circle              # the WAM circle-tracking task of Sec. IV-B
+    strategy: standard        # standard | relevant | dual (Sec. II)
+    n_explore: 5              # relevant directions M, or second-layer kernels, per DoF
+    coordination: cmu         # none | cmu (Algorithm 1) | model (K_co stored by fit --coordination) | r
+    variance: 1.0             # initial exploration variance (the seed gives none for this task)
+    eliteness: 10.0           # h in P = exp(-h S_hat) (the seed's 1/lambda)
+    cma: true                 # PI2-CMA covariance adaptation, as the seed uses for this task
+    decay: 0.995              # exploration decay gamma_e
+    floor: -1.0               # minimum exploration variance; < 0: 1 % of variance
+    eta: 20.0                 # CMU: drop the last column when sigma_1 / sigma_r > eta
+    alpha: 0.5                # CMU: filter weight of the new excitation
+    r_min: 1
+    n_updates: 200            # the seed's Fig. 5
+    n_rollouts: 10
+    seed: 0
+    output: learning_run      # resumed if it holds a checkpoint.npz
+    workers: [auto]           # [auto]: every <ns>/batch/request with a subscriber; or explicit namespaces
+    rollout_timeout: 30.0     # s before a rollout is retried on another worker
+    max_attempts: 3
+    no_worker_timeout: 60.0   # s without any worker before stopping (data saved)
