@@ -108,7 +108,7 @@ def build_parser():
 
     demo = sub.add_parser("demo", help="the main job on the simulated WAM: record, fit, learn (separate nodes)")
     demo.add_argument("--out", default=None, help="output folder (default output/demo_<date>_<time>)")
-    demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 150, ~5 min)")
+    demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 130, about 5 min)")
     demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
     demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
     demo.add_argument("--seed", type=int, default=0)

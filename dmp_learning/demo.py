@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_UPDATES = 150
+DEFAULT_UPDATES = 130
 
 
 def _interrupt(signum, frame):

@@ -1,0 +1,184 @@
+"""Overhead of the ROS pipeline per rollout, and learner wall time with one and two workers.
+
+1. A 20 s, 500 Hz WAM rollout: in-process time of the safety-gated reference plus the 1 kHz simulation,
+   against the round trip over DDS (rollout request to a separate generator process, reference to a separate
+   sim process, executed trajectory back) and the cost of logging the rollout to the MCAP bag.
+   Overhead = (round trip + logging - in-process) / in-process.
+2. The learner node with one and with two simulator workers for ``--updates`` updates of 10 rollouts (the
+   same 20 s, 500 Hz task); the per-update time is also scaled to 200 updates, labelled as such.
+
+Usage: python benchmarks/bench_pipeline.py [--rollouts 10] [--updates 10] [--out output/bench]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+
+
+def start(args, env, log):
+    return subprocess.Popen([str(BIN / args[0]), *args[1:]], env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode
+
+
+def make_model(path):
+    from dmp_learning.experiments.circle import builtin_dmp
+    from dmp_learning.robot.model import load_robot
+    robot = load_robot("wam7")
+    dmp = builtin_dmp(robot, rate=500.0)
+    dmp.save(path)
+    return robot, dmp
+
+
+def in_process(robot, dmp, n):
+    from dmp_learning.generator import ReferenceGenerator
+    from dmp_learning.robot.simulator import ComputedTorqueSim
+    from dmp_learning.safety import Limits
+    gen = ReferenceGenerator(dmp, Limits.from_robot(robot))
+    sim = ComputedTorqueSim(robot)
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        ref = gen.reference(dmp.theta)
+        sim.run(ref.t, ref.q, ref.qd, ref.qdd)
+        times.append(time.perf_counter() - t0)
+    return np.array(times)
+
+
+def round_trips(dmp, env, n, tmp):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+    from dmp_learning.bags import records
+    from dmp_learning.bags.writer import BagWriter
+    from dmp_learning.nodes.common import bulk_qos
+    from dmp_learning.run import Job, Outcome
+
+    logs = open(tmp / "nodes.log", "w")
+    procs = [start(["sim", "--ros-args", "-r", "__ns:=/w"], env, logs),
+             start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node("bench_learner", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    got = []
+    node.create_subscription(Float64MultiArray, "/w/batch/result", lambda m: got.append(m), bulk_qos())
+    pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos())
+    trips, logging = [], []
+    try:
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        time.sleep(1.0)                                        # let the generator-sim pair match too
+        bag = BagWriter(tmp / "bag")
+        for i in range(n + 1):                                 # the first round trip warms up, not counted
+            got.clear()
+            t0 = time.perf_counter()
+            pub.publish(wire.to_msg(wire.pack("rollout_request", f"b{i}", {"theta": dmp.theta.reshape(1, -1)},
+                                              list(dmp.joint_names), worker="/w")))
+            while not got:
+                ex.spin_once(timeout_sec=0.01)
+            pkt = wire.from_msg(got[0])
+            t1 = time.perf_counter()
+            job = Job(f"b{i}", 0, i, np.zeros((7, 30)), np.zeros((7, 30)), dmp.theta, None, False)
+            out = Outcome("ok", worker="/w", t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
+                          qdd=pkt.group("qdd"), effort=pkt.group("effort"), costs=np.zeros(len(pkt.group("t"))))
+            records.write_rollouts(bag, [job], [out], "standard", time.time_ns(), 7)
+            t2 = time.perf_counter()
+            if i:
+                trips.append(t1 - t0)
+                logging.append(t2 - t1)
+        bag.close()
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        codes = [stop(p) for p in procs]
+        logs.close()
+    return np.array(trips), np.array(logging), codes
+
+
+def learner_wall_time(n_workers, updates, env, tmp):
+    logs = open(tmp / f"learner_{n_workers}.log", "w")
+    sims = [start(["sim", "--ros-args", "-r", f"__ns:=/w{i}"], env, logs) for i in range(n_workers)]
+    gen = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)
+    t0 = time.perf_counter()
+    learner = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p", f"n_updates:={updates}",
+                     "-p", f"output:={tmp / f'run{n_workers}'}"], env, logs)
+    learner.wait(timeout=3600)
+    wall = time.perf_counter() - t0
+    codes = [learner.returncode] + [stop(p) for p in [gen] + sims]
+    logs.close()
+    return wall, codes
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rollouts", type=int, default=10, help="timed round trips (default 10)")
+    ap.add_argument("--updates", type=int, default=10, help="learner updates per worker count (default 10)")
+    ap.add_argument("--out", default="output/bench")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_pipeline_"))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_HOME=str(tmp / "ros"))
+    robot, dmp = make_model(tmp / "model.yaml")
+    sim_t = in_process(robot, dmp, args.rollouts)
+    trips, logging, codes = round_trips(dmp, env, args.rollouts, tmp)
+    med = lambda a: float(np.median(a))
+    overhead = (med(trips) + med(logging) - med(sim_t)) / med(sim_t)
+    walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)}
+    per_update = {n: w / (args.updates + 1) for n, (w, _) in walls.items()}
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    lines = [f"# ROS pipeline overhead ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
+             f"{os.cpu_count()} cores, Python {platform.python_version()})", "",
+             f"One rollout: WAM, 20 s at 500 Hz ({dmp.n_steps} samples), simulated at 1 kHz; medians of "
+             f"{args.rollouts}.", "",
+             "| step | ms |", "|---|---:|",
+             f"| in-process: safety-gated reference + simulation | {1e3 * med(sim_t):.1f} |",
+             f"| over DDS: learner -> generator -> sim -> learner round trip | {1e3 * med(trips):.1f} |",
+             f"| logging the rollout to the MCAP bag | {1e3 * med(logging):.1f} |",
+             f"| **overhead of the pipeline** | **{1e3 * (med(trips) + med(logging) - med(sim_t)):.1f} "
+             f"({100 * overhead:.1f} %)** |", "",
+             f"Learner node, {args.updates} updates x 10 rollouts (+1 noise-free each), same task:", "",
+             "| workers | wall time (s) | per update (s) | 200 updates, scaled (min) |", "|---:|---:|---:|---:|"]
+    for n, (w, c) in walls.items():
+        lines.append(f"| {n} | {w:.1f} | {per_update[n]:.2f} | {200 * per_update[n] / 60:.1f} |")
+    lines += ["", f"Speed-up with two workers: {per_update[1] / per_update[2]:.2f}x "
+              f"(2 cores shared by the sims, the generator and the learner).",
+              f"Exit codes: round-trip nodes {codes}, learner runs {[c for _, c in walls.values()]}."]
+    text = "\n".join(lines)
+    print(text)
+    (out / "pipeline.md").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
