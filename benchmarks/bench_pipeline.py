@@ -150,6 +150,9 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="bench_pipeline_"))
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_HOME=str(tmp / "ros"))
+    from dmp_learning.nodes.common import configure_dds
+    configure_dds(env)
+    configure_dds(os.environ)            # this process plays the learner: the same DDS set-up as the node
     robot, dmp = make_model(tmp / "model.yaml")
     sim_t = in_process(robot, dmp, args.rollouts)
     trips, logging, codes = round_trips(dmp, env, args.rollouts, tmp)

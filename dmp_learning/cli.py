@@ -127,6 +127,23 @@ def build_parser():
     circ.add_argument("--seed", type=int, default=0)
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
     circ.set_defaults(func=_cmd_circle)
+
+    info = sub.add_parser("info", help="what a bag or run folder holds: topics, counts, robot, learning summary",
+                          epilog="examples:\n  dmp-learning info output/demo_20261214_170124\n"
+                                 "  dmp-learning info output/demo_20261214_170124/demonstration",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    info.add_argument("bag", help="a bag folder, an .mcap file, or a learning run's output folder")
+    info.set_defaults(func=_cmd_info)
+
+    exp = sub.add_parser("export", help="one topic's data as plain arrays (CSV or npz)",
+                         epilog="examples:\n  dmp-learning export demo_bag --topic /joint_states --format csv -o q.csv\n"
+                                "  dmp-learning export run/rollouts --topic /updates --format npz -o updates.npz",
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    exp.add_argument("bag")
+    exp.add_argument("--topic", required=True)
+    exp.add_argument("--format", choices=("csv", "npz"), default="csv")
+    exp.add_argument("-o", "--output", required=True)
+    exp.set_defaults(func=_cmd_export)
     return parser
 
 
@@ -209,6 +226,21 @@ def _cmd_circle(args):
         s.variants = names
     circle.bench(s, args.out)
     print(f"\nwrote {args.out}/circle.csv, circle.png, circle.md")
+    return 0
+
+
+def _cmd_info(args):
+    from .analysis import info_text
+    print(info_text(args.bag))
+    return 0
+
+
+def _cmd_export(args):
+    from .analysis import export
+    out, n, warnings = export(args.bag, args.topic, args.format, args.output)
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"wrote {n} messages of {args.topic} to {out}")
     return 0
 
 

@@ -1,8 +1,10 @@
 """What every dmp_learning node shares: start-up, parameters, a clean stop on SIGINT/SIGTERM.
 
 Discovery is limited to this machine unless the user says otherwise: ``ROS_AUTOMATIC_DISCOVERY_RANGE``
-defaults to ``LOCALHOST`` for our processes.  To reach a robot on the network, export
-``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (or set ``ROS_STATIC_PEERS``) before starting the nodes.
+defaults to ``LOCALHOST`` for our processes, with the Fast DDS profile ``config/fastdds_localhost.xml``
+(large shared-memory segment, UDP on loopback only).  To reach a robot on the network, export
+``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (or set ``ROS_STATIC_PEERS``) before starting the nodes; the
+profile is then not used (nor when ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set).
 """
 from __future__ import annotations
 
@@ -11,6 +13,18 @@ import signal
 import sys
 
 DISCOVERY_DEFAULT = "LOCALHOST"
+
+
+def configure_dds(environ=os.environ):
+    """Discovery on this machine only unless the user chose otherwise, and, in that case, a Fast DDS profile
+    whose shared-memory segment holds a whole trajectory (``config/fastdds_localhost.xml``)."""
+    environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_DEFAULT)
+    if environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "FASTRTPS_DEFAULT_PROFILES_FILE" not in environ:
+        from ..resources import config_file
+        profile = config_file("fastdds_localhost.xml")
+        if profile.is_file():
+            environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    return environ
 
 
 def bulk_qos():
@@ -31,7 +45,7 @@ def node_main(node_class, args=None):
     The node may set ``self.done = True`` (and ``self.exit_code``) to stop; ``node.close()`` runs in every case
     before the context is shut down, so files are always closed.
     """
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_DEFAULT)
+    configure_dds()
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions

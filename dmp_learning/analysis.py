@@ -1,0 +1,187 @@
+"""Reading learning runs and demonstrations back from bags for reports (ROS-free; rosbags / mcap only).
+
+Only what a command needs is read: ``info`` touches ``/run_config``, ``/recording_info`` and ``/updates``
+(small messages, each in its own MCAP chunk), never the rollouts.  A run resumed after a crash has several
+rollout bags (``rollouts``, ``rollouts.1``, ...); :func:`run_bags` finds them all in a run folder.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .bags import records, types
+from .bags.reader import Bag
+
+
+def run_bags(path):
+    """The bag(s) of ``path``: itself if it is a bag, else the ``rollouts*`` bags of a run folder, in order."""
+    path = Path(path)
+    if (path / "metadata.yaml").is_file() or path.suffix == ".mcap" or sorted(path.glob("*.mcap")):
+        return [path]
+    bags = sorted(p for p in path.glob("rollouts*") if p.is_dir())
+    bags.sort(key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else 0)
+    if not bags:
+        raise ValueError(f"{str(path)!r} is not a bag: expected a rosbag2 folder (metadata.yaml with .mcap or "
+                         f".db3 files), an .mcap file, or a run folder holding rollouts/")
+    return bags
+
+
+@dataclass
+class RunData:
+    """The update records of a learning run (one entry per update, index 0 = the initial policy)."""
+
+    config: dict
+    update: np.ndarray
+    cost: np.ndarray
+    r: np.ndarray
+    dropped: np.ndarray
+    rollout_costs: list
+    covariance: list
+    k_co: list
+    bags: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+
+    @property
+    def n_updates(self):
+        return int(self.update.max()) if self.update.size else 0
+
+
+def load_run(path):
+    """:class:`RunData` of a run folder or rollouts bag; ValueError if it holds no learning records."""
+    bags = [Bag(p) for p in run_bags(path)]
+    config, rows, warnings = {}, {}, []
+    for bag in bags:
+        warnings += bag.warnings
+        if records.UPDATES_TOPIC not in bag.types:
+            continue
+        if records.RUN_CONFIG_TOPIC in bag.types and not config:
+            config = yaml.safe_load(next(m for *_, m in bag.messages([records.RUN_CONFIG_TOPIC])).yaml) or {}
+        for *_, m in bag.messages([records.UPDATES_TOPIC]):
+            rows[int(m.update)] = m                       # a resumed run repeats nothing, but keep the last
+    if not rows:
+        raise ValueError(f"{path} holds no learning records (no {records.UPDATES_TOPIC} topic); it has: "
+                         f"{', '.join(sorted({t for b in bags for t in b.topics})) or 'no topics'}")
+    ms = [rows[u] for u in sorted(rows)]
+    return RunData(config=config, update=np.array([m.update for m in ms]),
+                   cost=np.array([m.noise_free_cost for m in ms]), r=np.array([m.r for m in ms]),
+                   dropped=np.array([bool(m.dropped) for m in ms]),
+                   rollout_costs=[np.asarray(m.rollout_costs) for m in ms],
+                   covariance=[np.asarray(m.covariance_diag) for m in ms],
+                   k_co=[np.asarray(m.k_co).reshape(m.n_dof, m.r) for m in ms], bags=[b.path for b in bags],
+                   warnings=warnings)
+
+
+def info_text(path):
+    """The ``dmp-learning info`` report of a bag or run folder."""
+    lines = []
+    for p in run_bags(path):
+        bag = Bag(p)
+        lines.append(f"bag: {p}  ({bag.duration:.1f} s, {sum(bag.counts.values())} messages)")
+        for topic in bag.topics:
+            lines.append(f"  {topic:<28} {bag.types[topic]:<34} {bag.counts[topic]:>8}")
+        for w in bag.warnings:
+            lines.append(f"  warning: {w}")
+        info_topics = [t for t, m in bag.types.items() if m == types.RECORDING_INFO]
+        if info_topics:
+            info = next(m for *_, m in bag.messages(info_topics[:1]))
+            lines.append(f"  recording: robot {info.robot}, topic {info.topic}, joints {', '.join(info.joint_names)}, "
+                         f"rate {info.rate:g} Hz ({info.note})")
+        elif any(m == types.JOINT_STATE for m in bag.types.values()):
+            topic = next(t for t, m in bag.types.items() if m == types.JOINT_STATE)
+            first = next(m for *_, m in bag.messages([topic]))
+            lines.append(f"  joint states on {topic}: joints {', '.join(first.name)}")
+    try:
+        run = load_run(path)
+    except ValueError:
+        return "\n".join(lines)
+    c = run.config
+    lines += ["learning run:",
+              f"  robot {c.get('robot')}, task {c.get('task')}, strategy {c.get('strategy')}, coordination "
+              f"{c.get('coordination_param', c.get('coordination'))}, variance {c.get('variance')}, CMA {c.get('cma')}",
+              f"  updates {run.n_updates} of {c.get('n_updates')}, {c.get('n_rollouts')} rollouts each "
+              f"({sum(len(x) for x in run.rollout_costs)} explorations logged)",
+              f"  cost of the noise-free policy: initial {run.cost[0]:.4g}, final {run.cost[-1]:.4g}, "
+              f"best {np.nanmin(run.cost):.4g} at update {int(run.update[np.nanargmin(run.cost)])}",
+              "  r after each update: " + ", ".join(f"{int(r)} from {int(u)}" for u, r in _changes(run.update, run.r))]
+    if c:
+        lines.append("  configuration: " + ", ".join(f"{k}={v}" for k, v in c.items()))
+    return "\n".join(lines)
+
+
+def _changes(updates, values):
+    out, last = [], None
+    for u, v in zip(updates, values):
+        if v != last:
+            out.append((u, v))
+            last = v
+    return out
+
+
+def export(bag_path, topic, fmt, out):
+    """Write one topic's data as plain arrays: CSV (one row per message, flat fields) or npz (one array per
+    field, stacked).  JointState fields are written per joint; array fields of records are flattened."""
+    bag = Bag(bag_path)
+    if topic not in bag.types:
+        raise ValueError(f"topic {topic!r} not in {bag.path}; it has: {', '.join(bag.topics)}")
+    fields, rows = None, []
+    for _, msgtype, stamp, msg in bag.messages([topic]):
+        flat = {"stamp_ns": stamp}
+        flat.update(_flatten(msg))
+        rows.append(flat)
+    if not rows:
+        raise ValueError(f"topic {topic} of {bag.path} has no messages")
+    fields = list(rows[0])
+    out = Path(out)
+    if fmt == "npz":
+        arrays = {}
+        for f in fields:
+            vals = [r.get(f) for r in rows]
+            if isinstance(vals[0], list):                         # names: one copy, they do not change
+                arrays[f] = np.array(vals[0])
+            elif len({np.shape(v) for v in vals}) == 1:
+                arrays[f] = np.array(vals)
+            else:                                                 # ragged (e.g. k_co as r changes)
+                arrays[f] = np.concatenate([np.ravel(v) for v in vals])
+                arrays[f + "_len"] = np.array([np.size(v) for v in vals])
+        np.savez(out, **arrays)
+    elif fmt == "csv":
+        import csv
+        scalar = [f for f in fields if np.ndim(rows[0][f]) == 0]
+        vector = [f for f in fields if np.ndim(rows[0][f]) == 1 and not isinstance(rows[0][f], list)]
+        names = _joint_names(rows[0])
+        header = scalar + [f"{f}[{names[i] if names and len(rows[0][f]) == len(names) else i}]"
+                           for f in vector for i in range(len(rows[0][f]))]
+        with open(out, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for r in rows:
+                w.writerow([r[f] for f in scalar] + [v for f in vector for v in np.ravel(r.get(f, []))])
+    else:
+        raise ValueError(f"format must be csv or npz, got {fmt!r}")
+    return out, len(rows), bag.warnings
+
+
+def _joint_names(row):
+    return [str(n) for n in row["name"]] if "name" in row else None
+
+
+def _flatten(msg, prefix=""):
+    out = {}
+    for name in getattr(msg, "__slots__", None) or [k for k in vars(msg) if not k.startswith("_")]:
+        if name.startswith("_") or name == "__msgtype__":
+            continue
+        value = getattr(msg, name)
+        key = prefix + name
+        if hasattr(value, "sec") and hasattr(value, "nanosec"):
+            out[key] = int(value.sec) * 1_000_000_000 + int(value.nanosec)
+        elif hasattr(value, "__slots__") or (hasattr(value, "__dict__") and not isinstance(value, (str, bytes))
+                                             and not isinstance(value, np.ndarray)):
+            out.update(_flatten(value, key + "."))
+        elif isinstance(value, (list, tuple)) and value and isinstance(value[0], str):
+            out[key] = list(value)
+        else:
+            out[key] = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+    return out
