@@ -51,6 +51,7 @@ setup(
             "recorder = dmp_learning.nodes.recorder:main",
             "generator = dmp_learning.nodes.generator:main",
             "learner = dmp_learning.nodes.learner:main",
+            "replay = dmp_learning.nodes.replay:main",
         ],
     },
 )

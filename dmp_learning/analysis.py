@@ -41,6 +41,7 @@ class RunData:
     rollout_costs: list
     covariance: list
     k_co: list
+    stamps: np.ndarray = None          # log time (ns) of each update's records; its rollouts share it
     bags: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
 
@@ -59,19 +60,36 @@ def load_run(path):
             continue
         if records.RUN_CONFIG_TOPIC in bag.types and not config:
             config = yaml.safe_load(next(m for *_, m in bag.messages([records.RUN_CONFIG_TOPIC])).yaml) or {}
-        for *_, m in bag.messages([records.UPDATES_TOPIC]):
-            rows[int(m.update)] = m                       # a resumed run repeats nothing, but keep the last
+        for _, _, stamp, m in bag.messages([records.UPDATES_TOPIC]):
+            rows[int(m.update)] = (m, stamp, bag)         # a resumed run repeats nothing, but keep the last
     if not rows:
         raise ValueError(f"{path} holds no learning records (no {records.UPDATES_TOPIC} topic); it has: "
                          f"{', '.join(sorted({t for b in bags for t in b.topics})) or 'no topics'}")
-    ms = [rows[u] for u in sorted(rows)]
-    return RunData(config=config, update=np.array([m.update for m in ms]),
+    ms = [rows[u][0] for u in sorted(rows)]
+    run = RunData(config=config, update=np.array([m.update for m in ms]),
                    cost=np.array([m.noise_free_cost for m in ms]), r=np.array([m.r for m in ms]),
                    dropped=np.array([bool(m.dropped) for m in ms]),
                    rollout_costs=[np.asarray(m.rollout_costs) for m in ms],
                    covariance=[np.asarray(m.covariance_diag) for m in ms],
-                   k_co=[np.asarray(m.k_co).reshape(m.n_dof, m.r) for m in ms], bags=[b.path for b in bags],
-                   warnings=warnings)
+                   k_co=[np.asarray(m.k_co).reshape(m.n_dof, m.r) for m in ms],
+                  stamps=np.array([rows[u][1] for u in sorted(rows)]), bags=[b.path for b in bags],
+                  warnings=warnings)
+    run._bag_of = {u: rows[u][2] for u in rows}
+    return run
+
+
+def rollouts_of(run, update):
+    """The Rollout records of one update (read through the index: only that update's chunks)."""
+    i = int(np.flatnonzero(run.update == update)[0])
+    bag, stamp = run._bag_of[int(update)], int(run.stamps[i])
+    return sorted((m for *_, m in bag.messages([records.ROLLOUTS_TOPIC], start=stamp, stop=stamp + 1)
+                   if int(m.update) == int(update)), key=lambda m: m.index)
+
+
+def trajectory(rollout):
+    """``(t, q)`` of an executed rollout record, q of shape (n_steps, n_dof)."""
+    n, d = int(rollout.n_steps), int(rollout.n_dof)
+    return np.asarray(rollout.t), np.asarray(rollout.q).reshape(n, d)
 
 
 def info_text(path):

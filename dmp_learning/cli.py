@@ -144,6 +144,24 @@ def build_parser():
     exp.add_argument("--format", choices=("csv", "npz"), default="csv")
     exp.add_argument("-o", "--output", required=True)
     exp.set_defaults(func=_cmd_export)
+
+    ana = sub.add_parser("analyse", help="figures and a Markdown report of one learning run",
+                         epilog="examples:\n  dmp-learning analyse output/demo_20261214_170124 --out report/\n"
+                                "  dmp-learning analyse run1/rollouts --demo circle_demo --out report/",
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    ana.add_argument("bag", help="a learning run's output folder or its rollouts bag")
+    ana.add_argument("--demo", default=None, help="demonstration bag (default: <run>/demonstration if present)")
+    ana.add_argument("--out", default=None, help="output folder (default <run>/analysis)")
+    ana.set_defaults(func=_cmd_analyse)
+
+    cmp_ = sub.add_parser("compare", help="learning curves of several runs on one plot, with a table",
+                          epilog="examples:\n  dmp-learning compare runA runB --labels cmu,r=4 --out cmp/\n"
+                                 "  dmp-learning compare a1 a2 b1 b2 --labels cmu,cmu,r4,r4   # repetitions",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    cmp_.add_argument("bags", nargs="+")
+    cmp_.add_argument("--labels", default=None, help="comma-separated, one per run; equal labels = repetitions")
+    cmp_.add_argument("--out", default="output/compare")
+    cmp_.set_defaults(func=_cmd_compare)
     return parser
 
 
@@ -241,6 +259,25 @@ def _cmd_export(args):
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     print(f"wrote {n} messages of {args.topic} to {out}")
+    return 0
+
+
+def _cmd_analyse(args):
+    from pathlib import Path
+
+    from .plots import analyse
+    out = args.out or str(Path(args.bag) / "analysis")
+    text, figures = analyse(args.bag, out, demo=args.demo)
+    print(text)
+    print(f"wrote {len(figures)} figures and report.md to {out}")
+    return 0
+
+
+def _cmd_compare(args):
+    from .plots import compare
+    labels = [l.strip() for l in args.labels.split(",")] if args.labels else None
+    print(compare(args.bags, labels, args.out))
+    print(f"wrote {args.out}/compare.png and compare.md")
     return 0
 
 

@@ -73,20 +73,26 @@ class Bag:
             return 0.0
         return (self.end_ns - self.start_ns) * 1e-9
 
-    def messages(self, topics=None):
-        """Iterate ``(topic, msgtype, stamp_ns, message)`` in time order for the given topics (default: all)."""
+    def messages(self, topics=None, start=None, stop=None):
+        """Iterate ``(topic, msgtype, stamp_ns, message)`` in time order for the given topics (default: all).
+
+        ``start`` / ``stop`` (ns, stop exclusive) limit the log times; a closed bag then reads only the chunks
+        that overlap the window (through the MCAP index).
+        """
         if topics is not None:
             unknown = sorted(set(topics) - set(self.types))
             if unknown:
                 raise ValueError(f"topic(s) {', '.join(unknown)} not in {self.path}; it has: "
                                  f"{', '.join(self.topics) or 'no topics'}")
         if self._mode == "stream":
-            yield from self._stream(decode=True, topics=topics)
+            for item in self._stream(decode=True, topics=topics):
+                if (start is None or item[2] >= start) and (stop is None or item[2] < stop):
+                    yield item
             return
         from rosbags.highlevel import AnyReader
         with AnyReader([self.path], default_typestore=typestore()) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            for c, stamp, raw in reader.messages(connections=conns):
+            for c, stamp, raw in reader.messages(connections=conns, start=start, stop=stop):
                 yield c.topic, c.msgtype, stamp, reader.deserialize(raw, c.msgtype)
 
     def _stream(self, decode, topics=None):
@@ -124,11 +130,11 @@ class Bag:
                                              f"{n} messages from the first {fh.tell()} of {size} bytes")
 
 
-def joint_states(bag, topic=None, joints=None):
+def joint_states(bag, topic=None, joints=None, absolute=False):
     """Positions, velocities and efforts of a JointState topic as arrays, in the order of ``joints``.
 
-    Returns ``(t, names, q, qd, effort)`` with ``t`` in seconds (message header stamps, or log times when a
-    header stamp is zero).  ``qd`` / ``effort`` are None when the messages carry none.  Messages lacking one of
+    Returns ``(t, names, q, qd, effort)`` with ``t`` in seconds from the first message (message header stamps,
+    or log times when a header stamp is zero); with ``absolute`` the stamps themselves, as int nanoseconds.  ``qd`` / ``effort`` are None when the messages carry none.  Messages lacking one of
     the requested joints are skipped and counted in ``bag.warnings``.
     """
     import numpy as np
@@ -170,6 +176,7 @@ def joint_states(bag, topic=None, joints=None):
                             f"and were skipped")
     if not q:
         raise ValueError(f"topic {topic} of {bag.path} holds no usable joint states")
-    t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9
+    stamps = np.asarray(stamps, dtype=np.int64)
+    t = stamps if absolute else (stamps - stamps[0]) * 1e-9
     stack = (lambda rows: np.array(rows) if all(r is not None for r in rows) else None)
     return t, list(joints), np.array(q), stack(qd), stack(eff)

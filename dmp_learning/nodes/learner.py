@@ -109,7 +109,8 @@ class LearnerNode(Node):
         self.config = {"model": str(model), "robot": self.robot_name, "task": "circle",
                        **{k: v for k, v in cfg.to_dict().items()}, "coordination_param": str(coordination),
                        "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
-                       "resumed_at_update": self.run.update if self.resumed else None}
+                       "resumed_at_update": self.run.update if self.resumed else None,
+                       "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}
         records.write_run_config(self.bag, self.config, time.time_ns())
         self.qos = bulk_qos()
         self.requests = self.create_publisher(Float64MultiArray, "rollout/request", self.qos)
