@@ -11,4 +11,4 @@
     duration: 0.0             # s after the start to stop; 0: no limit
     rate: 0.0                 # nominal source rate (metadata only)
     no_data_timeout: 0.0      # s to wait for a first message before giving up; 0: forever
-    qos_depth: 1000
+    qos_depth: 10000          # samples the subscription buffers while the recorder is busy (10 s at 1 kHz)

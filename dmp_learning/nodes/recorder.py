@@ -42,7 +42,8 @@ class Recorder(Node):
         self.no_data_timeout = declare(self, "no_data_timeout", 0.0,
                                        "s to wait for a first message before giving up; 0: wait forever",
                                        non_negative)
-        depth = declare(self, "qos_depth", 1000, "subscription queue depth", lambda v: int(positive(v)))
+        depth = declare(self, "qos_depth", 10000, "subscription queue depth (10 s at 1 kHz)",
+                        lambda v: int(positive(v)))
         joints = [j for j in joints if j] or None
         self.output = output or time.strftime("demo_%Y%m%d_%H%M%S")
         try:

@@ -1,0 +1,159 @@
+"""Load and soak: the recorder taking joint states at 1 kHz for a long time, optionally with the learner running.
+
+A publisher in this process sends sensor_msgs/JointState at ``--rate`` Hz with a sequence number in
+``header.frame_id``; the recorder node (separate process) records them.  At the end the bag is read back and
+the sequence checked for gaps; the recorder's resident memory is sampled every second from /proc.  With
+``--learner`` a learner, a generator and two simulator workers run a circle-learning job at the same time.
+
+Usage: python benchmarks/bench_soak.py [--duration 60] [--rate 1000] [--learner] [--out output/bench]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+
+
+def rss_mb(pid):
+    try:
+        for line in open(f"/proc/{pid}/status"):
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return float("nan")
+    return float("nan")
+
+
+def start(args, env, log):
+    return subprocess.Popen([str(BIN / args[0]), *args[1:]], env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="seconds of publishing (default 60)")
+    ap.add_argument("--rate", type=float, default=1000.0, help="joint-state rate in Hz (default 1000)")
+    ap.add_argument("--learner", action="store_true", help="also run learner + generator + 2 sims")
+    ap.add_argument("--out", default="output/bench")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="soak_"))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_HOME=str(tmp / "ros"))
+    from dmp_learning.nodes.common import configure_dds
+    configure_dds(env)
+    configure_dds(os.environ)
+    logs = open(tmp / "nodes.log", "w")
+    bag = tmp / "soak_bag"
+    procs = {"recorder": start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
+                                "-p", "start_mode:=immediate"], env, logs)}
+    if args.learner:
+        from dmp_learning.experiments.circle import builtin_dmp
+        from dmp_learning.robot.model import load_robot
+        builtin_dmp(load_robot("wam7")).save(tmp / "model.yaml")
+        for i in (1, 2):
+            procs[f"sim{i}"] = start(["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, logs)
+        procs["generator"] = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)
+        procs["learner"] = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p",
+                                  "n_updates:=100000", "-p", f"output:={tmp / 'run'}"], env, logs)
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node("soak_publisher")
+    pub = node.create_publisher(JointState, "/soak/joint_states", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    end = time.monotonic() + 30
+    while pub.get_subscription_count() == 0 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(1.0)
+    names = [f"wam_j{i}" for i in range(1, 8)]
+    msg = JointState()
+    msg.name = names
+    period = 1.0 / args.rate
+    sent, memory = 0, []
+    t0 = time.monotonic()
+    next_sample = t0
+    while True:
+        now = time.monotonic()
+        if now - t0 >= args.duration:
+            break
+        due = int((now - t0) / period) + 1
+        while sent < due:
+            msg.header.stamp = node.get_clock().now().to_msg()
+            msg.header.frame_id = str(sent)
+            msg.position = [0.001 * (sent % 1000)] * 7
+            pub.publish(msg)
+            sent += 1
+        if now >= next_sample:
+            memory.append((now - t0, rss_mb(procs["recorder"].pid)))
+            next_sample += 1.0
+        time.sleep(max(0.0, period * 0.5))
+    time.sleep(2.0)                                   # let the last messages arrive
+    node.destroy_node()
+    rclpy.shutdown()
+    codes = {name: stop(p) for name, p in reversed(list(procs.items()))}
+    logs.close()
+
+    from dmp_learning.bags.reader import Bag
+    b = Bag(bag)
+    seqs = np.array([int(m.header.frame_id) for *_, m in b.messages(["/soak/joint_states"])])
+    missing = int(sent - len(np.unique(seqs)))
+    mem = np.array(memory)
+    first = mem[: max(len(mem) // 10, 1), 1].mean()
+    last = mem[-max(len(mem) // 10, 1):, 1].mean()
+    slope = np.polyfit(mem[:, 0], mem[:, 1], 1)[0] * 60 if len(mem) > 2 else float("nan")
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    lines = [f"# Soak ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, {os.cpu_count()} cores)", "",
+             f"Recorder at {args.rate:g} Hz for {args.duration:g} s" + (" with learner + generator + 2 sims running"
+                                                                      if args.learner else "") + ".", "",
+             "| quantity | value |", "|---|---:|",
+             f"| joint states published | {sent} |",
+             f"| recorded | {len(seqs)} |",
+             f"| lost | {missing} |",
+             f"| duplicates | {len(seqs) - len(np.unique(seqs))} |",
+             f"| achieved publish rate (Hz) | {sent / args.duration:.1f} |",
+             f"| recorder RSS first / last 10 % (MB) | {first:.1f} / {last:.1f} |",
+             f"| recorder RSS trend (MB per minute) | {slope:+.2f} |",
+             f"| bag size (MB) | {sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.1f} |",
+             f"| exit codes | {codes} |"]
+    if args.learner:
+        from dmp_learning.analysis import load_run
+        try:
+            run = load_run(tmp / "run")
+            lines.append(f"| learner updates done meanwhile | {run.n_updates} |")
+        except ValueError:
+            lines.append("| learner updates done meanwhile | 0 |")
+    text = "\n".join(lines)
+    print(text)
+    name = "soak_learner.md" if args.learner else "soak.md"
+    (out / name).write_text(text + "\n")
+    return 0 if missing == 0 and all(c == 0 for c in codes.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
