@@ -77,7 +77,7 @@ def round_trips(dmp, env, n, tmp):
     from dmp_learning import wire
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
-    from dmp_learning.nodes.common import bulk_qos
+    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
     from dmp_learning.run import Job, Outcome
 
     logs = open(tmp / "nodes.log", "w")
@@ -90,7 +90,7 @@ def round_trips(dmp, env, n, tmp):
     ex.add_node(node)
     got = []
     node.create_subscription(Float64MultiArray, "/w/batch/result", lambda m: got.append(m), bulk_qos())
-    pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos())
+    pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
     trips, logging = [], []
     try:
         end = time.monotonic() + 30

@@ -79,11 +79,26 @@ def load_run(path):
 
 
 def rollouts_of(run, update):
-    """The Rollout records of one update (read through the index: only that update's chunks)."""
+    """The Rollout records of one update.
+
+    Read through the index (only that update's chunks: its rollouts share the Update record's log time);
+    after a resumed crash some of them sit in the previous session's bag under another time, and those bags
+    are then scanned.
+    """
     i = int(np.flatnonzero(run.update == update)[0])
     bag, stamp = run._bag_of[int(update)], int(run.stamps[i])
-    return sorted((m for *_, m in bag.messages([records.ROLLOUTS_TOPIC], start=stamp, stop=stamp + 1)
-                   if int(m.update) == int(update)), key=lambda m: m.index)
+    found = {int(m.index): m for *_, m in bag.messages([records.ROLLOUTS_TOPIC], start=stamp, stop=stamp + 1)
+             if int(m.update) == int(update)}
+    expected = len(run.rollout_costs[i]) + 1
+    if len(found) < expected:
+        for path in run.bags:
+            other = Bag(path)
+            if path == bag.path or records.ROLLOUTS_TOPIC not in other.types:
+                continue
+            for *_, m in other.messages([records.ROLLOUTS_TOPIC]):
+                if int(m.update) == int(update):
+                    found.setdefault(int(m.index), m)
+    return [found[k] for k in sorted(found)]
 
 
 def trajectory(rollout):
@@ -203,3 +218,31 @@ def _flatten(msg, prefix=""):
         else:
             out[key] = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else value
     return out
+
+
+def logged_outcomes(folder, update, n_dof):
+    """Executed rollouts of ``update`` already in the run folder's bags: {index: (noise, Outcome)}.
+
+    Used when a learner resumes after a crash: those rollouts are reused instead of being executed again.
+    Unclosed bags are read up to their last complete chunk.
+    """
+    from .run import Outcome
+
+    found = {}
+    try:
+        bags = run_bags(folder)
+    except ValueError:
+        return found
+    for path in bags:
+        bag = Bag(path)
+        if records.ROLLOUTS_TOPIC not in bag.types:
+            continue
+        for *_, m in bag.messages([records.ROLLOUTS_TOPIC]):
+            if int(m.update) != int(update) or m.status != "ok":
+                continue
+            n = int(m.n_steps)
+            shape = lambda a: np.asarray(a, dtype=float).reshape(n, n_dof)
+            found[int(m.index)] = (np.asarray(m.noise, dtype=float),
+                                   Outcome("ok", m.detail, m.worker, t=np.asarray(m.t, dtype=float), q=shape(m.q),
+                                           qd=shape(m.qd), qdd=shape(m.qdd), effort=shape(m.effort)))
+    return found

@@ -183,6 +183,7 @@ class LearningRun:
         self.learner.updater.restore({"mean": arrays["mean"], "covariance": arrays["covariance"],
                                       "n_updates": meta["n_updates_done"], "rng": meta["rng"]})
         self.update = int(meta["update"])
+        self.run_id = meta.get("run_id", self.run_id)
         self.noise_free_costs = [float(c) for c in arrays["noise_free_costs"]]
         self.dims = [int(r) for r in arrays["dims"]]
 

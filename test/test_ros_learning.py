@@ -80,7 +80,7 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
 
     from dmp_learning import wire
     from dmp_learning.dmp import Dmp
-    from dmp_learning.nodes.common import bulk_qos
+    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
 
     dmp = Dmp.load(short_model)
     gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
@@ -95,8 +95,8 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
         node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m)),
                                  bulk_qos())
         node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
-                                 bulk_qos())
-        pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos())
+                                 bulk_qos(REQUEST_DEPTH))
+        pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
         assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
         cases = {"safe": dmp.theta, "huge": dmp.theta * 1e6, "nan": np.where(dmp.theta > 0, np.nan, dmp.theta),
                  "short": dmp.theta[:, :5]}

@@ -19,7 +19,7 @@ from .. import safety, wire
 from ..dmp import Dmp
 from ..generator import ReferenceGenerator
 from ..robot.model import load_robot
-from .common import ParameterError, bulk_qos, declare, node_main, non_negative, positive
+from .common import REQUEST_DEPTH, ParameterError, bulk_qos, declare, node_main, non_negative, positive
 
 
 class Generator(Node):
@@ -40,8 +40,9 @@ class Generator(Node):
         self.joints = list(robot.joint_names)
         self.qos = bulk_qos()
         self.workers = {}
-        self.refusals = self.create_publisher(Float64MultiArray, "rollout/result", self.qos)
-        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, self.qos)
+        small = bulk_qos(REQUEST_DEPTH)
+        self.refusals = self.create_publisher(Float64MultiArray, "rollout/result", small)
+        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, small)
         self.done, self.exit_code = False, 0
         self.get_logger().info(f"generator for {robot_name}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
                                f"{dmp.duration:.1f} s, margin {margin:g}")

@@ -30,7 +30,7 @@ from ..dmp import Dmp
 from ..experiments.circle import circle_task, write_summary
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
-from .common import ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
+from .common import REQUEST_DEPTH, ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
 
 RESULT_SUFFIX = "/batch/result"
 REQUEST_SUFFIX = "/batch/request"
@@ -100,11 +100,17 @@ class LearnerNode(Node):
         self.task = circle_task(dmp, robot)
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
         self.output.mkdir(parents=True, exist_ok=True)
-        self.resumed = False
+        self.resumed, self.reusable = False, {}
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
-            load_checkpoint(ckpt, self.run)
+            try:
+                load_checkpoint(ckpt, self.run)
+            except ValueError as exc:
+                raise ParameterError(f"output: {exc}") from exc
             self.resumed = True
+            # rollouts of the interrupted update that were logged before the crash are not executed again
+            from ..analysis import logged_outcomes
+            self.reusable = logged_outcomes(self.output, self.run.update, dmp.n_dof)
         self.bag = BagWriter(self._new_bag_path())
         self.config = {"model": str(model), "robot": self.robot_name, "task": "circle",
                        **{k: v for k, v in cfg.to_dict().items()}, "coordination_param": str(coordination),
@@ -113,8 +119,9 @@ class LearnerNode(Node):
                        "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}
         records.write_run_config(self.bag, self.config, time.time_ns())
         self.qos = bulk_qos()
-        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", self.qos)
-        self.create_subscription(Float64MultiArray, "rollout/result", self.on_refusal, self.qos)
+        small = bulk_qos(REQUEST_DEPTH)
+        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", small)
+        self.create_subscription(Float64MultiArray, "rollout/result", self.on_refusal, small)
         self.explicit_workers = [w for w in workers if w != "auto"]
         self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts)
         self.result_subs = {}
@@ -122,7 +129,9 @@ class LearnerNode(Node):
         self.started = time.monotonic()
         self.no_worker_since, self.warned = time.monotonic(), False
         self.update_started = None
+        self._update_stamp = None
         self.rollouts_done = 0
+        self.reused = 0
         self._last_discovery = 0.0
         self.create_timer(0.02, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
@@ -184,7 +193,17 @@ class LearnerNode(Node):
             return
         if self.update_started is None:
             jobs = self.run.start_update()
-            self.dispatcher.submit([j.id for j in jobs])
+            fresh = []
+            for job in jobs:
+                noise, outcome = self.reusable.pop(job.index, (None, None))
+                if outcome is not None and noise.shape == job.noise.reshape(-1).shape \
+                        and np.array_equal(noise, job.noise.reshape(-1)):
+                    self.run.record(job.id, outcome)           # logged before the crash: reuse, do not re-log
+                    self.reused += 1
+                else:
+                    fresh.append(job.id)
+            self.reusable = {}
+            self.dispatcher.submit(fresh)
             self.update_started = now
         for jid, worker in self.dispatcher.assign(now):
             job = self.run.job(jid)
@@ -213,8 +232,12 @@ class LearnerNode(Node):
         if pkt.meta.get("status") != "ok":
             self.run.record(pkt.id, Outcome("failed", pkt.meta.get("detail", "worker error"), worker))
             return
-        self.run.record(pkt.id, Outcome("ok", worker=worker, t=pkt.group("t"), q=pkt.group("q"),
-                                        qd=pkt.group("qd"), qdd=pkt.group("qdd"), effort=pkt.group("effort")))
+        outcome = Outcome("ok", worker=worker, t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
+                          qdd=pkt.group("qdd"), effort=pkt.group("effort"))
+        self.run.record(pkt.id, outcome)
+        # logged at once (flushed): a crash before the update ends loses no executed rollout
+        records.write_rollouts(self.bag, [self.run.job(pkt.id)], [outcome], self.cfg.strategy, self._stamp(),
+                               self.dmp.n_dof)
         self.rollouts_done += 1
 
     def on_refusal(self, msg):
@@ -225,13 +248,24 @@ class LearnerNode(Node):
         if self.dispatcher.complete(pkt.id, pkt.meta.get("worker")):
             self.run.record(pkt.id, Outcome("refused", pkt.meta.get("detail", ""), pkt.meta.get("worker", "")))
 
+    def _stamp(self):
+        """Log time of the current update's records: its rollouts and its Update share it (see analysis)."""
+        if self._update_stamp is None:
+            self._update_stamp = time.time_ns()
+        return self._update_stamp
+
     def complete_update(self, now):
-        stamp = time.time_ns()
+        stamp = self._stamp()
         strategy = self.cfg.strategy
-        rec = self.run.finish_update(
-            before_tell=lambda jobs, outs: records.write_rollouts(self.bag, jobs, outs, strategy, stamp,
-                                                                  self.dmp.n_dof))
+
+        def log_unexecuted(jobs, outs):                  # executed rollouts were logged when they arrived
+            pairs = [(j, o) for j, o in zip(jobs, outs) if o.status != "ok"]
+            if pairs:
+                records.write_rollouts(self.bag, *zip(*pairs), strategy, stamp, self.dmp.n_dof)
+
+        rec = self.run.finish_update(before_tell=log_unexecuted)
         records.write_update(self.bag, rec, stamp)
+        self._update_stamp = None
         save_checkpoint(self.output / "checkpoint.npz", self.run)
         self.run.learner.to_dmp().save(self.output / "learned.yaml")
         self.update_started = None

@@ -1,0 +1,233 @@
+"""Issue 6: resume after SIGKILL, worker faults, bags under SIGKILL, and a fuzzed safety gate."""
+import signal
+import time
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rosproc import Proc, pick_domain_id, ros_env, wait_for
+
+
+@pytest.fixture(scope="module")
+def short_model(tmp_path_factory):
+    from dmp_learning.demonstration import fit_recording
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.robot.teach import circle_demonstration
+
+    robot = load_robot("wam7")
+    t, q = circle_demonstration(robot, duration=4.0, hold=0.5, seed=4)
+    path = tmp_path_factory.mktemp("model") / "short.yaml"
+    fit_recording(t, q, n_basis=15, rate=50.0, joint_names=list(robot.joint_names)).dmp.save(path)
+    return path
+
+
+def start_pipeline(tmp_path, env, model, n_workers=1, tag=""):
+    sims = [Proc(f"sim{i}{tag}", ["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, tmp_path)
+            for i in range(1, n_workers + 1)]
+    gen = Proc(f"generator{tag}", ["generator", "--ros-args", "-p", f"model:={model}"], env, tmp_path)
+    return sims, gen
+
+
+def learner(tmp_path, env, model, out, name, updates=6, **params):
+    extra = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
+    return Proc(name, ["learner", "--ros-args", "-p", f"model:={model}", "-p", f"output:={out}",
+                       "-p", f"n_updates:={updates}", "-p", "seed:=5", "-p", "variance:=4.0", *extra], env, tmp_path)
+
+
+def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path, short_model):
+    """The check: with noise-free simulators a rollout depends only on its weights, so a resumed run must
+    reproduce the uninterrupted run's noise-free cost at every update and its learned weights exactly
+    (to rounding), and every (update, rollout) must be logged exactly once across the bag segments."""
+    from dmp_learning.analysis import load_run
+    from dmp_learning.bags.reader import Bag
+    from dmp_learning.dmp import Dmp
+
+    env = ros_env(tmp_path, pick_domain_id())
+    sims, gen = start_pipeline(tmp_path, env, short_model)
+    try:
+        ref = learner(tmp_path, env, short_model, tmp_path / "ref", "ref")
+        assert ref.wait(timeout=120) == 0, ref.log()
+        ref.stop()
+        crash_out = tmp_path / "crash"
+        first = learner(tmp_path, env, short_model, crash_out, "first")
+        assert wait_for(lambda: "update 2/6" in first.log(), 90), first.log()
+        time.sleep(0.3)                                      # somewhere inside update 3
+        first.popen.send_signal(signal.SIGKILL)
+        first.popen.wait()
+        first.stop()
+        assert not (crash_out / "rollouts" / "metadata.yaml").exists()   # the bag was never closed
+        second = learner(tmp_path, env, short_model, crash_out, "second")
+        assert second.wait(timeout=120) == 0, second.log()
+        second.stop()
+    finally:
+        codes = [gen.stop()] + [s.stop() for s in sims]
+    assert codes == [0, 0]
+    assert "resuming at update" in second.log()
+    a, b = load_run(tmp_path / "ref"), load_run(crash_out)
+    assert list(b.update) == list(a.update) == list(range(7))
+    assert np.allclose(b.cost, a.cost, rtol=1e-9, atol=0), (a.cost, b.cost)
+    assert np.allclose(Dmp.load(crash_out / "learned.yaml").theta, Dmp.load(tmp_path / "ref" / "learned.yaml").theta,
+                       rtol=1e-9, atol=1e-12)
+    logged = Counter()
+    for seg in sorted(crash_out.glob("rollouts*")):
+        for *_, m in Bag(seg).messages(["/rollouts"]):
+            logged[int(m.update), int(m.index)] += 1
+    assert set(logged.values()) == {1}, [k for k, v in logged.items() if v > 1]
+    assert len(logged) == 6 * 11 + 1
+
+
+def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
+    env = ros_env(tmp_path, pick_domain_id())
+    sims, gen = start_pipeline(tmp_path, env, short_model, n_workers=2)
+    late = None
+    out = tmp_path / "faults"
+    lrn = learner(tmp_path, env, short_model, out, "learner", updates=5, rollout_timeout=5.0)
+    try:
+        assert wait_for(lambda: "update 0/5" in lrn.log(), 60), lrn.log()
+        sims[0].popen.send_signal(signal.SIGKILL)          # a worker dies, maybe mid-rollout
+        sims[0].popen.wait()
+        time.sleep(1.0)
+        late = Proc("late", ["sim", "--ros-args", "-r", "__ns:=/late"], env, tmp_path)   # and one joins late
+        assert lrn.wait(timeout=120) == 0, lrn.log()
+    finally:
+        codes = [lrn.stop(), gen.stop(), sims[1].stop()] + ([late.stop()] if late else [])
+        sims[0].stop()
+    assert codes == [0, 0, 0, 0]
+    from dmp_learning.bags.reader import Bag
+    workers = Counter(m.worker for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
+    assert "/late" in workers and "/sim2" in workers, workers
+    statuses = Counter(m.status for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
+    assert statuses == {"ok": 5 * 11 + 1}
+
+
+def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
+    """The recorder closes an MCAP chunk every 0.5 s: after SIGKILL the bag reads back up to the last one."""
+    env = ros_env(tmp_path, pick_domain_id())
+    sim = Proc("sim", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=500.0"], env, tmp_path)
+    bag = tmp_path / "killed"
+    rec = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate"],
+               env, tmp_path)
+    try:
+        assert wait_for(lambda: (bag / "killed.mcap").exists() and (bag / "killed.mcap").stat().st_size > 50_000, 30)
+        time.sleep(2.0)
+        rec.popen.send_signal(signal.SIGKILL)
+        killed_at = time.time_ns()
+        rec.popen.wait()
+        rec.stop()
+    finally:
+        assert sim.stop() == 0
+    from dmp_learning.bags.reader import Bag, joint_states
+    b = Bag(bag)
+    assert any("no metadata.yaml" in w for w in b.warnings)
+    t, _, q, _, _ = joint_states(b, absolute=True)
+    assert len(t) > 500 and np.all(np.diff(t) > 0)
+    lost_s = (killed_at - t[-1]) * 1e-9
+    assert lost_s < 1.0, lost_s                              # the documented bound: under one second of data
+
+
+@pytest.fixture(scope="module")
+def gate(short_model):
+    from dmp_learning.dmp import Dmp
+    from dmp_learning.generator import ReferenceGenerator
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.safety import Limits
+    dmp = Dmp.load(short_model)
+    limits = Limits.from_robot(load_robot("wam7"))
+    return ReferenceGenerator(dmp, limits), dmp, limits
+
+
+weights = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.floats(min_value=-1e6, max_value=1e6),
+    st.sampled_from([0.0, 1e300, -1e300, 1e-300, float("nan"), float("inf")]))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_weights_never_yield_a_reference_outside_the_limits(gate, data):
+    from dmp_learning.safety import Refused
+    gen, dmp, limits = gate
+    kind = data.draw(st.sampled_from(["perturb", "random", "wrong_size"]))
+    if kind == "perturb":
+        scale = data.draw(st.sampled_from([1e-3, 1e-1, 1.0, 10.0, 1e3, 1e6]))
+        noise = np.array(data.draw(st.lists(st.floats(-1, 1), min_size=dmp.theta.size, max_size=dmp.theta.size)))
+        theta = dmp.theta + scale * noise.reshape(dmp.theta.shape)
+    elif kind == "random":
+        theta = np.array(data.draw(st.lists(weights, min_size=dmp.theta.size, max_size=dmp.theta.size)))
+    else:
+        n = data.draw(st.integers(0, 3 * dmp.theta.size).filter(lambda k: k != dmp.theta.size))
+        theta = np.zeros(n)
+    try:
+        ref = gen.reference(theta)
+    except Refused:
+        return
+    low, high = limits.position_bounds
+    assert np.all(np.isfinite(ref.q)) and np.all((ref.q >= low) & (ref.q <= high))
+    assert np.all(np.abs(ref.qd) <= limits.v_max) and np.all(np.abs(ref.qdd) <= limits.a_max)
+
+
+def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_model):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from dmp_learning import wire
+    from dmp_learning.dmp import Dmp
+    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
+
+    env = ros_env(tmp_path, pick_domain_id())
+    dmp = Dmp.load(short_model)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node("fuzzer", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spin = lambda dt: ex.spin_once(timeout_sec=dt)
+    executed, replies = [], []
+    try:
+        node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m).id),
+                                 bulk_qos())
+        node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m).id),
+                                 bulk_qos(REQUEST_DEPTH))
+        pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
+        rng = np.random.default_rng(0)
+        from dmp_learning.generator import ReferenceGenerator
+        from dmp_learning.robot.model import load_robot
+        from dmp_learning.safety import Limits, Refused
+        same_gate = ReferenceGenerator(dmp, Limits.from_robot(load_robot("wam7")))
+        expected_refused = set()
+        for i in range(40):
+            theta = dmp.theta * rng.choice([1.0, 1e3, np.nan, np.inf]) + rng.normal(size=dmp.theta.shape)
+            try:
+                same_gate.reference(theta)
+            except Refused:
+                expected_refused.add(f"r{i}")
+            pub.publish(wire.to_msg(wire.pack("rollout_request", f"r{i}", {"theta": theta.reshape(1, -1)},
+                                              list(dmp.joint_names), worker="/w")))
+        junk = Float64MultiArray()                      # malformed layouts: ignored, not fatal
+        junk.layout.dim = [MultiArrayDimension(label="garbage", size=3, stride=3)]
+        junk.data = [1.0, 2.0]
+        pub.publish(junk)
+        pub.publish(Float64MultiArray())
+        pub.publish(wire.to_msg(wire.pack("rollout_request", "ok", {"theta": dmp.theta.reshape(1, -1)},
+                                          list(dmp.joint_names), worker="/w")))
+        assert wait_for(lambda: "ok" in executed and len(replies) >= len(expected_refused), 30, spin)
+        spin(0.5)
+        assert gen.running()
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        code = gen.stop()
+    assert code == 0
+    # every unsafe request refused, none executed; the worker's topic keeps the last 5 trajectories (a worker
+    # has at most 2 in flight), so of a burst of safe ones only the latest are guaranteed to arrive
+    assert len(expected_refused) > 10 and set(replies) == expected_refused
+    assert not set(executed) & expected_refused and "ok" in executed
+    assert "ignored a malformed rollout request" in gen.log()
