@@ -104,6 +104,9 @@ def build_parser():
                      help="s of the Savitzky-Golay window used to differentiate the recording (default 0.5)")
     fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
                      help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
+    fit.add_argument("--coach", action="append", default=[], metavar="BAG",
+                     help="coaching demonstration (Sec. III-C): K_co is computed from the demonstration plus "
+                          "this one (repeatable; needs --coordination)")
     fit.set_defaults(func=_cmd_fit)
 
     demo = sub.add_parser("demo", help="the main job on the simulated WAM: record, fit, learn (separate nodes)")
@@ -203,16 +206,34 @@ def _cmd_fit(args):
     report = fit_recording(t, q, n_basis=args.n_basis, rate=args.rate, still_threshold=args.still_threshold,
                            smoothing=args.smoothing, joint_names=names, metadata=meta)
     print(report.text())
+    if args.coach and not args.coordination:
+        raise ValueError("--coach needs --coordination R (the rank of the coordination matrix to compute)")
     if args.coordination:
         if args.coordination > len(names):
             raise ValueError(f"--coordination must be at most the number of joints ({len(names)}), "
                              f"got {args.coordination}")
         forcing = report.dmp.forcing().T
         k_co, sigma = pca(forcing, args.coordination)
+        if args.coach:
+            from .coordination import coordination_matrix
+            from .demonstration import resample, smoothing_window, trim_still
+            from .dmp import differentiate
+            dt = report.dmp.dt
+            window = smoothing_window(args.smoothing, dt)
+            demos = [(report.q, *differentiate(report.q, dt, window))]
+            for path in args.coach:
+                coach = Bag(path)
+                t_c, _, q_c, _, _ = joint_states(coach, args.topic, names)
+                t_u, q_u = resample(t_c, q_c, 1.0 / dt)
+                first, last = trim_still(t_u, q_u, args.still_threshold, window)
+                q_u = q_u[first:last + 1]
+                demos.append((q_u, *differentiate(q_u, dt, window)))
+            k_co = coordination_matrix(report.dmp, demos, args.coordination)
+            print(f"coordination matrix from the demonstration and {len(args.coach)} coaching demonstration(s)")
         kept = 1.0 - reconstruction_error(forcing, k_co) / max(float(np.sum(sigma**2)), 1e-300)
         report.dmp.metadata["k_co"] = k_co.tolist()
-        print(f"coordination matrix r = {args.coordination}: keeps {100 * kept:.2f} % of the forcing term's "
-              f"variance (singular values {', '.join(f'{s:.3g}' for s in sigma)})")
+        print(f"coordination matrix r = {args.coordination}: keeps {100 * kept:.2f} % of the demonstration's "
+              f"forcing-term variance (singular values {', '.join(f'{s:.3g}' for s in sigma)})")
     report.dmp.save(out)
     print(f"wrote {out}")
     return 0

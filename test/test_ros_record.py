@@ -213,3 +213,36 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     # controller (Kd/Kp dt/2 max|qdd| ~ 1e-4 rad here); a 2 kg payload and friction unknown to it add far more.
     assert errs["/nominal"] < 2e-4
     assert errs["/mismatch"] > 10 * errs["/nominal"]
+
+
+def test_fit_with_coaching_adds_the_coached_joint(tmp_path):
+    """Sec. III-C: the coaching demonstration moves J3, absent from the circle; K_co must then include it."""
+    from dmp_learning.bags import types
+    from dmp_learning.bags.writer import BagWriter
+    from dmp_learning.dmp import Dmp
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.robot.teach import circle_demonstration, coaching_demonstration
+
+    robot = load_robot("wam7")
+    store = types.typestore()
+    header = store.types["std_msgs/msg/Header"]
+
+    def write(path, t, q):
+        with BagWriter(path) as w:
+            for ti, qi in zip(t, q):
+                ns = int(ti * 1e9) + 1
+                w.write("/joint_states", types.JOINT_STATE, types.make(
+                    types.JOINT_STATE, header=header(stamp=types.time_msg(ns), frame_id=""),
+                    name=list(robot.joint_names), position=qi, velocity=np.zeros(0), effort=np.zeros(0)), ns)
+
+    write(tmp_path / "demo", *circle_demonstration(robot, duration=6.0, rate=100.0, seed=2))
+    write(tmp_path / "coach", *coaching_demonstration(robot, duration=6.0, rate=100.0, seed=2))
+    for name, extra in (("plain", []), ("coached", ["--coach", str(tmp_path / "coach")])):
+        proc = subprocess.run([str(BIN / "dmp-learning"), "fit", str(tmp_path / "demo"), "--n-basis", "15",
+                               "--coordination", "3", *extra, "-o", str(tmp_path / f"{name}.yaml")],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+    j3 = np.eye(7)[2]
+    plain = np.array(Dmp.load(tmp_path / "plain.yaml").metadata["k_co"])
+    coached = np.array(Dmp.load(tmp_path / "coached.yaml").metadata["k_co"])
+    assert np.linalg.norm(plain.T @ j3) < 0.2 < 0.8 < np.linalg.norm(coached.T @ j3)

@@ -85,15 +85,16 @@ class Sim(Node):
 
     # ----------------------------------------------------------------------------------------------- batch
     def on_batch(self, msg):
+        rid = "unknown"
         try:
             pkt = wire.from_msg(msg)
+            rid = pkt.id
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
             if pkt.joints and pkt.joints != self.robot.joint_names:
                 raise ValueError(f"joints {pkt.joints} are not this robot's {self.robot.joint_names}")
             res = self.sim.run(pkt.group("t"), pkt.group("q"), pkt.group("qd"), pkt.group("qdd"))
         except (ValueError, KeyError) as exc:
-            rid = locals().get("pkt").id if "pkt" in locals() else "unknown"
             self.get_logger().error(f"rejected batch request {rid}: {exc}")
             self.result_pub.publish(wire.to_msg(wire.pack("trajectory_result", rid, {}, self.robot.joint_names,
                                                           status="error", detail=str(exc))))
@@ -136,12 +137,12 @@ class Sim(Node):
 
     # ----------------------------------------------------------------------------------------------- teach
     def _start_teach(self):
+        from ..dmp import differentiate
         from ..robot import teach
         from ..robot.model import inverse_dynamics
 
         make = teach.circle_demonstration if self.teach == "circle" else teach.coaching_demonstration
         t, q = make(self.robot, duration=self.teach_duration, rate=self.publish_rate, seed=self.teach_seed)
-        from ..dmp import differentiate
         qd, qdd = differentiate(q, t[1] - t[0])
         self.demo = (t, q, qd, inverse_dynamics(self.robot, q, qd, qdd))
         self.demo_index = 0
