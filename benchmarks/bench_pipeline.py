@@ -16,8 +16,6 @@ import datetime
 import os
 import platform
 import random
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,20 +26,17 @@ import numpy as np
 BIN = Path(sys.executable).parent
 
 
-def start(args, env, log):
-    return subprocess.Popen([str(BIN / args[0]), *args[1:]], env=env, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+def start(args, env, logdir, name=None):
+    """One of our executables as its own process, logging to ``logdir/<name>.log``."""
+    from dmp_learning.processes import NodeProcess
+    name = name or args[0]
+    return NodeProcess(name, args, env, Path(logdir) / f"{name}.log")
 
 
 def stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode
+    return proc.stop(grace=30.0)
+
+
 
 
 def make_model(path):
@@ -80,9 +75,8 @@ def round_trips(dmp, env, n, tmp):
     from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
     from dmp_learning.run import Job, Outcome
 
-    logs = open(tmp / "nodes.log", "w")
-    procs = [start(["sim", "--ros-args", "-r", "__ns:=/w"], env, logs),
-             start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)]
+    procs = [start(["sim", "--ros-args", "-r", "__ns:=/w"], env, tmp),
+             start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, tmp)]
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = Node("bench_learner", context=ctx)
@@ -121,21 +115,19 @@ def round_trips(dmp, env, n, tmp):
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         codes = [stop(p) for p in procs]
-        logs.close()
     return np.array(trips), np.array(logging), codes
 
 
 def learner_wall_time(n_workers, updates, env, tmp):
-    logs = open(tmp / f"learner_{n_workers}.log", "w")
-    sims = [start(["sim", "--ros-args", "-r", f"__ns:=/w{i}"], env, logs) for i in range(n_workers)]
-    gen = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)
+    sims = [start(["sim", "--ros-args", "-r", f"__ns:=/w{i}"], env, tmp, f"sim{i}_of_{n_workers}")
+            for i in range(n_workers)]
+    gen = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, tmp, f"generator_{n_workers}")
     t0 = time.perf_counter()
     learner = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p", f"n_updates:={updates}",
-                     "-p", f"output:={tmp / f'run{n_workers}'}"], env, logs)
+                     "-p", f"output:={tmp / f'run{n_workers}'}"], env, tmp, f"learner_{n_workers}")
     learner.wait(timeout=3600)
     wall = time.perf_counter() - t0
-    codes = [learner.returncode] + [stop(p) for p in [gen] + sims]
-    logs.close()
+    codes = [stop(learner)] + [stop(p) for p in [gen] + sims]
     return wall, codes
 
 

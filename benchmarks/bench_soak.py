@@ -13,8 +13,6 @@ import argparse
 import datetime
 import os
 import random
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -23,6 +21,17 @@ from pathlib import Path
 import numpy as np
 
 BIN = Path(sys.executable).parent
+
+
+def start(args, env, logdir, name=None):
+    """One of our executables as its own process, logging to ``logdir/<name>.log``."""
+    from dmp_learning.processes import NodeProcess
+    name = name or args[0]
+    return NodeProcess(name, args, env, Path(logdir) / f"{name}.log")
+
+
+def stop(proc):
+    return proc.stop(grace=30.0)
 
 
 def rss_mb(pid):
@@ -35,20 +44,6 @@ def rss_mb(pid):
     return float("nan")
 
 
-def start(args, env, log):
-    return subprocess.Popen([str(BIN / args[0]), *args[1:]], env=env, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
-
-
-def stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode
 
 
 def main(argv=None):
@@ -66,7 +61,7 @@ def main(argv=None):
     from dmp_learning.nodes.common import configure_dds
     configure_dds(env)
     configure_dds(os.environ)
-    logs = open(tmp / "nodes.log", "w")
+    logs = tmp
     bag = tmp / "soak_bag"
     procs = {"recorder": start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
                                 "-p", "start_mode:=immediate"], env, logs)}
@@ -75,7 +70,7 @@ def main(argv=None):
         from dmp_learning.robot.model import load_robot
         builtin_dmp(load_robot("wam7")).save(tmp / "model.yaml")
         for i in (1, 2):
-            procs[f"sim{i}"] = start(["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, logs)
+            procs[f"sim{i}"] = start(["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, logs, f"sim{i}")
         procs["generator"] = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)
         procs["learner"] = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p",
                                   "n_updates:=100000", "-p", f"output:={tmp / 'run'}"], env, logs)
@@ -117,7 +112,6 @@ def main(argv=None):
     node.destroy_node()
     rclpy.shutdown()
     codes = {name: stop(p) for name, p in reversed(list(procs.items()))}
-    logs.close()
 
     from dmp_learning.bags.reader import Bag
     b = Bag(bag)

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import os
 import random
-import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from .processes import NodeProcess
 
 DEFAULT_UPDATES = 130
 
@@ -34,25 +33,11 @@ class Processes:
         self.env, self.logdir, self.procs = env, Path(logdir), {}
 
     def start(self, name, *args):
-        exe = shutil.which(args[0], path=str(Path(sys.executable).parent)) or shutil.which(args[0])
-        if exe is None:
-            raise RuntimeError(f"executable {args[0]!r} not found next to {sys.executable} or on PATH")
-        log = open(self.logdir / f"{name}.log", "w")
-        self.procs[name] = (subprocess.Popen([exe, *args[1:]], env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                             start_new_session=True), log)
-        return self.procs[name][0]
+        self.procs[name] = NodeProcess(name, args, self.env, self.logdir / f"{name}.log")
+        return self.procs[name].popen
 
     def stop(self, name, grace=10.0):
-        proc, log = self.procs.pop(name)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-        log.close()
-        return proc.returncode
+        return self.procs.pop(name).stop(grace=grace)
 
     def stop_all(self):
         return {name: self.stop(name) for name in list(self.procs)[::-1]}

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import os
 import random
-import signal
-import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
+
+from dmp_learning.processes import NodeProcess
 
 BIN = Path(sys.executable).parent
 
@@ -31,41 +32,31 @@ def pick_domain_id():
     return random.Random(os.getpid() ^ time.monotonic_ns()).randint(1, 100)
 
 
-class Proc:
-    """A node started as its own process, with its output captured to files."""
+class Proc(NodeProcess):
+    """A node started as its own process by a test, its output in ``<cwd>/<name>.log``."""
 
     def __init__(self, name, args, env, cwd):
-        self.name = name
-        self.out = Path(cwd) / f"{name}.log"
-        self._fh = open(self.out, "w")
-        self.popen = subprocess.Popen([str(BIN / args[0]), *args[1:]], env=env, cwd=cwd, stdout=self._fh,
-                                      stderr=subprocess.STDOUT, start_new_session=True)
+        super().__init__(name, args, env, Path(cwd) / f"{name}.log", cwd=cwd)
 
-    def log(self):
-        if not self._fh.closed:
-            self._fh.flush()
-        return self.out.read_text()
 
-    def running(self):
-        return self.popen.poll() is None
+@contextmanager
+def client_node(env, name="tester"):
+    """An rclpy node of the test process in the run's domain: yields ``(node, spin)``; shut down on exit."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
-    def wait(self, timeout):
-        try:
-            return self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, sig=signal.SIGINT, grace=10.0):
-        """Stop the process (if still running) and return its exit code."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-            try:
-                self.popen.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
-        self._fh.close()
-        return self.popen.returncode
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = Node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, (lambda dt: ex.spin_once(timeout_sec=dt))
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
 
 
 def wait_for(predicate, timeout, spin=None, step=0.05):

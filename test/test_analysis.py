@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rosproc import BIN, Proc, pick_domain_id, ros_env, wait_for
+from rosproc import BIN, Proc, pick_domain_id, ros_env
 
 
 def cli(*args):
@@ -31,7 +31,7 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.simulator import ComputedTorqueSim
     from dmp_learning.robot.teach import circle_demonstration
-    from dmp_learning.run import LearningRun, run_inprocess
+    from dmp_learning.run import LearningRun
     from dmp_learning.safety import Limits
 
     folder.mkdir(parents=True)
@@ -56,7 +56,6 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
     records.write_run_config(bag, config, 1)
     gen = ReferenceGenerator(dmp, Limits.from_robot(robot))
     sim = ComputedTorqueSim(robot, rate=500.0)
-    from dmp_learning.safety import Refused
     from dmp_learning.run import Outcome
     stamp = 10
     while not run.done:
@@ -113,7 +112,7 @@ def test_compare_groups_repetitions(runs, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert png_size(tmp_path / "c" / "compare.png") == (800, 500)
     table = (tmp_path / "c" / "compare.md").read_text()
-    assert f"| cmu | 2 |" in table and f"| r=4 | 1 | {rc.noise_free_costs[0]:.4g} | {rc.noise_free_costs[-1]:.4g} |" in table
+    assert "| cmu | 2 |" in table and f"| r=4 | 1 | {rc.noise_free_costs[0]:.4g} | {rc.noise_free_costs[-1]:.4g} |" in table
     assert f"{np.median([ra.noise_free_costs[-1], rb.noise_free_costs[-1]]):.4g}" in table
     bad = cli("compare", a, b, "--labels", "x", "--out", tmp_path / "c2")
     assert bad.returncode == 2 and "--labels must name each" in bad.stderr

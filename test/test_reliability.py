@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rosproc import Proc, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, client_node, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -170,9 +170,6 @@ def test_fuzzed_weights_never_yield_a_reference_outside_the_limits(gate, data):
 
 
 def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_model):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     from dmp_learning import wire
@@ -182,48 +179,40 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
     env = ros_env(tmp_path, pick_domain_id())
     dmp = Dmp.load(short_model)
     gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = Node("fuzzer", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    spin = lambda dt: ex.spin_once(timeout_sec=dt)
     executed, replies = [], []
     try:
-        node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m).id),
-                                 bulk_qos())
-        node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m).id),
-                                 bulk_qos(REQUEST_DEPTH))
-        pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
-        assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
-        rng = np.random.default_rng(0)
-        from dmp_learning.generator import ReferenceGenerator
-        from dmp_learning.robot.model import load_robot
-        from dmp_learning.safety import Limits, Refused
-        same_gate = ReferenceGenerator(dmp, Limits.from_robot(load_robot("wam7")))
-        expected_refused = set()
-        for i in range(40):
-            theta = dmp.theta * rng.choice([1.0, 1e3, np.nan, np.inf]) + rng.normal(size=dmp.theta.shape)
-            try:
-                same_gate.reference(theta)
-            except Refused:
-                expected_refused.add(f"r{i}")
-            pub.publish(wire.to_msg(wire.pack("rollout_request", f"r{i}", {"theta": theta.reshape(1, -1)},
+        with client_node(env, "fuzzer") as (node, spin):
+            node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m).id),
+                                     bulk_qos())
+            node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m).id),
+                                     bulk_qos(REQUEST_DEPTH))
+            pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+            assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
+            rng = np.random.default_rng(0)
+            from dmp_learning.generator import ReferenceGenerator
+            from dmp_learning.robot.model import load_robot
+            from dmp_learning.safety import Limits, Refused
+            same_gate = ReferenceGenerator(dmp, Limits.from_robot(load_robot("wam7")))
+            expected_refused = set()
+            for i in range(40):
+                theta = dmp.theta * rng.choice([1.0, 1e3, np.nan, np.inf]) + rng.normal(size=dmp.theta.shape)
+                try:
+                    same_gate.reference(theta)
+                except Refused:
+                    expected_refused.add(f"r{i}")
+                pub.publish(wire.to_msg(wire.pack("rollout_request", f"r{i}", {"theta": theta.reshape(1, -1)},
+                                                  list(dmp.joint_names), worker="/w")))
+            junk = Float64MultiArray()                      # malformed layouts: ignored, not fatal
+            junk.layout.dim = [MultiArrayDimension(label="garbage", size=3, stride=3)]
+            junk.data = [1.0, 2.0]
+            pub.publish(junk)
+            pub.publish(Float64MultiArray())
+            pub.publish(wire.to_msg(wire.pack("rollout_request", "ok", {"theta": dmp.theta.reshape(1, -1)},
                                               list(dmp.joint_names), worker="/w")))
-        junk = Float64MultiArray()                      # malformed layouts: ignored, not fatal
-        junk.layout.dim = [MultiArrayDimension(label="garbage", size=3, stride=3)]
-        junk.data = [1.0, 2.0]
-        pub.publish(junk)
-        pub.publish(Float64MultiArray())
-        pub.publish(wire.to_msg(wire.pack("rollout_request", "ok", {"theta": dmp.theta.reshape(1, -1)},
-                                          list(dmp.joint_names), worker="/w")))
-        assert wait_for(lambda: "ok" in executed and len(replies) >= len(expected_refused), 30, spin)
-        spin(0.5)
-        assert gen.running()
+            assert wait_for(lambda: "ok" in executed and len(replies) >= len(expected_refused), 30, spin)
+            spin(0.5)
+            assert gen.running()
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
         code = gen.stop()
     assert code == 0
     # every unsafe request refused, none executed; the worker's topic keeps the last 5 trajectories (a worker

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from rosproc import Proc, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, client_node, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -73,9 +73,6 @@ def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
 
 
 def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, short_model):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
     from dmp_learning import wire
@@ -84,31 +81,23 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
 
     dmp = Dmp.load(short_model)
     gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = Node("fake_worker", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    spin = lambda dt: ex.spin_once(timeout_sec=dt)
     executed, replies = [], []
     try:
-        node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m)),
-                                 bulk_qos())
-        node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
-                                 bulk_qos(REQUEST_DEPTH))
-        pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
-        assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
-        cases = {"safe": dmp.theta, "huge": dmp.theta * 1e6, "nan": np.where(dmp.theta > 0, np.nan, dmp.theta),
-                 "short": dmp.theta[:, :5]}
-        for name, theta in cases.items():
-            pub.publish(wire.to_msg(wire.pack("rollout_request", name, {"theta": np.reshape(theta, (1, -1))},
-                                              list(dmp.joint_names), worker="/w")))
-        assert wait_for(lambda: len(executed) + len(replies) == 4, 20, spin)
-        spin(0.5)
+        with client_node(env, "fake_worker") as (node, spin):
+            node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m)),
+                                     bulk_qos())
+            node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
+                                     bulk_qos(REQUEST_DEPTH))
+            pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+            assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
+            cases = {"safe": dmp.theta, "huge": dmp.theta * 1e6, "nan": np.where(dmp.theta > 0, np.nan, dmp.theta),
+                     "short": dmp.theta[:, :5]}
+            for name, theta in cases.items():
+                pub.publish(wire.to_msg(wire.pack("rollout_request", name, {"theta": np.reshape(theta, (1, -1))},
+                                                  list(dmp.joint_names), worker="/w")))
+            assert wait_for(lambda: len(executed) + len(replies) == 4, 20, spin)
+            spin(0.5)
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
         code = gen.stop()
     assert code == 0
     assert [p.id for p in executed] == ["safe"]

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from rosproc import BIN, Proc, pick_domain_id, ros_env, wait_for
+from rosproc import BIN, Proc, client_node, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture
@@ -66,54 +66,43 @@ def test_teach_and_record_then_fit(tmp_path, env):
 
 
 def test_recorder_services_and_bad_messages(tmp_path, env):
-    import rclpy
-    from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
 
     bag = tmp_path / "svc_bag"
     recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/arm/states",
                                  "-p", "joints:=[a, b]"], env, tmp_path)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = Node("tester", context=ctx)
-    from rclpy.executors import SingleThreadedExecutor
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    spin = lambda dt: ex.spin_once(timeout_sec=dt)
     try:
-        pub = node.create_publisher(JointState, "/arm/states", 100)
-        start = node.create_client(Trigger, "/recorder/start")
-        stop = node.create_client(Trigger, "/recorder/stop")
-        assert wait_for(lambda: pub.get_subscription_count() > 0 and start.service_is_ready(), 20, spin)
+        with client_node(env, "tester") as (node, spin):
+            pub = node.create_publisher(JointState, "/arm/states", 100)
+            start = node.create_client(Trigger, "/recorder/start")
+            stop = node.create_client(Trigger, "/recorder/stop")
+            assert wait_for(lambda: pub.get_subscription_count() > 0 and start.service_is_ready(), 20, spin)
 
-        def send(i, names=("b", "a", "extra"), pos=None, stamp_ns=None):
-            m = JointState()
-            ns = (i + 1) * 10_000_000 if stamp_ns is None else stamp_ns
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            m.name = list(names)
-            m.position = [0.1 * i, -0.1 * i, 5.0] if pos is None else pos
-            pub.publish(m)
+            def send(i, names=("b", "a", "extra"), pos=None, stamp_ns=None):
+                m = JointState()
+                ns = (i + 1) * 10_000_000 if stamp_ns is None else stamp_ns
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+                m.name = list(names)
+                m.position = [0.1 * i, -0.1 * i, 5.0] if pos is None else pos
+                pub.publish(m)
 
-        send(0)                                             # before start: not recorded
-        fut = start.call_async(Trigger.Request())
-        assert wait_for(fut.done, 10, spin) and fut.result().success
-        for i in range(1, 11):
-            send(i)
-        send(11, pos=[float("nan"), 0.0, 0.0])              # NaN: rejected
-        send(12, names=("a",), pos=[0.0])                   # missing joint b: rejected
-        send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected
-        for i in range(14, 20):
-            send(i)
-        time.sleep(0.5)
-        spin(0.1)
-        fut = stop.call_async(Trigger.Request())
-        assert wait_for(fut.done, 10, spin) and fut.result().success
-        assert recorder.wait(timeout=15) == 0, recorder.log()
+            send(0)                                             # before start: not recorded
+            fut = start.call_async(Trigger.Request())
+            assert wait_for(fut.done, 10, spin) and fut.result().success
+            for i in range(1, 11):
+                send(i)
+            send(11, pos=[float("nan"), 0.0, 0.0])              # NaN: rejected
+            send(12, names=("a",), pos=[0.0])                   # missing joint b: rejected
+            send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected
+            for i in range(14, 20):
+                send(i)
+            time.sleep(0.5)
+            spin(0.1)
+            fut = stop.call_async(Trigger.Request())
+            assert wait_for(fut.done, 10, spin) and fut.result().success
+            assert recorder.wait(timeout=15) == 0, recorder.log()
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
         code = recorder.stop()
     assert code == 0
     log = recorder.log()
@@ -163,9 +152,6 @@ def test_unknown_robot_is_a_clear_error(tmp_path, env):
 
 
 def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
     from dmp_learning import wire
@@ -174,34 +160,26 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     sims = {"/nominal": Proc("nominal", ["sim", "--ros-args", "-r", "__ns:=/nominal"], env, tmp_path),
             "/mismatch": Proc("mismatch", ["sim", "--ros-args", "-r", "__ns:=/mismatch", "-p", "payload:=2.0",
                                            "-p", "viscous_friction:=0.2"], env, tmp_path)}
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = Node("client", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    spin = lambda dt: ex.spin_once(timeout_sec=dt)
     from dmp_learning.nodes.common import bulk_qos
     qos = bulk_qos()
     results = {}
     try:
-        pubs = {}
-        for ns in sims:
-            pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
-            node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
-                                     lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
-        assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
-        t = np.arange(1501) * 0.002
-        q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
-        y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)
-        names = [f"wam_j{i}" for i in range(1, 8)]
-        for ns, pub in pubs.items():
-            pub.publish(wire.to_msg(wire.pack("trajectory_request", f"req{ns}", {"t": t, "q": y, "qd": yd,
-                                                                                  "qdd": ydd}, names)))
-        assert wait_for(lambda: len(results) == 2, 30, spin)
+        with client_node(env, "client") as (node, spin):
+            pubs = {}
+            for ns in sims:
+                pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
+                node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
+                                         lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
+            assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
+            t = np.arange(1501) * 0.002
+            q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
+            y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)
+            names = [f"wam_j{i}" for i in range(1, 8)]
+            for ns, pub in pubs.items():
+                pub.publish(wire.to_msg(wire.pack("trajectory_request", f"req{ns}", {"t": t, "q": y, "qd": yd,
+                                                                                      "qdd": ydd}, names)))
+            assert wait_for(lambda: len(results) == 2, 30, spin)
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
         codes = [p.stop() for p in sims.values()]
     assert codes == [0, 0]
     errs = {}

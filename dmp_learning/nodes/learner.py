@@ -13,7 +13,6 @@ Parameters: see ``config/learner.yaml`` (every default is the seed paper's where
 """
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
