@@ -125,3 +125,30 @@ def test_learner_rejects_model_of_another_robot(tmp_path, env, short_model):
     assert learner.wait(timeout=30) == 2
     learner.stop()
     assert "not panda's" in learner.log()
+
+
+def test_realtime_mode_streams_to_a_robot_driver(tmp_path, env, short_model):
+    """A robot driven in real time: the generator streams points and records its joint states."""
+    out = tmp_path / "rt"
+    sim = Proc("robot", ["sim", "--ros-args", "-r", "__ns:=/wam", "-p", "mode:=realtime", "-p", "publish_rate:=250.0"],
+               env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "mode:=realtime",
+                             "-p", "workers:=[/wam]"], env, tmp_path)
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=1", "-p", "n_rollouts:=2", "-p", "workers:=[/wam]",
+                               "-p", "variance:=4.0", "-p", "coordination:=none"], env, tmp_path)
+    try:
+        assert learner.wait(timeout=90) == 0, learner.log() + gen.log()
+    finally:
+        codes = [learner.stop(), gen.stop(), sim.stop()]
+    assert codes == [0, 0, 0]
+    from dmp_learning.bags.reader import Bag
+    from dmp_learning.dmp import Dmp
+    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+    assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/wam" for r in rolls)
+    dmp = Dmp.load(short_model)
+    noise_free = next(r for r in rolls if r.update == 1)
+    q = np.asarray(noise_free.q).reshape(-1, 7)
+    # the robot followed the streamed reference (real time, 250 Hz state, computed torque): within 0.01 rad
+    assert q.shape == (dmp.n_steps, 7)
+    assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout()[0])) < 0.01

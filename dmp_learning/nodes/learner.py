@@ -155,7 +155,9 @@ class LearnerNode(Node):
             candidates = [t[: -len(REQUEST_SUFFIX)] for t, _ in self.get_topic_names_and_types()
                           if t.endswith(REQUEST_SUFFIX)]
         for ns in candidates:
-            if self.count_subscribers(ns + REQUEST_SUFFIX) > 0:
+            # a batch simulator listens on <ns>/batch/request, a robot driven in real time on <ns>/joint_reference
+            if self.count_subscribers(ns + REQUEST_SUFFIX) > 0 or (
+                    self.explicit_workers and self.count_subscribers(ns + "/joint_reference") > 0):
                 if ns not in self.result_subs:
                     self.result_subs[ns] = self.create_subscription(
                         Float64MultiArray, ns + RESULT_SUFFIX, lambda m, ns=ns: self.on_result(ns, m), self.qos)
