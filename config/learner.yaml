@@ -20,6 +20,7 @@
     seed: 0
     output: learning_run      # resumed if it holds a checkpoint.npz
     workers: [auto]           # [auto]: every <ns>/batch/request with a subscriber; or explicit namespaces
-    rollout_timeout: 30.0     # s before a rollout is retried on another worker
+    rollout_timeout: 30.0     # s before a rollout is retried on another worker (realtime: > approach + duration)
+    max_in_flight: 2          # rollouts sent to one worker at a time (1 for a robot driven in real time)
     max_attempts: 3
     no_worker_timeout: 60.0   # s without any worker before stopping (data saved)

@@ -136,8 +136,9 @@ def info_text(path):
               f"{c.get('coordination_param', c.get('coordination'))}, variance {c.get('variance')}, CMA {c.get('cma')}",
               f"  updates {run.n_updates} of {c.get('n_updates')}, {c.get('n_rollouts')} rollouts each "
               f"({sum(len(x) for x in run.rollout_costs)} explorations logged)",
-              f"  cost of the noise-free policy: initial {run.cost[0]:.4g}, final {run.cost[-1]:.4g}, "
-              f"best {np.nanmin(run.cost):.4g} at update {int(run.update[np.nanargmin(run.cost)])}",
+              (f"  cost of the noise-free policy: initial {run.cost[0]:.4g}, final {run.cost[-1]:.4g}, "
+               f"best {np.nanmin(run.cost):.4g} at update {int(run.update[np.nanargmin(run.cost)])}"
+               if np.isfinite(run.cost).any() else "  cost of the noise-free policy: never executed"),
               "  r after each update: " + ", ".join(f"{int(r)} from {int(u)}" for u, r in _changes(run.update, run.r))]
     if c:
         lines.append("  configuration: " + ", ".join(f"{k}={v}" for k, v in c.items()))

@@ -32,6 +32,10 @@ def load_checkpoint(path, run):
             meta = str(z["meta"])
     except (OSError, ValueError, KeyError) as exc:
         raise ValueError(f"{path} is not a readable dmp_learning checkpoint: {exc}") from exc
+    missing = [k for k in ("mean", "covariance", "k_co", "theta0", "f_co", "noise_free_costs", "dims")
+               if k not in arrays]
+    if missing:
+        raise ValueError(f"{path} is not a dmp_learning checkpoint: it lacks {', '.join(missing)}")
     # r may have shrunk under CMU; the DoF and the parameters per latent DoF must be those of this run
     if (arrays["k_co"].shape[0] != run.learner.policy.k_co.shape[0]
             or arrays["mean"].shape[1] != run.learner.mean.shape[1]):

@@ -83,7 +83,8 @@ def coordination_matrix(dmp, demonstrations, r):
     demonstrations : list of (y, yd, ydd)
         Each an (N_i, d) triple sampled like the DMP's own grid.  The first is normally the demonstration
         the DMP was fitted to; further ones are coaching demonstrations in which a teacher moved extra joints.
-        Each one's forcing term (Eq. 3, with its own last sample as goal) is centred separately, then all are
+        Each one's forcing term (Eq. 3, with its own last sample as goal and its own duration as tau, all
+        sampled at the DMP's dt) is centred separately, then all are
         concatenated along time before the PCA, so every demonstration contributes its own variation.
     r : int
     """
@@ -93,7 +94,7 @@ def coordination_matrix(dmp, demonstrations, r):
         if y.shape[1] != dmp.n_dof or yd.shape != y.shape or ydd.shape != y.shape:
             raise ValueError(f"demonstrations[{i}] must be three arrays of shape (N, {dmp.n_dof}), got "
                              f"{y.shape}, {yd.shape}, {ydd.shape}")
-        blocks.append(centred(dmp.forcing_target(y, yd, ydd, goal=y[-1]).T))
+        blocks.append(centred(dmp.forcing_target(y, yd, ydd, goal=y[-1], tau=(len(y) - 1) * dmp.dt).T))
     if not blocks:
         raise ValueError("demonstrations must hold at least one (y, yd, ydd) triple")
     return pca(np.hstack(blocks), r)[0]

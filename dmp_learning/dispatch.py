@@ -32,20 +32,26 @@ class Dispatcher:
 
     # ------------------------------------------------------------------------------------------ workers
     def set_workers(self, names):
-        """Workers now up; returns the job ids taken back from workers that disappeared."""
+        """Workers now up; returns ``(back, gave_up)``: job ids of workers that disappeared, queued again or
+        (after ``max_attempts`` tries) given up."""
         names = set(names)
-        back = []
+        back, gave_up = [], []
         for name in list(self.workers):
             if name not in names:
                 worker = self.workers.pop(name)
                 for jid in worker.in_flight:
                     self.avoid.setdefault(jid, set()).add(name)
-                    back.append(jid)
+                    if self.attempts.get(jid, 0) >= self.max_attempts:
+                        self.attempts.pop(jid, None)
+                        self.avoid.pop(jid, None)
+                        gave_up.append(jid)
+                    else:
+                        back.append(jid)
                 worker.lost += len(worker.in_flight)
         for name in sorted(names - set(self.workers)):
             self.workers[name] = Worker(name)
         self.queue.extendleft(reversed(back))
-        return back
+        return back, gave_up
 
     # --------------------------------------------------------------------------------------------- jobs
     def submit(self, job_ids):
@@ -78,7 +84,11 @@ class Dispatcher:
         return out
 
     def complete(self, job_id, worker=None):
-        """Mark a result as received; False if the job was not in flight (there or anywhere)."""
+        """Mark a result as received; False if the job is neither in flight nor waiting in the queue.
+
+        A result for a job that was queued again (its worker seemed lost, or it timed out) is accepted too,
+        and the job leaves the queue: it need not run again.
+        """
         for w in ([self.workers[worker]] if worker in self.workers else self.workers.values()):
             if job_id in w.in_flight:
                 del w.in_flight[job_id]
@@ -86,6 +96,11 @@ class Dispatcher:
                 self.attempts.pop(job_id, None)
                 self.avoid.pop(job_id, None)
                 return True
+        if job_id in self.queue:
+            self.queue.remove(job_id)
+            self.attempts.pop(job_id, None)
+            self.avoid.pop(job_id, None)
+            return True
         return False
 
     def expire(self, now):

@@ -16,8 +16,9 @@ Fit
     Demonstration velocities and accelerations come from a Savitzky-Golay differentiator
     (``scipy.signal.savgol_filter``, cubic, window of ``savgol_window`` samples, by default the odd number of
     samples nearest 0.05 s and at least 5) unless given.  Eq. 3 gives the target forcing term and
-    ``Theta`` solves ``min ||W Theta^T - F||^2 + ridge ||Theta||^2`` with ``numpy.linalg.lstsq`` on the
-    ``(N + N_f) x N_f`` stacked system: memory O(N N_f), never an N x N matrix.
+    ``Theta`` solves ``min ||W Theta^T - F||^2 + ridge ||Theta||^2`` through the N_f x N_f normal equations
+    (Cholesky; ``numpy.linalg.lstsq`` on the stacked system if they are ill-conditioned): memory O(N N_f),
+    never an N x N matrix.
 """
 from __future__ import annotations
 
@@ -281,10 +282,14 @@ class Dmp:
         dmp.theta = fit_weights(dmp._kernels(None)[0], target, ridge)
         return dmp
 
-    def forcing_target(self, y, yd, ydd, y0=None, goal=None):
-        """Eq. 3: the forcing term that makes the DMP follow ``(y, yd, ydd)`` exactly, shape (N, d)."""
+    def forcing_target(self, y, yd, ydd, goal=None, tau=None):
+        """Eq. 3: the forcing term that makes the DMP follow ``(y, yd, ydd)`` exactly, shape (N, d).
+
+        ``goal`` and ``tau`` default to the DMP's; another demonstration passes its own end and duration.
+        """
         goal = self.goal if goal is None else goal
-        return self.tau**2 * ydd + self.alpha_z * self.tau * yd - self.alpha_z * self.beta_z * (goal - y)
+        tau = self.tau if tau is None else tau
+        return tau**2 * ydd + self.alpha_z * tau * yd - self.alpha_z * self.beta_z * (goal - y)
 
     # ----------------------------------------------------------------------------------------------------------
     def forcing(self, theta=None, theta_e=None, tau=None):

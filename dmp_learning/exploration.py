@@ -106,7 +106,7 @@ class Policy:
     def to_dmp(self, a):
         """A standalone DMP whose weights are those of parameters ``a`` (r x P)."""
         theta, theta_e = self.weights(a)
-        meta = dict(self.dmp.metadata, strategy=self.strategy, r=int(self.r))
+        meta = dict(self.dmp.metadata, strategy=self.strategy, r=int(self.r), k_co=self.k_co.tolist())
         out = replace(self.dmp, theta=np.array(theta), metadata=meta,
                       theta_e=self.dmp.theta_e if theta_e is None else np.array(theta_e))
         return out

@@ -38,6 +38,20 @@ class ReferenceGenerator:
         self.limits = limits
         self.refused = 0
 
+    def _dual_layer(self, n_exc):
+        """The model with a second kernel layer of ``n_exc`` kernels (Eq. 5), as the dual strategy explores it.
+
+        Model files from ``fit`` have no such layer; its kernels depend only on their number, so a zeroed
+        layer of the requested size is added (and cached) rather than refusing every dual rollout.
+        """
+        from dataclasses import replace
+        if n_exc == self.dmp.n_exc:
+            return self.dmp
+        cache = self.__dict__.setdefault("_dual", {})
+        if n_exc not in cache:
+            cache[n_exc] = replace(self.dmp, theta_e=np.zeros((self.dmp.n_dof, n_exc)))
+        return cache[n_exc]
+
     def reference(self, theta, theta_e=None):
         """The reference of one weight set; raises :class:`safety.Refused` if unsafe or malformed."""
         theta = np.asarray(theta, dtype=float)
@@ -47,20 +61,23 @@ class ReferenceGenerator:
             raise safety.Refused(f"theta has {theta.size} values, expected {expected} "
                                  f"({self.dmp.n_dof} joints x {self.dmp.n_basis} kernels)")
         theta = theta.reshape(self.dmp.theta.shape)
+        dmp = self.dmp
         if theta_e is not None and np.size(theta_e):
             theta_e = np.asarray(theta_e, dtype=float)
-            if theta_e.size != self.dmp.theta_e.size or not self.dmp.n_exc:
+            if theta_e.size % dmp.n_dof:
                 self.refused += 1
-                raise safety.Refused(f"theta_e has {theta_e.size} values, expected {self.dmp.theta_e.size}")
-            theta_e = theta_e.reshape(self.dmp.theta_e.shape)
+                raise safety.Refused(f"theta_e has {theta_e.size} values, expected a multiple of {dmp.n_dof} "
+                                     f"(joints x second-layer kernels)")
+            dmp = self._dual_layer(theta_e.size // dmp.n_dof)
+            theta_e = theta_e.reshape(dmp.theta_e.shape)
         else:
             theta_e = None
         if not np.all(np.isfinite(theta)) or (theta_e is not None and not np.all(np.isfinite(theta_e))):
             self.refused += 1
             raise safety.Refused("weights contain NaN or infinite values")
         with np.errstate(over="ignore", invalid="ignore"):
-            q, qd, qdd = self.dmp.rollout(theta, theta_e)
-        t = self.dmp.times()
+            q, qd, qdd = dmp.rollout(theta, theta_e)
+        t = dmp.times()
         try:
             safety.check(t, q, qd, qdd, self.limits)
         except safety.Refused:

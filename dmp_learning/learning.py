@@ -53,6 +53,14 @@ class LearnConfig:
         self.variance = positive(self.variance, "variance")
         self.n_updates = count(self.n_updates, "n_updates", low=0)
         self.n_rollouts = count(self.n_rollouts, "n_rollouts", low=2)
+        self.eliteness = positive(self.eliteness, "eliteness")
+        self.decay = positive(self.decay, "decay")
+        if self.decay > 1:
+            raise ValueError(f"decay must be in (0, 1], got {self.decay}")
+        self.eta = positive(self.eta, "eta")
+        if not 0 < float(self.alpha) <= 1:
+            raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
+        self.r_min = count(self.r_min, "r_min")
 
     def to_dict(self):
         return asdict(self)

@@ -191,6 +191,8 @@ def analyse(path, out, demo=None):
         figures["coordination"] = coordination(run, out / "coordination.png")
     figures["exploration covariance"] = covariance(run, out / "covariance.png")
     drops = [(int(u), int(r)) for u, r, d in zip(run.update, run.r, run.dropped) if d]
+    if not np.isfinite(run.cost).any():
+        raise ValueError(f"{path}: the noise-free policy never executed, there is no learning curve to analyse")
     best = int(np.nanargmin(run.cost))
     summary = [("updates", str(run.n_updates)), ("strategy", str(c.get("strategy"))),
                ("coordination", str(c.get("coordination_param", c.get("coordination")))),

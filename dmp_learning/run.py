@@ -119,7 +119,12 @@ class LearningRun:
             return False
         if outcome.status == "ok":
             _, qd_cmd, qdd_cmd = self.learner.policy.rollout(self._jobs[job_id].parameters)
-            outcome.costs = np.asarray(self.task.costs(outcome.q, qd_cmd, qdd_cmd), dtype=float)
+            try:
+                outcome.costs = np.asarray(self.task.costs(outcome.q, qd_cmd, qdd_cmd), dtype=float)
+                if not np.all(np.isfinite(outcome.costs)):
+                    raise ValueError("the executed trajectory gives NaN or infinite costs")
+            except ValueError as exc:                    # wrong size, NaN from a diverged simulation, ...
+                outcome.status, outcome.detail, outcome.costs = "failed", f"cannot score: {exc}", None
         self._outcomes[job_id] = outcome
         return True
 

@@ -136,6 +136,7 @@ def test_realtime_mode_streams_to_a_robot_driver(tmp_path, env, short_model):
                              "-p", "workers:=[/wam]"], env, tmp_path)
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
                                "-p", "n_updates:=1", "-p", "n_rollouts:=2", "-p", "workers:=[/wam]",
+                               "-p", "max_in_flight:=1",
                                "-p", "variance:=4.0", "-p", "coordination:=none"], env, tmp_path)
     try:
         assert learner.wait(timeout=90) == 0, learner.log() + gen.log()
@@ -149,6 +150,27 @@ def test_realtime_mode_streams_to_a_robot_driver(tmp_path, env, short_model):
     dmp = Dmp.load(short_model)
     noise_free = next(r for r in rolls if r.update == 1)
     q = np.asarray(noise_free.q).reshape(-1, 7)
-    # the robot followed the streamed reference (real time, 250 Hz state, computed torque): within 0.01 rad
+    # The robot followed the streamed reference.  Bound: the realtime sim advances in clock ticks and the
+    # states are resampled from their arrival times, so scheduling jitter of up to ~50 ms on a loaded 2-core
+    # machine, at this 4 s loop's joint speeds (<= 0.3 rad/s), allows 0.015 rad; 0.03 rad leaves a margin.
     assert q.shape == (dmp.n_steps, 7)
-    assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout()[0])) < 0.01
+    assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout()[0])) < 0.03
+
+
+def test_dual_strategy_executes_through_the_generator(tmp_path, env, short_model):
+    """Model files have no second kernel layer; the generator adds the one the dual strategy explores."""
+    out = tmp_path / "dual"
+    sim = Proc("sim", ["sim", "--ros-args", "-r", "__ns:=/sim1"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=2", "-p", "strategy:=dual", "-p", "variance:=100.0",
+                               "-p", "coordination:=none"], env, tmp_path)
+    try:
+        assert learner.wait(timeout=90) == 0, learner.log()
+    finally:
+        codes = [learner.stop(), gen.stop(), sim.stop()]
+    assert codes == [0, 0, 0]
+    from dmp_learning.bags.reader import Bag
+    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+    assert len(rolls) == 2 * 11 + 1 and all(r.status == "ok" for r in rolls)
+    assert all(len(r.theta_e) == 7 * 5 for r in rolls)

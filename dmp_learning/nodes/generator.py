@@ -100,7 +100,10 @@ class Generator(Node):
                 self.refusals.publish(wire.to_msg(wire.pack("rollout_result", pkt.id, {}, self.joints, status="refused",
                                                             detail=f"unknown realtime worker {worker!r}", worker=worker)))
                 return
-            self.streams[worker]["queue"].append((pkt.id, ref))
+            st = self.streams[worker]
+            busy = {rid for rid, _ in st["queue"]} | ({st["current"]["id"]} if st["current"] else set())
+            if pkt.id not in busy:                       # a retry of a rollout already queued or playing
+                st["queue"].append((pkt.id, ref))
             return
         if worker not in self.workers:
             self.workers[worker] = self.create_publisher(Float64MultiArray, f"{worker}/batch/request", self.qos)
@@ -115,6 +118,8 @@ class Generator(Node):
             idx = [names.index(j) for j in self.joints]
         except ValueError:
             return
+        if len(msg.position) != len(names) or not np.all(np.isfinite(msg.position)):
+            return                                       # a malformed state is skipped, not recorded
         arr = lambda a: np.asarray(a, dtype=float)[idx] if len(a) == len(names) else None
         st["last_q"] = arr(msg.position)
         cur = st["current"]
@@ -169,6 +174,7 @@ class Generator(Node):
         ref, states = cur["ref"], cur["states"]
         try:
             t = [s[0] for s in states]
+            # a column (velocity, effort) is used only if every state carried it
             stack = lambda k: None if any(s[k] is None for s in states) else np.array([s[k] for s in states])
             q, qd, qdd, eff = executed_on_reference_grid(t, stack(1), stack(2), stack(3), ref.t)
         except (ValueError, IndexError) as exc:

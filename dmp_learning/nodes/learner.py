@@ -51,10 +51,9 @@ class LearnerNode(Node):
         model = p("model", "", "DMP model file from dmp-learning fit")
         self.robot_name = p("robot", "wam7", "robot the task's forward kinematics uses")
         p("task", "circle", "task: circle (Sec. IV-B)", one_of("circle"))
-        cfg = LearnConfig(
+        raw = dict(
             strategy=p("strategy", "standard", "standard | relevant | dual", one_of("standard", "relevant", "dual")),
             n_explore=p("n_explore", 5, "M directions or second-layer kernels", lambda v: int(positive(v))),
-            coordination="none",
             variance=p("variance", 1.0, "initial exploration variance", positive),
             eliteness=p("eliteness", 10.0, "PI2 eliteness h", positive),
             cma=p("cma", True, "covariance adaptation (PI2-CMA)"),
@@ -68,11 +67,12 @@ class LearnerNode(Node):
             seed=p("seed", 0, "seed of the exploration noise"))
         coordination = p("coordination", "cmu", "none | cmu | model (K_co stored in the model) | r",
                          _coordination)
-        if cfg.floor < 0:
-            cfg.floor = None
+        raw["floor"] = None if raw["floor"] < 0 else raw["floor"]
         self.output = Path(p("output", "learning_run", "output folder (resumed if it holds a checkpoint)"))
         workers = p("workers", ["auto"], "worker namespaces, or [auto] to discover them")
         timeout = p("rollout_timeout", 30.0, "s before a rollout is retried on another worker", positive)
+        in_flight = p("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a real-time robot)",
+                      lambda v: int(positive(v)))
         attempts = p("max_attempts", 3, "tries per rollout before it counts as failed", lambda v: int(positive(v)))
         self.no_worker_timeout = p("no_worker_timeout", 60.0, "s to wait for a worker before stopping", positive)
         if not model:
@@ -84,10 +84,10 @@ class LearnerNode(Node):
                 if "k_co" not in dmp.metadata:
                     raise ValueError(f"coordination=model but {model} holds no k_co (use fit --coordination R)")
                 k_co = np.array(dmp.metadata["k_co"], dtype=float)
-                cfg.coordination = k_co.shape[1]
+                raw["coordination"] = k_co.shape[1]
             else:
-                cfg.coordination = coordination
-            cfg.__post_init__()
+                raw["coordination"] = coordination
+            cfg = LearnConfig(**raw)
             from ..robot.model import load_robot
             robot = load_robot(self.robot_name)
             if list(robot.joint_names) != list(dmp.joint_names):
@@ -102,14 +102,14 @@ class LearnerNode(Node):
         self.resumed, self.reusable = False, {}
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
+            from ..analysis import logged_outcomes
             try:
                 load_checkpoint(ckpt, self.run)
+                # rollouts of the interrupted update that were logged before the crash are not executed again
+                self.reusable = logged_outcomes(self.output, self.run.update, dmp.n_dof)
             except ValueError as exc:
                 raise ParameterError(f"output: {exc}") from exc
             self.resumed = True
-            # rollouts of the interrupted update that were logged before the crash are not executed again
-            from ..analysis import logged_outcomes
-            self.reusable = logged_outcomes(self.output, self.run.update, dmp.n_dof)
         self.bag = BagWriter(self._new_bag_path())
         self.config = {"model": str(model), "robot": self.robot_name, "task": "circle",
                        **{k: v for k, v in cfg.to_dict().items()}, "coordination_param": str(coordination),
@@ -122,7 +122,7 @@ class LearnerNode(Node):
         self.requests = self.create_publisher(Float64MultiArray, "rollout/request", small)
         self.create_subscription(Float64MultiArray, "rollout/result", self.on_refusal, small)
         self.explicit_workers = [w for w in workers if w != "auto"]
-        self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts)
+        self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts, max_in_flight=in_flight)
         self.result_subs = {}
         self.done, self.exit_code = False, 0
         self.started = time.monotonic()
@@ -164,9 +164,13 @@ class LearnerNode(Node):
                 # a worker counts once its results can reach us and the generator can reach it
                 if self.result_subs[ns].get_publisher_count() > 0 and self.requests.get_subscription_count() > 0:
                     names.add(ns)
-        back = self.dispatcher.set_workers(names)
+        back, gave_up = self.dispatcher.set_workers(names)
         if back:
             self.get_logger().warning(f"worker(s) lost; {len(back)} rollout(s) will run elsewhere")
+        for jid in gave_up:
+            self.get_logger().warning(f"rollout {jid} lost with its worker {self.dispatcher.max_attempts} times; "
+                                      f"giving up")
+            self.run.record(jid, Outcome("failed", "lost with its worker on every try"))
         return names
 
     # ------------------------------------------------------------------------------------------------ loop
@@ -233,9 +237,16 @@ class LearnerNode(Node):
         if pkt.meta.get("status") != "ok":
             self.run.record(pkt.id, Outcome("failed", pkt.meta.get("detail", "worker error"), worker))
             return
-        outcome = Outcome("ok", worker=worker, t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
-                          qdd=pkt.group("qdd"), effort=pkt.group("effort"))
-        self.run.record(pkt.id, outcome)
+        try:
+            outcome = Outcome("ok", worker=worker, t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
+                              qdd=pkt.group("qdd"), effort=pkt.group("effort"))
+        except ValueError as exc:                       # a driver that sends other columns or joints
+            self.get_logger().error(f"unusable result for {pkt.id} from {worker}: {exc}")
+            outcome = Outcome("failed", f"unusable result: {exc}", worker)
+        self.run.record(pkt.id, outcome)                 # scoring problems also turn it into "failed"
+        if outcome.status != "ok":
+            self.get_logger().error(f"rollout {pkt.id} from {worker} failed: {outcome.detail}")
+            return
         # logged at once (flushed): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(pkt.id)], [outcome], self.cfg.strategy, self._stamp(),
                                self.dmp.n_dof)
