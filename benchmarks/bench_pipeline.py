@@ -15,7 +15,6 @@ import argparse
 import datetime
 import os
 import platform
-import random
 import sys
 import tempfile
 import time
@@ -25,16 +24,8 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 
+from nodes import isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
 
-def start(args, env, logdir, name=None):
-    """One of our executables as its own process, logging to ``logdir/<name>.log``."""
-    from dmp_learning.processes import NodeProcess
-    name = name or args[0]
-    return NodeProcess(name, args, env, Path(logdir) / f"{name}.log")
-
-
-def stop(proc):
-    return proc.stop(grace=30.0)
 
 
 
@@ -140,11 +131,7 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="bench_pipeline_"))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_HOME=str(tmp / "ros"))
-    from dmp_learning.nodes.common import configure_dds
-    configure_dds(env)
-    configure_dds(os.environ)            # this process plays the learner: the same DDS set-up as the node
+    env = isolated_env(tmp)
     robot, dmp = make_model(tmp / "model.yaml")
     sim_t = in_process(robot, dmp, args.rollouts)
     trips, logging, codes = round_trips(dmp, env, args.rollouts, tmp)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
-import random
 import sys
 import tempfile
 import time
@@ -22,16 +21,8 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 
+from nodes import isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
 
-def start(args, env, logdir, name=None):
-    """One of our executables as its own process, logging to ``logdir/<name>.log``."""
-    from dmp_learning.processes import NodeProcess
-    name = name or args[0]
-    return NodeProcess(name, args, env, Path(logdir) / f"{name}.log")
-
-
-def stop(proc):
-    return proc.stop(grace=30.0)
 
 
 def rss_mb(pid):
@@ -56,11 +47,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="soak_"))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_HOME=str(tmp / "ros"))
-    from dmp_learning.nodes.common import configure_dds
-    configure_dds(env)
-    configure_dds(os.environ)
+    env = isolated_env(tmp)
     logs = tmp
     bag = tmp / "soak_bag"
     procs = {"recorder": start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",

@@ -1,0 +1,29 @@
+"""What the benchmark scripts share: an isolated DDS set-up and starting/stopping our executables."""
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+
+from dmp_learning.nodes.common import configure_dds
+from dmp_learning.processes import NodeProcess
+
+
+def isolated_env(tmp):
+    """Environment for the benchmark's processes (own domain, loopback discovery, ROS_HOME in ``tmp``); this
+    process gets the same DDS configuration, since it plays a node too."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_HOME=str(Path(tmp) / "ros"))
+    configure_dds(env)
+    configure_dds(os.environ)
+    return env
+
+
+def start(args, env, logdir, name=None):
+    """One of our executables as its own process, logging to ``logdir/<name>.log``."""
+    name = name or args[0]
+    return NodeProcess(name, args, env, Path(logdir) / f"{name}.log")
+
+
+def stop(proc):
+    return proc.stop(grace=30.0)
