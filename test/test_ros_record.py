@@ -99,7 +99,10 @@ def test_recorder_services_and_bad_messages(tmp_path, env):
             send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected
             for i in range(14, 20):
                 send(i)
-            time.sleep(0.5)
+            # stop only once the recorder has handled the messages (on a loaded machine they can still be in
+            # transit when a stop request arrives): its log shows the three rejections by then
+            assert wait_for(lambda: recorder.log().count("rejected a joint state") >= 3, 15, spin), recorder.log()
+            time.sleep(1.5)                              # messages 14-19 follow in order on the same publisher
             spin(0.1)
             fut = stop.call_async(Trigger.Request())
             assert wait_for(fut.done, 10, spin) and fut.result().success
