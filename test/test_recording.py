@@ -65,7 +65,7 @@ def test_fit_recording_resamples_and_trims():
     t = t + rng.uniform(-1e-3, 1e-3, t.size) * (np.arange(t.size) % 3 == 0)  # jittery stamps
     report = fit_recording(np.sort(t), q, n_basis=20, rate=200)
     assert report.dmp.dt == pytest.approx(1 / 200)
-    assert 1.7 < report.dmp.duration < 2.3
+    assert 1.7 < report.dmp.tau < 2.3                 # the trimmed movement lasts about 2 s (tau = its length)
     assert report.trimmed[0] > 0.8 and report.trimmed[1] > 0.7
     assert np.all(report.rms < 2e-3)
     assert "reproduction RMS error per joint" in report.text()
