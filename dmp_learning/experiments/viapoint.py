@@ -99,14 +99,24 @@ def summary_rows(curves):
 TABLE_HEADER = ("strategy", "initial cost", "final median", "final IQR", "first update <= 1.1 x standard final")
 
 
-def write_csv(curves, path):
+def write_curves(path, key_columns, curves):
+    """CSV of learning curves: the ``key_columns`` of each curve's key, then ``rep, update, cost`` per sample.
+
+    ``curves`` maps a key (a value, or a tuple matching ``key_columns``) to an array (reps, updates + 1).
+    """
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["strategy", "rep", "update", "cost"])
-        for strategy, c in curves.items():
+        w.writerow(list(key_columns) + ["rep", "update", "cost"])
+        for key, c in curves.items():
+            key = list(key) if isinstance(key, tuple) else [key]
             for rep, upd in itertools.product(range(c.shape[0]), range(c.shape[1])):
-                w.writerow([strategy, rep, upd, repr(float(c[rep, upd]))])
+                w.writerow(key + [rep, upd, repr(float(c[rep, upd]))])
     return path
+
+
+def write_csv(curves, path):
+    """``viapoint.csv``: columns exactly ``strategy,rep,update,cost``."""
+    return write_curves(path, ["strategy"], curves)
 
 
 def sweep(settings, grid=SWEEP_GRID, progress=None):
@@ -124,13 +134,8 @@ def sweep(settings, grid=SWEEP_GRID, progress=None):
 
 
 def write_sweep_csv(all_curves, path):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["strategy", "exploration", "rep", "update", "cost"])
-        for (strategy, var), c in all_curves.items():
-            for rep, upd in itertools.product(range(c.shape[0]), range(c.shape[1])):
-                w.writerow([strategy, var, rep, upd, repr(float(c[rep, upd]))])
-    return path
+    """``sweep.csv``: ``strategy,exploration,rep,update,cost``."""
+    return write_curves(path, ["strategy", "exploration"], all_curves)
 
 
 def main(settings, out, do_sweep=False, echo=print):
