@@ -174,7 +174,7 @@ class Dmp:
     alpha_z: float = ALPHA_Z
     beta_z: float = None
     alpha_x: float = kernels.ALPHA_X
-    overlap: float = 0.5
+    overlap: float = kernels.OVERLAP
     joint_names: list = None
     metadata: dict = field(default_factory=dict)
 
@@ -243,7 +243,7 @@ class Dmp:
     # ----------------------------------------------------------------------------------------------------------
     @classmethod
     def fit(cls, t, y, n_basis=30, *, yd=None, ydd=None, ridge=0.0, n_exc=0, alpha_z=ALPHA_Z, beta_z=None,
-            alpha_x=kernels.ALPHA_X, overlap=0.5, savgol_window=None, joint_names=None, metadata=None):
+            alpha_x=kernels.ALPHA_X, overlap=kernels.OVERLAP, savgol_window=None, joint_names=None, metadata=None):
         """Fit a DMP to a demonstration ``y`` (N, d) sampled at times ``t`` (N,) by least squares on Eq. 3.
 
         Non-uniform samples are first resampled onto a uniform grid of the same length with a cubic spline.
@@ -432,7 +432,7 @@ class Dmp:
         return cls(theta=theta, theta_e=theta_e, y0=data["y0"], goal=data["goal"], tau=data["tau"],
                    dt=data["dt"], n_steps=data["n_steps"], alpha_z=data.get("alpha_z", ALPHA_Z),
                    beta_z=data.get("beta_z"), alpha_x=data.get("alpha_x", kernels.ALPHA_X),
-                   overlap=data.get("overlap", 0.5), joint_names=data.get("joint_names"),
+                   overlap=data.get("overlap", kernels.OVERLAP), joint_names=data.get("joint_names"),
                    metadata=dict(data.get("metadata") or {}))
 
     def save(self, path):

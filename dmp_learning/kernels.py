@@ -8,7 +8,8 @@ Conventions used throughout the package
   ``c_i = exp(-alpha_x t_i / tau)``.  The phase decays exponentially, so equally spaced centres in x would crowd
   the end of the movement; equally spaced in time gives every part of the motion the same resolution.
 * Widths: ``phi_i(x) = exp(-0.5 (x - c_i)^2 / d_i)`` with ``d_i`` a variance chosen so that neighbouring
-  kernels cross at ``overlap`` (0.5 by default) of their peak: ``d_i = (Delta c_i / 2)^2 / (2 ln(1/overlap))``,
+  kernels cross at ``overlap`` (``OVERLAP`` = 0.6 by default) of their peak,
+  ``d_i = (Delta c_i / 2)^2 / (2 ln(1/overlap))``,
   ``Delta c_i`` the phase distance to the next centre (the last kernel reuses its left neighbour's spacing).
 * ``alpha_x = 2`` by default: the phase falls to ``exp(-2) = 0.135`` at ``t = tau``, so the kernels (which are
   multiplied by x, Eq. 2) keep a usable gain until the end of the movement.
@@ -20,6 +21,9 @@ import numpy as np
 from .validation import count
 
 ALPHA_X = 2.0
+#: Height at which neighbouring kernels cross.  0.6 rather than 0.5: on the 7-DoF benchmark demonstration it
+#: reproduces 3x more accurately (8.0e-5 against 2.56e-4 rad RMS, benchmarks/bench_dmp.py), with the same W rank.
+OVERLAP = 0.6
 
 
 def phase(t, tau, alpha_x=ALPHA_X):
@@ -41,7 +45,7 @@ def phase(t, tau, alpha_x=ALPHA_X):
     return np.exp(-alpha_x * np.asarray(t, dtype=float) / tau)
 
 
-def kernel_centres_widths(n_basis, alpha_x=ALPHA_X, overlap=0.5):
+def kernel_centres_widths(n_basis, alpha_x=ALPHA_X, overlap=OVERLAP):
     """Centres ``c_i`` and widths (variances) ``d_i`` of ``n_basis`` Gaussians in phase space.
 
     The rule (module docstring): centres uniform in normalised time ``s = t / tau`` in [0, 1], widths such that
