@@ -1,9 +1,13 @@
 """Overhead of the ROS pipeline per rollout, and learner wall time with one and two workers.
 
-1. A 20 s, 500 Hz WAM rollout: in-process time of the safety-gated reference plus the 1 kHz simulation,
-   against the round trip over DDS (rollout request to a separate generator process, reference to a separate
-   sim process, executed trajectory back) and the cost of logging the rollout to the MCAP bag.
-   Overhead = (round trip + logging - in-process) / in-process.
+1. A 20 s, 500 Hz WAM rollout, measured two ways in alternation (so that a slow spell of the machine hits both):
+   in this process, the safety-gated reference plus the 1 kHz simulation; and over DDS, the round trip from a
+   rollout request to a separate generator process, the reference to a separate sim process and the executed
+   trajectory back, followed by logging the rollout to the MCAP bag.  The sim reports the wall time of its
+   simulation (``compute_ms``), so the pipeline's own cost per rollout (messages, serialisation, logging) is
+   measured directly as round trip + logging - the sim's simulation time - the reference's time.  The
+   difference between the round trip and the in-process run is shown too; it also contains the
+   process-to-process spread of the simulation's own speed.
 2. The learner node with one and with two simulator workers for ``--updates`` updates of 10 rollouts (the
    same 20 s, 500 Hz task); the per-update time is also scaled to 200 updates, labelled as such.
 
@@ -39,22 +43,25 @@ def make_model(path):
     return robot, dmp
 
 
-def in_process(robot, dmp, n):
+def in_process_runner(robot, dmp):
+    """A function timing one in-process rollout: (reference s, reference + simulation s)."""
     from dmp_learning.generator import ReferenceGenerator
     from dmp_learning.robot.simulator import ComputedTorqueSim
     from dmp_learning.safety import Limits
     gen = ReferenceGenerator(dmp, Limits.from_robot(robot))
     sim = ComputedTorqueSim(robot)
-    times = []
-    for _ in range(n):
+
+    def run():
         t0 = time.perf_counter()
         ref = gen.reference(dmp.theta)
+        t1 = time.perf_counter()
         sim.run(ref.t, ref.q, ref.qd, ref.qdd)
-        times.append(time.perf_counter() - t0)
-    return np.array(times)
+        return t1 - t0, time.perf_counter() - t0
+    return run
 
 
-def round_trips(dmp, env, n, tmp):
+def round_trips(robot, dmp, env, n, tmp):
+    """``n`` alternations of an in-process rollout and a DDS round trip + logging; arrays of seconds."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -66,6 +73,7 @@ def round_trips(dmp, env, n, tmp):
     from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
     from dmp_learning.run import Job, Outcome
 
+    in_process = in_process_runner(robot, dmp)
     procs = [start(["sim", "--ros-args", "-r", "__ns:=/w"], env, tmp),
              start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, tmp)]
     ctx = rclpy.Context()
@@ -76,14 +84,15 @@ def round_trips(dmp, env, n, tmp):
     got = []
     node.create_subscription(Float64MultiArray, "/w/batch/result", lambda m: got.append(m), bulk_qos())
     pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
-    trips, logging = [], []
+    rows = []                                   # (in-process ref, in-process total, trip, logging, sim compute)
     try:
         end = time.monotonic() + 30
         while pub.get_subscription_count() == 0 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         time.sleep(1.0)                                        # let the generator-sim pair match too
         bag = BagWriter(tmp / "bag")
-        for i in range(n + 1):                                 # the first round trip warms up, not counted
+        for i in range(n + 1):                                 # the first pair warms up, not counted
+            ref_s, local_s = in_process()
             got.clear()
             t0 = time.perf_counter()
             pub.publish(wire.to_msg(wire.pack("rollout_request", f"b{i}", {"theta": dmp.theta.reshape(1, -1)},
@@ -98,15 +107,14 @@ def round_trips(dmp, env, n, tmp):
             records.write_rollouts(bag, [job], [out], "standard", time.time_ns(), 7)
             t2 = time.perf_counter()
             if i:
-                trips.append(t1 - t0)
-                logging.append(t2 - t1)
+                rows.append((ref_s, local_s, t1 - t0, t2 - t1, float(pkt.meta["compute_ms"]) / 1e3))
         bag.close()
     finally:
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         codes = [stop(p) for p in procs]
-    return np.array(trips), np.array(logging), codes
+    return np.array(rows), codes
 
 
 def learner_wall_time(n_workers, updates, env, tmp):
@@ -133,23 +141,30 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="bench_pipeline_"))
     env = isolated_env(tmp)
     robot, dmp = make_model(tmp / "model.yaml")
-    sim_t = in_process(robot, dmp, args.rollouts)
-    trips, logging, codes = round_trips(dmp, env, args.rollouts, tmp)
-    med = lambda a: float(np.median(a))
-    overhead = (med(trips) + med(logging) - med(sim_t)) / med(sim_t)
+    rows, codes = round_trips(robot, dmp, env, args.rollouts, tmp)
+    ref, local, trips, logging, sim_compute = (np.median(rows[:, k]) for k in range(5))
+    direct = np.median(rows[:, 2] + rows[:, 3] - rows[:, 4] - rows[:, 0])   # per pair, then the median
+    compute = sim_compute + ref
+    difference = trips + logging - local
     walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)}
     per_update = {n: w / (args.updates + 1) for n, (w, _) in walls.items()}
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     lines = [f"# ROS pipeline overhead ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
              f"{os.cpu_count()} cores, Python {platform.python_version()})", "",
              f"One rollout: WAM, 20 s at 500 Hz ({dmp.n_steps} samples), simulated at 1 kHz; medians of "
-             f"{args.rollouts}.", "",
+             f"{args.rollouts} alternating in-process / over-DDS pairs.", "",
              "| step | ms |", "|---|---:|",
-             f"| in-process: safety-gated reference + simulation | {1e3 * med(sim_t):.1f} |",
-             f"| over DDS: learner -> generator -> sim -> learner round trip | {1e3 * med(trips):.1f} |",
-             f"| logging the rollout to the MCAP bag | {1e3 * med(logging):.1f} |",
-             f"| **overhead of the pipeline** | **{1e3 * (med(trips) + med(logging) - med(sim_t)):.1f} "
-             f"({100 * overhead:.1f} %)** |", "",
+             f"| in-process: safety-gated reference + simulation | {1e3 * local:.1f} |",
+             f"| over DDS: learner -> generator -> sim -> learner round trip | {1e3 * trips:.1f} |",
+             f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} |",
+             f"| of which the reference (in-process time) | {1e3 * ref:.1f} |",
+             f"| logging the rollout to the MCAP bag (with fsync) | {1e3 * logging:.1f} |",
+             f"| **pipeline's own cost: round trip + logging - simulation - reference** | "
+             f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** |",
+             f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) |",
+             "",
+             "The last row also holds the spread of the simulation's speed between this process and the sim's "
+             "(compare the in-process time with the sim's own).", "",
              f"Learner node, {args.updates} updates x 10 rollouts (+1 noise-free each), same task:", "",
              "| workers | wall time (s) | per update (s) | 200 updates, scaled (min) |", "|---:|---:|---:|---:|"]
     for n, (w, c) in walls.items():

@@ -11,7 +11,8 @@ point).  The two dimensions of the ``layout`` carry the metadata as ``key=value`
 percent-encoded.  Kinds used by the package:
 
 ``trajectory_request``  generator -> simulator: columns t,q,qd,qdd (the reference to execute)
-``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured)
+``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured);
+                        a batch-mode sim adds ``compute_ms``, its wall time in the simulation itself
 ``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major)
 ``rollout_result``      generator -> learner: the trajectory_result, or status=refused with a detail
 """

@@ -2,7 +2,7 @@
 
 Topics: ``/run_config`` (dmp_learning/msg/RunConfig, once), ``/rollouts`` (dmp_learning/msg/Rollout) and
 ``/updates`` (dmp_learning/msg/Update).  Arrays are stored row-major with their sizes in the message, so any
-tool with the ``.msg`` definitions can rebuild them.  Every rollout of an update is written (and flushed)
+tool with the ``.msg`` definitions can rebuild them.  Every rollout of an update is written (and handed to the OS)
 before the update that uses it.
 """
 from __future__ import annotations
@@ -47,12 +47,15 @@ def write_run_config(writer, config, stamp_ns):
 
 
 def write_rollouts(writer, jobs, outcomes, strategy, stamp_ns, n_dof):
+    """Write the rollouts and hand them to the operating system: they survive this process being killed.
+    They reach the disk itself (``fsync``) with the update that uses them, :func:`write_update`."""
     for job, outcome in zip(jobs, outcomes):
         writer.write(ROLLOUTS_TOPIC, types.ROLLOUT, rollout_message(job, outcome, strategy, stamp_ns, n_dof),
                      stamp_ns)
-    writer.flush()
+    writer.flush(sync=False)
 
 
 def write_update(writer, record, stamp_ns):
+    """Write the update record and ``fsync`` the bag: it and all its rollouts survive a power loss."""
     writer.write(UPDATES_TOPIC, types.UPDATE, update_message(record, stamp_ns), stamp_ns)
     writer.flush()

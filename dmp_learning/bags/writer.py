@@ -65,13 +65,16 @@ class BagWriter:
         if time.monotonic() - self._last_flush >= self.flush_period:
             self.flush()
 
-    def flush(self):
-        """Close the pending chunk and push it to the disk (the crash-safety point)."""
+    def flush(self, sync=True):
+        """Close the pending chunk and hand it to the operating system, which keeps it if this process dies;
+        with ``sync`` (the default) also wait until it is on the disk (``fsync``), which keeps it through a
+        power loss too and costs a few ms."""
         storage = self._writer.storage
         if storage.chunk.msgs:
             storage.close_chunk()
         storage.bio.flush()
-        os.fsync(storage.bio.fileno())
+        if sync:
+            os.fsync(storage.bio.fileno())
         self._last_flush = time.monotonic()
 
     def close(self):

@@ -247,7 +247,7 @@ class LearnerNode(Node):
         if outcome.status != "ok":
             self.get_logger().error(f"rollout {pkt.id} from {worker} failed: {outcome.detail}")
             return
-        # logged at once (flushed): a crash before the update ends loses no executed rollout
+        # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(pkt.id)], [outcome], self.cfg.strategy, self._stamp(),
                                self.dmp.n_dof)
         self.rollouts_done += 1

@@ -93,7 +93,9 @@ class Sim(Node):
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
             if pkt.joints and pkt.joints != self.robot.joint_names:
                 raise ValueError(f"joints {pkt.joints} are not this robot's {self.robot.joint_names}")
+            start = time.perf_counter()
             res = self.sim.run(pkt.group("t"), pkt.group("q"), pkt.group("qd"), pkt.group("qdd"))
+            compute_ms = 1e3 * (time.perf_counter() - start)
         except (ValueError, KeyError) as exc:
             self.get_logger().error(f"rejected batch request {rid}: {exc}")
             self.result_pub.publish(wire.to_msg(wire.pack("trajectory_result", rid, {}, self.robot.joint_names,
@@ -103,7 +105,8 @@ class Sim(Node):
         groups = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "effort": res.effort}
         self.result_pub.publish(wire.to_msg(wire.pack(
             "trajectory_result", pkt.id, groups, self.robot.joint_names, status="ok",
-            worker=self.get_namespace(), saturated=int(res.saturated), limit_hits=int(res.limit_hits))))
+            worker=self.get_namespace(), saturated=int(res.saturated), limit_hits=int(res.limit_hits),
+            compute_ms=f"{compute_ms:.3f}")))
 
     # -------------------------------------------------------------------------------------------- realtime
     def on_reference(self, msg):
