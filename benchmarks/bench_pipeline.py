@@ -158,7 +158,7 @@ def main():
              f"| over DDS: learner -> generator -> sim -> learner round trip | {1e3 * trips:.1f} |",
              f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} |",
              f"| of which the reference (in-process time) | {1e3 * ref:.1f} |",
-             f"| logging the rollout to the MCAP bag (with fsync) | {1e3 * logging:.1f} |",
+             f"| logging the rollout to the MCAP bag (written and handed to the OS) | {1e3 * logging:.1f} |",
              f"| **pipeline's own cost: round trip + logging - simulation - reference** | "
              f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** |",
              f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) |",
