@@ -91,6 +91,33 @@ def test_unfinished_bag_reads_up_to_last_flush(tmp_path):
     assert np.allclose(q[:, 0], 0.01 * np.arange(30))
 
 
+def test_rollouts_reach_the_os_at_once_and_the_disk_with_their_update(tmp_path, monkeypatch):
+    """write_rollouts leaves a readable bag without an fsync; write_update fsyncs (records.py)."""
+    import os
+
+    from dmp_learning.bags import records
+    from dmp_learning.run import Job, Outcome, UpdateRecord
+
+    synced = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real_fsync(fd))[1])
+    w = BagWriter(tmp_path / "run", flush_period=1e9)
+    jobs = [Job(f"u1_{k}", 1, k, np.ones((2, 3)), np.zeros((2, 3)), np.ones((2, 3)), None, False) for k in range(2)]
+    outs = [Outcome("ok", worker="/w", t=np.arange(4.0), q=np.zeros((4, 2)), qd=np.zeros((4, 2)),
+                    qdd=np.zeros((4, 2)), effort=np.zeros((4, 2)), costs=np.full(4, float(k))) for k in range(2)]
+    for job, out in zip(jobs, outs):
+        records.write_rollouts(w, [job], [out], "standard", 10**9, 2)
+    assert synced == []
+    copy = tmp_path / "copy"                       # what a reader sees if the learner is killed now
+    shutil.copytree(tmp_path / "run", copy)
+    assert Bag(copy).counts["/rollouts"] == 2
+    rec = UpdateRecord(1, jobs, outs, 0.5, 2, np.eye(2), True, covariance_diag=np.ones(6), mean=np.ones(6))
+    records.write_update(w, rec, 10**9)
+    assert len(synced) == 1
+    w.close()
+    assert Bag(tmp_path / "run").counts["/updates"] == 1
+
+
 def test_truncated_mcap_file_reads_complete_chunks(tmp_path):
     bag_path = tmp_path / "bag"
     with BagWriter(bag_path, flush_period=1e9) as w:

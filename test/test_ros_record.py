@@ -174,12 +174,14 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
             for ns in sims:
                 pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
                 node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
-                                         lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
+                                         lambda m, ns=ns: results.setdefault(ns, (wire.from_msg(m),
+                                                                                  time.perf_counter())), qos)
             assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
             t = np.arange(1501) * 0.002
             q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
             y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)
             names = [f"wam_j{i}" for i in range(1, 8)]
+            sent = time.perf_counter()
             for ns, pub in pubs.items():
                 pub.publish(wire.to_msg(wire.pack("trajectory_request", f"req{ns}", {"t": t, "q": y, "qd": yd,
                                                                                       "qdd": ydd}, names)))
@@ -188,9 +190,11 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
         codes = [p.stop() for p in sims.values()]
     assert codes == [0, 0]
     errs = {}
-    for ns, pkt in results.items():
+    for ns, (pkt, received) in results.items():
         assert pkt.kind == "trajectory_result" and pkt.id == f"req{ns}" and pkt.meta["status"] == "ok"
         assert pkt.meta["worker"] == ns
+        # the sim's own simulation time (what the pipeline benchmark subtracts) is part of the round trip
+        assert 0.0 < float(pkt.meta["compute_ms"]) / 1e3 < received - sent
         errs[ns] = np.max(np.abs(pkt.group("q") - y))
     # Nominal model: the controller cancels the dynamics, leaving only the one-step lag of the discrete
     # controller (Kd/Kp dt/2 max|qdd| ~ 1e-4 rad here); a 2 kg payload and friction unknown to it add far more.
