@@ -31,7 +31,13 @@ def run_bags(path):
 
 @dataclass
 class RunData:
-    """The update records of a learning run (one entry per update, index 0 = the initial policy)."""
+    """The update records of a learning run, one entry per record ``u`` = 0, 1, ...
+
+    ``cost[u]`` is the noise-free policy's cost after ``u`` updates (0: the initial policy), executed during
+    update ``u + 1``; ``r[u]``, ``dropped[u]``, ``k_co[u]`` and ``covariance[u]`` are the state once that
+    update is done, i.e. after ``u + 1`` updates.  :attr:`r_policy` and :attr:`drops` restate r in the
+    cost's count (the learner's summary uses the same).
+    """
 
     config: dict
     update: np.ndarray
@@ -48,6 +54,18 @@ class RunData:
     @property
     def n_updates(self):
         return int(self.update.max()) if self.update.size else 0
+
+    @property
+    def r_policy(self):
+        """r of the policy whose cost is ``cost[u]`` (after ``u`` updates); CMU drops one column at a time."""
+        if not self.r.size:
+            return self.r
+        return np.concatenate([[self.r[0] + int(self.dropped[0])], self.r[:-1]])
+
+    @property
+    def drops(self):
+        """``(n, r)`` for every CMU drop: the ``n``-th update (counted from 1) left r columns."""
+        return [(int(u) + 1, int(r)) for u, r, d in zip(self.update, self.r, self.dropped) if d]
 
 
 def load_run(path):
@@ -139,7 +157,8 @@ def info_text(path):
               (f"  cost of the noise-free policy: initial {run.cost[0]:.4g}, final {run.cost[-1]:.4g}, "
                f"best {np.nanmin(run.cost):.4g} at update {int(run.update[np.nanargmin(run.cost)])}"
                if np.isfinite(run.cost).any() else "  cost of the noise-free policy: never executed"),
-              "  r after each update: " + ", ".join(f"{int(r)} from {int(u)}" for u, r in _changes(run.update, run.r))]
+              "  r after n updates: " + ", ".join(f"{int(r)} from n = {int(u)}"
+                                                  for u, r in _changes(run.update, run.r_policy))]
     if c:
         lines.append("  configuration: " + ", ".join(f"{k}={v}" for k, v in c.items()))
     return "\n".join(lines)

@@ -127,15 +127,16 @@ def coordination(run, path):
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=SIZE, gridspec_kw={"width_ratios": [1, 1, 1.3]})
     names = run.config.get("joint_names") or [str(j + 1) for j in range(run.k_co[0].shape[0])]
-    for ax, i, title in ((axes[0], 0, "K_co, update 0"), (axes[1], -1, f"K_co, update {run.update[-1]}")):
+    for ax, i, title in ((axes[0], 0, "K_co after update 1"), (axes[1], -1, "K_co at the end")):
         k = run.k_co[i]
         im = ax.imshow(k, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
         ax.set(title=title, xlabel="column", yticks=range(len(names)))
         ax.set_yticklabels(names, fontsize=7)
         ax.set_xticks(range(k.shape[1]))
     fig.colorbar(im, ax=axes[:2], shrink=0.8)
-    axes[2].step(run.update, run.r, where="post")
-    axes[2].set(title="coordination dimension r", xlabel="update", ylabel="r")
+    axes[2].step(run.update, run.r_policy, where="post")
+    axes[2].set(title="coordination dimension r", xlabel="updates done", ylabel="r")
+    axes[2].yaxis.get_major_locator().set_params(integer=True)
     axes[2].grid(True, alpha=0.3)
     fig.savefig(path, dpi=DPI)
     _plt().close(fig)
@@ -149,10 +150,11 @@ def covariance(run, path):
     mean = [np.mean(c) for c in run.covariance]
     lo = [np.min(c) for c in run.covariance]
     hi = [np.max(c) for c in run.covariance]
-    ax.fill_between(run.update, lo, hi, alpha=0.25, label="min-max over parameters")
-    ax.plot(run.update, mean, label="mean variance")
+    done = run.update + 1                            # record u holds the covariance after update u + 1
+    ax.fill_between(done, lo, hi, alpha=0.25, label="min-max over parameters")
+    ax.plot(done, mean, label="mean variance")
     ax.set_yscale("log")
-    ax.set(xlabel="update", ylabel="exploration variance", title="Exploration covariance (diagonal)")
+    ax.set(xlabel="updates done", ylabel="exploration variance", title="Exploration covariance (diagonal)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return _save(fig, path)
@@ -190,7 +192,6 @@ def analyse(path, out, demo=None):
     if len(set(run.r)) > 1 or c.get("coordination") == "cmu":
         figures["coordination"] = coordination(run, out / "coordination.png")
     figures["exploration covariance"] = covariance(run, out / "covariance.png")
-    drops = [(int(u), int(r)) for u, r, d in zip(run.update, run.r, run.dropped) if d]
     if not np.isfinite(run.cost).any():
         raise ValueError(f"{path}: the noise-free policy never executed, there is no learning curve to analyse")
     best = int(np.nanargmin(run.cost))
@@ -198,8 +199,8 @@ def analyse(path, out, demo=None):
                ("coordination", str(c.get("coordination_param", c.get("coordination")))),
                ("initial cost", f"{run.cost[0]:.4g}"), ("final cost", f"{run.cost[-1]:.4g}"),
                ("best cost", f"{run.cost[best]:.4g} (update {int(run.update[best])})"),
-               ("r", f"{int(run.r[0])} -> {int(run.r[-1])}"),
-               ("DoF dropped (update: new r)", ", ".join(f"{u}: {r}" for u, r in drops) or "none"),
+               ("r", f"{int(run.r_policy[0])} -> {int(run.r_policy[-1])}"),
+               ("DoF dropped (update: new r)", ", ".join(f"{u}: {r}" for u, r in run.drops) or "none"),
                ("exploration rollouts", str(sum(len(x) for x in run.rollout_costs)))]
     lines = lines[:2] + [markdown_table(("quantity", "value"), summary), ""] + lines[2:]
     lines += ["## Figures", ""] + [f"![{name}]({Path(p).name})" for name, p in figures.items()]

@@ -101,7 +101,10 @@ def test_analyse_writes_figures_and_report_matching_the_bag(runs, tmp_path):
     assert f"| final cost | {run.noise_free_costs[-1]:.4g} |" in report
     from dmp_learning.analysis import load_run
     data = load_run(folder)
-    assert f"| r | {int(data.r[0])} -> {int(data.r[-1])} |" in report
+    # r in the cost's count: the r of the policy each noise-free cost was executed with
+    assert np.array_equal(data.r_policy, run.dims)
+    assert data.drops == [(u, int(run.dims[u])) for u in range(1, len(run.dims)) if run.dims[u] < run.dims[u - 1]]
+    assert f"| r | {run.dims[0]} -> {run.dims[-1]} |" in report
     assert np.allclose(data.cost, run.noise_free_costs)
     assert "| demonstrated |" in report and "| final (update 4) |" in report
 
