@@ -22,7 +22,8 @@ from .validation import count
 
 ALPHA_X = 2.0
 #: Height at which neighbouring kernels cross.  0.6 rather than 0.5: on the 7-DoF benchmark demonstration it
-#: reproduces 3x more accurately (8.0e-5 against 2.56e-4 rad RMS, benchmarks/bench_dmp.py), with the same W rank.
+#: reproduces 3x more accurately (8.0e-5 against 2.56e-4 rad RMS, benchmarks/bench_dmp.py), and W^T W stays
+#: well conditioned (condition number 203 against 144).
 OVERLAP = 0.6
 
 
