@@ -54,10 +54,16 @@ class ReferenceGenerator:
 
     def reference(self, theta, theta_e=None):
         """The reference of one weight set; raises :class:`safety.Refused` if unsafe or malformed."""
+        try:
+            return self._checked_reference(theta, theta_e)
+        except safety.Refused:
+            self.refused += 1
+            raise
+
+    def _checked_reference(self, theta, theta_e):
         theta = np.asarray(theta, dtype=float)
         expected = self.dmp.n_dof * self.dmp.n_basis
         if theta.size != expected:
-            self.refused += 1
             raise safety.Refused(f"theta has {theta.size} values, expected {expected} "
                                  f"({self.dmp.n_dof} joints x {self.dmp.n_basis} kernels)")
         theta = theta.reshape(self.dmp.theta.shape)
@@ -65,7 +71,6 @@ class ReferenceGenerator:
         if theta_e is not None and np.size(theta_e):
             theta_e = np.asarray(theta_e, dtype=float)
             if theta_e.size % dmp.n_dof:
-                self.refused += 1
                 raise safety.Refused(f"theta_e has {theta_e.size} values, expected a multiple of {dmp.n_dof} "
                                      f"(joints x second-layer kernels)")
             dmp = self._dual_layer(theta_e.size // dmp.n_dof)
@@ -73,14 +78,21 @@ class ReferenceGenerator:
         else:
             theta_e = None
         if not np.all(np.isfinite(theta)) or (theta_e is not None and not np.all(np.isfinite(theta_e))):
-            self.refused += 1
             raise safety.Refused("weights contain NaN or infinite values")
         with np.errstate(over="ignore", invalid="ignore"):
             q, qd, qdd = dmp.rollout(theta, theta_e)
         t = dmp.times()
-        try:
-            safety.check(t, q, qd, qdd, self.limits)
-        except safety.Refused:
-            self.refused += 1
-            raise
+        safety.check(t, q, qd, qdd, self.limits)
+        return Reference(t, q, qd, qdd)
+
+    def approach(self, q_now, q_start, duration):
+        """A minimum-jerk move from ``q_now`` to ``q_start`` over ``duration`` s on the DMP's grid (at least two
+        points), checked by the same gate: what a real-time robot runs before each rollout.  Raises
+        :class:`safety.Refused` if unsafe; it does not count among the refused references."""
+        from .dmp import minimum_jerk
+
+        n = max(int(round(duration / self.dmp.dt)), 2)
+        t = np.arange(n) * self.dmp.dt
+        q, qd, qdd = minimum_jerk(q_now, q_start, t)
+        safety.check(t, q, qd, qdd, self.limits)
         return Reference(t, q, qd, qdd)

@@ -92,13 +92,11 @@ class Generator(Node):
             ref = self.gen.reference(theta, theta_e)
         except (safety.Refused, ValueError) as exc:
             self.get_logger().warning(f"refused rollout {pkt.id}: {exc}")
-            self.refusals.publish(wire.to_msg(wire.pack("rollout_result", pkt.id, {}, self.joints,
-                                                        status="refused", detail=str(exc), worker=worker)))
+            self.refuse(pkt.id, str(exc), worker)
             return
         if self.mode == "realtime":
             if worker not in self.streams:
-                self.refusals.publish(wire.to_msg(wire.pack("rollout_result", pkt.id, {}, self.joints, status="refused",
-                                                            detail=f"unknown realtime worker {worker!r}", worker=worker)))
+                self.refuse(pkt.id, f"unknown realtime worker {worker!r}", worker)
                 return
             st = self.streams[worker]
             busy = {rid for rid, _ in st["queue"]} | ({st["current"]["id"]} if st["current"] else set())
@@ -109,6 +107,11 @@ class Generator(Node):
             self.workers[worker] = self.create_publisher(Float64MultiArray, f"{worker}/batch/request", self.qos)
         groups = {"t": ref.t, "q": ref.q, "qd": ref.qd, "qdd": ref.qdd}
         self.workers[worker].publish(wire.to_msg(wire.pack("trajectory_request", pkt.id, groups, self.joints)))
+
+    def refuse(self, rid, detail, worker):
+        """Tell the learner that rollout ``rid`` was not executed, and why."""
+        self.refusals.publish(wire.to_msg(wire.pack("rollout_result", rid, {}, self.joints, status="refused",
+                                                    detail=detail, worker=worker)))
 
     # ------------------------------------------------------------------------------------------- realtime
     def on_state(self, ns, msg):
@@ -155,18 +158,11 @@ class Generator(Node):
     def start_stream(self, ns, rid, ref, q_now, now):
         """A rollout for a real-time robot: first a minimum-jerk move from where it is to the reference's start
         (over ``approach_time``, checked by the same gate), then the reference itself, whose states are kept."""
-        from ..dmp import minimum_jerk
-        from ..generator import Reference
-        n = max(int(round(self.approach_time / self.gen.dmp.dt)), 2)
-        t = np.arange(n) * self.gen.dmp.dt
-        q, qd, qdd = minimum_jerk(q_now, ref.q[0], t)
-        approach = Reference(t, q, qd, qdd)
         try:
-            safety.check(t, q, qd, qdd, self.gen.limits)
+            approach = self.gen.approach(q_now, ref.q[0], self.approach_time)
         except safety.Refused as exc:
             self.get_logger().error(f"rollout {rid}: the move to its start is unsafe ({exc}); not executed")
-            self.refusals.publish(wire.to_msg(wire.pack("rollout_result", rid, {}, self.joints, status="refused",
-                                                        detail=f"approach: {exc}", worker=ns)))
+            self.refuse(rid, f"approach: {exc}", ns)
             return None
         return {"id": rid, "ref": ref, "approach": approach, "phase": "approach", "t0": now, "states": []}
 
