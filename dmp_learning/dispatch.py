@@ -40,18 +40,25 @@ class Dispatcher:
             if name not in names:
                 worker = self.workers.pop(name)
                 for jid in worker.in_flight:
-                    self.avoid.setdefault(jid, set()).add(name)
-                    if self.attempts.get(jid, 0) >= self.max_attempts:
-                        self.attempts.pop(jid, None)
-                        self.avoid.pop(jid, None)
-                        gave_up.append(jid)
-                    else:
-                        back.append(jid)
+                    (gave_up if self._lost(jid, name) else back).append(jid)
                 worker.lost += len(worker.in_flight)
         for name in sorted(names - set(self.workers)):
             self.workers[name] = Worker(name)
         self.queue.extendleft(reversed(back))
         return back, gave_up
+
+    def _lost(self, jid, worker_name):
+        """``jid`` did not come back from ``worker_name``: True if it has had all its tries (it is then
+        forgotten), else False (the caller queues it again, away from that worker if possible)."""
+        self.avoid.setdefault(jid, set()).add(worker_name)
+        if self.attempts.get(jid, 0) >= self.max_attempts:
+            self._forget(jid)
+            return True
+        return False
+
+    def _forget(self, jid):
+        self.attempts.pop(jid, None)
+        self.avoid.pop(jid, None)
 
     # --------------------------------------------------------------------------------------------- jobs
     def submit(self, job_ids):
@@ -93,13 +100,11 @@ class Dispatcher:
             if job_id in w.in_flight:
                 del w.in_flight[job_id]
                 w.completed += 1
-                self.attempts.pop(job_id, None)
-                self.avoid.pop(job_id, None)
+                self._forget(job_id)
                 return True
         if job_id in self.queue:
             self.queue.remove(job_id)
-            self.attempts.pop(job_id, None)
-            self.avoid.pop(job_id, None)
+            self._forget(job_id)
             return True
         return False
 
@@ -111,12 +116,8 @@ class Dispatcher:
                 if now - sent > self.timeout:
                     del w.in_flight[jid]
                     w.lost += 1
-                    self.avoid.setdefault(jid, set()).add(w.name)
-                    gave_up = self.attempts[jid] >= self.max_attempts
-                    if gave_up:
-                        self.attempts.pop(jid, None)
-                        self.avoid.pop(jid, None)
-                    else:
+                    gave_up = self._lost(jid, w.name)
+                    if not gave_up:
                         self.queue.appendleft(jid)
                     out.append((jid, w.name, gave_up))
         return out
