@@ -216,18 +216,15 @@ def _cmd_fit(args):
         k_co, sigma = pca(forcing, args.coordination)
         if args.coach:
             from .coordination import coordination_matrix
-            from .demonstration import resample, smoothing_window, trim_still
+            from .demonstration import moving_part, smoothing_window
             from .dmp import differentiate
             dt = report.dmp.dt
             window = smoothing_window(args.smoothing, dt)
             demos = [(report.q, *differentiate(report.q, dt, window))]
             for path in args.coach:
-                coach = Bag(path)
-                t_c, _, q_c, _, _ = joint_states(coach, args.topic, names)
-                t_u, q_u = resample(t_c, q_c, 1.0 / dt)
-                first, last = trim_still(t_u, q_u, args.still_threshold, window)
-                q_u = q_u[first:last + 1]
-                demos.append((q_u, *differentiate(q_u, dt, window)))
+                t_c, _, q_c, _, _ = joint_states(Bag(path), args.topic, names)
+                _, q_c, window_c, _ = moving_part(t_c, q_c, 1.0 / dt, args.still_threshold, args.smoothing)
+                demos.append((q_c, *differentiate(q_c, dt, window_c)))
             k_co = coordination_matrix(report.dmp, demos, args.coordination)
             print(f"coordination matrix from the demonstration and {len(args.coach)} coaching demonstration(s)")
         kept = 1.0 - reconstruction_error(forcing, k_co) / max(float(np.sum(sigma**2)), 1e-300)

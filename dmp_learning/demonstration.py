@@ -68,17 +68,26 @@ def trim_still(t, q, still_threshold=0.005, window=None):
     return int(moving[0]), int(moving[-1])
 
 
-def fit_recording(t, q, n_basis=30, rate=None, still_threshold=0.005, smoothing=0.5, joint_names=None,
-                  metadata=None, **fit_kw):
-    """Resample, trim and fit a recorded trajectory; returns a :class:`FitReport`."""
+def moving_part(t, q, rate=None, still_threshold=0.005, smoothing=0.5):
+    """Steps 1 and 2: the recording resampled at ``rate`` Hz and trimmed to its moving part.
+
+    Returns ``(t, q, window, trimmed)``: times from 0, positions, the differentiator's window in samples and
+    the seconds removed at (start, end).
+    """
     t_u, q_u = resample(t, q, rate)
     window = smoothing_window(smoothing, t_u[1] - t_u[0])
     first, last = trim_still(t_u, q_u, still_threshold, window)
-    if last - first + 1 < max(n_basis, 5):
-        raise ValueError(f"the moving part of the recording has {last - first + 1} samples, fewer than "
+    return (t_u[first:last + 1] - t_u[first], q_u[first:last + 1], window,
+            (t_u[first], t_u[-1] - t_u[last]))
+
+
+def fit_recording(t, q, n_basis=30, rate=None, still_threshold=0.005, smoothing=0.5, joint_names=None,
+                  metadata=None, **fit_kw):
+    """Resample, trim and fit a recorded trajectory; returns a :class:`FitReport`."""
+    t_fit, q_fit, window, trimmed = moving_part(t, q, rate, still_threshold, smoothing)
+    if t_fit.size < max(n_basis, 5):
+        raise ValueError(f"the moving part of the recording has {t_fit.size} samples, fewer than "
                          f"n_basis = {n_basis}")
-    t_fit, q_fit = t_u[first:last + 1] - t_u[first], q_u[first:last + 1]
     fit_kw.setdefault("savgol_window", window)
     dmp = Dmp.fit(t_fit, q_fit, n_basis=n_basis, joint_names=joint_names, metadata=metadata, **fit_kw)
-    return FitReport(dmp=dmp, rms=dmp.reproduction_error(t_fit, q_fit), t=t_fit, q=q_fit,
-                     trimmed=(t_u[first], t_u[-1] - t_u[last]))
+    return FitReport(dmp=dmp, rms=dmp.reproduction_error(t_fit, q_fit), t=t_fit, q=q_fit, trimmed=trimmed)
