@@ -65,7 +65,7 @@ class RunData:
     @property
     def drops(self):
         """``(n, r)`` for every CMU drop: the ``n``-th update (counted from 1) left r columns."""
-        return [(int(u) + 1, int(r)) for u, r, d in zip(self.update, self.r, self.dropped) if d]
+        return [(int(u), int(r)) for u, r in _changes(self.update, self.r_policy)[1:]]
 
 
 def load_run(path):

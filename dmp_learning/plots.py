@@ -71,14 +71,12 @@ def exploration_samples(run, path, updates, joint=1, n_samples=5):
     return _save(fig, path)
 
 
-def wrist_paths(run, path, robot, demo_q=None):
-    """Demonstrated, initial and final wrist paths against the task's fitted circle, in 3-D."""
-    from .dmp import Dmp
+def wrist_paths(run, path, robot, dmp, demo_q=None):
+    """Demonstrated, initial and final wrist paths against the fitted circle of ``dmp``'s task, in 3-D."""
     from .experiments.circle import circle_task
     from .robot.model import forward_kinematics
 
     plt = _plt()
-    dmp = Dmp.load(run.config["model"])
     task = circle_task(dmp, robot)
     fig = plt.figure(figsize=SIZE)
     ax = fig.add_subplot(projection="3d")
@@ -167,6 +165,8 @@ def analyse(path, out, demo=None):
     from .robot.model import load_robot
 
     run = load_run(path)
+    if not np.isfinite(run.cost).any():
+        raise ValueError(f"{path}: the noise-free policy never executed, there is no learning curve to analyse")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     c = run.config
@@ -182,7 +182,7 @@ def analyse(path, out, demo=None):
     lines = [f"# Learning run: {path}", ""]
     if dmp is not None and c.get("task") == "circle":
         robot = load_robot(c.get("robot", "wam7"))
-        errs = wrist_paths(run, out / "wrist_paths.png", robot, demo_q)
+        errs = wrist_paths(run, out / "wrist_paths.png", robot, dmp, demo_q)
         figures["wrist paths"] = out / "wrist_paths.png"
         lines += ["## Tracking of the circle", "",
                   markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),
@@ -192,8 +192,6 @@ def analyse(path, out, demo=None):
     if len(set(run.r)) > 1 or c.get("coordination") == "cmu":
         figures["coordination"] = coordination(run, out / "coordination.png")
     figures["exploration covariance"] = covariance(run, out / "covariance.png")
-    if not np.isfinite(run.cost).any():
-        raise ValueError(f"{path}: the noise-free policy never executed, there is no learning curve to analyse")
     best = int(np.nanargmin(run.cost))
     summary = [("updates", str(run.n_updates)), ("strategy", str(c.get("strategy"))),
                ("coordination", str(c.get("coordination_param", c.get("coordination")))),

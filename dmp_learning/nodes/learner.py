@@ -112,7 +112,7 @@ class LearnerNode(Node):
             self.resumed = True
         self.bag = BagWriter(self._new_bag_path())
         self.config = {"model": str(model), "robot": self.robot_name, "task": "circle",
-                       **{k: v for k, v in cfg.to_dict().items()}, "coordination_param": str(coordination),
+                       **cfg.to_dict(), "coordination_param": str(coordination),
                        "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}

@@ -22,7 +22,6 @@ from .common import ParameterError, declare, node_main, non_negative, positive
 
 def load_samples(bag_path, topic, update, index):
     """(stamps_ns, names, q, qd, effort) to play: a JointState topic, or one rollout of a learning run."""
-    bag = Bag(bag_path)
     if update >= 0:
         from ..analysis import load_run, rollouts_of, trajectory
         run = load_run(bag_path)
@@ -35,7 +34,7 @@ def load_samples(bag_path, topic, update, index):
         shape = lambda a: np.asarray(a).reshape(n, d) if len(a) == n * d else None
         names = run.config.get("joint_names") or [f"joint{j + 1}" for j in range(d)]
         return (t * 1e9).astype(np.int64), names, q, shape(r.qd), shape(r.effort)
-    stamps, names, q, qd, eff = joint_states(bag, topic or None, absolute=True)
+    stamps, names, q, qd, eff = joint_states(Bag(bag_path), topic or None, absolute=True)
     return stamps, names, q, qd, eff
 
 
