@@ -1,0 +1,92 @@
+"""The joint_trajectory_controller rules the simulator's drop-in and the generator share (dmp_learning.jtc)."""
+import numpy as np
+import pytest
+
+from dmp_learning import jtc
+
+JOINTS = ["a", "b"]
+
+
+def poly(t):
+    """A quintic in time per joint, with its exact derivatives: the quintic Hermite must reproduce it."""
+    t = np.asarray(t, dtype=float)[:, None]
+    c = np.array([[0.1, -0.2], [0.3, 0.1], [-0.4, 0.2], [0.05, -0.1], [0.02, 0.03], [-0.01, 0.004]])
+    q = sum(c[k] * t ** k for k in range(6))
+    qd = sum(k * c[k] * t ** (k - 1) for k in range(1, 6))
+    qdd = sum(k * (k - 1) * c[k] * t ** (k - 2) for k in range(2, 6))
+    return q, qd, qdd
+
+
+def test_quintic_hermite_reproduces_a_quintic_between_its_points():
+    knots = np.array([0.0, 0.7, 1.5, 3.0])
+    q, qd, qdd = poly(knots)
+    spline = jtc.Spline(jtc.Points(knots, q, qd, qdd), q[0])
+    t = np.linspace(0, 3.0, 301)[:-1]
+    got = spline.sample(t)
+    for g, want in zip(got, poly(t)):
+        np.testing.assert_allclose(g, want, atol=1e-9)
+
+
+def test_cubic_hermite_matches_positions_and_velocities_at_the_points_and_linear_is_linear():
+    knots = np.array([0.0, 1.0, 2.5])
+    q, qd, _ = poly(knots)
+    cubic = jtc.Spline(jtc.Points(knots, q, qd), q[0])
+    cq, cqd, _ = cubic.sample(knots[:-1])
+    np.testing.assert_allclose(cq, q[:-1], atol=1e-12)
+    np.testing.assert_allclose(cqd, qd[:-1], atol=1e-12)
+    lin = jtc.Spline(jtc.Points(knots, q), q[0])
+    mid = lin.sample([0.5])[0][0]
+    np.testing.assert_allclose(mid, (q[0] + q[1]) / 2, atol=1e-12)
+
+
+def test_a_later_first_point_starts_from_the_current_state_and_the_end_is_held():
+    q1 = np.array([[0.5, -0.5]])
+    spline = jtc.Spline(jtc.Points(np.array([2.0]), q1, np.zeros((1, 2)), np.zeros((1, 2))), np.zeros(2))
+    q, qd, _ = spline.sample([0.0, 1.0, 2.0, 5.0])
+    np.testing.assert_allclose(q[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(q[1], [0.25, -0.25], atol=1e-12)    # quintic rest-to-rest: half way at half time
+    np.testing.assert_allclose(q[2:], np.repeat(q1, 2, axis=0), atol=1e-12)
+    np.testing.assert_allclose(qd[3], 0.0)
+
+
+def test_goals_are_checked_like_the_controller_does():
+    ok = jtc.validate(JOINTS, ["b", "a"], [0.0, 1.0], [[2.0, 1.0], [2.5, 1.5]], [[], []], [[], []],
+                      q_now=[1.0, 2.0], start_tolerance=0.01)
+    np.testing.assert_array_equal(ok.q, [[1.0, 2.0], [1.5, 2.5]])      # reordered to the controller's joints
+    assert ok.qd is None
+    cases = [
+        (dict(names=["a"]), jtc.INVALID_JOINTS, "missing"),
+        (dict(names=["a", "b", "c"]), jtc.INVALID_JOINTS, "unknown"),
+        (dict(times=[0.0, 0.0]), jtc.INVALID_GOAL, "strictly increasing"),
+        (dict(positions=[[1.0], [1.0, 2.0]]), jtc.INVALID_GOAL, "positions"),
+        (dict(positions=[[1.0, 2.0], [np.nan, 2.0]]), jtc.INVALID_GOAL, "NaN"),
+        (dict(q_now=[1.0, 2.5]), jtc.INVALID_GOAL, "start tolerance"),
+    ]
+    base = dict(names=["a", "b"], times=[0.0, 1.0], positions=[[1.0, 2.0], [1.5, 2.5]], velocities=[[], []],
+                accelerations=[[], []], q_now=[1.0, 2.0], start_tolerance=0.01)
+    for change, code, words in cases:
+        with pytest.raises(jtc.GoalError, match=words) as err:
+            jtc.validate(JOINTS, **{**base, **change})
+        assert err.value.code == code
+
+
+def test_path_and_goal_tolerances():
+    knots = np.array([0.0, 1.0])
+    q = np.array([[0.0, 0.0], [1.0, 1.0]])
+    spline = jtc.Spline(jtc.Points(knots, q), q[0])
+    tol = jtc.Tolerances.uniform(2, path=0.05, goal=0.01, goal_time=0.5)
+    t = np.array([0.2, 0.4])
+    on_path = spline.sample(t)[0]
+    assert jtc.judge(spline, tol, JOINTS, t, on_path).code is None
+    off = on_path + [[0.0, 0.0], [0.0, 0.06]]
+    v = jtc.judge(spline, tol, JOINTS, t, off)
+    assert v.code == jtc.PATH_TOLERANCE_VIOLATED and "b was 0.06" in v.message
+    assert jtc.judge(spline, tol, JOINTS, [1.1], [[1.0, 1.005]]).code == jtc.SUCCESSFUL
+    assert jtc.judge(spline, tol, JOINTS, [1.2], [[1.0, 1.02]]).code is None          # still within goal time
+    late = jtc.judge(spline, tol, JOINTS, [1.6], [[1.0, 1.02]])
+    assert late.code == jtc.GOAL_TOLERANCE_VIOLATED and "b ended" in late.message
+    # a goal's own entries: -1 turns a check off, > 0 sets it, 0 keeps the controller's
+    loose = tol.overridden(JOINTS, path_entries=[("b", -1.0)], goal_entries=[("b", 0.05)])
+    assert jtc.judge(spline, loose, JOINTS, t, off).code is None
+    assert jtc.judge(spline, loose, JOINTS, [1.6], [[1.0, 1.02]]).code == jtc.SUCCESSFUL
+    assert loose.path[0] == 0.05
