@@ -1,13 +1,19 @@
-"""``sim``: a simulated robot (Pinocchio dynamics, computed-torque control) behind standard ROS topics.
+"""``sim``: a simulated robot (Pinocchio dynamics, computed-torque control) behind standard ROS interfaces.
 
 Modes (parameter ``mode``):
 
-``batch``     Subscribes to ``batch/request`` (std_msgs/Float64MultiArray, a whole reference trajectory in the
-              layout of :mod:`dmp_learning.wire`), simulates it in simulated time as fast as the machine
-              allows and publishes the executed trajectory on ``batch/result`` with the request's id.
-``realtime``  Subscribes to ``joint_reference`` (trajectory_msgs/JointTrajectory; the last point of the
-              latest message is held) and advances the simulation against the wall clock, publishing
-              ``joint_states`` at ``publish_rate`` -- what a real robot driver does.
+``batch``     Faster than real time, for learning in simulation: subscribes to ``batch/request``
+              (std_msgs/Float64MultiArray, a whole reference in the layout of :mod:`dmp_learning.wire`),
+              simulates it in simulated time and publishes the executed trajectory on ``batch/result`` with the
+              request's id.  The generator (``interface: batch``) is its only client.
+``realtime``  A drop-in for a ros2_control arm with a joint_trajectory_controller named ``controller_name``:
+              the action server ``<controller_name>/follow_joint_trajectory``
+              (control_msgs/action/FollowJointTrajectory, where control_msgs is installed) and the topic
+              ``<controller_name>/joint_trajectory`` (trajectory_msgs/JointTrajectory), interpolated between
+              points by their ``time_from_start`` and checked as the controller does (:mod:`dmp_learning.jtc`):
+              goals whose joints or start do not fit are rejected, path and goal tolerances abort with the
+              controller's result codes.  The arm is simulated against the node's clock and publishes
+              ``joint_states`` at ``publish_rate``.
 ``teach``     Plays the built-in kinesthetic demonstration (``teach: circle | coaching``) on ``joint_states``
               in real time, then holds the last pose for ``teach_tail`` s and exits.
 
@@ -21,16 +27,38 @@ import time
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import wire
+from .. import jtc, wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
-from .common import ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
+from .common import ParameterError, declare, node_main, non_negative, one_of, positive
 
 DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
+FEEDBACK_PERIOD = 0.05          # s between action feedback messages
+
+
+def _control_msgs():
+    """control_msgs' FollowJointTrajectory, or None where control_msgs is not installed."""
+    try:
+        from control_msgs.action import FollowJointTrajectory
+    except ImportError:
+        return None
+    return FollowJointTrajectory
+
+
+class Execution:
+    """The trajectory the simulated controller is following: its spline, start time and tolerances, and the
+    action goal it answers (None for a trajectory from the topic)."""
+
+    def __init__(self, spline, t0, tol, goal_handle=None):
+        self.spline, self.t0, self.tol, self.goal_handle = spline, t0, tol, goal_handle
+        self.verdict = None
+        self.done = None                         # a Future the action's execute callback awaits
+        self.last_feedback = -np.inf
 
 
 class Sim(Node):
@@ -50,6 +78,16 @@ class Sim(Node):
         self.publish_rate = declare(self, "publish_rate", 500.0, "joint_states rate in realtime/teach (Hz)",
                                     positive)
         q0 = declare(self, "initial_position", [0.0], "initial joint positions; [0.0]: the robot's default")
+        controller = declare(self, "controller_name", "joint_trajectory_controller",
+                             "realtime mode: name of the simulated joint_trajectory_controller")
+        self.start_tolerance = declare(self, "start_tolerance", 0.05, "realtime mode: rad a first point at time 0 "
+                                       "may lie from the current position", positive)
+        path_tol = declare(self, "path_tolerance", 0.0, "realtime mode: rad off the path that aborts a goal "
+                           "(0: not checked)", non_negative)
+        goal_tol = declare(self, "goal_tolerance", 0.0, "realtime mode: rad from the last point at the end "
+                           "(0: not checked)", non_negative)
+        goal_time = declare(self, "goal_time", 0.0, "realtime mode: s after the end to reach the goal tolerance",
+                            non_negative)
         self.teach = declare(self, "teach", "circle", "circle | coaching", one_of("circle", "coaching"))
         self.teach_duration = declare(self, "teach_duration", 20.0, "duration of the taught loop (s)", positive)
         self.teach_tail = declare(self, "teach_tail", 2.0, "s to hold the last pose after teaching", non_negative)
@@ -65,23 +103,28 @@ class Sim(Node):
         if len(q0) != self.robot.nv:
             raise ParameterError(f"initial_position: expected {self.robot.nv} values for {robot_name}, "
                                  f"got {len(q0)}")
+        self.joints = list(self.robot.joint_names)
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.robot.nv)
+        self.q_meas = self.q.copy()
         self.done, self.exit_code = False, 0
-        reliable = bulk_qos()
         self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
+        offered = ""
         if self.mode == "batch":
+            reliable = QoSProfile(depth=5)             # reliable, volatile: a restarted sim gets no old request
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
             self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable)
             self.create_timer(1.0, self.publish_state)
         elif self.mode == "realtime":
-            self.reference = None
-            self.create_subscription(JointTrajectory, "joint_reference", self.on_reference, QoSProfile(depth=10))
-            self._wall_last = time.monotonic()
-            self.create_timer(1.0 / self.publish_rate, self.on_realtime_tick)
+            offered = self._start_controller(controller, jtc.Tolerances.uniform(self.robot.nv, path_tol, goal_tol,
+                                                                               goal_time))
         else:
             self._start_teach()
-        self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control")
+        self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}")
+
+    def now(self):
+        """The node's clock in seconds (simulated time under ``use_sim_time``)."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
     # ----------------------------------------------------------------------------------------------- batch
     def on_batch(self, msg):
@@ -91,52 +134,171 @@ class Sim(Node):
             rid = pkt.id
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
-            if pkt.joints and pkt.joints != self.robot.joint_names:
-                raise ValueError(f"joints {pkt.joints} are not this robot's {self.robot.joint_names}")
-            start = time.perf_counter()
+            if pkt.joints and pkt.joints != self.joints:
+                raise ValueError(f"joints {pkt.joints} are not this robot's {self.joints}")
+            start = time.perf_counter()                   # compute time of the simulation itself, not node timing
             res = self.sim.run(pkt.group("t"), pkt.group("q"), pkt.group("qd"), pkt.group("qdd"))
             compute_ms = 1e3 * (time.perf_counter() - start)
         except (ValueError, KeyError) as exc:
             self.get_logger().error(f"rejected batch request {rid}: {exc}")
-            self.result_pub.publish(wire.to_msg(wire.pack("trajectory_result", rid, {}, self.robot.joint_names,
+            self.result_pub.publish(wire.to_msg(wire.pack("trajectory_result", rid, {}, self.joints,
                                                           status="error", detail=str(exc))))
             return
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         groups = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "effort": res.effort}
         self.result_pub.publish(wire.to_msg(wire.pack(
-            "trajectory_result", pkt.id, groups, self.robot.joint_names, status="ok",
-            worker=self.get_namespace(), saturated=int(res.saturated), limit_hits=int(res.limit_hits),
-            compute_ms=f"{compute_ms:.3f}")))
+            "trajectory_result", pkt.id, groups, self.joints, status="ok", saturated=int(res.saturated),
+            limit_hits=int(res.limit_hits), compute_ms=f"{compute_ms:.3f}")))
 
-    # -------------------------------------------------------------------------------------------- realtime
-    def on_reference(self, msg):
-        if not msg.points:
-            return
-        names = list(msg.joint_names)
-        if names and names != self.robot.joint_names:
-            self.get_logger().error(f"ignored a reference for joints {names}; this robot has "
-                                    f"{self.robot.joint_names}", throttle_duration_sec=5.0)
-            return
-        point = msg.points[-1]
-        ref = [np.asarray(a, dtype=float) for a in (point.positions, point.velocities, point.accelerations)]
-        ref = [a if a.size else np.zeros(self.robot.nv) for a in ref]
-        if any(a.size != self.robot.nv or not np.all(np.isfinite(a)) for a in ref):
-            self.get_logger().error("ignored a reference with wrong sizes or NaN", throttle_duration_sec=5.0)
-            return
-        self.reference = ref
+    # ------------------------------------------------------------------------------ realtime: the controller
+    def _start_controller(self, name, tolerances):
+        self.tolerances = tolerances
+        self.execution = None
+        self._goals = {}
+        self.hold = self.q.copy()                         # where the arm is held between trajectories
+        self.create_subscription(JointTrajectory, f"{name}/joint_trajectory", self.on_trajectory_topic,
+                                 QoSProfile(depth=10))
+        self.action_type = _control_msgs()
+        offered = f"; joint_trajectory_controller {name!r}: topic {name}/joint_trajectory"
+        if self.action_type is not None:
+            from rclpy.action import ActionServer, CancelResponse, GoalResponse
+            self._goal_response = GoalResponse
+            self.action_server = ActionServer(
+                self, self.action_type, f"{name}/follow_joint_trajectory", execute_callback=self.execute_goal,
+                goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
+                cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
+            offered += f", action {name}/follow_joint_trajectory"
+        else:
+            offered += " (no action: control_msgs is not installed)"
+        self._sim_last = self.now()
+        self.create_timer(1.0 / self.publish_rate, self.on_control_tick)
+        return offered
 
-    def on_realtime_tick(self):
-        now = time.monotonic()
-        elapsed = min(now - self._wall_last, 0.1)          # never try to catch up more than 100 ms at once
-        self._wall_last = now
-        steps = max(int(round(elapsed * self.sim.rate)), 1)
-        q_ref, qd_ref, qdd_ref = self.reference if self.reference is not None else \
-            (self.q, np.zeros_like(self.q), np.zeros_like(self.q))
-        t = np.array([0.0, steps / self.sim.rate])
-        hold = lambda a: np.stack([a, a])            # the latest reference held over the interval
-        res = self.sim.run(t, hold(q_ref), hold(qd_ref), hold(qdd_ref), q0=self.q, qd0=self.qd)
+    def _execution(self, traj, tolerances, goal_handle=None):
+        """Check a JointTrajectory as the controller does; an :class:`Execution` or :class:`jtc.GoalError`."""
+        pts = traj.points
+        points = jtc.validate(self.joints, traj.joint_names, [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                                                              for p in pts],
+                              [p.positions for p in pts], [p.velocities for p in pts], [p.accelerations for p in pts],
+                              self.q_meas, self.start_tolerance)
+        stamp = traj.header.stamp.sec + 1e-9 * traj.header.stamp.nanosec
+        now = self.now()
+        t0 = stamp if stamp > 0 else now
+        if t0 + points.t[-1] < now:
+            raise jtc.GoalError(jtc.OLD_HEADER_TIMESTAMP, f"the trajectory ended {now - t0 - points.t[-1]:.3f} s "
+                                "ago (header.stamp in the past)")
+        return Execution(jtc.Spline(points, self.q_meas, self.qd), t0, tolerances, goal_handle)
+
+    def _goal_tolerances(self, goal):
+        entries = lambda tols: [(t.name, t.position) for t in tols]
+        gt = goal.goal_time_tolerance.sec + 1e-9 * goal.goal_time_tolerance.nanosec
+        return self.tolerances.overridden(self.joints, entries(goal.path_tolerance), entries(goal.goal_tolerance), gt)
+
+    def on_trajectory_topic(self, msg):
+        if not msg.points:                                 # an empty trajectory stops the arm where it is
+            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "stopped by an empty trajectory"))
+            return
+        try:
+            execution = self._execution(msg, self.tolerances)
+        except jtc.GoalError as exc:
+            self.get_logger().error(f"ignored a trajectory on the topic ({jtc.CODE_NAMES[exc.code]}): {exc}")
+            return
+        self._replace(execution)
+
+    def on_goal(self, goal):
+        try:
+            self._execution(goal.trajectory, self._goal_tolerances(goal))
+        except jtc.GoalError as exc:
+            self.get_logger().error(f"rejected a goal ({jtc.CODE_NAMES[exc.code]}): {exc}")
+            return self._goal_response.REJECT
+        return self._goal_response.ACCEPT
+
+    def on_accepted(self, goal_handle):
+        from rclpy.task import Future
+        goal = goal_handle.request
+        try:
+            execution = self._execution(goal.trajectory, self._goal_tolerances(goal), goal_handle)
+        except jtc.GoalError as exc:                       # the state moved since the goal was checked
+            execution = Execution(None, self.now(), self.tolerances, goal_handle)
+            execution.verdict = jtc.Verdict(exc.code, str(exc))
+        execution.done = Future()
+        self._goals[id(goal_handle)] = execution
+        if execution.verdict is None:
+            self._replace(execution)
+        else:
+            execution.done.set_result(execution.verdict)
+        goal_handle.execute()
+
+    async def execute_goal(self, goal_handle):
+        execution = self._goals.pop(id(goal_handle))
+        verdict = await execution.done
+        if verdict.code == jtc.SUCCESSFUL:
+            goal_handle.succeed()
+        elif goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return self.action_type.Result(error_code=verdict.code, error_string=verdict.message)
+
+    def _replace(self, execution):
+        if self.execution is not None:
+            self._finish(jtc.Verdict(jtc.INVALID_GOAL, "preempted by a new trajectory"))
+        self.execution = execution
+
+    def _finish(self, verdict):
+        """End the current trajectory with ``verdict`` and hold the arm where it is."""
+        execution, self.execution = self.execution, None
+        self.hold = self.q_meas.copy()
+        if execution is None:
+            return
+        if verdict.code != jtc.SUCCESSFUL:
+            self.get_logger().warning(f"trajectory ended: {jtc.CODE_NAMES[verdict.code]}: {verdict.message}")
+        if execution.done is not None:
+            execution.done.set_result(verdict)
+
+    def on_control_tick(self):
+        """Advance the arm to the node's clock in control periods, following the current trajectory."""
+        now = self.now()
+        self._sim_last = max(self._sim_last, now - 0.1)    # never catch up more than 100 ms at once
+        steps = int((now - self._sim_last) * self.sim.rate + 1e-9)
+        if steps < 1:
+            return
+        grid = np.arange(steps + 1) / self.sim.rate       # relative: absolute clock times lose the last digits
+        times = self._sim_last + grid
+        self._sim_last = times[-1]
+        ex = self.execution
+        if ex is not None and ex.goal_handle is not None and ex.goal_handle.is_cancel_requested:
+            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "canceled"))
+            ex = None
+        if ex is None or times[-1] < ex.t0:
+            q_ref = np.repeat(self.hold[None], steps + 1, axis=0)
+            qd_ref = qdd_ref = np.zeros_like(q_ref)
+        else:
+            q_ref, qd_ref, qdd_ref = ex.spline.sample(np.clip(times - ex.t0, 0.0, None))
+        res = self.sim.run(grid, q_ref, qd_ref, qdd_ref, q0=self.q, qd0=self.qd)
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
-        self.publish_state(res.q[-1], res.qd[-1], res.effort[-1])
+        self.q_meas = res.q[-1].copy()
+        self.publish_state(res.q[-1], res.qd[-1], res.effort[-1], stamp_s=times[-1])
+        if ex is None or times[-1] < ex.t0:
+            return
+        started = times[1:] >= ex.t0
+        verdict = jtc.judge(ex.spline, ex.tol, self.joints, times[1:][started] - ex.t0, res.q[1:][started])
+        if verdict.code is not None:
+            self._finish(verdict)
+        elif ex.goal_handle is not None and now - ex.last_feedback >= FEEDBACK_PERIOD:
+            ex.last_feedback = now
+            self._feedback(ex, verdict.desired, res)
+
+    def _feedback(self, ex, desired, res):
+        from trajectory_msgs.msg import JointTrajectoryPoint
+        fb = self.action_type.Feedback()
+        fb.header.stamp = self.get_clock().now().to_msg()
+        fb.joint_names = self.joints
+        fb.desired = JointTrajectoryPoint(positions=desired[0][-1].tolist(), velocities=desired[1][-1].tolist())
+        fb.actual = JointTrajectoryPoint(positions=res.q[-1].tolist(), velocities=res.qd[-1].tolist())
+        fb.error = JointTrajectoryPoint(positions=(desired[0][-1] - res.q[-1]).tolist(),
+                                        velocities=(desired[1][-1] - res.qd[-1]).tolist())
+        ex.goal_handle.publish_feedback(fb)
 
     # ----------------------------------------------------------------------------------------------- teach
     def _start_teach(self):
@@ -148,7 +310,6 @@ class Sim(Node):
         t, q = make(self.robot, duration=self.teach_duration, rate=self.publish_rate, seed=self.teach_seed)
         qd, qdd = differentiate(q, t[1] - t[0])
         self.demo = (t, q, qd, inverse_dynamics(self.robot, q, qd, qdd))
-        self.demo_index = 0
         self._teach_t0 = None
         self.create_timer(1.0 / self.publish_rate, self.on_teach_tick)
 
@@ -158,8 +319,8 @@ class Sim(Node):
             if self.state_pub.get_subscription_count() == 0:
                 self.publish_state(q[0], np.zeros_like(q[0]), eff[0])   # hold the first pose until someone listens
                 return
-            self._teach_t0 = time.monotonic()
-        elapsed = time.monotonic() - self._teach_t0
+            self._teach_t0 = self.now()
+        elapsed = self.now() - self._teach_t0
         i = int(np.searchsorted(t, elapsed, side="right")) - 1
         if i >= len(t) - 1 and elapsed > t[-1] + self.teach_tail:
             self.get_logger().info("demonstration played")
@@ -170,10 +331,11 @@ class Sim(Node):
         self.publish_state(q[i], qd[i] if moving else np.zeros_like(qd[i]), eff[i])
 
     # -------------------------------------------------------------------------------------------------------
-    def publish_state(self, q=None, qd=None, effort=None):
+    def publish_state(self, q=None, qd=None, effort=None, stamp_s=None):
         msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.name = list(self.robot.joint_names)
+        msg.header.stamp = (self.get_clock().now() if stamp_s is None else
+                            Time(nanoseconds=int(round(stamp_s * 1e9)), clock_type=self.get_clock().clock_type)).to_msg()
+        msg.name = self.joints
         msg.position = (self.q if q is None else q).tolist()
         msg.velocity = (self.qd if qd is None else qd).tolist()
         msg.effort = [] if effort is None else np.asarray(effort).tolist()
