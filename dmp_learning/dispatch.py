@@ -1,10 +1,12 @@
-"""Spreading an update's rollouts over the simulator workers that are up (ROS-free bookkeeping).
+"""Spreading an update's rollouts over the workers (generators) that are up (ROS-free bookkeeping).
 
 Each worker takes up to ``max_in_flight`` rollouts at a time (two by default, so it never idles between a
 result and the next request).  A rollout that does not come back within ``timeout`` seconds, or whose worker
 disappears, is queued again and preferably sent to another worker; after ``max_attempts`` tries it is
 reported as failed.  Results that arrive for a rollout no longer in flight (a late duplicate after a retry)
-are ignored.
+are ignored.  Each try is its own request (the job id and :meth:`Dispatcher.attempt`); a request the worker
+has not confirmed within a few seconds is sent again unchanged (:meth:`Dispatcher.unacknowledged`), which
+a worker that takes each request id once cannot execute twice.
 """
 from __future__ import annotations
 
@@ -16,8 +18,16 @@ from dataclasses import dataclass, field
 class Worker:
     name: str
     in_flight: dict = field(default_factory=dict)     # job id -> time sent
+    acked: set = field(default_factory=set)           # job ids in flight whose request the worker confirmed
+    last_sent: dict = field(default_factory=dict)     # job id -> time its request was last (re)sent
     completed: int = 0
     lost: int = 0
+
+    def drop(self, jid):
+        """Forget ``jid`` here (it came back, was lost or timed out)."""
+        del self.in_flight[jid]
+        self.acked.discard(jid)
+        self.last_sent.pop(jid, None)
 
 
 class Dispatcher:
@@ -90,6 +100,39 @@ class Dispatcher:
             out.append((jid, worker.name))
         return out
 
+    def attempt(self, job_id):
+        """How many times ``job_id`` has been sent (1 on its first try): with the job id it names one request,
+        so a retry is a new request and no request is ever executed twice."""
+        return self.attempts.get(job_id, 0)
+
+    def acknowledge(self, job_id, worker):
+        if worker in self.workers and job_id in self.workers[worker].in_flight:
+            self.workers[worker].acked.add(job_id)
+
+    def unacknowledged(self, now, after):
+        """``(job id, worker)`` sent more than ``after`` s ago and not confirmed: send the same request again
+        (the worker takes a request id once, so a resend cannot run it twice)."""
+        out = []
+        for w in self.workers.values():
+            for jid, sent in w.in_flight.items():
+                if jid not in w.acked and now - w.last_sent.get(jid, sent) > after:
+                    w.last_sent[jid] = now
+                    out.append((jid, w.name))
+        return out
+
+    def lost(self, job_id, worker):
+        """The worker says it lost ``job_id`` (its robot went away): queue it again, preferably elsewhere;
+        True if it has had all its tries (it is then given up)."""
+        w = self.workers.get(worker)
+        if w is None or job_id not in w.in_flight:
+            return False
+        w.drop(job_id)
+        w.lost += 1
+        if self._lost(job_id, worker):
+            return True
+        self.queue.appendleft(job_id)
+        return False
+
     def complete(self, job_id, worker=None):
         """Mark a result as received; False if the job is neither in flight nor waiting in the queue.
 
@@ -98,7 +141,7 @@ class Dispatcher:
         """
         for w in ([self.workers[worker]] if worker in self.workers else self.workers.values()):
             if job_id in w.in_flight:
-                del w.in_flight[job_id]
+                w.drop(job_id)
                 w.completed += 1
                 self._forget(job_id)
                 return True
@@ -114,7 +157,7 @@ class Dispatcher:
         for w in self.workers.values():
             for jid, sent in list(w.in_flight.items()):
                 if now - sent > self.timeout:
-                    del w.in_flight[jid]
+                    w.drop(jid)
                     w.lost += 1
                     gave_up = self._lost(jid, w.name)
                     if not gave_up:

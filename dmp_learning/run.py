@@ -51,6 +51,9 @@ class Outcome:
     qd: np.ndarray = None
     qdd: np.ndarray = None
     effort: np.ndarray = None
+    q_cmd: np.ndarray = None  # the commanded reference the worker executed
+    qd_cmd: np.ndarray = None
+    qdd_cmd: np.ndarray = None
     costs: np.ndarray = None  # immediate costs (N,), penalised for refused/failed
 
 
@@ -118,9 +121,10 @@ class LearningRun:
         if job_id not in self._jobs:
             return False
         if outcome.status == "ok":
-            _, qd_cmd, qdd_cmd = self.learner.policy.rollout(self._jobs[job_id].parameters)
             try:
-                outcome.costs = np.asarray(self.task.costs(outcome.q, qd_cmd, qdd_cmd), dtype=float)
+                if outcome.qd_cmd is None or outcome.qdd_cmd is None:
+                    raise ValueError("the worker did not say what it commanded")
+                outcome.costs = np.asarray(self.task.costs(outcome.q, outcome.qd_cmd, outcome.qdd_cmd), dtype=float)
                 if not np.all(np.isfinite(outcome.costs)):
                     raise ValueError("the executed trajectory gives NaN or infinite costs")
             except ValueError as exc:                    # wrong size, NaN from a diverged simulation, ...
@@ -207,7 +211,7 @@ def run_inprocess(run, generator, simulator, callback=None):
                 continue
             res = simulator.run(ref.t, ref.q, ref.qd, ref.qdd)
             run.record(job.id, Outcome("ok", worker="inprocess", t=res.t, q=res.q, qd=res.qd, qdd=res.qdd,
-                                       effort=res.effort))
+                                       effort=res.effort, q_cmd=ref.q, qd_cmd=ref.qd, qdd_cmd=ref.qdd))
         rec = run.finish_update()
         if callback is not None:
             callback(rec)

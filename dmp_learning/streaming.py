@@ -1,21 +1,74 @@
-"""Streaming a reference to a robot in real time and rebuilding what it executed (ROS-free).
+"""Rebuilding what a robot executed from its joint states (ROS-free).
 
-The generator's ``realtime`` mode sends one reference point per period and records the robot's joint states
-meanwhile; :func:`executed_on_reference_grid` turns those states (received at arbitrary times) into the
-executed trajectory at the reference's own times: positions, velocities and efforts by linear interpolation,
-accelerations by a Savitzky-Golay derivative of the velocities (the state message carries none).
+On a robot (a joint_trajectory_controller, or ``sim`` in realtime mode) the generator sends a whole
+reference and keeps the robot's joint states meanwhile in a :class:`StateBuffer`, matched by joint name;
+:func:`executed_on_reference_grid` then turns the states of the execution window (received at arbitrary
+times) into the executed trajectory at the reference's own times: positions, velocities and efforts by
+linear interpolation, accelerations by a Savitzky-Golay derivative of the velocities (the state message
+carries none).
 """
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
 from .dmp import differentiate
 
+COVER_SLACK = 0.05     # s the states may start after / end before the reference (one or two state periods)
 
-def point_index(elapsed, dt, n):
-    """Index of the reference point due ``elapsed`` seconds after the start (None once past the end)."""
-    i = int(elapsed / dt + 1e-9)
-    return i if i < n else None
+
+class StateBuffer:
+    """The last ``horizon`` seconds of one robot's joint states, in the order of ``joint_names``.
+
+    :meth:`add` takes a message's names and arrays as they come (any order, extra joints ignored); a message
+    that lacks one of the joints, has arrays of another length or non-finite positions is skipped and counted
+    in ``skipped``.  Velocities and efforts are kept only where the message carries them for every joint.
+    """
+
+    def __init__(self, joint_names, horizon=120.0):
+        self.joint_names = list(joint_names)
+        self.horizon = float(horizon)
+        self.samples = deque()
+        self.skipped = 0
+        self._index = {}
+
+    def _order(self, names):
+        key = tuple(names)
+        if key not in self._index:
+            try:
+                self._index[key] = np.array([names.index(j) for j in self.joint_names])
+            except ValueError:
+                self._index[key] = None
+        return self._index[key]
+
+    def add(self, stamp, names, position, velocity=(), effort=()):
+        idx = self._order(list(names))
+        n = len(names)
+        if idx is None or len(position) != n:
+            self.skipped += 1
+            return False
+        q = np.asarray(position, dtype=float)[idx]
+        if not np.all(np.isfinite(q)):
+            self.skipped += 1
+            return False
+        pick = lambda a: np.asarray(a, dtype=float)[idx] if len(a) == n else None
+        self.samples.append((float(stamp), q, pick(velocity), pick(effort)))
+        while self.samples and self.samples[0][0] < stamp - self.horizon:
+            self.samples.popleft()
+        return True
+
+    @property
+    def latest(self):
+        """``(stamp, q)`` of the newest state, or None."""
+        return (self.samples[-1][0], self.samples[-1][1]) if self.samples else None
+
+    def window(self, t0, t1):
+        """States stamped in ``[t0, t1]``: times relative to ``t0``, q, qd (or None), effort (or None)."""
+        rows = [s for s in self.samples if t0 - COVER_SLACK <= s[0] <= t1 + COVER_SLACK]
+        t = np.array([s[0] - t0 for s in rows])
+        stack = lambda k: None if not rows or any(s[k] is None for s in rows) else np.array([s[k] for s in rows])
+        return t, stack(1), stack(2), stack(3)
 
 
 def executed_on_reference_grid(t_states, q, qd, effort, t_ref):
@@ -24,10 +77,13 @@ def executed_on_reference_grid(t_states, q, qd, effort, t_ref):
     Raises ValueError if the states do not cover the reference (the robot stopped publishing).
     """
     t_states = np.asarray(t_states, dtype=float)
+    if t_states.size < 2 or q is None:
+        raise ValueError(f"{t_states.size} joint state(s) during the {t_ref[-1]:.2f} s execution: the robot did "
+                         f"not report its state")
     order = np.argsort(t_states, kind="stable")
     t_states, q = t_states[order], np.asarray(q, dtype=float)[order]
-    if t_states.size < 2 or t_states[0] > t_ref[0] + 0.05 or t_states[-1] < t_ref[-1] - 0.05:
-        raise ValueError(f"joint states cover {t_states[:1]}..{t_states[-1:]} s, not the reference's "
+    if t_states[0] > t_ref[0] + COVER_SLACK or t_states[-1] < t_ref[-1] - COVER_SLACK:
+        raise ValueError(f"joint states cover {t_states[0]:.2f}..{t_states[-1]:.2f} s, not the reference's "
                          f"0..{t_ref[-1]:.2f} s: the robot did not report its state throughout")
     interp = lambda a: np.stack([np.interp(t_ref, t_states, a[:, j]) for j in range(a.shape[1])], axis=1)
     q_e = interp(q)

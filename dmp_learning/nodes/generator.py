@@ -1,37 +1,79 @@
-"""``generator``: turns DMP weight sets from the learner into joint references for a robot, behind a safety gate.
+"""``generator``: a rollout worker. It turns DMP weight sets into safety-gated joint references, executes them
+on one robot or simulator, and answers the learner with what was commanded and what was executed.
 
-Subscribes ``rollout/request`` (std_msgs/Float64MultiArray, kind=rollout_request, columns ``theta[,theta_e]``,
-``worker=<namespace>``).  For each request it rolls the DMP out, checks the reference against the robot's
-position, velocity and acceleration limits (URDF plus ``margin``; :mod:`dmp_learning.safety`) and either
-sends it to ``<worker>/batch/request`` (kind=trajectory_request, same id) or, if unsafe or malformed, does not
-execute it and publishes ``rollout/result`` with ``status=refused`` and the reason.  The worker's
-``batch/result`` goes straight to the learner.
+Learner side (relative names, shared by the learner and every generator):
 
-In ``mode: realtime`` (a real robot's driver, or ``sim`` in realtime mode) the reference is instead streamed
-point by point on ``<worker>/joint_reference`` (trajectory_msgs/JointTrajectory) at the DMP's rate while the
-worker's ``<worker>/joint_states`` are recorded; the executed trajectory, resampled onto the reference times,
-is then published on ``<worker>/batch/result`` like a batch result.  The workers must be listed (``workers``).
+``rollout/workers``  each generator announces itself twice a second (kind=worker, id = a fresh id per start
+                     of the process, its node name, whether its robot is ready); the learner uses the workers
+                     it hears and addresses each request to one id.
+``rollout/request``  kind=rollout_request addressed to this generator's id: the DMP weights (``theta[,
+                     theta_e]``).  A request id is executed at most once; one addressed to another id (for
+                     example to this generator's previous process) is ignored.
+``rollout/result``   kind=rollout_result with the request's id: ``status=accepted`` at once, then ``ok`` with
+                     the executed ``t, q, qd, qdd, effort`` and the commanded ``q_cmd, qd_cmd, qdd_cmd``, or
+                     ``refused`` (safety gate) / ``failed`` / ``lost`` with the reason.
 
-Parameters: model (a file from ``dmp-learning fit`` or a learner checkpoint), robot, margin,
-acceleration_limit, mode, workers (see ``config/generator.yaml``).
+Robot side, by ``interface``:
+
+``batch``   the simulator ``sim`` in batch mode, faster than real time: ``<controller>/batch/request`` and
+            ``<controller>/batch/result`` (``controller`` is the sim's namespace).
+``action``  a ros2_control joint_trajectory_controller (or ``sim`` in realtime mode): the whole reference as a
+            ``control_msgs/action/FollowJointTrajectory`` goal to ``<controller>/follow_joint_trajectory``.
+``topic``   the same controller through ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory),
+            for machines without control_msgs.
+On a robot (action or topic) each rollout is preceded by a minimum-jerk move from where the arm is to the
+reference's start over ``approach_time``, checked by the same safety gate and sent the same way.  The
+rollout itself is stamped to start ``start_delay`` s ahead, and the executed trajectory is rebuilt from the
+``joint_states`` stamped within it (matched by joint name, other joints ignored; best-effort QoS, which
+hears reliable and best-effort publishers alike).  A rejected or aborted goal, a tolerance violation or no
+joint states fail the rollout with that reason.  A robot always starts from rest.
 """
 from __future__ import annotations
 
-import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
+from builtin_interfaces.msg import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .. import safety, wire
+from .. import jtc, safety, wire
 from ..dmp import Dmp
 from ..generator import ReferenceGenerator
 from ..robot.model import load_robot
-from ..streaming import executed_on_reference_grid, point_index
-from .common import REQUEST_DEPTH, ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
+from ..streaming import StateBuffer, executed_on_reference_grid
+from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+
+ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
+RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
+REQUEST_QOS = QoSProfile(depth=100)                    # reliable, volatile: never replayed to a restarted node
+RESULT_QOS = QoSProfile(depth=20)
+ANNOUNCE_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _duration(seconds):
+    return Duration(sec=int(seconds), nanosec=int(round((seconds - int(seconds)) * 1e9)) % 1_000_000_000)
+
+
+@dataclass
+class RobotRollout:
+    """A rollout on a robot: the approach to its start, then the reference itself."""
+
+    id: str
+    ref: object
+    phase: str = "approach"                 # approach | rollout
+    t0: float = 0.0                         # node-clock time the current trajectory starts at
+    deadline: float = 0.0                   # after this the controller's answer counts as lost
+    goal: object = None                     # the action's goal handle future, or the result future
+    result: object = None
+    extra: dict = field(default_factory=dict)
 
 
 class Generator(Node):
@@ -41,11 +83,19 @@ class Generator(Node):
         robot_name = declare(self, "robot", "wam7", "robot whose limits gate the references")
         margin = declare(self, "margin", safety.MARGIN, "fraction kept inside every limit", non_negative)
         acc = declare(self, "acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint", positive)
-        self.mode = declare(self, "mode", "batch", "batch (whole trajectories) | realtime (streamed points)",
-                            one_of("batch", "realtime"))
-        stream_to = declare(self, "workers", [""], "realtime mode: namespaces of the robots to stream to")
-        self.approach_time = declare(self, "approach_time", 2.0, "realtime mode: s of the move to each reference's "
+        self.interface = declare(self, "interface", "batch", "batch (sim in batch mode) | action "
+                                 "(FollowJointTrajectory) | topic (JointTrajectory)", one_of("batch", "action", "topic"))
+        controller = declare(self, "controller", "", "batch: the sim's namespace; action/topic: the controller's "
+                             "name (default joint_trajectory_controller)")
+        states_topic = declare(self, "joint_states", "joint_states", "action/topic: the robot's joint-state topic")
+        self.approach_time = declare(self, "approach_time", 2.0, "action/topic: s of the move to each rollout's "
                                      "start", positive)
+        self.start_delay = declare(self, "start_delay", 0.2, "action/topic: s between sending a rollout and its "
+                                   "stamped start", non_negative)
+        self.settle_time = declare(self, "settle_time", 0.1, "topic: s after a trajectory's end before it counts "
+                                   "as done", non_negative)
+        self.path_tolerance = declare(self, "path_tolerance", 0.0, "action: rad off the path that aborts a "
+                                      "rollout (0: the controller's own)", non_negative)
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
@@ -55,27 +105,83 @@ class Generator(Node):
         except ValueError as exc:
             raise ParameterError(f"model/robot: {exc}") from exc
         self.joints = list(robot.joint_names)
-        self.qos = bulk_qos()
-        self.workers = {}
-        small = bulk_qos(REQUEST_DEPTH)
-        self.refusals = self.create_publisher(Float64MultiArray, "rollout/result", small)
-        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, small)
-        self.streams = {}
-        if self.mode == "realtime":
-            names = [w.rstrip("/") for w in stream_to if w]
-            if not names:
-                raise ParameterError("workers: realtime mode needs the namespaces of the robots to stream to")
-            for ns in names:
-                self.streams[ns] = {"ref": self.create_publisher(JointTrajectory, f"{ns}/joint_reference", 10),
-                                    "result": self.create_publisher(Float64MultiArray, f"{ns}/batch/result",
-                                                                    self.qos),
-                                    "queue": [], "current": None}
-                self.streams[ns]["states"] = self.create_subscription(
-                    JointState, f"{ns}/joint_states", lambda m, ns=ns: self.on_state(ns, m), QoSProfile(depth=1000))
-            self.create_timer(self.gen.dmp.dt, self.on_stream_tick)
+        self.id = uuid.uuid4().hex[:12]
+        self.seen = set()                                  # request ids this process has taken
+        self.outbox = deque()                              # results waiting for the learner's subscription
+        self.results = self.create_publisher(Float64MultiArray, "rollout/result", RESULT_QOS)
+        self.announcer = self.create_publisher(Float64MultiArray, "rollout/workers", ANNOUNCE_QOS)
+        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, REQUEST_QOS)
+        if self.interface == "batch":
+            prefix = controller.rstrip("/")
+            self.target = f"{prefix}/batch/request" if prefix else "batch/request"
+            self.to_sim = self.create_publisher(Float64MultiArray, self.target, QoSProfile(depth=5))
+            self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
+                                                     else "batch/result", self.on_sim_result, QoSProfile(depth=5))
+            self.in_sim = {}                               # request id -> reference sent to the sim
+        else:
+            name = controller.rstrip("/") or "joint_trajectory_controller"
+            self.states = StateBuffer(self.joints)
+            self.states_topic = states_topic
+            self.create_subscription(JointState, states_topic, self.on_state, STATE_QOS)
+            self.queue, self.current = deque(), None
+            if self.interface == "action":
+                try:
+                    from control_msgs.action import FollowJointTrajectory
+                except ImportError as exc:
+                    raise ParameterError("interface: action needs control_msgs (apt: ros-jazzy-control-msgs); "
+                                         "use interface:=topic without it") from exc
+                from rclpy.action import ActionClient
+                self.action_type = FollowJointTrajectory
+                self.target = f"{name}/follow_joint_trajectory"
+                self.client = ActionClient(self, FollowJointTrajectory, self.target)
+            else:
+                self.target = f"{name}/joint_trajectory"
+                self.traj_pub = self.create_publisher(JointTrajectory, self.target, QoSProfile(depth=10))
+            self.create_timer(0.01, self.on_robot_tick)
+        self.create_timer(ANNOUNCE_PERIOD, self.announce)
         self.done, self.exit_code = False, 0
-        self.get_logger().info(f"generator for {robot_name}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
-                               f"{dmp.duration:.1f} s, margin {margin:g}")
+        note = f"; {self.gen.start_note}" if getattr(self.gen, "start_note", None) else ""
+        self.get_logger().info(f"worker {self.id} for {robot_name}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
+                               f"{dmp.duration:.1f} s, margin {margin:g}, {self.interface} -> {self.target}{note}")
+
+    def now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def stamp(self, seconds):
+        return Time(nanoseconds=int(round(seconds * 1e9)), clock_type=self.get_clock().clock_type).to_msg()
+
+    # --------------------------------------------------------------------------------------- learner side
+    def ready(self):
+        """Whether the robot or simulator can take a rollout now."""
+        if self.interface == "batch":
+            return self.to_sim.get_subscription_count() > 0 and self.from_sim.get_publisher_count() > 0
+        latest = self.states.latest
+        fresh = latest is not None and self.now() - latest[0] < 1.0
+        if self.interface == "action":
+            return fresh and self.client.server_is_ready()
+        return fresh and self.traj_pub.get_subscription_count() > 0
+
+    def announce(self):
+        self.announcer.publish(wire.to_msg(wire.pack("worker", self.id, {}, self.joints,
+                                                     name=self.get_fully_qualified_name(),
+                                                     ready=int(self.ready()), interface=self.interface)))
+        if self.interface == "batch" and self.in_sim and self.to_sim.get_subscription_count() == 0:
+            for rid in list(self.in_sim):                   # the sim went away with these
+                del self.in_sim[rid]
+                self.answer(rid, "lost", f"simulator {self.target} went away")
+        self.flush()
+
+    def answer(self, rid, status, detail="", groups=None, **meta):
+        packet = wire.pack("rollout_result", rid, groups or {}, self.joints, status=status, worker=self.id,
+                           **({"detail": detail} if detail else {}), **meta)
+        self.outbox.append(wire.to_msg(packet))
+        if status not in ("ok", "accepted"):
+            self.get_logger().warning(f"rollout {rid} {status}: {detail}")
+        self.flush()
+
+    def flush(self):
+        while self.outbox and self.results.get_subscription_count() > 0:
+            self.results.publish(self.outbox.popleft())
 
     def on_request(self, msg):
         try:
@@ -85,101 +191,161 @@ class Generator(Node):
         except ValueError as exc:
             self.get_logger().error(f"ignored a malformed rollout request: {exc}")
             return
-        worker = pkt.meta.get("worker", "")
+        if pkt.meta.get("worker") != self.id:
+            return                                          # for another worker, or for this one's previous life
+        if pkt.id in self.seen:
+            self.answer(pkt.id, "accepted")                 # a resend: our first answer was lost
+            return
+        self.seen.add(pkt.id)
+        self.answer(pkt.id, "accepted")
         try:
             theta = pkt.group("theta")
             theta_e = pkt.group("theta_e") if "theta_e" in pkt.columns else None
             ref = self.gen.reference(theta, theta_e)
         except (safety.Refused, ValueError) as exc:
-            self.get_logger().warning(f"refused rollout {pkt.id}: {exc}")
-            self.refuse(pkt.id, str(exc), worker)
+            self.answer(pkt.id, "refused", str(exc))
             return
-        if self.mode == "realtime":
-            if worker not in self.streams:
-                self.refuse(pkt.id, f"unknown realtime worker {worker!r}", worker)
+        if self.interface == "batch":
+            if self.to_sim.get_subscription_count() == 0:
+                self.answer(pkt.id, "lost", f"no simulator on {self.target}")
                 return
-            st = self.streams[worker]
-            busy = {rid for rid, _ in st["queue"]} | ({st["current"]["id"]} if st["current"] else set())
-            if pkt.id not in busy:                       # a retry of a rollout already queued or playing
-                st["queue"].append((pkt.id, ref))
-            return
-        if worker not in self.workers:
-            self.workers[worker] = self.create_publisher(Float64MultiArray, f"{worker}/batch/request", self.qos)
-        groups = {"t": ref.t, "q": ref.q, "qd": ref.qd, "qdd": ref.qdd}
-        self.workers[worker].publish(wire.to_msg(wire.pack("trajectory_request", pkt.id, groups, self.joints)))
+            self.in_sim[pkt.id] = ref
+            self.to_sim.publish(wire.to_msg(wire.pack("trajectory_request", pkt.id, {"t": ref.t, "q": ref.q,
+                                                      "qd": ref.qd, "qdd": ref.qdd}, self.joints)))
+        else:
+            self.queue.append(RobotRollout(pkt.id, ref))
 
-    def refuse(self, rid, detail, worker):
-        """Tell the learner that rollout ``rid`` was not executed, and why."""
-        self.refusals.publish(wire.to_msg(wire.pack("rollout_result", rid, {}, self.joints, status="refused",
-                                                    detail=detail, worker=worker)))
+    def send_executed(self, rid, ref, q, qd, qdd, effort, **meta):
+        groups = {"t": ref.t, "q": q, "qd": qd, "qdd": qdd, "effort": effort, "q_cmd": ref.q, "qd_cmd": ref.qd,
+                  "qdd_cmd": ref.qdd}
+        self.answer(rid, "ok", groups=groups, **meta)
 
-    # ------------------------------------------------------------------------------------------- realtime
-    def on_state(self, ns, msg):
-        st = self.streams[ns]
-        names = list(msg.name)
+    # ------------------------------------------------------------------------------------------ batch sim
+    def on_sim_result(self, msg):
         try:
-            idx = [names.index(j) for j in self.joints]
-        except ValueError:
+            pkt = wire.from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"malformed result from {self.target}: {exc}")
             return
-        if len(msg.position) != len(names) or not np.all(np.isfinite(msg.position)):
-            return                                       # a malformed state is skipped, not recorded
-        arr = lambda a: np.asarray(a, dtype=float)[idx] if len(a) == len(names) else None
-        st["last_q"] = arr(msg.position)
-        cur = st["current"]
-        if cur is not None and cur["phase"] == "reference":
-            cur["states"].append((time.monotonic() - cur["t0"], arr(msg.position), arr(msg.velocity),
-                                  arr(msg.effort)))
-
-    def on_stream_tick(self):
-        now = time.monotonic()
-        for ns, st in self.streams.items():
-            # start only once the robot hears our points and we hear its states (DDS matching takes a moment)
-            ready = st["ref"].get_subscription_count() > 0 and st["states"].get_publisher_count() > 0
-            if st["current"] is None and st["queue"] and ready and st.get("last_q") is not None:
-                rid, ref = st["queue"].pop(0)
-                st["current"] = self.start_stream(ns, rid, ref, st["last_q"], now)
-            cur = st["current"]
-            if cur is None:
-                continue
-            traj = cur["approach"] if cur["phase"] == "approach" else cur["ref"]
-            i = point_index(now - cur["t0"], self.gen.dmp.dt, len(traj.t))
-            if i is not None:
-                msg = JointTrajectory()
-                msg.joint_names = self.joints
-                msg.points = [JointTrajectoryPoint(positions=traj.q[i].tolist(), velocities=traj.qd[i].tolist(),
-                                                   accelerations=traj.qdd[i].tolist())]
-                st["ref"].publish(msg)
-            elif cur["phase"] == "approach":
-                cur["phase"], cur["t0"] = "reference", now      # at the start: play the rollout itself
-            elif now - cur["t0"] > traj.t[-1] + 0.1:            # played, and the last states are in
-                st["current"] = None
-                self.finish_stream(ns, st, cur)
-
-    def start_stream(self, ns, rid, ref, q_now, now):
-        """A rollout for a real-time robot: first a minimum-jerk move from where it is to the reference's start
-        (over ``approach_time``, checked by the same gate), then the reference itself, whose states are kept."""
+        ref = self.in_sim.pop(pkt.id, None)
+        if ref is None:
+            return                                          # not ours, or already given up
+        if pkt.meta.get("status") != "ok":
+            self.answer(pkt.id, "failed", f"simulator: {pkt.meta.get('detail', 'error')}")
+            return
         try:
-            approach = self.gen.approach(q_now, ref.q[0], self.approach_time)
+            executed = [pkt.group(g) for g in ("q", "qd", "qdd", "effort")]
+        except ValueError as exc:
+            self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
+            return
+        meta = {k: pkt.meta[k] for k in ("compute_ms", "saturated", "limit_hits") if k in pkt.meta}
+        self.send_executed(pkt.id, ref, *executed, **meta)
+
+    # -------------------------------------------------------------------------------------- robot (JTC)
+    def on_state(self, msg):
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.states.add(stamp if stamp > 0 else self.now(), msg.name, msg.position, msg.velocity, msg.effort)
+
+    def on_robot_tick(self):
+        now = self.now()
+        if self.current is None and self.queue:
+            self.current = self.queue.popleft()
+            self._begin(self.current, now)
+        cur = self.current
+        if cur is None:
+            return
+        finished = self._finished(cur, now)
+        if finished is None:
+            return
+        code, detail = finished
+        if code != jtc.SUCCESSFUL:
+            self._fail(f"{cur.phase}: {jtc.CODE_NAMES.get(code, code)}{': ' + detail if detail else ''}")
+        elif cur.phase == "approach":
+            self._send(cur, cur.ref, now + self.start_delay, "rollout")
+        else:
+            self._collect(cur)
+
+    def _begin(self, cur, now):
+        latest = self.states.latest
+        if latest is None or now - latest[0] > 1.0:
+            self._fail(f"no joint_states on {self.states_topic} (matched by the names {self.joints})")
+            return
+        if np.max(np.abs(latest[1] - cur.ref.q[0])) < 1e-3:
+            self._send(cur, cur.ref, now + self.start_delay, "rollout")
+            return
+        try:
+            approach = self.gen.approach(latest[1], cur.ref.q[0], self.approach_time)
         except safety.Refused as exc:
-            self.get_logger().error(f"rollout {rid}: the move to its start is unsafe ({exc}); not executed")
-            self.refuse(rid, f"approach: {exc}", ns)
-            return None
-        return {"id": rid, "ref": ref, "approach": approach, "phase": "approach", "t0": now, "states": []}
-
-    def finish_stream(self, ns, st, cur):
-        ref, states = cur["ref"], cur["states"]
-        try:
-            t = [s[0] for s in states]
-            # a column (velocity, effort) is used only if every state carried it
-            stack = lambda k: None if any(s[k] is None for s in states) else np.array([s[k] for s in states])
-            q, qd, qdd, eff = executed_on_reference_grid(t, stack(1), stack(2), stack(3), ref.t)
-        except (ValueError, IndexError) as exc:
-            self.get_logger().error(f"rollout {cur['id']} on {ns}: {exc}")
-            st["result"].publish(wire.to_msg(wire.pack("trajectory_result", cur["id"], {}, self.joints,
-                                                       status="error", detail=str(exc), worker=ns)))
+            self._fail(f"approach: the move to the start is unsafe ({exc})", status="refused")
             return
-        st["result"].publish(wire.to_msg(wire.pack("trajectory_result", cur["id"], {"t": ref.t, "q": q, "qd": qd,
-                                                   "qdd": qdd, "effort": eff}, self.joints, status="ok", worker=ns)))
+        self._send(cur, approach, 0.0, "approach")
+
+    def _trajectory(self, ref, start):
+        msg = JointTrajectory()
+        msg.header.stamp = self.stamp(start) if start > 0 else msg.header.stamp
+        msg.joint_names = self.joints
+        msg.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=qd.tolist(), accelerations=qdd.tolist(),
+                                           time_from_start=_duration(t - ref.t[0]))
+                      for t, q, qd, qdd in zip(ref.t, ref.q, ref.qd, ref.qdd)]
+        return msg
+
+    def _send(self, cur, ref, start, phase):
+        now = self.now()
+        cur.phase, cur.t0 = phase, start if start > 0 else now
+        cur.deadline = cur.t0 + float(ref.t[-1] - ref.t[0]) + RESULT_MARGIN
+        cur.extra["duration"] = float(ref.t[-1] - ref.t[0])
+        traj = self._trajectory(ref, start)
+        if self.interface == "topic":
+            if self.traj_pub.get_subscription_count() == 0:
+                self._fail(f"no controller listens on {self.target}")
+                return
+            self.traj_pub.publish(traj)
+            return
+        if not self.client.server_is_ready():
+            self._fail(f"no action server {self.target}")
+            return
+        goal = self.action_type.Goal(trajectory=traj)
+        if self.path_tolerance > 0:
+            from control_msgs.msg import JointTolerance
+            goal.path_tolerance = [JointTolerance(name=j, position=self.path_tolerance) for j in self.joints]
+        cur.goal, cur.result = self.client.send_goal_async(goal), None
+
+    def _finished(self, cur, now):
+        """``(code, detail)`` once the current trajectory has ended, else None."""
+        if self.interface == "topic":
+            if now < cur.t0 + cur.extra["duration"] + self.settle_time:
+                return None
+            return jtc.SUCCESSFUL, ""
+        if cur.result is None:
+            if not cur.goal.done():
+                return (jtc.INVALID_GOAL, "no answer to the goal") if now > cur.deadline else None
+            handle = cur.goal.result()
+            if not handle.accepted:
+                return jtc.INVALID_GOAL, f"goal rejected by {self.target} (its log says why)"
+            cur.extra["handle"] = handle
+            cur.result = handle.get_result_async()
+        if not cur.result.done():
+            if now > cur.deadline:
+                cur.extra["handle"].cancel_goal_async()
+                return jtc.INVALID_GOAL, f"no result from {self.target} {RESULT_MARGIN:g} s after the end"
+            return None
+        res = cur.result.result().result
+        return res.error_code, res.error_string
+
+    def _collect(self, cur):
+        ref = cur.ref
+        t, q, qd, eff = self.states.window(cur.t0, cur.t0 + float(ref.t[-1]))
+        self.current = None
+        try:
+            q, qd, qdd, eff = executed_on_reference_grid(t, q, qd, eff, ref.t - ref.t[0])
+        except ValueError as exc:
+            self.answer(cur.id, "failed", f"joint_states on {self.states_topic}: {exc}")
+            return
+        self.send_executed(cur.id, ref, q, qd, qdd, eff)
+
+    def _fail(self, detail, status="failed"):
+        cur, self.current = self.current, None
+        self.answer(cur.id, status, detail)
 
     def close(self):
         self.get_logger().info(f"generator stopping; {self.gen.refused} reference(s) refused")

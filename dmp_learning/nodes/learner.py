@@ -1,15 +1,15 @@
 """``learner``: improves a demonstrated movement on the robot by trial and error (PI2 / PI2-CMA, CMU).
 
-Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.run`), sends
-their DMP weights to the ``generator`` (``rollout/request``, with the chosen worker's namespace), and
-gathers executed trajectories from the workers' ``<ns>/batch/result`` topics and refusals from
-``rollout/result``.  Workers are the simulators (or robot drivers) whose ``<ns>/batch/request`` topic has a
-subscriber; they are discovered continuously (parameter ``workers``: ``[auto]`` or explicit namespaces).
-Every rollout is logged to ``<output>/rollouts`` (MCAP) before the update that uses it; after every update
-the learner writes ``checkpoint.npz`` and ``learned.yaml``, and at the end ``summary.md`` and
-``learning_curve.png``.
+Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.run`) and asks
+the workers for them: every ``generator`` announces itself on ``rollout/workers``; the learner sends each
+rollout's DMP weights on ``rollout/request`` addressed to one worker, which executes it on its robot or
+simulator and answers on ``rollout/result`` with what was commanded and what was executed (or why it was
+refused or failed).  The learner scores what it is given; it never rolls a DMP out itself.  Every rollout is
+logged to ``<output>/rollouts`` (MCAP) before the update that uses it; after every update the learner writes
+``checkpoint.npz`` and ``learned.yaml``, and at the end ``summary.md`` and ``learning_curve.png``.  When every
+rollout of an update fails, it stops (exit code 1) with the reasons instead of learning from nothing.
 
-Parameters: see ``config/learner.yaml`` (every default is the seed paper's where it gives one).
+Parameters: see ``config/learner.yaml``.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from .. import wire
+from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from ..bags import records
 from ..bags.writer import BagWriter
 from ..checkpoint import load_checkpoint, save_checkpoint
@@ -29,10 +30,9 @@ from ..dmp import Dmp
 from ..experiments.circle import circle_task, write_summary
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
-from .common import REQUEST_DEPTH, ParameterError, bulk_qos, declare, node_main, non_negative, one_of, positive
+from .common import ParameterError, declare, node_main, non_negative, one_of, positive
 
-RESULT_SUFFIX = "/batch/result"
-REQUEST_SUFFIX = "/batch/request"
+ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 
 
 def _coordination(value):
@@ -69,7 +69,9 @@ class LearnerNode(Node):
                          _coordination)
         raw["floor"] = None if raw["floor"] < 0 else raw["floor"]
         self.output = Path(p("output", "learning_run", "output folder (resumed if it holds a checkpoint)"))
-        workers = p("workers", ["auto"], "worker namespaces, or [auto] to discover them")
+        workers = p("workers", ["auto"], "generator node names to use (e.g. [/generator_1]), or [auto]: every "
+                    "generator that announces itself")
+        self.worker_timeout = p("worker_timeout", 3.0, "s of silence after which a worker counts as gone", positive)
         timeout = p("rollout_timeout", 30.0, "s before a rollout is retried on another worker", positive)
         in_flight = p("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a real-time robot)",
                       lambda v: int(positive(v)))
@@ -116,17 +118,18 @@ class LearnerNode(Node):
                        "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}
-        records.write_run_config(self.bag, self.config, time.time_ns())
-        self.qos = bulk_qos()
-        small = bulk_qos(REQUEST_DEPTH)
-        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", small)
-        self.create_subscription(Float64MultiArray, "rollout/result", self.on_refusal, small)
-        self.explicit_workers = [w for w in workers if w != "auto"]
+        records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
+        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", REQUEST_QOS)
+        self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS)
+        self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS)
+        self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
+                                 for w in workers if w != "auto"}
+        self.heard = {}                                   # worker id -> (last heard, node name, ready, joints)
+        self.refused_workers = set()
         self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts, max_in_flight=in_flight)
-        self.result_subs = {}
         self.done, self.exit_code = False, 0
-        self.started = time.monotonic()
-        self.no_worker_since, self.warned = time.monotonic(), False
+        self.started = self.now()
+        self.no_worker_since, self.warned = self.started, False
         self.update_started = None
         self._update_stamp = None
         self.rollouts_done = 0
@@ -146,24 +149,35 @@ class LearnerNode(Node):
             i += 1
         return self.output / f"rollouts.{i}"
 
+    def now(self):
+        """The node's clock in seconds (simulated time under ``use_sim_time``)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     # --------------------------------------------------------------------------------------------- workers
-    def discover(self):
-        names = set()
-        if self.explicit_workers:
-            candidates = [w.rstrip("/") for w in self.explicit_workers]
-        else:
-            candidates = [t[: -len(REQUEST_SUFFIX)] for t, _ in self.get_topic_names_and_types()
-                          if t.endswith(REQUEST_SUFFIX)]
-        for ns in candidates:
-            # a batch simulator listens on <ns>/batch/request, a robot driven in real time on <ns>/joint_reference
-            if self.count_subscribers(ns + REQUEST_SUFFIX) > 0 or (
-                    self.explicit_workers and self.count_subscribers(ns + "/joint_reference") > 0):
-                if ns not in self.result_subs:
-                    self.result_subs[ns] = self.create_subscription(
-                        Float64MultiArray, ns + RESULT_SUFFIX, lambda m, ns=ns: self.on_result(ns, m), self.qos)
-                # a worker counts once its results can reach us and the generator can reach it
-                if self.result_subs[ns].get_publisher_count() > 0 and self.requests.get_subscription_count() > 0:
-                    names.add(ns)
+    def on_announce(self, msg):
+        try:
+            pkt = wire.from_msg(msg)
+        except ValueError:
+            return
+        if pkt.kind != "worker":
+            return
+        name = pkt.meta.get("name", "")
+        if self.explicit_workers and name not in self.explicit_workers:
+            return
+        if pkt.joints != list(self.dmp.joint_names):
+            if pkt.id not in self.refused_workers:
+                self.refused_workers.add(pkt.id)
+                self.get_logger().error(f"worker {name} ({pkt.id}) drives joints {pkt.joints}, not the model's "
+                                        f"{list(self.dmp.joint_names)}: not used")
+            return
+        self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1")
+
+    def discover(self, now):
+        """Workers that announced themselves within ``worker_timeout``, have their robot ready, and that our
+        requests and their results can reach."""
+        reachable = self.requests.get_subscription_count() > 0 and self.results.get_publisher_count() > 0
+        names = {wid for wid, (heard, _, ready) in self.heard.items()
+                 if ready and reachable and now - heard < self.worker_timeout}
         back, gave_up = self.dispatcher.set_workers(names)
         if back:
             self.get_logger().warning(f"worker(s) lost; {len(back)} rollout(s) will run elsewhere")
@@ -173,18 +187,27 @@ class LearnerNode(Node):
             self.run.record(jid, Outcome("failed", "lost with its worker on every try"))
         return names
 
+    def send(self, jid, worker):
+        job = self.run.job(jid)
+        groups = {"theta": job.theta.reshape(1, -1)}
+        if job.theta_e is not None:
+            groups["theta_e"] = job.theta_e.reshape(1, -1)
+        rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+        self.requests.publish(wire.to_msg(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
+                                                    worker=worker)))
+
     # ------------------------------------------------------------------------------------------------ loop
     def tick(self):
-        now = time.monotonic()
+        now = self.now()
         if now - self._last_discovery > 0.5:
             self._last_discovery = now
-            if self.discover():
+            if self.discover(now):
                 self.no_worker_since, self.warned = None, False
             else:
                 if self.no_worker_since is None:
                     self.no_worker_since = now
                 if not self.warned:
-                    what = "no worker is up" if self.requests.get_subscription_count() else "the generator is not up"
+                    what = "no worker is ready" if self.heard else "no generator has announced itself"
                     self.get_logger().warning(f"{what}; waiting up to {self.no_worker_timeout:.0f} s (start it, or "
                                               f"check ROS_DOMAIN_ID)")
                     self.warned = True
@@ -210,13 +233,8 @@ class LearnerNode(Node):
             self.reusable = {}
             self.dispatcher.submit(fresh)
             self.update_started = now
-        for jid, worker in self.dispatcher.assign(now):
-            job = self.run.job(jid)
-            groups = {"theta": job.theta.reshape(1, -1)}
-            if job.theta_e is not None:
-                groups["theta_e"] = job.theta_e.reshape(1, -1)
-            self.requests.publish(wire.to_msg(wire.pack("rollout_request", jid, groups, list(self.dmp.joint_names),
-                                                        worker=worker)))
+        for jid, worker in self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT):
+            self.send(jid, worker)
         for jid, worker, gave_up in self.dispatcher.expire(now):
             self.get_logger().warning(f"rollout {jid} timed out on {worker}; "
                                       + ("giving up" if gave_up else "retrying elsewhere"))
@@ -226,44 +244,48 @@ class LearnerNode(Node):
         if not self.run.pending:
             self.complete_update(now)
 
-    def on_result(self, worker, msg):
+    def on_result(self, msg):
         try:
             pkt = wire.from_msg(msg)
         except ValueError as exc:
-            self.get_logger().error(f"malformed result from {worker}: {exc}")
+            self.get_logger().error(f"malformed rollout result: {exc}")
             return
-        if not self.dispatcher.complete(pkt.id, worker):
+        jid, _, attempt = pkt.id.rpartition(".")
+        worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
+        name = self.heard.get(worker, (0, worker))[1]
+        if status == "accepted":
+            self.dispatcher.acknowledge(jid, worker)
+            return
+        if status == "lost":
+            if self.dispatcher.lost(jid, worker):
+                self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
+            return
+        if not self.dispatcher.complete(jid, worker):
             return                                  # a late duplicate, or another run's result
-        if pkt.meta.get("status") != "ok":
-            self.run.record(pkt.id, Outcome("failed", pkt.meta.get("detail", "worker error"), worker))
+        if status != "ok":
+            detail = pkt.meta.get("detail", "worker error")
+            self.get_logger().warning(f"rollout {jid} {status} on {name}: {detail}")
+            self.run.record(jid, Outcome("refused" if status == "refused" else "failed", detail, name))
             return
         try:
-            outcome = Outcome("ok", worker=worker, t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
-                              qdd=pkt.group("qdd"), effort=pkt.group("effort"))
-        except ValueError as exc:                       # a driver that sends other columns or joints
-            self.get_logger().error(f"unusable result for {pkt.id} from {worker}: {exc}")
-            outcome = Outcome("failed", f"unusable result: {exc}", worker)
-        self.run.record(pkt.id, outcome)                 # scoring problems also turn it into "failed"
+            outcome = Outcome("ok", worker=name, **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort",
+                                                                             "q_cmd", "qd_cmd", "qdd_cmd")})
+        except ValueError as exc:                       # a worker that sends other columns or joints
+            self.get_logger().error(f"unusable result for {jid} from {name}: {exc}")
+            outcome = Outcome("failed", f"unusable result: {exc}", name)
+        self.run.record(jid, outcome)                    # scoring problems also turn it into "failed"
         if outcome.status != "ok":
-            self.get_logger().error(f"rollout {pkt.id} from {worker} failed: {outcome.detail}")
+            self.get_logger().error(f"rollout {jid} from {name} failed: {outcome.detail}")
             return
         # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
-        records.write_rollouts(self.bag, [self.run.job(pkt.id)], [outcome], self.cfg.strategy, self._stamp(),
+        records.write_rollouts(self.bag, [self.run.job(jid)], [outcome], self.cfg.strategy, self._stamp(),
                                self.dmp.n_dof)
         self.rollouts_done += 1
-
-    def on_refusal(self, msg):
-        try:
-            pkt = wire.from_msg(msg)
-        except ValueError:
-            return
-        if self.dispatcher.complete(pkt.id, pkt.meta.get("worker")):
-            self.run.record(pkt.id, Outcome("refused", pkt.meta.get("detail", ""), pkt.meta.get("worker", "")))
 
     def _stamp(self):
         """Log time of the current update's records: its rollouts and its Update share it (see analysis)."""
         if self._update_stamp is None:
-            self._update_stamp = time.time_ns()
+            self._update_stamp = self.get_clock().now().nanoseconds
         return self._update_stamp
 
     def complete_update(self, now):
@@ -282,6 +304,12 @@ class LearnerNode(Node):
         self.run.learner.to_dmp().save(self.output / "learned.yaml")
         self.update_started = None
         self.progress(rec, now)
+        if all(o.status != "ok" for o in rec.outcomes):
+            reasons = sorted({f"{o.status}: {o.detail}" for o in rec.outcomes})
+            self.get_logger().error(f"every rollout of update {rec.update} failed, so there is nothing to learn "
+                                    f"from; stopping with everything saved in {self.output}. Reasons: "
+                                    + "; ".join(reasons))
+            self.exit_code, self.done = 1, True
 
     def progress(self, rec, now):
         elapsed = now - self.started
@@ -300,7 +328,7 @@ class LearnerNode(Node):
     def finish(self):
         if self.done:
             return
-        path = write_summary(self.output, self.run, self.config, time.monotonic() - self.started)
+        path = write_summary(self.output, self.run, self.config, self.now() - self.started)
         self.get_logger().info(f"done: cost {self.run.noise_free_costs[0]:.4g} -> {self.run.noise_free_costs[-1]:.4g}, "
                                f"r {self.run.dims[0]} -> {self.run.dims[-1]}; summary in {path}")
         self.done = True
