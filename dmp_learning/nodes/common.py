@@ -1,4 +1,13 @@
-"""What every dmp_learning node shares: start-up, parameters, a clean stop on SIGINT/SIGTERM.
+"""What every dmp_learning node shares: start-up, ``--help``, parameters, the clock, a clean stop on SIGINT/SIGTERM.
+
+Parameters: a node lists them once, as ``PARAMETERS = (Param(...), ...)`` on its class, and calls
+:func:`declare_all` first thing in ``__init__``.  That declares every one with its description (read-only
+unless it has an ``apply`` hook), validates the start values, and validates every later ``ros2 param set``
+with the same check: a valid value is applied through the hook, anything else is refused with the reason, so
+``ros2 param get`` always shows the value the node is using.  :func:`node_main` answers ``-h``/``--help``
+from the same table without starting ROS.
+
+Time: nodes take time from the node's clock (:func:`now_s`), so ``use_sim_time:=true`` works.
 
 Discovery is limited to this machine unless the user says otherwise: ``ROS_AUTOMATIC_DISCOVERY_RANGE``
 defaults to ``LOCALHOST`` for our processes, with the Fast DDS profile ``config/fastdds_localhost.xml``
@@ -11,6 +20,9 @@ from __future__ import annotations
 import os
 import signal
 import sys
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any, Callable, Optional, Union
 
 DISCOVERY_DEFAULT = "LOCALHOST"
 
@@ -52,8 +64,13 @@ def node_main(node_class, args=None):
     """Run ``node_class()`` until it finishes or the process gets SIGINT/SIGTERM; return the exit code.
 
     The node may set ``self.done = True`` (and ``self.exit_code``) to stop; ``node.close()`` runs in every case
-    before the context is shut down, so files are always closed.
+    before the context is shut down, so files are always closed.  ``-h``/``--help`` among the arguments before
+    ``--ros-args`` prints :func:`help_text` and returns 0 before rclpy is initialised or the node is built.
     """
+    argv = list(args if args is not None else sys.argv)
+    if wants_help(argv):
+        print(help_text(node_class))
+        return 0
     configure_dds()
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -64,7 +81,7 @@ def node_main(node_class, args=None):
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
-    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
@@ -108,10 +125,26 @@ def positive(value):
     return float(value)
 
 
+positive.form = "> 0"
+
+
 def non_negative(value):
     if not float(value) >= 0:
         raise ValueError(f"expected a number >= 0, got {value!r}")
     return float(value)
+
+
+non_negative.form = ">= 0"
+
+
+def positive_int(value):
+    """An integer > 0 (ROS integer parameters arrive as int already; a float is refused)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ValueError(f"expected an integer > 0, got {value!r}")
+    return value
+
+
+positive_int.form = "integer > 0"
 
 
 def one_of(*options):
@@ -119,4 +152,201 @@ def one_of(*options):
         if value not in options:
             raise ValueError(f"expected one of {', '.join(options)}, got {value!r}")
         return value
+    check.form = " | ".join(options)
     return check
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Parameters declared from one table
+
+@dataclass(frozen=True)
+class Param:
+    """One node parameter.
+
+    ``check(value)`` returns the value to use (possibly converted, e.g. to int) or raises ValueError/TypeError
+    with a one-line message saying what was expected.  ``apply`` names the node method (or is a callable
+    ``f(node, value)``) that puts a value set at run time into use; without it the parameter is read-only.
+    """
+    name: str
+    default: Any
+    description: str
+    check: Optional[Callable[[Any], Any]] = None
+    apply: Union[str, Callable, None] = None
+
+    @property
+    def dynamic(self):
+        return self.apply is not None
+
+    def validate(self, value):
+        """The checked value; ParameterError naming the parameter and the expected form otherwise."""
+        if self.check is None:
+            return value
+        try:
+            return self.check(value)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"{self.name}: {exc}") from exc
+
+
+def declare_all(node, table=None):
+    """Declare every parameter of ``table`` (default: ``type(node).PARAMETERS``) and return their validated
+    values as a namespace (``values.kp``); the same namespace stays at ``node.params`` and follows run-time
+    changes.
+
+    All parameters are declared before the first bad value raises ParameterError, so the node's parameter
+    list is complete whatever happens next.  Afterwards a set-parameters callback validates run-time
+    changes with the same checks and applies them through each parameter's ``apply`` hook; a read-only
+    parameter, a failed check or a failing hook refuses the change with the reason.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException
+
+    table = tuple(type(node).PARAMETERS if table is None else table)
+    by_name = {p.name: p for p in table}
+    if len(by_name) != len(table):
+        raise ValueError(f"{type(node).__name__}.PARAMETERS names a parameter twice")
+    raw, type_errors = {}, []
+    for p in table:
+        descriptor = ParameterDescriptor(description=p.description, read_only=not p.dynamic,
+                                         additional_constraints=form_of(p.check))
+        try:
+            raw[p.name] = node.declare_parameter(p.name, p.default, descriptor).value
+        except InvalidParameterTypeException:
+            given = getattr(node, "_parameter_overrides", {}).get(p.name)     # rclpy has no public getter
+            given = f", got {given.value!r}" if given is not None else ""
+            type_errors.append(f"{p.name}: expected {type_name(p.default)}{given}")
+            node.declare_parameter(p.name, p.default, descriptor, ignore_override=True)
+    if type_errors:
+        raise ParameterError(type_errors[0])
+    values = SimpleNamespace(**{p.name: p.validate(raw[p.name]) for p in table})
+    node.params = values
+
+    def on_set(parameters):
+        from rcl_interfaces.msg import SetParametersResult
+
+        todo = []
+        for param in parameters:
+            p = by_name.get(param.name)
+            if p is None:                       # rclpy's own (use_sim_time) or undeclared: not ours to judge
+                continue
+            if not p.dynamic:
+                return SetParametersResult(successful=False,
+                                           reason=f"{p.name} is read-only: it is used at start only")
+            try:
+                todo.append((p, p.validate(param.value)))
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        for p, value in todo:
+            hook = getattr(node, p.apply) if isinstance(p.apply, str) else (lambda v, f=p.apply: f(node, v))
+            try:
+                hook(value)
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=f"{p.name}: {exc}")
+            setattr(values, p.name, value)
+            node.get_logger().info(f"parameter {p.name} set to {value!r}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def type_name(default):
+    if isinstance(default, bool):
+        return "true or false"
+    if isinstance(default, int):
+        return "an integer"
+    if isinstance(default, float):
+        return "a number with a decimal point (e.g. 1.0)"
+    if isinstance(default, str):
+        return "a string"
+    if isinstance(default, (list, tuple)) and default:
+        return f"a list of {type_name(default[0]).removeprefix('a ').removeprefix('an ')}s"
+    return type(default).__name__
+
+
+def form_of(check):
+    """The expected form a check accepts, for ``ros2 param describe`` and ``--help`` ('' if unknown)."""
+    return getattr(check, "form", "") if check is not None else ""
+
+
+def wants_help(argv):
+    """True if ``-h`` or ``--help`` is among the node's own arguments (those before ``--ros-args``)."""
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    return any(a in ("-h", "--help") for a in own)
+
+
+def help_text(node_class):
+    """What ``<node> --help`` prints: the node's purpose, parameters (default, dynamic or not), interfaces."""
+    import inspect
+
+    module = sys.modules.get(node_class.__module__)
+    name = getattr(node_class, "NODE_NAME", node_class.__name__.lower())
+    summary = (inspect.getdoc(module) or "").strip().split("\n\n")[0] if module else ""
+    lines = [f"usage: ros2 run dmp_learning {name} [-h] [--ros-args -p NAME:=VALUE ... --params-file FILE "
+             f"-r FROM:=TO]", ""]
+    if summary:
+        lines += [summary, ""]
+    table = getattr(node_class, "PARAMETERS", None)
+    if table is None:
+        lines.append("parameters: not listed by this node (see its module documentation)")
+    else:
+        lines.append("parameters (* = can be changed while running with `ros2 param set`):")
+        width = max((len(p.name) for p in table), default=0)
+        for p in table:
+            form = form_of(p.check)
+            extra = f"; {form}" if form else ""
+            lines.append(f"  {'*' if p.dynamic else ' '} {p.name:<{width}}  {p.description} "
+                         f"(default: {p.default!r}{extra})")
+    interfaces = getattr(node_class, "INTERFACES", ())
+    if interfaces:
+        lines += ["", "topics and services (remap with --ros-args -r NAME:=NEW_NAME):"]
+        lines += [f"  {line}" for line in interfaces]
+    lines += ["", f"example: ros2 run dmp_learning {name} --ros-args -p name:=value -p use_sim_time:=true",
+              f"         ros2 param list /{name}; ros2 param set /{name} NAME VALUE"]
+    return "\n".join(lines)
+
+
+def now_s(node):
+    """Seconds on the node's clock (ROS time: simulation time under ``use_sim_time:=true``)."""
+    return node.get_clock().now().nanoseconds * 1e-9
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Joint states from any publisher
+
+JOINT_STATE_DEPTH = 10000
+
+
+def joint_state_qos(depth=JOINT_STATE_DEPTH):
+    """QoS that matches every joint-state publisher: best-effort (a reliable publisher serves a best-effort
+    subscriber; the reverse is refused by DDS), volatile (which matches volatile and transient-local ones)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def subscribe_joint_states(node, topic, callback, depth=JOINT_STATE_DEPTH, raw=False):
+    """A sensor_msgs/JointState subscription with :func:`joint_state_qos`."""
+    from sensor_msgs.msg import JointState
+
+    return node.create_subscription(JointState, topic, callback, joint_state_qos(depth), raw=raw)
+
+
+class PublisherWatch:
+    """Logs the publishers of a topic as they come and go, with their reliability (call :meth:`poll` from a
+    timer).  ``publishers`` holds the current ones as ``{"/ns/node": "reliable" | "best_effort"}``."""
+
+    def __init__(self, node, topic):
+        self.node, self.topic, self.publishers = node, topic, {}
+
+    def poll(self):
+        now = {}
+        for info in self.node.get_publishers_info_by_topic(self.topic):
+            who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            now[who] = info.qos_profile.reliability.name.lower()
+        for who in sorted(set(now) - set(self.publishers)):
+            self.node.get_logger().info(f"matched publisher {who} on {self.topic} ({now[who]})")
+        for who in sorted(set(self.publishers) - set(now)):
+            self.node.get_logger().info(f"publisher {who} left {self.topic}")
+        self.publishers = now
+        return now
