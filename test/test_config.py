@@ -1,6 +1,9 @@
-"""config/*.yaml name exactly the parameters each node declares, with the same defaults, and load in the node."""
-import ast
-import re
+"""config/<node>.yaml lists exactly the parameters of the node's PARAMETERS table, with its defaults, and the
+running node declares exactly that table (names, descriptions, read-only flags) and loads the file.
+
+Every module in dmp_learning/nodes/ (but common.py) is a node and must have a table and a config file.
+"""
+import importlib
 from pathlib import Path
 
 import pytest
@@ -9,29 +12,97 @@ import yaml
 from rosproc import Proc, pick_domain_id, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
-NODES = {"sim": "sim", "recorder": "recorder", "generator": "generator", "learner": "learner"}
+NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.py")
+                      if p.stem not in ("__init__", "common"))
+# Nodes still being converted to the PARAMETERS table.  A strict xfail: as soon as a node passes, the test
+# fails ("XPASS(strict)") until its name is removed from this set.
+PENDING = {"sim", "generator", "learner"}
 
 
-def declared(node):
-    """(name, default literal) of every parameter declared in the node's source."""
-    src = (REPO / "dmp_learning" / "nodes" / f"{node}.py").read_text()
-    return dict(re.findall(r'(?:declare\(self, |\bp\()"(\w+)", ([^,]+(?:\[[^\]]*\])?)', src))
+def nodes():
+    return [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=f"{m}: PARAMETERS table not yet "
+                                                                           f"written")) if m in PENDING else m
+            for m in NODE_MODULES]
 
 
-@pytest.mark.parametrize("node", sorted(NODES))
-def test_config_matches_declared_parameters(node):
-    params = yaml.safe_load((REPO / "config" / f"{node}.yaml").read_text())["/**"]["ros__parameters"]
-    decl = declared(node)
-    assert set(params) == set(decl), (set(params) ^ set(decl))
-    checked = 0
-    for name, literal in decl.items():
+def node_class(module):
+    """The one rclpy Node subclass a node module defines, with its PARAMETERS table."""
+    from rclpy.node import Node
+
+    mod = importlib.import_module(f"dmp_learning.nodes.{module}")
+    classes = [c for c in vars(mod).values()
+               if isinstance(c, type) and issubclass(c, Node) and c.__module__ == mod.__name__]
+    assert len(classes) == 1, f"{module}: expected one Node subclass, found {[c.__name__ for c in classes]}"
+    cls = classes[0]
+    assert getattr(cls, "PARAMETERS", None), f"{module}: {cls.__name__} has no PARAMETERS table (nodes/common.py)"
+    return cls
+
+
+def config(module):
+    path = REPO / "config" / f"{module}.yaml"
+    assert path.is_file(), f"{module}: no config/{module}.yaml"
+    return path, yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+
+
+@pytest.mark.parametrize("module", nodes())
+def test_config_file_matches_the_parameters_table(module):
+    table = {p.name: p for p in node_class(module).PARAMETERS}
+    _, params = config(module)
+    assert set(params) == set(table), f"only in the file: {set(params) - set(table)}, " \
+                                      f"only in the node: {set(table) - set(params)}"
+    for name, value in params.items():
+        default = table[name].default
+        # a ROS params file types the value as written: 900 for a double parameter is refused at start
+        assert type(value) is type(default) and value == default, (module, name, value, default)
+        table[name].validate(value)
+
+
+@pytest.mark.parametrize("module", nodes())
+def test_running_node_declares_its_table_and_loads_the_file(module, tmp_path):
+    """The node built in-process from its config file: declared parameters are exactly the table (plus those
+    rclpy declares on every node), with the table's descriptions and read-only flags and the file's values."""
+    import rclpy
+    from rclpy.node import Node
+
+    from dmp_learning.nodes.common import ParameterError
+
+    cls = node_class(module)
+    path, params = config(module)
+    names = {p.name for p in cls.PARAMETERS}
+    overrides = ["-p", f"output:={tmp_path / 'out'}"] if "output" in names else []   # no files in the repo
+    # the node classes take the default context: this test owns it for its duration
+    rclpy.init(args=["probe", "--ros-args", "--params-file", str(path), *overrides], domain_id=pick_domain_id())
+
+    class Probe(cls):
+        def __init__(self):
+            try:
+                super().__init__()
+            except ParameterError as exc:       # e.g. a required model or bag that the file leaves empty
+                self.error = exc
+            else:
+                self.error = None
+
+    try:
+        node = Probe()
+        plain = Node("plain_probe")
         try:
-            default = ast.literal_eval(literal.strip())
-        except ValueError:
-            continue                                   # a module constant such as safety.MARGIN
-        assert params[name] == default, (node, name, params[name], default)
-        checked += 1
-    assert checked >= len(decl) - 2
+            own = set(plain.list_parameters([], 0).names)            # use_sim_time & co: rclpy's, not ours
+            declared = set(node.list_parameters([], 0).names) - own
+            assert declared == names, f"declared but not in the table: {declared - names}, " \
+                                      f"in the table but not declared: {names - declared}"
+            for p, d in zip(cls.PARAMETERS, node.describe_parameters([p.name for p in cls.PARAMETERS])):
+                assert d.description == p.description and d.read_only == (p.apply is None), (module, p.name, d)
+            loaded = {p.name: node.get_parameter(p.name).value for p in cls.PARAMETERS}
+            for name, value in params.items():
+                if name != "output":
+                    assert loaded[name] == value, (module, name, loaded[name], value)
+            if node.error is None and hasattr(node, "close"):
+                node.close()
+        finally:
+            node.destroy_node()
+            plain.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 def test_learner_starts_from_its_params_file(tmp_path):

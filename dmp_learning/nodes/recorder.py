@@ -1,20 +1,20 @@
 """``recorder``: record a demonstration from a sensor_msgs/JointState topic into a rosbag2 MCAP bag.
 
-Parameters (all declared up front; see ``config/recorder.yaml``):
-    topic, output, robot, joints, start_mode (service | motion | immediate), motion_threshold, still_time,
-    duration, rate, no_data_timeout, qos_depth.
+Parameters: :attr:`Recorder.PARAMETERS` (``ros2 run dmp_learning recorder --help`` lists them; defaults in
+``config/recorder.yaml``); ``motion_threshold``, ``still_time``, ``duration`` and ``no_data_timeout`` can be
+changed while it runs (``ros2 param set /recorder still_time 0.5``), the others are read-only.
 
-The subscription is raw: accepted messages are written to the bag as the CDR bytes that arrived, after
-:class:`dmp_learning.recording.RecordingGate` has checked them.  ``~/start`` and ``~/stop``
-(std_srvs/Trigger) control a ``service`` recording.  The node exits after the recording stops; the bag is
-closed cleanly then, and on SIGINT or SIGTERM.
+The subscription is best-effort, so it hears reliable and best-effort (sensor-data) publishers alike; the
+log names every publisher matched and its reliability.  It is raw: accepted messages are written to the bag
+as the CDR bytes that arrived, after :class:`dmp_learning.recording.RecordingGate` has checked them.
+``~/start`` and ``~/stop`` (std_srvs/Trigger) control a ``service`` recording.  The node exits after the
+recording stops; the bag is closed cleanly then, and on SIGINT or SIGTERM.
 """
 from __future__ import annotations
 
 import time
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -22,47 +22,78 @@ from std_srvs.srv import Trigger
 from ..bags import types
 from ..bags.writer import BagWriter
 from ..recording import MODES, RecordingGate
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import (JOINT_STATE_DEPTH, Param, ParameterError, PublisherWatch, declare_all, node_main,
+                     non_negative, now_s, one_of, positive, positive_int, subscribe_joint_states)
 
 INFO_TOPIC = "/recording_info"
 
 
 class Recorder(Node):
+    NODE_NAME = "recorder"
+    PARAMETERS = (
+        Param("topic", "joint_states", "JointState topic to record"),
+        Param("output", "", "bag folder to create (default: demo_<date-time>); an existing path is refused"),
+        Param("robot", "wam7", "robot the demonstration belongs to (metadata)"),
+        Param("joints", [""], "joints of interest; ['']: those of the first message"),
+        Param("start_mode", "service", "when recording starts (service: on ~/start)",
+              check=one_of(*MODES)),
+        Param("motion_threshold", 0.05, "rad/s that count as motion", check=positive,
+              apply="set_motion_threshold"),
+        Param("still_time", 1.0, "s of stillness that end a motion recording", check=positive,
+              apply="set_still_time"),
+        Param("duration", 0.0, "s after the start to stop; 0: no limit", check=non_negative,
+              apply="set_duration"),
+        Param("rate", 0.0, "nominal sample rate of the source (metadata)", check=non_negative),
+        Param("no_data_timeout", 0.0, "s to wait for a first message before giving up; 0: wait forever",
+              check=non_negative, apply="set_no_data_timeout"),
+        Param("qos_depth", JOINT_STATE_DEPTH, "subscription queue depth (10 s at 1 kHz)", check=positive_int),
+    )
+    INTERFACES = (
+        "<topic> (default joint_states): sensor_msgs/JointState, subscribed best-effort (hears any publisher)",
+        f"{INFO_TOPIC}: written into the bag only (recording metadata)",
+        "~/start, ~/stop: std_srvs/Trigger (start_mode service)",
+    )
+
     def __init__(self):
-        super().__init__("recorder")
-        self.topic = declare(self, "topic", "joint_states", "JointState topic to record")
-        output = declare(self, "output", "", "bag folder to create (default: demo_<date-time>)")
-        self.robot = declare(self, "robot", "wam7", "robot the demonstration belongs to (metadata)")
-        joints = declare(self, "joints", [""], "joints of interest; empty: those of the first message")
-        mode = declare(self, "start_mode", "service", "service | motion | immediate", one_of(*MODES))
-        threshold = declare(self, "motion_threshold", 0.05, "rad/s that count as motion", positive)
-        still = declare(self, "still_time", 1.0, "s of stillness that end a motion recording", positive)
-        duration = declare(self, "duration", 0.0, "s after the start to stop; 0: no limit", non_negative)
-        self.rate = declare(self, "rate", 0.0, "nominal sample rate of the source (metadata)", non_negative)
-        self.no_data_timeout = declare(self, "no_data_timeout", 0.0,
-                                       "s to wait for a first message before giving up; 0: wait forever",
-                                       non_negative)
-        depth = declare(self, "qos_depth", 10000, "subscription queue depth (10 s at 1 kHz)",
-                        lambda v: int(positive(v)))
-        joints = [j for j in joints if j] or None
-        self.output = output or time.strftime("demo_%Y%m%d_%H%M%S")
+        super().__init__(self.NODE_NAME)
+        p = declare_all(self)
+        self.topic, self.robot, self.rate = p.topic, p.robot, p.rate
+        self.no_data_timeout = p.no_data_timeout
+        joints = [j for j in p.joints if j] or None
+        self.output = p.output or time.strftime("demo_%Y%m%d_%H%M%S")      # a wall-clock date names the folder
         try:
             self.bag = BagWriter(self.output)
         except ValueError as exc:
             raise ParameterError(f"output: {exc}") from exc
-        self.gate = RecordingGate(mode=mode, joints=joints, motion_threshold=threshold, still_time=still,
-                                  duration=duration)
+        self.gate = RecordingGate(mode=p.start_mode, joints=joints, motion_threshold=p.motion_threshold,
+                                  still_time=p.still_time, duration=p.duration)
         self.done, self.exit_code = False, 0
         self.received = 0
         self.info_written = False
-        self._started = time.monotonic()
+        self._started = now_s(self)
         self._last_log = {}
-        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
-        self.sub = self.create_subscription(JointState, self.topic, self.on_raw, qos, raw=True)
+        self.sub = subscribe_joint_states(self, self.topic, self.on_raw, depth=p.qos_depth, raw=True)
+        self.publisher_watch = PublisherWatch(self, self.sub.topic_name)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/stop", self.on_stop)
         self.create_timer(1.0, self.on_tick)
-        self.get_logger().info(f"recording {self.sub.topic_name} into {self.output} (start_mode={mode})")
+        self.get_logger().info(f"recording {self.sub.topic_name} into {self.output} (start_mode={p.start_mode}; "
+                               f"best-effort subscription: reliable and best-effort publishers match)")
+        self.publisher_watch.poll()
+
+    # run-time parameter hooks (called with values already checked) --------------------------------------------
+    # (the gate reads these on every sample, so a change holds from the next message on)
+    def set_motion_threshold(self, value):
+        self.gate.motion_threshold = value
+
+    def set_still_time(self, value):
+        self.gate.still_time = value
+
+    def set_duration(self, value):
+        self.gate.duration = value
+
+    def set_no_data_timeout(self, value):
+        self.no_data_timeout = value
 
     # ----------------------------------------------------------------------------------------------------------
     def on_raw(self, data):
@@ -108,8 +139,9 @@ class Recorder(Node):
         return response
 
     def on_tick(self):
+        self.publisher_watch.poll()
         if self.received == 0:
-            waited = time.monotonic() - self._started
+            waited = now_s(self) - self._started
             self._warn("silent", f"no message on {self.sub.topic_name} after {waited:.0f} s")
             if self.no_data_timeout and waited >= self.no_data_timeout:
                 self.get_logger().error(f"no message on {self.sub.topic_name} within {self.no_data_timeout} s; "
@@ -118,7 +150,7 @@ class Recorder(Node):
                 self.finish("timeout")
 
     def _warn(self, key, text, every=5.0):
-        now = time.monotonic()
+        now = time.monotonic()                 # log throttling: wall time on purpose, also when sim time stands
         if now - self._last_log.get(key, -1e9) >= every:
             self._last_log[key] = now
             self.get_logger().warning(text)

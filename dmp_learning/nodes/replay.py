@@ -1,15 +1,12 @@
 """``replay``: play a bag's joint states (or one rollout's executed trajectory) back onto a topic.
 
-Parameters: ``bag`` (required), ``topic`` (the JointState topic to read; default: /joint_states or the only
-one), ``rollout_update`` / ``rollout_index`` (>= 0: play that rollout of a learning run instead),
-``output_topic`` (default ``joint_states``), ``speed`` (1.0: the recorded rate), ``restamp`` (true: stamp
-with the current time; false: the recorded stamps; a rollout, which has only relative times, is always
-re-stamped), ``wait_for_subscriber`` (s to wait for a listener before
-starting, 0: do not wait).  The node exits when everything has been played.
+Parameters: :attr:`Replay.PARAMETERS` (``ros2 run dmp_learning replay --help``; defaults in
+``config/replay.yaml``).  ``bag`` is required; ``rollout_update`` / ``rollout_index`` (>= 0) play that
+rollout of a learning run instead (a rollout has only relative times and is always re-stamped).  ``speed``
+can be changed while it plays; the others are read-only.  Playback and stamps follow the node's clock, so
+``use_sim_time:=true`` works.  The node exits when everything has been played.
 """
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from rclpy.node import Node
@@ -17,7 +14,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ..bags.reader import Bag, joint_states
-from .common import ParameterError, declare, node_main, non_negative, positive
+from .common import Param, ParameterError, declare_all, node_main, non_negative, positive
 
 
 def load_samples(bag_path, topic, update, index):
@@ -39,42 +36,63 @@ def load_samples(bag_path, topic, update, index):
 
 
 class Replay(Node):
+    NODE_NAME = "replay"
+    PARAMETERS = (
+        Param("bag", "", "bag folder or .mcap file to play (required)"),
+        Param("topic", "", "JointState topic to read ('': /joint_states or the only one)"),
+        Param("rollout_update", -1, "play a rollout of this update instead (>= 0)"),
+        Param("rollout_index", -1, "index of that rollout (the noise-free one is the last)"),
+        Param("output_topic", "joint_states", "topic to publish on"),
+        Param("speed", 1.0, "playback speed factor (1.0: as recorded)", check=positive, apply="set_speed"),
+        Param("restamp", True, "stamp with the node's clock (false: the recorded stamps)"),
+        Param("wait_for_subscriber", 10.0, "s to wait for a subscriber before starting; 0: do not wait",
+              check=non_negative),
+    )
+    INTERFACES = ("<output_topic> (default joint_states): sensor_msgs/JointState, published reliable",)
+
     def __init__(self):
-        super().__init__("replay")
-        bag = declare(self, "bag", "", "bag folder or .mcap file to play")
-        topic = declare(self, "topic", "", "JointState topic to read ('' = /joint_states or the only one)")
-        update = declare(self, "rollout_update", -1, "play a rollout of this update instead (>= 0)")
-        index = declare(self, "rollout_index", -1, "index of that rollout (the noise-free one is the last)")
-        out = declare(self, "output_topic", "joint_states", "topic to publish on")
-        self.speed = declare(self, "speed", 1.0, "playback speed factor", positive)
-        self.restamp = declare(self, "restamp", True, "stamp with the current time (else the recorded stamps)")
-        self.wait = declare(self, "wait_for_subscriber", 10.0, "s to wait for a subscriber; 0: do not wait",
-                            non_negative)
-        if not bag:
+        super().__init__(self.NODE_NAME)
+        p = declare_all(self)
+        self.speed, self.restamp, self.wait = p.speed, p.restamp, p.wait_for_subscriber
+        if not p.bag:
             raise ParameterError("bag: a bag to play is required")
+        update, index = p.rollout_update, p.rollout_index
         if (update >= 0) != (index >= 0):
             raise ParameterError("rollout_update and rollout_index must be given together")
         try:
-            self.stamps, self.names, self.q, self.qd, self.eff = load_samples(bag, topic, int(update), int(index))
+            self.stamps, self.names, self.q, self.qd, self.eff = load_samples(p.bag, p.topic, int(update),
+                                                                              int(index))
         except ValueError as exc:
             raise ParameterError(f"bag: {exc}") from exc
         if update >= 0 and not self.restamp:
             self.get_logger().warning("a rollout has only relative times: it is always re-stamped")
             self.restamp = True
-        self.pub = self.create_publisher(JointState, out, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-        self.i, self.t0, self.created = 0, None, time.monotonic()
+        self.pub = self.create_publisher(JointState, p.output_topic,
+                                         QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        # playback follows the node's clock (simulation time under use_sim_time): bag time advances by
+        # speed x the clock's advance, so a speed change holds from the next tick on
+        self.i, self.played_ns, self.last_ns = 0, None, None
+        self.created_ns = self._now_ns()
         self.done, self.exit_code = False, 0
         self.create_timer(0.001, self.tick)
-        self.get_logger().info(f"replaying {len(self.stamps)} samples of {bag} on {self.pub.topic_name} at x{self.speed:g}")
+        self.get_logger().info(f"replaying {len(self.stamps)} samples of {p.bag} on {self.pub.topic_name} "
+                               f"at x{self.speed:g}")
+
+    def set_speed(self, value):
+        self.speed = value
+
+    def _now_ns(self):
+        return self.get_clock().now().nanoseconds
 
     def tick(self):
-        now = time.monotonic()
-        if self.t0 is None:
-            if self.wait and self.pub.get_subscription_count() == 0 and now - self.created < self.wait:
+        now = self._now_ns()
+        if self.played_ns is None:
+            if self.wait and self.pub.get_subscription_count() == 0 and now - self.created_ns < self.wait * 1e9:
                 return
-            self.t0 = now
-        elapsed_ns = (now - self.t0) * self.speed * 1e9
-        while self.i < len(self.stamps) and self.stamps[self.i] - self.stamps[0] <= elapsed_ns:
+            self.played_ns, self.last_ns = 0.0, now
+        self.played_ns += (now - self.last_ns) * self.speed
+        self.last_ns = now
+        while self.i < len(self.stamps) and self.stamps[self.i] - self.stamps[0] <= self.played_ns:
             self.publish(self.i)
             self.i += 1
         if self.i >= len(self.stamps):
