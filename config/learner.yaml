@@ -1,4 +1,4 @@
-# Learner (ros2 run dmp_learning learner --ros-args --params-file config/learner.yaml -p model:=demo.yaml)
+# Learner: read-only unless marked dynamic (ros2 run dmp_learning learner --ros-args --params-file config/learner.yaml -p model:=demo.yaml)
 /**:
   ros__parameters:
     model: ""                 # required: DMP model from `dmp-learning fit`
@@ -19,8 +19,10 @@
     n_rollouts: 10
     seed: 0
     output: learning_run      # resumed if it holds a checkpoint.npz
-    workers: [auto]           # [auto]: every <ns>/batch/request with a subscriber; or explicit namespaces
-    rollout_timeout: 30.0     # s before a rollout is retried on another worker (realtime: > approach + duration)
-    max_in_flight: 2          # rollouts sent to one worker at a time (1 for a robot driven in real time)
+    workers: [auto]           # [auto]: every generator that announces itself; or node names, e.g. [/generator_1]
+    # dynamic (ros2 param set /learner NAME VALUE while it runs):
+    worker_timeout: 3.0       # s without an announcement before a worker counts as gone (its rollouts run elsewhere)
+    rollout_timeout: 30.0     # s before a rollout is retried on another worker (robot: > approach + duration)
+    max_in_flight: 2          # rollouts sent to one worker at a time (1 for a robot)
     max_attempts: 3
     no_worker_timeout: 60.0   # s without any worker before stopping (data saved)

@@ -1,17 +1,23 @@
 # Simulated robot (ros2 run dmp_learning sim --ros-args --params-file config/sim.yaml [-r __ns:=/sim1])
+# "dynamic": can be changed while it runs (ros2 param set /sim NAME VALUE); the others are read-only.
 /**:
   ros__parameters:
     robot: wam7               # wam7 (config/wam7.urdf), an example-robot-data name (panda, ur5, ...), or a URDF path
-    mode: batch               # batch | realtime | teach
+    mode: batch               # batch (faster than real time) | realtime (a joint_trajectory_controller) | teach
     rate: 1000.0              # control rate (Hz); semi-implicit Euler plant integration at this rate
-    kp: 900.0                 # computed-torque error dynamics: wn^2 with wn = 30 rad/s
-    kd: 60.0                  # 2 zeta wn with zeta = 1
+    kp: 900.0                 # dynamic; computed-torque error dynamics: wn^2 with wn = 30 rad/s
+    kd: 60.0                  # dynamic; 2 zeta wn with zeta = 1
     payload: 0.0              # model mismatch: kg at the end effector, unknown to the controller
     viscous_friction: 0.0     # model mismatch: N m s/rad on every joint, unknown to the controller
     noise_std: 0.0            # measurement noise on q (rad), also on qd (rad/s)
     seed: 0
     publish_rate: 500.0       # joint_states rate in realtime and teach modes (Hz)
     initial_position: [0.0]   # [0.0]: the robot's default (WAM: q_c = 0, 0.6, 0, 1.8, 0, 0, 0)
+    controller_name: joint_trajectory_controller  # realtime: <name>/follow_joint_trajectory, <name>/joint_trajectory
+    start_tolerance: 0.05     # dynamic; realtime: rad a first point at time 0 may lie from the current position
+    path_tolerance: 0.0       # dynamic; realtime: rad off the path that aborts a goal (0: not checked)
+    goal_tolerance: 0.0       # dynamic; realtime: rad from the last point at the end (0: not checked)
+    goal_time: 0.0            # dynamic; realtime: s after the end to reach the goal tolerance
     teach: circle             # teach mode: circle | coaching (moves J3 too, Sec. III-C)
     teach_duration: 20.0      # s for the taught loop
     teach_tail: 2.0           # s of holding still before the teach sim exits

@@ -69,3 +69,11 @@ def wait_for(predicate, timeout, spin=None, step=0.05):
         if predicate():
             return True
     return False
+
+
+def batch_worker(i, model, env, cwd, sim_args=(), generator_args=()):
+    """Worker ``i``: a batch-mode sim in ``/sim<i>`` and its generator ``/generator_<i>`` (start order: sim)."""
+    sim = Proc(f"sim{i}", ["sim", "--ros-args", "-r", f"__ns:=/sim{i}", *sim_args], env, cwd)
+    gen = Proc(f"generator{i}", ["generator", "--ros-args", "-r", f"__node:=generator_{i}", "-p", f"model:={model}",
+                                 "-p", f"controller:=/sim{i}", *generator_args], env, cwd)
+    return [sim, gen]

@@ -16,7 +16,7 @@ NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.
                       if p.stem not in ("__init__", "common"))
 # Nodes still being converted to the PARAMETERS table.  A strict xfail: as soon as a node passes, the test
 # fails ("XPASS(strict)") until its name is removed from this set.
-PENDING = {"sim", "generator", "learner"}
+PENDING = set()
 
 
 def nodes():

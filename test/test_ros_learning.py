@@ -1,8 +1,9 @@
-"""Issue 4 over real DDS: learner, generator and simulator workers as separate processes."""
+"""Learner, generators and simulators (batch workers, or a joint_trajectory_controller) as separate processes
+over real DDS."""
 import numpy as np
 import pytest
 
-from rosproc import Proc, client_node, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, batch_worker, client_node, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -27,17 +28,15 @@ def env(tmp_path):
 
 def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     out = tmp_path / "run"
-    sims = [Proc(f"sim{i}", ["sim", "--ros-args", "-r", f"__ns:=/sim{i}", "-p", f"seed:={i}"], env, tmp_path)
-            for i in (1, 2)]
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    workers = [p for i in (1, 2) for p in batch_worker(i, short_model, env, tmp_path, sim_args=["-p", f"seed:={i}"])]
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
                                "-p", "n_updates:=3", "-p", "seed:=2", "-p", "variance:=4.0",
                                "-p", "coordination:=cmu"], env, tmp_path)
     try:
         assert learner.wait(timeout=120) == 0, learner.log()
     finally:
-        codes = [learner.stop(), gen.stop()] + [s.stop() for s in sims]
-    assert codes == [0, 0, 0, 0], learner.log()
+        codes = [learner.stop()] + [p.stop() for p in workers]
+    assert codes == [0] * 5, learner.log()
     for name in ("summary.md", "learned.yaml", "checkpoint.npz", "learning_curve.png"):
         assert (out / name).is_file(), name
 
@@ -50,7 +49,7 @@ def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     rollouts = [m for *_, m in bag.messages(["/rollouts"])]
     assert {(r.update, r.index) for r in rollouts} == {(u, k) for u in range(3) for k in range(11)} | {(3, 0)}
     assert all(r.status == "ok" for r in rollouts)
-    assert {r.worker for r in rollouts} == {"/sim1", "/sim2"}          # both workers received rollouts
+    assert {r.worker for r in rollouts} == {"/generator_1", "/generator_2"}   # both workers received rollouts
     r0 = rollouts[0]
     n = r0.n_steps
     assert r0.n_dof == 7 and len(r0.q) == n * 7 and len(r0.effort) == n * 7 and len(r0.cost) == n

@@ -37,9 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.time import Time
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -48,14 +47,23 @@ from ..dmp import Dmp
 from ..generator import ReferenceGenerator
 from ..robot.model import load_robot
 from ..streaming import StateBuffer, executed_on_reference_grid
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import (Param, ParameterError, PublisherWatch, declare_all, node_main, non_negative, now_s, one_of,
+                     positive, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
 REQUEST_QOS = QoSProfile(depth=100)                    # reliable, volatile: never replayed to a restarted node
 RESULT_QOS = QoSProfile(depth=20)
 ANNOUNCE_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _fraction(value):
+    if not 0 <= float(value) < 0.5:
+        raise ValueError(f"expected a fraction in [0, 0.5), got {value!r}")
+    return float(value)
+
+
+_fraction.form = "in [0, 0.5)"
 
 
 def _duration(seconds):
@@ -77,25 +85,43 @@ class RobotRollout:
 
 
 class Generator(Node):
+    NODE_NAME = "generator"
+    PARAMETERS = (
+        Param("model", "", "DMP model file (.yaml/.npz) from dmp-learning fit (required)"),
+        Param("robot", "wam7", "robot whose limits gate the references"),
+        Param("margin", safety.MARGIN, "fraction kept inside every position, velocity and acceleration limit",
+              check=_fraction, apply="set_margin"),
+        Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint (URDFs have none)",
+              check=positive, apply="set_acceleration_limit"),
+        Param("interface", "batch", "batch (sim in batch mode) | action (FollowJointTrajectory) | topic "
+              "(JointTrajectory)", check=one_of("batch", "action", "topic")),
+        Param("controller", "", "batch: the sim's namespace ('': this node's); action/topic: the controller's "
+              "name ('': joint_trajectory_controller)"),
+        Param("joint_states", "joint_states", "action/topic: the robot's sensor_msgs/JointState topic"),
+        Param("approach_time", 2.0, "action/topic: s of the minimum-jerk move to each rollout's start",
+              check=positive, apply=lambda node, v: setattr(node, "approach_time", v)),
+        Param("start_delay", 0.2, "action/topic: s between sending a rollout and its stamped start",
+              check=non_negative, apply=lambda node, v: setattr(node, "start_delay", v)),
+        Param("settle_time", 0.1, "topic: s after a trajectory's end before it counts as done",
+              check=non_negative, apply=lambda node, v: setattr(node, "settle_time", v)),
+        Param("path_tolerance", 0.0, "action: rad off the path that aborts a rollout (0: the controller's own)",
+              check=non_negative, apply=lambda node, v: setattr(node, "path_tolerance", v)),
+    )
+    INTERFACES = (
+        "rollout/request (sub), rollout/result, rollout/workers (std_msgs/Float64MultiArray): the learner",
+        "batch:  <controller>/batch/request, <controller>/batch/result: the sim in batch mode",
+        "action: <controller>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory)",
+        "topic:  <controller>/joint_trajectory (trajectory_msgs/JointTrajectory)",
+        "action/topic: <joint_states> (sensor_msgs/JointState, best-effort: hears any publisher)",
+    )
+
     def __init__(self):
         super().__init__("generator")
-        model = declare(self, "model", "", "DMP model file (.yaml/.npz) from dmp-learning fit")
-        robot_name = declare(self, "robot", "wam7", "robot whose limits gate the references")
-        margin = declare(self, "margin", safety.MARGIN, "fraction kept inside every limit", non_negative)
-        acc = declare(self, "acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint", positive)
-        self.interface = declare(self, "interface", "batch", "batch (sim in batch mode) | action "
-                                 "(FollowJointTrajectory) | topic (JointTrajectory)", one_of("batch", "action", "topic"))
-        controller = declare(self, "controller", "", "batch: the sim's namespace; action/topic: the controller's "
-                             "name (default joint_trajectory_controller)")
-        states_topic = declare(self, "joint_states", "joint_states", "action/topic: the robot's joint-state topic")
-        self.approach_time = declare(self, "approach_time", 2.0, "action/topic: s of the move to each rollout's "
-                                     "start", positive)
-        self.start_delay = declare(self, "start_delay", 0.2, "action/topic: s between sending a rollout and its "
-                                   "stamped start", non_negative)
-        self.settle_time = declare(self, "settle_time", 0.1, "topic: s after a trajectory's end before it counts "
-                                   "as done", non_negative)
-        self.path_tolerance = declare(self, "path_tolerance", 0.0, "action: rad off the path that aborts a "
-                                      "rollout (0: the controller's own)", non_negative)
+        p = declare_all(self)
+        model, robot_name, margin, acc = p.model, p.robot, p.margin, p.acceleration_limit
+        self.interface, controller, states_topic = p.interface, p.controller, p.joint_states
+        self.approach_time, self.start_delay, self.settle_time = p.approach_time, p.start_delay, p.settle_time
+        self.path_tolerance = p.path_tolerance
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
@@ -104,6 +130,7 @@ class Generator(Node):
             self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, acc, margin))
         except ValueError as exc:
             raise ParameterError(f"model/robot: {exc}") from exc
+        self.robot = robot
         self.joints = list(robot.joint_names)
         self.id = uuid.uuid4().hex[:12]
         self.seen = set()                                  # request ids this process has taken
@@ -122,7 +149,8 @@ class Generator(Node):
             name = controller.rstrip("/") or "joint_trajectory_controller"
             self.states = StateBuffer(self.joints)
             self.states_topic = states_topic
-            self.create_subscription(JointState, states_topic, self.on_state, STATE_QOS)
+            subscribe_joint_states(self, states_topic, self.on_state)
+            self.state_watch = PublisherWatch(self, states_topic)
             self.queue, self.current = deque(), None
             if self.interface == "action":
                 try:
@@ -145,7 +173,13 @@ class Generator(Node):
                                f"{dmp.duration:.1f} s, margin {margin:g}, {self.interface} -> {self.target}{note}")
 
     def now(self):
-        return self.get_clock().now().nanoseconds * 1e-9
+        return now_s(self)
+
+    def set_margin(self, value):
+        self.gen.limits = safety.Limits.from_robot(self.robot, self.params.acceleration_limit, value)
+
+    def set_acceleration_limit(self, value):
+        self.gen.limits = safety.Limits.from_robot(self.robot, value, self.params.margin)
 
     def stamp(self, seconds):
         return Time(nanoseconds=int(round(seconds * 1e9)), clock_type=self.get_clock().clock_type).to_msg()
@@ -162,6 +196,8 @@ class Generator(Node):
         return fresh and self.traj_pub.get_subscription_count() > 0
 
     def announce(self):
+        if self.interface != "batch":
+            self.state_watch.poll()
         self.announcer.publish(wire.to_msg(wire.pack("worker", self.id, {}, self.joints,
                                                      name=self.get_fully_qualified_name(),
                                                      ready=int(self.ready()), interface=self.interface)))

@@ -30,7 +30,8 @@ from ..dmp import Dmp
 from ..experiments.circle import circle_task, write_summary
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
+                     positive_int)
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 
@@ -44,39 +45,65 @@ def _coordination(value):
     raise ValueError(f"expected none, cmu, model or a positive integer r, got {value!r}")
 
 
+_D = LearnConfig      # one place holds every learner default (dmp_learning.learning.LearnConfig)
+
+
+def _floor(value):
+    return None if float(value) < 0 else float(value)
+
+
 class LearnerNode(Node):
+    NODE_NAME = "learner"
+    PARAMETERS = (
+        Param("model", "", "DMP model file from dmp-learning fit (required)"),
+        Param("robot", "wam7", "robot the task's forward kinematics uses"),
+        Param("task", "circle", "task: circle (Sec. IV-B)", check=one_of("circle")),
+        Param("strategy", _D.strategy, "exploration: standard | relevant (Eq. 4) | dual (Eq. 5)",
+              check=one_of("standard", "relevant", "dual")),
+        Param("n_explore", _D.n_explore, "M relevant directions, or second-layer kernels, per DoF",
+              check=positive_int),
+        Param("variance", float(_D.variance), "initial exploration variance", check=positive),
+        Param("eliteness", float(_D.eliteness), "PI2 eliteness h", check=positive),
+        Param("cma", bool(_D.cma), "covariance adaptation (PI2-CMA)"),
+        Param("decay", float(_D.decay), "exploration decay gamma_e, in (0, 1]", check=positive),
+        Param("floor", -1.0, "minimum exploration variance; < 0: 1 % of variance"),
+        Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
+              "model) | r (PCA, Eqs. 8-9)", check=_coordination),
+        Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
+        Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
+        Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
+        Param("n_updates", _D.n_updates, "PI2 updates", check=lambda v: int(non_negative(v))),
+        Param("n_rollouts", _D.n_rollouts, "rollouts per update (plus the noise-free one)", check=positive_int),
+        Param("seed", int(_D.seed), "seed of the exploration noise"),
+        Param("output", "learning_run", "output folder (resumed if it holds a checkpoint)"),
+        Param("workers", ["auto"], "generator node names to use (e.g. [/generator_1]), or [auto]: every "
+              "generator that announces itself"),
+        Param("worker_timeout", 3.0, "s of silence after which a worker counts as gone", check=positive,
+              apply=lambda node, v: setattr(node, "worker_timeout", v)),
+        Param("rollout_timeout", 30.0, "s before a rollout is retried on another worker", check=positive,
+              apply=lambda node, v: setattr(node.dispatcher, "timeout", v)),
+        Param("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a robot)", check=positive_int,
+              apply=lambda node, v: setattr(node.dispatcher, "max_in_flight", v)),
+        Param("max_attempts", 3, "tries per rollout before it counts as failed", check=positive_int,
+              apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
+        Param("no_worker_timeout", 60.0, "s to wait for a worker before stopping", check=positive,
+              apply=lambda node, v: setattr(node, "no_worker_timeout", v)),
+    )
+    INTERFACES = (
+        "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
+        "rollout/request -> rollout/result: DMP weights to one worker, commanded + executed trajectories back",
+    )
+
     def __init__(self):
         super().__init__("learner")
-        p = lambda *a, **k: declare(self, *a, **k)
-        model = p("model", "", "DMP model file from dmp-learning fit")
-        self.robot_name = p("robot", "wam7", "robot the task's forward kinematics uses")
-        p("task", "circle", "task: circle (Sec. IV-B)", one_of("circle"))
-        raw = dict(
-            strategy=p("strategy", "standard", "standard | relevant | dual", one_of("standard", "relevant", "dual")),
-            n_explore=p("n_explore", 5, "M directions or second-layer kernels", lambda v: int(positive(v))),
-            variance=p("variance", 1.0, "initial exploration variance", positive),
-            eliteness=p("eliteness", 10.0, "PI2 eliteness h", positive),
-            cma=p("cma", True, "covariance adaptation (PI2-CMA)"),
-            decay=p("decay", 0.995, "exploration decay gamma_e", positive),
-            floor=p("floor", -1.0, "minimum exploration variance; < 0: 1 % of variance") ,
-            eta=p("eta", 20.0, "CMU threshold on sigma_1 / sigma_r", positive),
-            alpha=p("alpha", 0.5, "CMU filter weight", positive),
-            r_min=p("r_min", 1, "CMU never goes below this r", lambda v: int(positive(v))),
-            n_updates=p("n_updates", 200, "PI2 updates", lambda v: int(non_negative(v))),
-            n_rollouts=p("n_rollouts", 10, "rollouts per update", lambda v: int(positive(v))),
-            seed=p("seed", 0, "seed of the exploration noise"))
-        coordination = p("coordination", "cmu", "none | cmu | model (K_co stored in the model) | r",
-                         _coordination)
-        raw["floor"] = None if raw["floor"] < 0 else raw["floor"]
-        self.output = Path(p("output", "learning_run", "output folder (resumed if it holds a checkpoint)"))
-        workers = p("workers", ["auto"], "generator node names to use (e.g. [/generator_1]), or [auto]: every "
-                    "generator that announces itself")
-        self.worker_timeout = p("worker_timeout", 3.0, "s of silence after which a worker counts as gone", positive)
-        timeout = p("rollout_timeout", 30.0, "s before a rollout is retried on another worker", positive)
-        in_flight = p("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a real-time robot)",
-                      lambda v: int(positive(v)))
-        attempts = p("max_attempts", 3, "tries per rollout before it counts as failed", lambda v: int(positive(v)))
-        self.no_worker_timeout = p("no_worker_timeout", 60.0, "s to wait for a worker before stopping", positive)
+        p = declare_all(self)
+        model, self.robot_name, coordination = p.model, p.robot, p.coordination
+        raw = dict(strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
+                   cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
+                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed)
+        self.output = Path(p.output)
+        workers, self.worker_timeout, self.no_worker_timeout = p.workers, p.worker_timeout, p.no_worker_timeout
+        timeout, in_flight, attempts = p.rollout_timeout, p.max_in_flight, p.max_attempts
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
@@ -150,8 +177,7 @@ class LearnerNode(Node):
         return self.output / f"rollouts.{i}"
 
     def now(self):
-        """The node's clock in seconds (simulated time under ``use_sim_time``)."""
-        return self.get_clock().now().nanoseconds * 1e-9
+        return now_s(self)
 
     # --------------------------------------------------------------------------------------------- workers
     def on_announce(self, msg):

@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import jtc, wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
-from .common import ParameterError, declare, node_main, non_negative, one_of, positive
+from .common import Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive
 
 DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages
@@ -62,36 +62,53 @@ class Execution:
 
 
 class Sim(Node):
+    NODE_NAME = "sim"
+    PARAMETERS = (
+        Param("robot", "wam7", "wam7, an example-robot-data name, or a URDF path"),
+        Param("mode", "batch", "batch (faster than real time) | realtime (a joint_trajectory_controller) | teach",
+              check=one_of("batch", "realtime", "teach")),
+        Param("rate", 1000.0, "control rate (Hz)", check=positive),
+        Param("kp", 900.0, "proportional gain of the error dynamics (1/s^2)", check=positive, apply="set_kp"),
+        Param("kd", 60.0, "derivative gain of the error dynamics (1/s)", check=positive, apply="set_kd"),
+        Param("payload", 0.0, "model mismatch: payload mass at the end effector (kg)", check=non_negative),
+        Param("viscous_friction", 0.0, "model mismatch: viscous friction (N m s/rad)", check=non_negative),
+        Param("noise_std", 0.0, "measurement noise on q (rad) and qd (rad/s)", check=non_negative),
+        Param("seed", 0, "seed of the measurement noise"),
+        Param("publish_rate", 500.0, "joint_states rate in realtime and teach modes (Hz)", check=positive),
+        Param("initial_position", [0.0], "initial joint positions; [0.0]: the robot's default"),
+        Param("controller_name", "joint_trajectory_controller",
+              "realtime mode: name of the simulated joint_trajectory_controller"),
+        Param("start_tolerance", 0.05, "realtime mode: rad a first point at time 0 may lie from the current "
+              "position", check=positive, apply="set_start_tolerance"),
+        Param("path_tolerance", 0.0, "realtime mode: rad off the path that aborts a goal (0: not checked)",
+              check=non_negative, apply="set_path_tolerance"),
+        Param("goal_tolerance", 0.0, "realtime mode: rad from the last point at the end (0: not checked)",
+              check=non_negative, apply="set_goal_tolerance"),
+        Param("goal_time", 0.0, "realtime mode: s after the end to reach the goal tolerance", check=non_negative,
+              apply="set_goal_time"),
+        Param("teach", "circle", "teach mode: circle | coaching (moves J3 too, Sec. III-C)",
+              check=one_of("circle", "coaching")),
+        Param("teach_duration", 20.0, "teach mode: duration of the taught loop (s)", check=positive),
+        Param("teach_tail", 2.0, "teach mode: s to hold the last pose before exiting", check=non_negative),
+        Param("teach_seed", 0, "teach mode: seed of the demonstration's imperfections"),
+    )
+    INTERFACES = (
+        "batch:    batch/request -> batch/result (std_msgs/Float64MultiArray, dmp_learning.wire layout)",
+        "realtime: <controller_name>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory),",
+        "          <controller_name>/joint_trajectory (trajectory_msgs/JointTrajectory)",
+        "all:      joint_states (sensor_msgs/JointState)",
+    )
+
     def __init__(self):
         super().__init__("sim")
-        robot_name = declare(self, "robot", "wam7", "wam7, an example-robot-data name, or a URDF path")
-        self.mode = declare(self, "mode", "batch", "batch | realtime | teach", one_of("batch", "realtime", "teach"))
-        rate = declare(self, "rate", 1000.0, "control rate (Hz)", positive)
-        kp = declare(self, "kp", 900.0, "proportional gain of the error dynamics (1/s^2)", positive)
-        kd = declare(self, "kd", 60.0, "derivative gain of the error dynamics (1/s)", positive)
-        payload = declare(self, "payload", 0.0, "model mismatch: payload mass at the end effector (kg)",
-                          non_negative)
-        friction = declare(self, "viscous_friction", 0.0, "model mismatch: viscous friction (N m s/rad)",
-                           non_negative)
-        noise = declare(self, "noise_std", 0.0, "measurement noise on q (rad)", non_negative)
-        seed = declare(self, "seed", 0, "seed of the measurement noise")
-        self.publish_rate = declare(self, "publish_rate", 500.0, "joint_states rate in realtime/teach (Hz)",
-                                    positive)
-        q0 = declare(self, "initial_position", [0.0], "initial joint positions; [0.0]: the robot's default")
-        controller = declare(self, "controller_name", "joint_trajectory_controller",
-                             "realtime mode: name of the simulated joint_trajectory_controller")
-        self.start_tolerance = declare(self, "start_tolerance", 0.05, "realtime mode: rad a first point at time 0 "
-                                       "may lie from the current position", positive)
-        path_tol = declare(self, "path_tolerance", 0.0, "realtime mode: rad off the path that aborts a goal "
-                           "(0: not checked)", non_negative)
-        goal_tol = declare(self, "goal_tolerance", 0.0, "realtime mode: rad from the last point at the end "
-                           "(0: not checked)", non_negative)
-        goal_time = declare(self, "goal_time", 0.0, "realtime mode: s after the end to reach the goal tolerance",
-                            non_negative)
-        self.teach = declare(self, "teach", "circle", "circle | coaching", one_of("circle", "coaching"))
-        self.teach_duration = declare(self, "teach_duration", 20.0, "duration of the taught loop (s)", positive)
-        self.teach_tail = declare(self, "teach_tail", 2.0, "s to hold the last pose after teaching", non_negative)
-        self.teach_seed = declare(self, "teach_seed", 0, "seed of the demonstration's imperfections")
+        p = declare_all(self)
+        robot_name, self.mode, self.publish_rate = p.robot, p.mode, p.publish_rate
+        self.teach, self.teach_duration, self.teach_tail, self.teach_seed = (p.teach, p.teach_duration,
+                                                                             p.teach_tail, p.teach_seed)
+        self.start_tolerance = p.start_tolerance
+        rate, kp, kd, payload, friction, noise, seed, q0 = (p.rate, p.kp, p.kd, p.payload, p.viscous_friction,
+                                                            p.noise_std, p.seed, p.initial_position)
+        controller, path_tol, goal_tol, goal_time = p.controller_name, p.path_tolerance, p.goal_tolerance, p.goal_time
         try:
             self.robot = load_robot(robot_name)
             self.sim = ComputedTorqueSim(self.robot, kp=kp, kd=kd, rate=rate, payload=payload,
@@ -123,8 +140,32 @@ class Sim(Node):
         self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}")
 
     def now(self):
-        """The node's clock in seconds (simulated time under ``use_sim_time``)."""
-        return self.get_clock().now().nanoseconds * 1e-9
+        return now_s(self)
+
+    # run-time parameter changes (validated by declare_all first)
+    def set_kp(self, value):
+        self.sim.kp = np.full(self.robot.nv, value)
+
+    def set_kd(self, value):
+        self.sim.kd = np.full(self.robot.nv, value)
+
+    def set_start_tolerance(self, value):
+        self.start_tolerance = value
+
+    def _tolerance(self, **change):
+        if self.mode == "realtime":
+            t = self.tolerances
+            self.tolerances = jtc.Tolerances(change.get("path", t.path), change.get("goal", t.goal),
+                                             change.get("goal_time", t.goal_time))
+
+    def set_path_tolerance(self, value):
+        self._tolerance(path=np.full(self.robot.nv, value))
+
+    def set_goal_tolerance(self, value):
+        self._tolerance(goal=np.full(self.robot.nv, value))
+
+    def set_goal_time(self, value):
+        self._tolerance(goal_time=value)
 
     # ----------------------------------------------------------------------------------------------- batch
     def on_batch(self, msg):
