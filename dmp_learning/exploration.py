@@ -2,17 +2,21 @@
 
 Every strategy writes the forcing term of the DMP as
 
-    f(x_i) = K_co (Theta_0 g(x_i) + A b_i),          i = 1..N_t            (Eqs. 1, 5, 7)
+    f(x_i) = Theta_r g(x_i) + K_co (Theta_0 g(x_i) + A b_i) [+ Theta_e0 g_e(x_i)],   i = 1..N_t   (Eqs. 1, 5, 7)
 
-with ``K_co`` (d x r) the coordination matrix (the identity without coordination), ``Theta_0`` (r x N_f) the
-latent weights of the demonstration, ``A`` (r x P) the parameters that the learner explores and updates,
-starting at zero, and ``b_i`` a row of the *exploration basis* ``B`` (N_t x P):
+with ``K_co`` (d x r) the coordination matrix (the identity without coordination), ``Theta_0 = pinv(K_co)
+Theta`` (r x N_f) the latent weights of the model, ``A`` (r x P) the parameters that the learner explores and
+updates, starting at zero, and ``b_i`` a row of the *exploration basis* ``B`` (N_t x P).  Two fixed terms
+make ``A = 0`` reproduce the model exactly under every strategy and coordination matrix:
+``Theta_r = Theta - K_co Theta_0``, the part of the model's weights outside the span of ``K_co`` (zero for
+an orthonormal ``K_co`` with r = d), and ``Theta_e0``, the model's own second layer (zero after a fit,
+non-zero for a model that a dual run learned).  Exploration and learning stay in the span of ``K_co``.
 
-``standard``   B = W, P = N_f: noise on every weight.  Theta = K_co (Theta_0 + A).
+``standard``   B = W, P = N_f: noise on every weight.  Theta = Theta_r + K_co (Theta_0 + A).
 ``relevant``   B = W V_M, P = M: noise only along the M leading right singular vectors of W (Sec. II-A,
-               Eq. 4), ``theta_e = theta + sum_s eps_s v_s``.  Theta = K_co (Theta_0 + A V_M^T).
-``dual``       B = W_e, P = n_exc: noise only on the second, zero-initialised layer of Eq. 5.
-               Theta = K_co Theta_0, Theta_e = K_co A.
+               Eq. 4), ``theta_e = theta + sum_s eps_s v_s``.  Theta = Theta_r + K_co (Theta_0 + A V_M^T).
+``dual``       B = W_e, P = n_exc: noise only on the second layer of Eq. 5.
+               Theta = Theta_r + K_co Theta_0 (the model's), Theta_e = Theta_e0 + K_co A.
 
 The optimiser (``dmp_learning.pi2``) sees only ``B`` and the samples of ``A``: it knows nothing of DMPs.
 Exploration happens in the r-dimensional latent space, so a coordination matrix reduces the number of
@@ -46,6 +50,14 @@ class Policy:
     theta0: np.ndarray        # (r, n_basis)
     directions: np.ndarray    # (n_basis, M) for "relevant", else None
     basis: np.ndarray         # B, (N_t, P)
+    offset: np.ndarray = None    # Theta_r (d, n_basis): the model's weights outside the span of K_co
+    offset_e: np.ndarray = None  # Theta_e0 (d, n_exc): the model's second layer
+
+    def __post_init__(self):
+        if self.offset is None:
+            self.offset = self.dmp.theta - self.k_co @ self.theta0
+        if self.offset_e is None:
+            self.offset_e = self.dmp.theta_e
 
     @property
     def r(self):
@@ -75,11 +87,12 @@ class Policy:
         """
         a = self.check_parameters(a)
         if self.strategy == "standard":
-            return self.k_co @ (self.theta0 + a), None
+            return self.offset + self.k_co @ (self.theta0 + a), None
         if self.strategy == "relevant":
-            return self.k_co @ (self.theta0 + a @ self.directions.T), None
-        theta = np.broadcast_to(self.k_co @ self.theta0, a.shape[:-2] + (self.dmp.n_dof, self.dmp.n_basis))
-        return theta, self.k_co @ a
+            return self.offset + self.k_co @ (self.theta0 + a @ self.directions.T), None
+        theta = np.broadcast_to(self.offset + self.k_co @ self.theta0,
+                                a.shape[:-2] + (self.dmp.n_dof, self.dmp.n_basis))
+        return theta, self.offset_e + self.k_co @ a
 
     def rollout(self, a):
         """Positions, velocities, accelerations (each (..., N, d)) of the DMP for parameters ``a``."""
@@ -93,6 +106,8 @@ class Policy:
 
     def reassign(self, k_co_new):
         """Change the coordination matrix keeping ``K_co Theta`` as close as possible (Eq. 11).
+
+        The fixed terms ``Theta_r`` and ``Theta_e0`` of the model are not touched.
 
         Returns ``R = pinv(K_new) K_old`` (r_new x r_old): the caller maps the learned parameters and their
         covariance with it (``A_new = R A``).
@@ -125,7 +140,8 @@ def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
         the DMP has no excitation layer yet).  Ignored by ``standard``.
     k_co : ndarray (d, r), optional
         Coordination matrix with orthonormal columns (:mod:`dmp_learning.coordination`); identity if omitted.
-        ``Theta_0`` is the least-squares latent fit ``pinv(K_co) Theta`` of the demonstration.
+        ``Theta_0`` is the least-squares latent fit ``pinv(K_co) Theta`` of the model; what it leaves out,
+        and the model's own second layer, are kept as fixed terms, so ``A = 0`` reproduces the model.
     """
     choice(strategy, "strategy", STRATEGIES)
     d = dmp.n_dof

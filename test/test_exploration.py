@@ -73,3 +73,36 @@ def test_bad_strategy_and_shapes(dmp):
     policy = make_policy(dmp, "relevant", n_explore=5)
     with pytest.raises(ValueError, match=r"parameters must have shape \(K, 4, 5\)"):
         policy.weights(np.zeros((4, 20)))
+
+
+@pytest.fixture(scope="module")
+def dual_model(dmp):
+    """A model as a dual run leaves it (learned.yaml): a second layer with non-zero weights."""
+    from dataclasses import replace
+    theta_e = np.random.default_rng(7).normal(scale=40.0, size=(dmp.n_dof, 6))
+    return replace(dmp, theta_e=theta_e)
+
+
+@pytest.mark.parametrize("strategy", ["standard", "relevant", "dual"])
+@pytest.mark.parametrize("coordination", ["identity", "pca2", "explicit"])
+def test_model_reproduces_itself_at_zero_exploration(dual_model, strategy, coordination):
+    """Every strategy and coordination matrix starts from the model it is given, both layers included."""
+    d = dual_model.n_dof
+    if coordination == "identity":
+        k_co = None
+    elif coordination == "pca2":
+        k_co, _ = pca(dual_model.forcing().T, 2)
+    else:                                        # an explicit, coaching-like K_co that is not a PCA of the model
+        k_co, _ = np.linalg.qr(np.random.default_rng(8).normal(size=(d, 3)))
+    policy = make_policy(dual_model, strategy, n_explore=5, k_co=k_co)
+    reference = dual_model.rollout()
+    got = policy.rollout(policy.zero_parameters())
+    for name, a, b in zip(("y", "yd", "ydd"), got, reference):
+        err = np.max(np.abs(a - b))
+        assert err <= 1e-9 * (1 + np.max(np.abs(b))), f"{name} differs from model.rollout() by {err:.3g}"
+    theta, theta_e = policy.weights(policy.zero_parameters())
+    assert np.allclose(theta, dual_model.theta, rtol=0, atol=1e-9)
+    if theta_e is not None:
+        assert np.allclose(theta_e, dual_model.theta_e, rtol=0, atol=1e-9)
+    back = policy.to_dmp(policy.zero_parameters())
+    assert np.allclose(back.rollout()[0], reference[0], rtol=0, atol=1e-9)
