@@ -5,6 +5,8 @@ Transformation system (Eq. 1 written with ``tau`` as a time constant in seconds,
     tau^2 y'' = alpha_z (beta_z (g - y) - tau y') + f(x),      f(x) = Theta g(x) [+ Theta_e g_e(x)]
 
 The forcing term is *not* scaled by ``g - y0`` (as in the seed); a goal change moves the attractor only.
+The system starts from the demonstrated state ``(y0, yd0)``: a recording cut mid-movement keeps its initial
+velocity (``rollout(from_rest=True)`` starts at rest instead, as a robot standing still does).
 
 Rollout
     Given the samples ``f_n`` of the forcing term on a uniform grid of step ``h``, the system is linear and
@@ -23,7 +25,7 @@ Fit
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from pathlib import Path
 
@@ -147,7 +149,18 @@ def _integrate_time_last(f, y0, goal, tau, dt, yd0, alpha_z, beta_z):
     return e, yd, ydd
 
 
-@dataclass
+def _same(a, b):
+    """Equality of field values: arrays element by element (shape included), containers item by item."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b if not isinstance(a, (int, float)) else a == b
+
+
+@dataclass(eq=False)
 class Dmp:
     """A fitted multi-DoF DMP.  Build it with :meth:`Dmp.fit` or :meth:`Dmp.load`.
 
@@ -158,6 +171,9 @@ class Dmp:
     theta_e : ndarray, shape (d, n_exc)
         Weights of the dual-layer excitation (Eq. 5); zeros after a fit, empty when ``n_exc == 0``.
     y0, goal : ndarray, shape (d,)
+    yd0 : ndarray, shape (d,)
+        Initial velocity of the transformation system (Eq. 1 is started from ``(y0, yd0)``): the
+        demonstration's first velocity after a fit, zero for model files written before it was stored.
     tau : float
         Time constant (s); the fitted movement lasts ``tau``.
     dt : float
@@ -177,12 +193,14 @@ class Dmp:
     overlap: float = kernels.OVERLAP
     joint_names: list = None
     metadata: dict = field(default_factory=dict)
+    yd0: np.ndarray = None
 
     def __post_init__(self):
         self.theta = finite_array(self.theta, "theta", ndim=2)
         d = self.theta.shape[0]
         self.y0 = finite_array(self.y0, "y0", shape=(d,))
         self.goal = finite_array(self.goal, "goal", shape=(d,))
+        self.yd0 = np.zeros(d) if self.yd0 is None else finite_array(self.yd0, "yd0", shape=(d,))
         self.theta_e = (np.zeros((d, 0)) if self.theta_e is None
                         else finite_array(self.theta_e, "theta_e", shape=(d, None)))
         self.tau = positive(self.tau, "tau")
@@ -199,6 +217,14 @@ class Dmp:
         if self.n_exc:
             self.exc_centres, self.exc_widths = kernels.kernel_centres_widths(self.n_exc, self.alpha_x,
                                                                               self.overlap)
+
+    def __eq__(self, other):
+        """Every field equal: arrays by value and shape (``numpy.array_equal``), metadata item by item."""
+        if not isinstance(other, Dmp):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    __hash__ = None                               # mutable: no hash, as a dataclass with eq
 
     # ----------------------------------------------------------------------------------------------------------
     @property
@@ -247,8 +273,11 @@ class Dmp:
         """Fit a DMP to a demonstration ``y`` (N, d) sampled at times ``t`` (N,) by least squares on Eq. 3.
 
         Non-uniform samples are first resampled onto a uniform grid of the same length with a cubic spline.
-        ``y0`` and ``goal`` are the first and last samples, ``tau`` the duration.  ``n_exc > 0`` adds a zeroed
-        dual-layer excitation (Eq. 5) of that many kernels.
+        ``y0`` and ``goal`` are the first and last samples, ``yd0`` the first velocity (given, or estimated
+        with the others), ``tau`` the duration.  With ``yd0`` the rollout starts in the demonstrated state, so
+        the Eq. 3 target (computed from the demonstration's own velocities) is followed from its first sample
+        even when the recording starts in motion.  ``n_exc > 0`` adds a zeroed dual-layer excitation (Eq. 5)
+        of that many kernels.
         """
         t = increasing_times(t, "t")
         y = finite_array(y, "y", ndim=2)
@@ -277,7 +306,7 @@ class Dmp:
         tau = (n - 1) * dt
         dmp = cls(theta=np.zeros((y.shape[1], n_basis)), y0=y[0], goal=y[-1], tau=tau, dt=dt, n_steps=n,
                   theta_e=np.zeros((y.shape[1], n_exc)), alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x,
-                  overlap=overlap, joint_names=joint_names, metadata=dict(metadata or {}))
+                  overlap=overlap, joint_names=joint_names, metadata=dict(metadata or {}), yd0=yd[0])
         target = dmp.forcing_target(y, yd, ydd)
         dmp.theta = fit_weights(dmp._kernels(None)[0], target, ridge)
         return dmp
@@ -362,7 +391,7 @@ class Dmp:
                                             goal_row])
         return entry["responses"]
 
-    def rollout(self, theta=None, theta_e=None, *, y0=None, goal=None, tau=None, yd0=None):
+    def rollout(self, theta=None, theta_e=None, *, y0=None, goal=None, tau=None, yd0=None, from_rest=False):
         """Positions, velocities and accelerations of the DMP, each (N, d), or (K, N, d) for a batch.
 
         Parameters
@@ -376,7 +405,9 @@ class Dmp:
         tau : float, optional
             Time constant; the motion is replayed ``tau / self.tau`` times as long on the same ``dt``.
         yd0 : ndarray (d,), optional
-            Initial velocity (default: at rest).
+            Initial velocity ``dy/dt`` at ``y0`` (default: the model's ``self.yd0``, the demonstrated one).
+        from_rest : bool
+            Start at rest (``yd0 = 0``) whatever the model's ``yd0``: what a robot standing still executes.
 
         The result equals :func:`integrate` of :meth:`forcing` to rounding (see :meth:`_responses`).
         """
@@ -384,7 +415,12 @@ class Dmp:
         goal = self.goal if goal is None else finite_array(goal, "goal", shape=(self.n_dof,))
         if tau is not None:
             positive(tau, "tau")
-        yd0 = np.zeros(self.n_dof) if yd0 is None else finite_array(yd0, "yd0", shape=(self.n_dof,))
+        if from_rest and yd0 is not None:
+            raise ValueError("yd0 and from_rest=True contradict each other: pass one of them")
+        if from_rest:
+            yd0 = np.zeros(self.n_dof)
+        else:
+            yd0 = self.yd0 if yd0 is None else finite_array(yd0, "yd0", shape=(self.n_dof,))
         theta, theta_e = self._weights(theta, theta_e)
         batch = theta.shape[:-2]
         state = np.broadcast_to(np.stack([y0 - goal, yd0, goal], axis=-1), batch + (self.n_dof, 3))
@@ -409,7 +445,8 @@ class Dmp:
         return {
             "format": "dmp_learning.Dmp", "version": FORMAT_VERSION,
             "theta": self.theta.tolist(), "theta_e": self.theta_e.tolist(),
-            "y0": self.y0.tolist(), "goal": self.goal.tolist(), "tau": self.tau, "dt": self.dt,
+            "y0": self.y0.tolist(), "yd0": self.yd0.tolist(), "goal": self.goal.tolist(), "tau": self.tau,
+            "dt": self.dt,
             "n_steps": self.n_steps, "alpha_z": self.alpha_z, "beta_z": self.beta_z, "alpha_x": self.alpha_x,
             "overlap": self.overlap, "joint_names": list(self.joint_names), "metadata": self.metadata,
         }
@@ -433,7 +470,7 @@ class Dmp:
                    dt=data["dt"], n_steps=data["n_steps"], alpha_z=data.get("alpha_z", ALPHA_Z),
                    beta_z=data.get("beta_z"), alpha_x=data.get("alpha_x", kernels.ALPHA_X),
                    overlap=data.get("overlap", kernels.OVERLAP), joint_names=data.get("joint_names"),
-                   metadata=dict(data.get("metadata") or {}))
+                   metadata=dict(data.get("metadata") or {}), yd0=data.get("yd0"))
 
     def save(self, path):
         """Write the DMP to ``path``: YAML for ``.yaml``/``.yml``, NumPy archive for ``.npz``."""

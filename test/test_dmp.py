@@ -48,7 +48,7 @@ def test_rollout_matches_fine_step_ode_solution(fitted):
         acc = (dmp.alpha_z * (dmp.beta_z * (dmp.goal - pos) - dmp.tau * vel) + f(min(t, dmp.duration))) / dmp.tau**2
         return np.concatenate([vel, acc])
 
-    sol = solve_ivp(rhs, (0, dmp.duration), np.concatenate([dmp.y0, np.zeros(3)]), t_eval=dmp.times(),
+    sol = solve_ivp(rhs, (0, dmp.duration), np.concatenate([dmp.y0, dmp.yd0]), t_eval=dmp.times(),
                     rtol=1e-10, atol=1e-12, max_step=1e-3)
     assert np.max(np.abs(sol.y[:3].T - y)) < 1e-6
     assert np.max(np.abs(sol.y[3:].T - yd)) < 1e-5
@@ -66,7 +66,8 @@ def test_batch_rollout_equals_individual_rollouts(fitted):
         for b, s in zip(batch, single):
             # one matrix product either way; only BLAS's blocking may differ, so equal to rounding
             assert np.allclose(b[k], s, rtol=0, atol=1e-12)
-        assert np.allclose(batch[0][k], integrate(dmp.forcing(thetas[k]), dmp.y0, dmp.goal, dmp.tau, dmp.dt)[0],
+        assert np.allclose(batch[0][k], integrate(dmp.forcing(thetas[k]), dmp.y0, dmp.goal, dmp.tau, dmp.dt,
+                                                     dmp.yd0)[0],
                            rtol=0, atol=1e-10)
 
 
@@ -90,7 +91,7 @@ def test_goal_change_converges_to_new_goal(fitted):
 def test_start_change_moves_initial_state(fitted):
     _, _, dmp = fitted
     y, yd, _ = dmp.rollout(y0=dmp.y0 + 0.1)
-    assert np.allclose(y[0], dmp.y0 + 0.1) and np.allclose(yd[0], 0)
+    assert np.allclose(y[0], dmp.y0 + 0.1) and np.array_equal(yd[0], dmp.yd0)
 
 
 def test_tau_scaling_replays_the_same_path_slower(fitted):
@@ -190,3 +191,54 @@ def test_rollout_rejects_bad_theta(fitted):
         dmp.rollout(bad)
     with pytest.raises(ValueError, match="no excitation layer"):
         dmp.rollout(theta_e=np.ones((3, 2)))
+
+
+def test_equality_compares_every_field(fitted, tmp_path):
+    """``==`` is meaningful (it used to raise on the numpy fields): values, arrays and metadata."""
+    from dataclasses import replace
+    t, y, _ = fitted
+    dmp = Dmp.fit(t, y, n_basis=12, n_exc=3, joint_names=["a", "b", "c"], metadata={"robot": "test", "k": [1, 2]})
+    same = Dmp.load(dmp.save(tmp_path / "m.yaml"))
+    assert same == dmp and not (same != dmp)
+    assert replace(dmp) == dmp
+    theta = dmp.theta.copy()
+    theta[1, 4] += 1e-12
+    changed = [replace(dmp, theta=theta), replace(dmp, theta_e=dmp.theta_e + 1.0), replace(dmp, y0=dmp.y0 + 0.1),
+               replace(dmp, yd0=dmp.yd0 + 0.1), replace(dmp, tau=2 * dmp.tau), replace(dmp, joint_names=["a", "b", "x"]),
+               replace(dmp, metadata={"robot": "other", "k": [1, 2]}), replace(dmp, alpha_z=20.0)]
+    for other in changed:
+        assert other != dmp and not (other == dmp)
+    assert dmp != "a model" and dmp != Dmp.fit(t, y, n_basis=13)
+
+
+def _relative_rms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean((b - b.mean(axis=0)) ** 2)))
+
+
+def test_demonstration_cut_mid_movement_is_reproduced_from_its_velocity(fitted):
+    """Eq. 1 from the demonstrated state (y0, yd0): a recording that starts in motion is followed from its start."""
+    t, y, whole = fitted
+    rest_error = _relative_rms(whole.rollout()[0], y)
+    cut = 300                                              # 0.6 s into the movement, where it is fast
+    t_cut, y_cut = t[cut:] - t[cut], y[cut:]
+    dmp = Dmp.fit(t_cut, y_cut, n_basis=30)
+    assert np.max(np.abs(dmp.yd0)) > 0.3                   # it really starts in motion (rad/s)
+    yd_true = np.gradient(y, t, axis=0)[cut]
+    assert np.allclose(dmp.yd0, yd_true, atol=1e-3)
+    err = _relative_rms(dmp.rollout()[0], y_cut)
+    assert err < 1e-3 and err < 3 * rest_error + 1e-4, f"relative RMS error {err:.2e} (whole movement {rest_error:.2e})"
+    y_rest, yd_rest, _ = dmp.rollout(from_rest=True)       # what a robot started at rest would be sent
+    assert np.array_equal(yd_rest[0], np.zeros(3)) and _relative_rms(y_rest, y_cut) > 10 * err
+    assert np.allclose(dmp.rollout(yd0=np.zeros(3))[0], y_rest)
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".npz"])
+def test_initial_velocity_is_saved_and_old_files_load_at_rest(fitted, tmp_path, suffix):
+    t, y, _ = fitted
+    dmp = Dmp.fit(t[300:] - t[300], y[300:], n_basis=20)
+    back = Dmp.load(dmp.save(tmp_path / f"m{suffix}"))
+    assert np.array_equal(back.yd0, dmp.yd0) and back == dmp
+    data = dmp.to_dict()
+    del data["yd0"]                                        # a model file written before yd0 existed
+    old = Dmp.from_dict(data)
+    assert np.array_equal(old.yd0, np.zeros(3))
