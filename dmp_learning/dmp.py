@@ -157,7 +157,7 @@ def _same(a, b):
         return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
-    return type(a) is type(b) and a == b if not isinstance(a, (int, float)) else a == b
+    return bool(a == b)
 
 
 @dataclass(eq=False)
