@@ -54,7 +54,7 @@ def write_run(folder, updates, rollouts):
             for job in jobs:
                 q, qd, qdd = dmp.rollout(job.theta)
                 run.record(job.id, Outcome("ok", worker="/sim1", t=dmp.times(), q=q + 1e-4 * rng.standard_normal(q.shape),
-                                           qd=qd, qdd=qdd, effort=qdd))
+                                           qd=qd, qdd=qdd, effort=qdd, q_cmd=q, qd_cmd=qd, qdd_cmd=qdd))
             stamp += 1_000_000_000
             rec = run.finish_update(before_tell=lambda j, o, s=stamp: records.write_rollouts(bag, j, o, "standard", s, 7))
             records.write_update(bag, rec, stamp)

@@ -1,6 +1,10 @@
 """From DMP weights to a checked joint reference: what the ``generator`` node does for each rollout (ROS-free).
 
 The same object serves the node and the in-process benchmarks, so both go through one safety gate.
+
+References start at rest (``Dmp.rollout(from_rest=True)``): a robot stands still before a rollout (after the
+approach move), whatever initial velocity the demonstration had.  When the model starts in motion
+(``dmp.yd0`` above :data:`START_NOTE_SPEED`), :attr:`ReferenceGenerator.start_note` says so in one line.
 """
 from __future__ import annotations
 
@@ -10,6 +14,9 @@ import numpy as np
 
 from . import safety
 from .dmp import Dmp
+
+#: rad/s: a model whose initial velocity stays below this is "at rest" (twice the fit's default still threshold).
+START_NOTE_SPEED = 0.01
 
 
 @dataclass
@@ -37,6 +44,13 @@ class ReferenceGenerator:
         self.dmp = dmp
         self.limits = limits
         self.refused = 0
+        speed = np.abs(dmp.yd0)
+        j = int(np.argmax(speed))
+        #: One line for the node's log when the demonstration starts in motion, else None.
+        self.start_note = None if speed[j] <= START_NOTE_SPEED else (
+            f"the demonstration starts in motion ({dmp.joint_names[j]} at {dmp.yd0[j]:.3g} rad/s, "
+            f"{int(np.sum(speed > START_NOTE_SPEED))} joint(s) above {START_NOTE_SPEED:g} rad/s); references "
+            f"start the robot from rest, so their start differs from the demonstration's")
 
     def _dual_layer(self, n_exc):
         """The model with a second kernel layer of ``n_exc`` kernels (Eq. 5), as the dual strategy explores it.
@@ -54,13 +68,50 @@ class ReferenceGenerator:
 
     def reference(self, theta, theta_e=None):
         """The reference of one weight set; raises :class:`safety.Refused` if unsafe or malformed."""
-        try:
-            return self._checked_reference(theta, theta_e)
-        except safety.Refused:
-            self.refused += 1
-            raise
+        ref = self.references([theta], [theta_e])[0]
+        if isinstance(ref, safety.Refused):
+            raise ref
+        return ref
 
-    def _checked_reference(self, theta, theta_e):
+    def references(self, thetas, theta_es=None):
+        """References of several weight sets: one batched rollout, then the gate on each.
+
+        Returns a list with, per weight set, its :class:`Reference` or the :class:`safety.Refused` that
+        rejects it (counted in :attr:`refused`).
+        """
+        theta_es = [None] * len(thetas) if theta_es is None else list(theta_es)
+        if len(theta_es) != len(thetas):
+            raise ValueError(f"theta_es must have one entry per weight set: {len(thetas)} thetas, "
+                             f"{len(theta_es)} theta_es")
+        out = [None] * len(thetas)
+        groups = {}                               # second-layer size -> indices of weight sets
+        weights = []
+        for i, (theta, theta_e) in enumerate(zip(thetas, theta_es)):
+            try:
+                weights.append(self._checked_weights(theta, theta_e))
+            except safety.Refused as exc:
+                out[i] = exc
+                weights.append(None)
+                continue
+            groups.setdefault(weights[i][0].n_exc if weights[i][2] is not None else None, []).append(i)
+        for idx in groups.values():
+            dmp = weights[idx[0]][0]
+            theta = np.stack([weights[i][1] for i in idx])
+            theta_e = None if weights[idx[0]][2] is None else np.stack([weights[i][2] for i in idx])
+            with np.errstate(over="ignore", invalid="ignore"):
+                q, qd, qdd = dmp.rollout(theta, theta_e, from_rest=True)
+            t = dmp.times()
+            for k, i in enumerate(idx):
+                try:
+                    safety.check(t, q[k], qd[k], qdd[k], self.limits)
+                    out[i] = Reference(t, q[k], qd[k], qdd[k])
+                except safety.Refused as exc:
+                    out[i] = exc
+        self.refused += sum(isinstance(r, safety.Refused) for r in out)
+        return out
+
+    def _checked_weights(self, theta, theta_e):
+        """``(dmp, theta, theta_e)`` of one weight set, reshaped to the model; raises Refused if malformed."""
         theta = np.asarray(theta, dtype=float)
         expected = self.dmp.n_dof * self.dmp.n_basis
         if theta.size != expected:
@@ -79,11 +130,7 @@ class ReferenceGenerator:
             theta_e = None
         if not np.all(np.isfinite(theta)) or (theta_e is not None and not np.all(np.isfinite(theta_e))):
             raise safety.Refused("weights contain NaN or infinite values")
-        with np.errstate(over="ignore", invalid="ignore"):
-            q, qd, qdd = dmp.rollout(theta, theta_e)
-        t = dmp.times()
-        safety.check(t, q, qd, qdd, self.limits)
-        return Reference(t, q, qd, qdd)
+        return dmp, theta, theta_e
 
     def approach(self, q_now, q_start, duration):
         """A minimum-jerk move from ``q_now`` to ``q_start`` over ``duration`` s on the DMP's grid (at least two

@@ -3,7 +3,15 @@
 :class:`Learner` is an ask/tell object: ``ask`` draws exploration noise, the caller executes the rollouts
 anywhere (in-process here, on simulator workers over ROS in ``dmp_learning.nodes``) and turns each into
 per-timestep costs with a task, and ``tell`` updates the parameters (and the coordination matrix when
-``coordination == "cmu"``).  :func:`learn` runs the loop in-process for a task that scores DMP rollouts.
+``coordination == "cmu"``).  The loop around it is :class:`dmp_learning.run.LearningRun`, the same for the
+node and in-process; :func:`learn` is a thin wrapper that drives it with a
+:class:`~dmp_learning.run.DmpExecutor` for a task that scores DMP rollouts.
+
+Defaults
+    :class:`LearnConfig` holds every learner default, and the ``learner`` node declares its parameters from
+    it: they are those a ROS user of the node expects, the WAM circle task of Sec. IV-B (PI2-CMA with CMU,
+    variance 1.0, 200 updates of 10 rollouts).  The via-point benchmark passes the seed's settings for its
+    task explicitly (no CMA, variance per strategy, 100 updates).
 
 Coordination
     ``"none"``: ``K_co = I``.  An integer ``r``: the PCA coordination matrix of the demonstration's forcing
@@ -29,20 +37,20 @@ CMU_ALPHA = 0.5
 
 @dataclass
 class LearnConfig:
-    """Settings of one learning run; the defaults are the seed's where it gives them."""
+    """Settings of one learning run; the defaults are the ``learner`` node's (the circle task, Sec. IV-B)."""
 
     strategy: str = "standard"
     n_explore: int = 5            # relevant directions M, or second-layer kernels, per DoF
-    coordination: object = "none"  # "none", an int r, or "cmu"
-    variance: float = 1e4         # initial exploration variance
+    coordination: object = "cmu"  # "none", an int r, or "cmu" (Algorithm 1)
+    variance: float = 1.0         # initial exploration variance (the seed gives none for the circle task)
     eliteness: float = ELITENESS
-    cma: bool = False
+    cma: bool = True              # PI2-CMA, as the seed uses for the circle task
     decay: float = DECAY
     floor: float = None           # minimum exploration variance; None: 1 % of the initial one
     eta: float = CMU_ETA          # CMU threshold on sigma_1 / sigma_r
     alpha: float = CMU_ALPHA      # CMU filter weight
     r_min: int = 1                # CMU never goes below this dimension
-    n_updates: int = 100
+    n_updates: int = 200          # the seed's Fig. 5
     n_rollouts: int = 10
     seed: object = 0             # int or sequence of ints, as numpy.random.default_rng takes
 
@@ -142,22 +150,16 @@ class History:
 
 
 def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
-    """Run PI2 in-process: each update rolls out the K explorations and the current mean in one batch.
+    """Run PI2 in-process: :class:`~dmp_learning.run.LearningRun` driven by a
+    :class:`~dmp_learning.run.DmpExecutor` (each update's K explorations and the mean in one batched rollout).
 
     ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
-    is called after each update.  Returns a :class:`History` of ``n_updates + 1`` entries.
+    is called for u = 0 .. n_updates with ``cost`` the noise-free cost of the policy after ``u`` updates,
+    i.e. ``History.cost[u]``.  Returns a :class:`History` of ``n_updates + 1`` entries.
     """
-    n_updates = learner.config.n_updates if n_updates is None else n_updates
-    k = learner.config.n_rollouts if n_rollouts is None else n_rollouts
-    cost = np.empty(n_updates + 1)
-    dims = np.empty(n_updates + 1, dtype=int)
-    for u in range(n_updates + 1):
-        eps = learner.ask(k) if u < n_updates else np.zeros((0,) + learner.mean.shape)
-        batch = np.concatenate([learner.mean + eps, learner.mean[None]])
-        c = task.costs(*learner.policy.rollout(batch))
-        cost[u], dims[u] = c[-1].sum(), learner.r
-        if u < n_updates:
-            learner.tell(eps, c[:-1])
-            if callback is not None:
-                callback(u + 1, cost[u])
-    return History(cost=cost, r=dims)
+    from .run import DmpExecutor, LearningRun
+
+    run = LearningRun(learner, task, n_updates=n_updates, n_rollouts=n_rollouts)
+    report = None if callback is None else (lambda rec: callback(rec.update, rec.noise_free_cost))
+    run.drive(DmpExecutor(learner.policy.dmp), report)
+    return History(cost=np.array(run.noise_free_costs, dtype=float), r=np.array(run.dims, dtype=int))

@@ -2,19 +2,30 @@
 
 :class:`LearningRun` hands out the jobs of an update (K explorations plus the noise-free policy), takes their
 outcomes as they come back (executed trajectory, or refused by the safety gate, or failed), turns executed
-trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  The learner
-node drives it over ROS; :func:`run_inprocess` drives it with an in-process simulator for benchmarks.
+trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  It is the one
+learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` drives it with an in-process
+*executor* (:class:`DmpExecutor`, :class:`SimExecutor`) for the benchmarks, experiments and
+:func:`dmp_learning.learning.learn`, so they measure the code the node runs.
+
+Executors
+    An executor is any object with ``execute(jobs) -> outcomes``: one :class:`Outcome` per :class:`Job`, in
+    order.  It fills the executed trajectory and the *commanded* one (``q_cmd``, ``qd_cmd``, ``qdd_cmd``: what
+    the generator sent).  The in-process executors run an update's jobs as one batch: one batched DMP
+    rollout, and one batched call of the simulator.
 
 What is scored
     The task's tracking term is computed on the *executed* trajectory (what the robot did), its acceleration
-    penalty on the *commanded* DMP accelerations of the rollout's parameters: the seed penalises the policy's
+    penalty on the *commanded* DMP accelerations the outcome carries (``qd_cmd``, ``qdd_cmd``, as the generator
+    sent them; the learner never rolls a DMP out again to score it): the seed penalises the policy's
     accelerations, and a measured plant acceleration also holds the controller's reaction to sensor noise,
-    which no policy can remove (with 1e-4 rad of noise it dominated the cost).
+    which no policy can remove (with 1e-4 rad of noise it dominated the cost).  An ``ok`` outcome without the
+    commanded arrays cannot be scored and becomes a failed one.
 Penalty for rollouts that did not execute
     A refused or failed rollout gets, at every timestep, ``penalty`` times the largest immediate cost of the
     update's executed rollouts there; after the per-timestep min-max normalisation its probability is then
     ``exp(-h)`` of the best one's or less, so its noise barely moves the update.  If no rollout of an update
-    executed, the update leaves the parameters unchanged (and says so in its record).
+    executed, the update leaves the parameters unchanged and says so in its record (``stalled`` and the
+    outcomes' ``reasons``); :meth:`LearningRun.drive` then stops with :class:`Stalled`.
 Checkpoints
     :meth:`state` / :meth:`restore` capture everything needed to continue after the last completed update,
     including the random generator, so a resumed run draws the same noise as an uninterrupted one.
@@ -27,6 +38,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PENALTY = 10.0
+COMMANDED = ("q_cmd", "qd_cmd", "qdd_cmd")
+
+
+class Stalled(RuntimeError):
+    """No rollout of an update executed: the run cannot make progress.  ``record`` is its UpdateRecord."""
+
+    def __init__(self, record):
+        self.record = record
+        super().__init__(f"update {record.update}: no rollout executed, so nothing to learn from; "
+                         + "; ".join(record.reasons[:5]) + (" ..." if len(record.reasons) > 5 else ""))
 
 
 @dataclass
@@ -52,6 +73,9 @@ class Outcome:
     qdd: np.ndarray = None
     effort: np.ndarray = None
     costs: np.ndarray = None  # immediate costs (N,), penalised for refused/failed
+    q_cmd: np.ndarray = None    # the commanded (generator's) reference, (N, d): what the learner scores
+    qd_cmd: np.ndarray = None
+    qdd_cmd: np.ndarray = None
 
 
 @dataclass
@@ -67,15 +91,18 @@ class UpdateRecord:
     sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
     covariance_diag: np.ndarray = None
     mean: np.ndarray = None
+    stalled: bool = False     # the update had explorations but none executed: parameters unchanged
+    reasons: list = field(default_factory=list)   # "k<index> <status>: <detail>" of every unexecuted rollout
 
 
 class LearningRun:
     """Bookkeeping of a run of ``n_updates`` PI2 updates of ``learner`` on ``task``."""
 
-    def __init__(self, learner, task, n_updates=None, penalty=PENALTY, run_id="run"):
+    def __init__(self, learner, task, n_updates=None, penalty=PENALTY, run_id="run", n_rollouts=None):
         self.learner = learner
         self.task = task
         self.n_updates = learner.config.n_updates if n_updates is None else int(n_updates)
+        self.n_rollouts = learner.config.n_rollouts if n_rollouts is None else int(n_rollouts)
         self.penalty = float(penalty)
         self.run_id = run_id
         self.update = 0                   # updates completed
@@ -93,7 +120,7 @@ class LearningRun:
             raise RuntimeError("the previous update has not finished")
         if self.done:
             return []
-        learner, k = self.learner, self.learner.config.n_rollouts
+        learner, k = self.learner, self.n_rollouts
         last = self.update == self.n_updates
         eps = np.zeros((0,) + learner.mean.shape) if last else learner.ask(k)
         params = np.concatenate([learner.mean + eps, learner.mean[None]])
@@ -115,18 +142,65 @@ class LearningRun:
 
     def record(self, job_id, outcome):
         """Store the outcome of a job of the current update (unknown ids are ignored and reported)."""
-        if job_id not in self._jobs:
-            return False
-        if outcome.status == "ok":
-            _, qd_cmd, qdd_cmd = self.learner.policy.rollout(self._jobs[job_id].parameters)
+        return self.record_many([(job_id, outcome)])[0]
+
+    def record_many(self, pairs):
+        """Store ``(job_id, outcome)`` pairs of the current update, scoring the executed ones in one task call.
+
+        Returns one bool per pair: False for an id that is not a job of this update (ignored).
+        """
+        pairs = list(pairs)
+        known = [job_id in self._jobs for job_id, _ in pairs]
+        self._score([o for (_, o), k in zip(pairs, known) if k and o.status == "ok"])
+        for (job_id, outcome), k in zip(pairs, known):
+            if k:
+                self._outcomes[job_id] = outcome
+        return known
+
+    def _score(self, outcomes):
+        """Immediate costs of executed outcomes: tracking on ``q``, smoothness on the commanded ``qd/qdd_cmd``.
+
+        Outcomes that cannot be scored (no commanded trajectory, wrong sizes, NaN) become ``failed``.
+        """
+        ready = []
+        for o in outcomes:
+            missing = (["q"] if o.q is None else []) + [name for name in COMMANDED if getattr(o, name) is None]
+            if missing:
+                o.status, o.costs = "failed", None
+                o.detail = (f"cannot score: the result carries no {', '.join(missing)} (the executed q and the "
+                            f"commanded q_cmd, qd_cmd, qdd_cmd the generator sent are all needed)")
+            else:
+                ready.append(o)
+        if not ready:
+            return
+        shapes = {(np.shape(o.q), np.shape(o.qd_cmd), np.shape(o.qdd_cmd)) for o in ready}
+        if len(ready) > 1 and len(shapes) == 1:
+            try:                                  # one vectorised call for the whole update
+                costs = np.asarray(self.task.costs(np.stack([o.q for o in ready]),
+                                                   np.stack([o.qd_cmd for o in ready]),
+                                                   np.stack([o.qdd_cmd for o in ready])), dtype=float)
+            except ValueError:
+                costs = None                      # find out which one is wrong, one by one
+            if costs is not None and costs.shape[0] == len(ready) and costs.ndim == 2:
+                for o, c in zip(ready, costs):
+                    self._accept(o, c)
+                return
+        for o in ready:
             try:
-                outcome.costs = np.asarray(self.task.costs(outcome.q, qd_cmd, qdd_cmd), dtype=float)
-                if not np.all(np.isfinite(outcome.costs)):
-                    raise ValueError("the executed trajectory gives NaN or infinite costs")
-            except ValueError as exc:                    # wrong size, NaN from a diverged simulation, ...
-                outcome.status, outcome.detail, outcome.costs = "failed", f"cannot score: {exc}", None
-        self._outcomes[job_id] = outcome
-        return True
+                c = np.asarray(self.task.costs(o.q, o.qd_cmd, o.qdd_cmd), dtype=float)
+            except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
+                o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
+                continue
+            self._accept(o, c)
+
+    @staticmethod
+    def _accept(outcome, costs):
+        if costs.ndim != 1 or not np.all(np.isfinite(costs)):
+            outcome.status, outcome.costs = "failed", None
+            outcome.detail = ("cannot score: the executed trajectory gives NaN or infinite costs"
+                              if costs.ndim == 1 else f"cannot score: costs of shape {costs.shape}, expected (N,)")
+        else:
+            outcome.costs = costs
 
     def finish_update(self, before_tell=None):
         """PI2 (and CMU) from the current update's outcomes; returns an :class:`UpdateRecord`.
@@ -150,6 +224,8 @@ class LearningRun:
         explore = [(j, o) for j, o in zip(jobs, outcomes) if not j.noise_free]
         learner = self.learner
         updated = bool(explore) and any(o.status == "ok" for _, o in explore)
+        reasons = [f"k{j.index} {o.status}: {o.detail or 'no detail'}" for j, o in zip(jobs, outcomes)
+                   if o.status != "ok"]
         if updated:
             eps = np.stack([j.noise for j, _ in explore])
             learner.tell(eps, np.stack([o.costs for _, o in explore]))
@@ -159,12 +235,31 @@ class LearningRun:
                            dropped=bool(cmu.dropped) if cmu else False,
                            sigma=cmu.sigma.copy() if cmu else np.zeros(0),
                            covariance_diag=np.diagonal(learner.updater.covariance, axis1=1, axis2=2).copy(),
-                           mean=learner.mean.copy())
+                           mean=learner.mean.copy(), stalled=bool(explore) and not updated, reasons=reasons)
         self.noise_free_costs.append(nf_cost)
         self.dims.append(jobs[-1].parameters.shape[0])
         self.update += 1
         self._jobs, self._outcomes = {}, {}
         return rec
+
+    def drive(self, executor, callback=None):
+        """Run the remaining updates with ``executor`` (``execute(jobs) -> outcomes``); return ``self``.
+
+        ``callback(record)`` gets every :class:`UpdateRecord`.  Raises :class:`Stalled` (after the callback)
+        when no rollout of an update executed.
+        """
+        while not self.done:
+            jobs = self.start_update()
+            outcomes = list(executor.execute(jobs))
+            if len(outcomes) != len(jobs):
+                raise ValueError(f"executor returned {len(outcomes)} outcomes for {len(jobs)} jobs")
+            self.record_many(zip([j.id for j in jobs], outcomes))
+            rec = self.finish_update()
+            if callback is not None:
+                callback(rec)
+            if rec.stalled:
+                raise Stalled(rec)
+        return self
 
     # ------------------------------------------------------------------------------------------------ resume
     def state(self):
@@ -194,21 +289,72 @@ class LearningRun:
 
 
 def run_inprocess(run, generator, simulator, callback=None):
-    """Drive ``run`` to the end with a :class:`~dmp_learning.generator.ReferenceGenerator` and an in-process
-    :class:`~dmp_learning.robot.simulator.ComputedTorqueSim`; ``callback(record)`` after each update."""
-    from .safety import Refused
+    """Drive ``run`` to the end with a :class:`SimExecutor` of ``generator`` and ``simulator`` (see
+    :meth:`LearningRun.drive`); kept for callers of the former in-process loop."""
+    return run.drive(SimExecutor(generator, simulator), callback)
 
-    while not run.done:
-        for job in run.start_update():
-            try:
-                ref = generator.reference(job.theta, job.theta_e)
-            except Refused as exc:
-                run.record(job.id, Outcome("refused", str(exc)))
-                continue
-            res = simulator.run(ref.t, ref.q, ref.qd, ref.qdd)
-            run.record(job.id, Outcome("ok", worker="inprocess", t=res.t, q=res.q, qd=res.qd, qdd=res.qdd,
-                                       effort=res.effort))
-        rec = run.finish_update()
-        if callback is not None:
-            callback(rec)
-    return run
+
+class DmpExecutor:
+    """Executes jobs on the DMP itself, without a robot: executed = commanded (the via-point task, Sec. IV-A).
+
+    All jobs of an update are rolled out in one batched :meth:`Dmp.rollout` call.  ``from_rest`` starts the
+    rollouts at rest instead of the model's ``yd0``.
+    """
+
+    def __init__(self, dmp, from_rest=False, worker="dmp"):
+        self.dmp = dmp
+        self.from_rest = bool(from_rest)
+        self.worker = worker
+        self._layers = {}
+
+    def _model(self, n_exc):
+        if n_exc == self.dmp.n_exc:
+            return self.dmp
+        if n_exc not in self._layers:               # a model without the dual layer the jobs explore
+            from dataclasses import replace
+            self._layers[n_exc] = replace(self.dmp, theta_e=np.zeros((self.dmp.n_dof, n_exc)))
+        return self._layers[n_exc]
+
+    def execute(self, jobs):
+        if not jobs:
+            return []
+        theta = np.stack([j.theta for j in jobs])
+        theta_e = None if jobs[0].theta_e is None else np.stack([j.theta_e for j in jobs])
+        dmp = self._model(0 if theta_e is None else theta_e.shape[-1])
+        y, yd, ydd = dmp.rollout(theta, theta_e, from_rest=self.from_rest)
+        t = dmp.times()
+        return [Outcome("ok", worker=self.worker, t=t, q=y[k], qd=yd[k], qdd=ydd[k], q_cmd=y[k], qd_cmd=yd[k],
+                        qdd_cmd=ydd[k]) for k in range(len(jobs))]
+
+
+class SimExecutor:
+    """Executes jobs on an in-process robot: the generator's references (safety gate), then the simulator.
+
+    ``generator`` is a :class:`~dmp_learning.generator.ReferenceGenerator`, ``simulator`` a
+    :class:`~dmp_learning.robot.simulator.ComputedTorqueSim`.  An update's accepted references are simulated
+    as one batch of shape (K, N, nv); refused ones become ``refused`` outcomes with the gate's reason.
+    """
+
+    def __init__(self, generator, simulator, worker="inprocess"):
+        self.generator = generator
+        self.simulator = simulator
+        self.worker = worker
+
+    def execute(self, jobs):
+        from .safety import Refused
+
+        refs = self.generator.references([j.theta for j in jobs], [j.theta_e for j in jobs])
+        outcomes = [Outcome("refused", str(r)) if isinstance(r, Refused) else None for r in refs]
+        groups = {}
+        for i, r in enumerate(refs):
+            if not isinstance(r, Refused):
+                groups.setdefault((r.t.size, r.t[-1]), []).append(i)
+        for idx in groups.values():
+            ref = refs[idx[0]]
+            res = self.simulator.run(ref.t, np.stack([refs[i].q for i in idx]), np.stack([refs[i].qd for i in idx]),
+                                     np.stack([refs[i].qdd for i in idx]))
+            for k, i in enumerate(idx):
+                outcomes[i] = Outcome("ok", worker=self.worker, t=res.t, q=res.q[k], qd=res.qd[k], qdd=res.qdd[k],
+                                      effort=res.effort[k], q_cmd=refs[i].q, qd_cmd=refs[i].qd,
+                                      qdd_cmd=refs[i].qdd)
+        return outcomes

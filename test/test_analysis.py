@@ -62,7 +62,8 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
         for job in run.start_update():
             ref = gen.reference(job.theta, job.theta_e)
             res = sim.run(ref.t, ref.q, ref.qd, ref.qdd)
-            run.record(job.id, Outcome("ok", worker="/sim", t=res.t, q=res.q, qd=res.qd, qdd=res.qdd, effort=res.effort))
+            run.record(job.id, Outcome("ok", worker="/sim", t=res.t, q=res.q, qd=res.qd, qdd=res.qdd, effort=res.effort,
+                                       q_cmd=ref.q, qd_cmd=ref.qd, qdd_cmd=ref.qdd))
         stamp += 10
         rec = run.finish_update(before_tell=lambda j, o, s=stamp: records.write_rollouts(bag, j, o, cfg.strategy, s, 7))
         records.write_update(bag, rec, stamp)

@@ -101,7 +101,7 @@ def run_variant(args):
     from ..learning import CMU_ETA, LearnConfig, Learner
     from ..robot.model import load_robot
     from ..robot.simulator import ComputedTorqueSim
-    from ..run import LearningRun, run_inprocess
+    from ..run import LearningRun, SimExecutor
     from ..safety import Limits
 
     robot = load_robot("wam7")
@@ -112,7 +112,7 @@ def run_variant(args):
                       eta=CMU_ETA if s.eta is None else s.eta)
     run = LearningRun(Learner(dmp, cfg), circle_task(dmp, robot), run_id=f"{variant}-{rep}")
     sim = ComputedTorqueSim(robot, rate=s.sim_rate, seed=rep)
-    run_inprocess(run, ReferenceGenerator(dmp, Limits.from_robot(robot)), sim)
+    run.drive(SimExecutor(ReferenceGenerator(dmp, Limits.from_robot(robot)), sim))   # the node's loop, in-process
     return variant, rep, np.array(run.noise_free_costs), np.array(run.dims)
 
 

@@ -5,7 +5,8 @@ exploration parameters per DoF for ``relevant`` and ``dual``, 10 repetitions, an
 standard strategy on a PCA coordination matrix of r = 5.  The seed does not give the main DMP's number of
 kernels for this task; we use ``N_BASIS = 10`` per DoF (0.5 s at 50 Hz has 26 samples, so 10 kernels still
 leave the fit over-determined and follow the minimum-jerk start to about 3e-4 rad).  Covariance adaptation
-is off, as the seed uses it only for the circle task.
+is off, as the seed uses it only for the circle task; :func:`config_for` passes these settings explicitly (the
+:class:`LearnConfig` defaults are the learner node's, for the circle task).
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def config_for(strategy, variance, updates, rollouts, seed):
         raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}; got {strategy!r}")
     base = "standard" if strategy == "coordinated" else strategy
     return LearnConfig(strategy=base, n_explore=5, coordination=5 if strategy == "coordinated" else "none",
-                       variance=variance, n_updates=updates, n_rollouts=rollouts, seed=seed)
+                       variance=variance, cma=False, n_updates=updates, n_rollouts=rollouts, seed=seed)
 
 
 def run_seed(base_seed, strategy, rep, stream="compare"):

@@ -52,19 +52,22 @@ class LearnerNode(Node):
         self.robot_name = p("robot", "wam7", "robot the task's forward kinematics uses")
         p("task", "circle", "task: circle (Sec. IV-B)", one_of("circle"))
         raw = dict(
-            strategy=p("strategy", "standard", "standard | relevant | dual", one_of("standard", "relevant", "dual")),
-            n_explore=p("n_explore", 5, "M directions or second-layer kernels", lambda v: int(positive(v))),
-            variance=p("variance", 1.0, "initial exploration variance", positive),
-            eliteness=p("eliteness", 10.0, "PI2 eliteness h", positive),
-            cma=p("cma", True, "covariance adaptation (PI2-CMA)"),
-            decay=p("decay", 0.995, "exploration decay gamma_e", positive),
-            floor=p("floor", -1.0, "minimum exploration variance; < 0: 1 % of variance") ,
-            eta=p("eta", 20.0, "CMU threshold on sigma_1 / sigma_r", positive),
-            alpha=p("alpha", 0.5, "CMU filter weight", positive),
-            r_min=p("r_min", 1, "CMU never goes below this r", lambda v: int(positive(v))),
-            n_updates=p("n_updates", 200, "PI2 updates", lambda v: int(non_negative(v))),
-            n_rollouts=p("n_rollouts", 10, "rollouts per update", lambda v: int(positive(v))),
-            seed=p("seed", 0, "seed of the exploration noise"))
+            strategy=p("strategy", LearnConfig.strategy, "standard | relevant | dual",
+                       one_of("standard", "relevant", "dual")),
+            n_explore=p("n_explore", LearnConfig.n_explore, "M directions or second-layer kernels",
+                        lambda v: int(positive(v))),
+            variance=p("variance", LearnConfig.variance, "initial exploration variance", positive),
+            eliteness=p("eliteness", LearnConfig.eliteness, "PI2 eliteness h", positive),
+            cma=p("cma", LearnConfig.cma, "covariance adaptation (PI2-CMA)"),
+            decay=p("decay", LearnConfig.decay, "exploration decay gamma_e", positive),
+            floor=p("floor", -1.0 if LearnConfig.floor is None else LearnConfig.floor,
+                    "minimum exploration variance; < 0: 1 % of variance"),
+            eta=p("eta", LearnConfig.eta, "CMU threshold on sigma_1 / sigma_r", positive),
+            alpha=p("alpha", LearnConfig.alpha, "CMU filter weight", positive),
+            r_min=p("r_min", LearnConfig.r_min, "CMU never goes below this r", lambda v: int(positive(v))),
+            n_updates=p("n_updates", LearnConfig.n_updates, "PI2 updates", lambda v: int(non_negative(v))),
+            n_rollouts=p("n_rollouts", LearnConfig.n_rollouts, "rollouts per update", lambda v: int(positive(v))),
+            seed=p("seed", LearnConfig.seed, "seed of the exploration noise"))
         coordination = p("coordination", "cmu", "none | cmu | model (K_co stored in the model) | r",
                          _coordination)
         raw["floor"] = None if raw["floor"] < 0 else raw["floor"]

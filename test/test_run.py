@@ -1,0 +1,231 @@
+"""The one learning loop (LearningRun), its in-process executors and the reference generator (ROS-free)."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from dmp_learning.dmp import Dmp, minimum_jerk
+from dmp_learning.generator import ReferenceGenerator
+from dmp_learning.learning import LearnConfig, Learner, learn
+from dmp_learning.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled
+from dmp_learning.safety import Limits, Refused
+
+D = 3
+
+
+def demo_dmp(cut=0):
+    t = np.linspace(0, 1.0, 101)
+    y, yd, ydd = minimum_jerk(np.zeros(D), np.array([0.6, -0.4, 0.2]), t)
+    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
+    return Dmp.fit(t[cut:] - t[cut], y[cut:], n_basis=8, joint_names=["a", "b", "c"])
+
+
+class ReachTask:
+    """Acceleration penalty plus a target at the last step; remembers what it was asked to score."""
+
+    def __init__(self):
+        self.calls = []
+
+    def costs(self, y, yd, ydd):
+        self.calls.append((np.array(y), np.array(yd), np.array(ydd)))
+        c = 1e-4 * np.sum(ydd**2, axis=-1)
+        c[..., -1] += 10 * np.sum((y[..., -1, :] - [0.7, -0.3, 0.2]) ** 2, axis=-1)
+        return c
+
+
+def config(**kw):
+    base = dict(coordination="none", variance=20.0, cma=False, n_updates=4, n_rollouts=5, seed=1)
+    base.update(kw)
+    return LearnConfig(**base)
+
+
+def wide_limits():
+    big = np.full(D, 1e3)
+    return Limits(("a", "b", "c"), -big, big, big, big)
+
+
+def test_callback_gets_each_update_number_with_its_cost():
+    dmp, task = demo_dmp(), ReachTask()
+    seen = []
+    learner = Learner(dmp, config())
+    hist = learn(learner, task, callback=lambda u, c: seen.append((u, c)))
+    assert [u for u, _ in seen] == list(range(5))
+    assert np.array_equal([c for _, c in seen], hist.cost)
+    # cost 0 is the demonstration's, the last one the learned mean's: scored here independently of the loop
+    assert seen[0][1] == pytest.approx(ReachTask().costs(*dmp.rollout()).sum(), rel=1e-12)
+    assert seen[-1][1] == pytest.approx(ReachTask().costs(*learner.policy.rollout(learner.mean)).sum(), rel=1e-12)
+    assert seen[0][1] != seen[1][1]
+
+
+def test_record_scores_the_commanded_trajectory_without_rolling_out_again(monkeypatch):
+    dmp, task = demo_dmp(), ReachTask()
+    run = LearningRun(Learner(dmp, config(n_updates=1, n_rollouts=2)), task)
+    jobs = run.start_update()
+
+    def no_rollout(*a, **k):
+        raise AssertionError("the learner rolled a DMP out again to score a result")
+
+    monkeypatch.setattr(run.learner.policy, "rollout", no_rollout)
+    monkeypatch.setattr(Dmp, "rollout", no_rollout)
+    rng = np.random.default_rng(0)
+    n = dmp.n_steps
+    q, qd_cmd, qdd_cmd, q_cmd = (rng.normal(size=(n, D)) for _ in range(4))
+    out = Outcome("ok", t=dmp.times(), q=q, qd=np.zeros((n, D)), qdd=np.zeros((n, D)), q_cmd=q_cmd, qd_cmd=qd_cmd,
+                  qdd_cmd=qdd_cmd)
+    assert run.record(jobs[0].id, out)
+    assert out.status == "ok"
+    assert np.array_equal(out.costs, ReachTask().costs(q, qd_cmd, qdd_cmd))
+    y, yd, ydd = task.calls[-1]
+    assert np.array_equal(y, q) and np.array_equal(yd, qd_cmd) and np.array_equal(ydd, qdd_cmd)
+
+
+def test_an_ok_result_without_the_commanded_trajectory_fails_with_a_reason():
+    dmp = demo_dmp()
+    run = LearningRun(Learner(dmp, config(n_updates=1, n_rollouts=2)), ReachTask())
+    jobs = run.start_update()
+    y, yd, ydd = dmp.rollout()
+    bare = Outcome("ok", t=dmp.times(), q=y, qd=yd, qdd=ydd)
+    assert run.record(jobs[0].id, bare)
+    assert bare.status == "failed" and bare.costs is None
+    assert "q_cmd" in bare.detail and "qdd_cmd" in bare.detail
+
+
+def test_an_update_in_which_nothing_executed_is_stalled_and_says_why():
+    dmp = demo_dmp()
+    learner = Learner(dmp, config(n_updates=3, n_rollouts=3))
+    run = LearningRun(learner, ReachTask())
+    mean = learner.mean.copy()
+    jobs = run.start_update()
+    for j in jobs:
+        run.record(j.id, Outcome("refused", f"velocity too high in rollout {j.index}"))
+    rec = run.finish_update()
+    assert rec.stalled and not rec.updated
+    assert np.array_equal(learner.mean, mean)
+    assert rec.reasons == [f"k{i} refused: velocity too high in rollout {i}" for i in range(4)]
+
+    class Refuser:
+        def execute(self, jobs):
+            return [Outcome("failed", "simulation diverged") for _ in jobs]
+
+    with pytest.raises(Stalled, match="update 1: no rollout executed.*k0 failed: simulation diverged") as err:
+        run.drive(Refuser())
+    assert err.value.record.stalled and run.update == 2
+
+
+def test_a_partly_executed_update_still_learns_and_lists_what_failed():
+    dmp = demo_dmp()
+    learner = Learner(dmp, config(n_updates=1, n_rollouts=4))
+    run = LearningRun(learner, ReachTask())
+    jobs = run.start_update()
+    outs = DmpExecutor(dmp).execute(jobs)
+    outs[1] = Outcome("refused", "position limit")
+    run.record_many(zip([j.id for j in jobs], outs))
+    rec = run.finish_update()
+    assert rec.updated and not rec.stalled and rec.reasons == ["k1 refused: position limit"]
+
+
+class CountingSim:
+    """Stands in for ComputedTorqueSim.run: tracks perfectly, remembers the shape of every call."""
+
+    def __init__(self):
+        self.shapes = []
+
+    def run(self, t, q, qd, qdd):
+        self.shapes.append(np.shape(q))
+        return SimpleNamespace(t=np.array(t), q=np.array(q) + 1e-3, qd=np.array(qd), qdd=np.array(qdd),
+                               effort=np.zeros_like(q))
+
+
+def count_rollouts(monkeypatch):
+    calls = []
+    original = Dmp.rollout
+
+    def counted(self, theta=None, *a, **k):
+        calls.append(np.shape(theta))
+        return original(self, theta, *a, **k)
+
+    monkeypatch.setattr(Dmp, "rollout", counted)
+    return calls
+
+
+@pytest.mark.parametrize("strategy", ["standard", "dual"])
+def test_sim_executor_runs_an_update_as_one_batch(monkeypatch, strategy):
+    dmp = demo_dmp()
+    gen = ReferenceGenerator(dmp, wide_limits())
+    sim = CountingSim()
+    learner = Learner(dmp, config(strategy=strategy, n_updates=2, n_rollouts=4))
+    run = LearningRun(learner, ReachTask())
+    calls = count_rollouts(monkeypatch)
+    records = []
+    run.drive(SimExecutor(gen, sim), records.append)
+    # 3 steps (2 updates and the final noise-free one): one batched DMP rollout and one simulator call each
+    assert calls == [(5, D, dmp.n_basis), (5, D, dmp.n_basis), (1, D, dmp.n_basis)]
+    assert sim.shapes == [(5, dmp.n_steps, D), (5, dmp.n_steps, D), (1, dmp.n_steps, D)]
+    out = records[0].outcomes[2]
+    assert out.status == "ok" and np.array_equal(out.q, out.q_cmd + 1e-3)
+    ref = gen.reference(records[0].jobs[2].theta, records[0].jobs[2].theta_e)
+    assert np.array_equal(out.q_cmd, ref.q) and np.array_equal(out.qdd_cmd, ref.qdd)
+
+
+def test_sim_executor_turns_refusals_into_outcomes():
+    dmp = demo_dmp()
+    limits = wide_limits()
+    gen = ReferenceGenerator(dmp, Limits(limits.joint_names, limits.q_lower, limits.q_upper, limits.v_max,
+                                         np.full(D, 6.0)))
+    jobs = LearningRun(Learner(dmp, config(variance=1e6, n_rollouts=6)), ReachTask()).start_update()
+    outs = SimExecutor(gen, CountingSim()).execute(jobs)
+    refused = [o for o in outs if o.status == "refused"]
+    assert refused and all("acceleration" in o.detail for o in refused) and gen.refused == len(refused)
+    assert outs[-1].status == "ok"                       # the noise-free demonstration stays below 4.6 rad/s^2
+
+
+def test_dmp_executor_rolls_an_update_out_in_one_call(monkeypatch):
+    dmp = demo_dmp()
+    jobs = LearningRun(Learner(dmp, config(n_rollouts=6)), ReachTask()).start_update()
+    calls = count_rollouts(monkeypatch)
+    outs = DmpExecutor(dmp).execute(jobs)
+    assert calls == [(7, D, dmp.n_basis)]
+    assert all(np.array_equal(o.q, o.q_cmd) for o in outs)
+
+
+def test_generator_starts_from_rest_and_says_so():
+    moving = demo_dmp(cut=30)
+    assert np.max(np.abs(moving.yd0)) > 0.1
+    gen = ReferenceGenerator(moving, wide_limits())
+    ref = gen.reference(moving.theta)
+    assert np.array_equal(ref.qd[0], np.zeros(D))
+    assert np.allclose(ref.q, moving.rollout(from_rest=True)[0])
+    j = int(np.argmax(np.abs(moving.yd0)))
+    assert gen.start_note and "from rest" in gen.start_note and moving.joint_names[j] in gen.start_note
+    assert "\n" not in gen.start_note
+    assert ReferenceGenerator(demo_dmp(), wide_limits()).start_note is None
+
+
+def test_references_refuse_malformed_weight_sets_one_by_one():
+    dmp = demo_dmp()
+    gen = ReferenceGenerator(dmp, wide_limits())
+    bad = dmp.theta.copy()
+    bad[0, 0] = np.nan
+    out = gen.references([dmp.theta, np.zeros(5), bad, dmp.theta + 1.0])
+    assert [type(r).__name__ for r in out] == ["Reference", "Refused", "Refused", "Reference"]
+    assert "theta has 5 values" in str(out[1]) and "NaN" in str(out[2]) and gen.refused == 2
+    with pytest.raises(Refused, match="theta has 5 values"):
+        gen.reference(np.zeros(5))
+
+
+def test_learn_config_defaults_are_the_learner_nodes():
+    """The node declares its defaults from LearnConfig; the shipped params file must not contradict them."""
+    from pathlib import Path
+    params = yaml.safe_load((Path(__file__).parents[1] / "config" / "learner.yaml").read_text())
+    params = params["/**"]["ros__parameters"]
+    defaults = LearnConfig()
+    compared = 0
+    for key, value in params.items():
+        if hasattr(defaults, key):
+            expected = getattr(defaults, key)
+            if key == "floor" and expected is None:
+                expected = -1.0
+            assert value == expected, f"{key}: learner.yaml says {value!r}, LearnConfig {expected!r}"
+            compared += 1
+    assert compared == 14
