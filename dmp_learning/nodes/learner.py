@@ -66,7 +66,7 @@ class LearnerNode(Node):
         Param("eliteness", float(_D.eliteness), "PI2 eliteness h", check=positive),
         Param("cma", bool(_D.cma), "covariance adaptation (PI2-CMA)"),
         Param("decay", float(_D.decay), "exploration decay gamma_e, in (0, 1]", check=positive),
-        Param("floor", -1.0, "minimum exploration variance; < 0: 1 % of variance"),
+        Param("floor", -1.0 if _D.floor is None else float(_D.floor), "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
               "model) | r (PCA, Eqs. 8-9)", check=_coordination),
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
