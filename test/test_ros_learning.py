@@ -71,40 +71,64 @@ def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     assert topics.count("/rollouts") == 34 and topics.count("/updates") == 4
 
 
+def announced_worker(node, spin, timeout=20):
+    """The id a generator announces on /rollout/workers (waits for it)."""
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+    from dmp_learning.nodes.generator import ANNOUNCE_QOS
+
+    heard = []
+    node.create_subscription(Float64MultiArray, "/rollout/workers", lambda m: heard.append(wire.from_msg(m)),
+                             ANNOUNCE_QOS)
+    assert wait_for(lambda: heard, timeout, spin), "no generator announced itself"
+    return heard[-1]
+
+
 def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, short_model):
     from std_msgs.msg import Float64MultiArray
 
     from dmp_learning import wire
     from dmp_learning.dmp import Dmp
-    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
+    from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
 
     dmp = Dmp.load(short_model)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w"],
+               env, tmp_path)
     executed, replies = [], []
     try:
-        with client_node(env, "fake_worker") as (node, spin):
+        with client_node(env, "fake_learner") as (node, spin):
             node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m)),
-                                     bulk_qos())
+                                     RESULT_QOS)
             node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
-                                     bulk_qos(REQUEST_DEPTH))
-            pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+                                     RESULT_QOS)
+            pub = node.create_publisher(Float64MultiArray, "/rollout/request", REQUEST_QOS)
+            worker = announced_worker(node, spin)
+            assert worker.meta["name"] == "/generator" and worker.joints == list(dmp.joint_names)
             assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
             cases = {"safe": dmp.theta, "huge": dmp.theta * 1e6, "nan": np.where(dmp.theta > 0, np.nan, dmp.theta),
                      "short": dmp.theta[:, :5]}
+            send = lambda name, theta, to: pub.publish(wire.to_msg(wire.pack(
+                "rollout_request", name, {"theta": np.reshape(theta, (1, -1))}, list(dmp.joint_names), worker=to)))
+            send("elsewhere", dmp.theta, "another-worker")          # addressed to someone else: ignored
             for name, theta in cases.items():
-                pub.publish(wire.to_msg(wire.pack("rollout_request", name, {"theta": np.reshape(theta, (1, -1))},
-                                                  list(dmp.joint_names), worker="/w")))
-            assert wait_for(lambda: len(executed) + len(replies) == 4, 20, spin)
+                send(name, theta, worker.id)
+            send("safe", dmp.theta, worker.id)                        # a resend of an id it took: not run again
+            final = lambda: [p for p in replies if p.meta["status"] != "accepted"]
+            assert wait_for(lambda: len(final()) == 3 and len(executed) == 1, 20, spin)
             spin(0.5)
     finally:
         code = gen.stop()
     assert code == 0
-    assert [p.id for p in executed] == ["safe"]
+    assert [p.id for p in executed] == ["safe"]                       # once, although it was sent twice
     q = executed[0].group("q")
-    assert np.allclose(q, dmp.rollout()[0])
-    refused = {p.id: p.meta["detail"] for p in replies}
-    assert set(refused) == {"huge", "nan", "short"} and all(p.meta["status"] == "refused" for p in replies)
+    assert np.allclose(q, dmp.rollout(from_rest=True)[0])               # a robot starts from rest
+    refused = {p.id: p.meta["detail"] for p in final()}
+    assert set(refused) == {"huge", "nan", "short"} and all(p.meta["status"] == "refused" for p in final())
     assert "beyond the limit" in refused["huge"] and "NaN" in refused["nan"] and "expected" in refused["short"]
+    accepted = [p.id for p in replies if p.meta["status"] == "accepted"]
+    assert sorted(accepted) == sorted(list(cases) + ["safe"]) and "elsewhere" not in accepted
+    assert all(p.meta["worker"] == worker.id for p in replies)
 
 
 def test_learner_without_workers_stops_cleanly(tmp_path, env, short_model):
@@ -114,7 +138,7 @@ def test_learner_without_workers_stops_cleanly(tmp_path, env, short_model):
     code = learner.wait(timeout=30)
     learner.stop()
     assert code == 1
-    assert "the generator is not up" in learner.log() and "stopping with everything done so far saved" in learner.log()
+    assert "no generator has announced itself" in learner.log() and "stopping with everything done so far saved" in learner.log()
     assert (out / "rollouts" / "metadata.yaml").is_file()          # the bag was closed cleanly
 
 
@@ -126,48 +150,126 @@ def test_learner_rejects_model_of_another_robot(tmp_path, env, short_model):
     assert "not panda's" in learner.log()
 
 
-def test_realtime_mode_streams_to_a_robot_driver(tmp_path, env, short_model):
-    """A robot driven in real time: the generator streams points and records its joint states."""
-    out = tmp_path / "rt"
-    sim = Proc("robot", ["sim", "--ros-args", "-r", "__ns:=/wam", "-p", "mode:=realtime", "-p", "publish_rate:=250.0"],
-               env, tmp_path)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "mode:=realtime",
-                             "-p", "workers:=[/wam]"], env, tmp_path)
-    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
-                               "-p", "n_updates:=1", "-p", "n_rollouts:=2", "-p", "workers:=[/wam]",
-                               "-p", "max_in_flight:=1",
+@pytest.fixture(scope="module")
+def quick_model(tmp_path_factory):
+    """A 2 s taught loop at 50 Hz: rollouts on a (simulated) arm take their real duration."""
+    from dmp_learning.demonstration import fit_recording
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.robot.teach import circle_demonstration
+
+    robot = load_robot("wam7")
+    t, q = circle_demonstration(robot, duration=2.5, hold=0.3, seed=4, ramp=0.8)
+    path = tmp_path_factory.mktemp("model") / "quick.yaml"
+    fit_recording(t, q, n_basis=10, rate=50.0, joint_names=list(robot.joint_names),
+                  metadata={"robot": "wam7"}).dmp.save(path)
+    return path
+
+
+def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):
+    """Learn on ``sim`` in realtime mode (a joint_trajectory_controller) through ``interface``; ``faults(node,
+    spin, results)`` may change the arm's parameters while it runs.  Returns the rollouts logged."""
+    out = tmp_path / interface
+    arm = Proc("arm", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=250.0"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={model}", "-p", f"interface:={interface}",
+                             "-p", "approach_time:=0.5"], env, tmp_path)
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={model}", "-p", f"output:={out}",
+                               "-p", f"n_updates:={n_updates}", "-p", "n_rollouts:=2", "-p", "max_in_flight:=1",
                                "-p", "variance:=4.0", "-p", "coordination:=none"], env, tmp_path)
     try:
-        assert learner.wait(timeout=90) == 0, learner.log() + gen.log()
+        if faults is not None:
+            faults(env)
+        assert learner.wait(timeout=150) == 0, learner.log() + gen.log()
     finally:
-        codes = [learner.stop(), gen.stop(), sim.stop()]
-    assert codes == [0, 0, 0]
+        codes = [learner.stop(), gen.stop(), arm.stop()]
+    assert codes == [0, 0, 0], learner.log() + gen.log() + arm.log()
     from dmp_learning.bags.reader import Bag
+    return out, [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])], gen.log()
+
+
+@pytest.mark.parametrize("interface", ["action", "topic"])
+def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface):
+    """The generator drives the arm as ros2_control's controller is driven, and rebuilds what it executed
+    from the joint states."""
     from dmp_learning.dmp import Dmp
-    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
-    assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/wam" for r in rolls)
-    dmp = Dmp.load(short_model)
+
+    out, rolls, _ = arm_run(tmp_path, env, quick_model, interface)
+    assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/generator" for r in rolls), \
+        [(r.status, r.detail) for r in rolls]
+    dmp = Dmp.load(quick_model)
     noise_free = next(r for r in rolls if r.update == 1)
     q = np.asarray(noise_free.q).reshape(-1, 7)
-    # The robot followed the streamed reference.  Bound: the realtime sim advances in clock ticks and the
-    # states are resampled from their arrival times, so scheduling jitter of up to ~50 ms on a loaded 2-core
-    # machine, at this 4 s loop's joint speeds (<= 0.3 rad/s), allows 0.015 rad; 0.03 rad leaves a margin.
+    # The arm followed the reference: the sim's computed-torque tracking error on this 2 s loop is ~1e-4 rad;
+    # the executed trajectory is rebuilt from 250 Hz states by their stamps, which adds at most one state
+    # period of interpolation at <= 0.5 rad/s.  0.01 rad leaves a margin, and a reference played late, early
+    # or not at all (the arm stays at the start) is off by more than 0.05 rad.
     assert q.shape == (dmp.n_steps, 7)
-    assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout()[0])) < 0.03
+    assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout(from_rest=True)[0])) < 0.01
+
+
+def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_path, env, quick_model):
+    """The arm rejects goals (a start tolerance no goal can meet), then aborts them (a path tolerance no
+    tracking can meet), each for a while; those rollouts fail with the controller's reason, the rest run."""
+    import threading
+
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+    from dmp_learning.nodes.generator import RESULT_QOS
+
+    log = []
+
+    def faults(env):
+        def inject():
+            with client_node(env, "fault_injector") as (node, spin):
+                results = []
+                node.create_subscription(Float64MultiArray, "/rollout/result",
+                                         lambda m: results.append(wire.from_msg(m).meta), RESULT_QOS)
+                client = node.create_client(SetParameters, "/sim/set_parameters")
+                assert wait_for(lambda: client.service_is_ready(), 30, spin)
+
+                def set_(name, value):
+                    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+                        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+                    fut = client.call_async(req)
+                    assert wait_for(fut.done, 10, spin) and fut.result().results[0].successful
+                    log.append((name, value))
+
+                done = lambda status, words: any(r.get("status") == status and words in r.get("detail", "")
+                                                 for r in results)
+                assert wait_for(lambda: done("ok", ""), 60, spin)
+                set_("start_tolerance", 1e-9)
+                assert wait_for(lambda: done("failed", "rejected"), 30, spin)
+                set_("start_tolerance", 0.05)
+                set_("path_tolerance", 1e-7)
+                assert wait_for(lambda: done("failed", "PATH_TOLERANCE_VIOLATED"), 30, spin)
+                set_("path_tolerance", 0.0)
+        thread = threading.Thread(target=inject, daemon=True)
+        thread.start()
+        faults.thread = thread
+
+    out, rolls, gen_log = arm_run(tmp_path, env, quick_model, "action", n_updates=3, faults=faults)
+    faults.thread.join(timeout=30)
+    assert [n for n, _ in log] == ["start_tolerance", "start_tolerance", "path_tolerance", "path_tolerance"], log
+    assert len(rolls) == 3 * 3 + 1
+    failed = [r for r in rolls if r.status == "failed"]
+    assert any("rejected by joint_trajectory_controller/follow_joint_trajectory" in r.detail for r in failed)
+    assert any("PATH_TOLERANCE_VIOLATED" in r.detail and "off the path" in r.detail for r in failed)
+    assert sum(r.status == "ok" for r in rolls) >= 4                  # the run went on between and after them
 
 
 def test_dual_strategy_executes_through_the_generator(tmp_path, env, short_model):
     """Model files have no second kernel layer; the generator adds the one the dual strategy explores."""
     out = tmp_path / "dual"
-    sim = Proc("sim", ["sim", "--ros-args", "-r", "__ns:=/sim1"], env, tmp_path)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    worker = batch_worker(1, short_model, env, tmp_path)
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
                                "-p", "n_updates:=2", "-p", "strategy:=dual", "-p", "variance:=100.0",
                                "-p", "coordination:=none"], env, tmp_path)
     try:
         assert learner.wait(timeout=90) == 0, learner.log()
     finally:
-        codes = [learner.stop(), gen.stop(), sim.stop()]
+        codes = [learner.stop()] + [p.stop() for p in worker]
     assert codes == [0, 0, 0]
     from dmp_learning.bags.reader import Bag
     rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
