@@ -77,3 +77,16 @@ def batch_worker(i, model, env, cwd, sim_args=(), generator_args=()):
     gen = Proc(f"generator{i}", ["generator", "--ros-args", "-r", f"__node:=generator_{i}", "-p", f"model:={model}",
                                  "-p", f"controller:=/sim{i}", *generator_args], env, cwd)
     return [sim, gen]
+
+
+def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, **teach):
+    """A DMP fitted to the built-in taught circle of ``duration`` s (the demo's pipeline, but quick)."""
+    from dmp_learning.demonstration import fit_recording
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.robot.teach import circle_demonstration
+
+    robot = load_robot("wam7")
+    t, q = circle_demonstration(robot, duration=duration, hold=teach.pop("hold", 0.5), seed=seed, **teach)
+    fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
+                  metadata={"robot": "wam7"}).dmp.save(path)
+    return path

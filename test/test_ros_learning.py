@@ -3,22 +3,13 @@ over real DDS."""
 import numpy as np
 import pytest
 
-from rosproc import Proc, batch_worker, client_node, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, batch_worker, client_node, pick_domain_id, ros_env, taught_model, wait_for
 
 
 @pytest.fixture(scope="module")
 def short_model(tmp_path_factory):
     """A 4 s taught circle fitted at 50 Hz with 15 kernels: the pipeline of the demo, but quick."""
-    from dmp_learning.demonstration import fit_recording
-    from dmp_learning.robot.model import load_robot
-    from dmp_learning.robot.teach import circle_demonstration
-
-    robot = load_robot("wam7")
-    t, q = circle_demonstration(robot, duration=4.0, hold=0.5, seed=3)
-    path = tmp_path_factory.mktemp("model") / "short.yaml"
-    fit_recording(t, q, n_basis=15, rate=50.0, joint_names=list(robot.joint_names),
-                  metadata={"robot": "wam7"}).dmp.save(path)
-    return path
+    return taught_model(tmp_path_factory.mktemp("model") / "short.yaml")
 
 
 @pytest.fixture
@@ -152,17 +143,9 @@ def test_learner_rejects_model_of_another_robot(tmp_path, env, short_model):
 
 @pytest.fixture(scope="module")
 def quick_model(tmp_path_factory):
-    """A 2 s taught loop at 50 Hz: rollouts on a (simulated) arm take their real duration."""
-    from dmp_learning.demonstration import fit_recording
-    from dmp_learning.robot.model import load_robot
-    from dmp_learning.robot.teach import circle_demonstration
-
-    robot = load_robot("wam7")
-    t, q = circle_demonstration(robot, duration=2.5, hold=0.3, seed=4, ramp=0.8)
-    path = tmp_path_factory.mktemp("model") / "quick.yaml"
-    fit_recording(t, q, n_basis=10, rate=50.0, joint_names=list(robot.joint_names),
-                  metadata={"robot": "wam7"}).dmp.save(path)
-    return path
+    """A 2.5 s taught loop at 50 Hz: rollouts on a (simulated) arm take their real duration."""
+    return taught_model(tmp_path_factory.mktemp("model") / "quick.yaml", duration=2.5, n_basis=10, seed=4,
+                        hold=0.3, ramp=0.8)
 
 
 def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):

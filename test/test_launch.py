@@ -1,0 +1,69 @@
+"""The launch files, run with the real ``ros2 launch`` on the package built by colcon (as a Jazzy user runs
+them).  Where the ros2 CLI is not installed (a clone without ../shared/ros2-tools) the ``ros2_workspace``
+fixture skips these tests with the reason."""
+import pytest
+
+from rosproc import taught_model
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("models")
+    return {"short": taught_model(root / "short.yaml"),
+            "quick": taught_model(root / "quick.yaml", duration=2.5, n_basis=10, seed=4, hold=0.3, ramp=0.8)}
+
+
+def launch(ws, tmp_path, *args, timeout=240):
+    env = ws.ros_env(tmp_path)
+    proc = ws.run(["ros2", "launch", "dmp_learning", *args], env, timeout=timeout, cwd=tmp_path)
+    return proc.returncode, proc.stdout
+
+
+def logged_rollouts(out):
+    from dmp_learning.bags.reader import Bag
+    return [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+
+
+def test_sim_learning_launch_runs_a_short_job_and_leaves_its_bag(ros2_workspace, tmp_path, models):
+    out = tmp_path / "run"
+    code, log = launch(ros2_workspace, tmp_path, "sim_learning.launch.py", f"model:={models['short']}",
+                       "workers:=2", "n_updates:=2", f"output:={out}")
+    assert code == 0, log
+    rolls = logged_rollouts(out)
+    assert len(rolls) == 2 * 11 + 1 and all(r.status == "ok" for r in rolls)
+    assert {r.worker for r in rolls} == {"/generator_1", "/generator_2"}
+    assert (out / "learned.yaml").is_file() and (out / "summary.md").is_file()
+    assert "process has died" not in log                              # every process ended cleanly
+
+
+def test_robot_learning_launch_drives_the_simulated_controller(ros2_workspace, tmp_path, models):
+    """The file for a real arm, with ``simulate:=true`` standing in for the arm's controller."""
+    out = tmp_path / "arm"
+    code, log = launch(ros2_workspace, tmp_path, "robot_learning.launch.py", f"model:={models['quick']}",
+                       "simulate:=true", "n_updates:=1", "n_rollouts:=2", "approach_time:=0.5", f"output:={out}")
+    assert code == 0, log
+    rolls = logged_rollouts(out)
+    assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/generator" for r in rolls)
+
+
+def test_a_failing_learner_makes_the_launch_fail(ros2_workspace, tmp_path):
+    code, log = launch(ros2_workspace, tmp_path, "sim_learning.launch.py", f"model:={tmp_path / 'missing.yaml'}",
+                       "workers:=1", f"output:={tmp_path / 'x'}", timeout=90)
+    assert code != 0 and "the learner exited with code 2" in log, log
+
+
+def test_record_launch_records_a_taught_demonstration(ros2_workspace, tmp_path):
+    env = ros2_workspace.ros_env(tmp_path)
+    teacher = ros2_workspace.start("teacher", ["ros2", "run", "dmp_learning", "sim", "--ros-args", "-p", "mode:=teach",
+                                               "-p", "teach_duration:=3.0", "-p", "publish_rate:=100.0"], env, tmp_path)
+    bag = tmp_path / "demo"
+    try:
+        proc = ros2_workspace.run(["ros2", "launch", "dmp_learning", "record.launch.py", f"output:={bag}",
+                                   "start_mode:=immediate", "duration:=2.0"], env, timeout=90, cwd=tmp_path)
+    finally:
+        teacher.stop()
+    assert proc.returncode == 0, proc.stdout
+    from dmp_learning.bags.reader import Bag
+    # 2 s at 100 Hz; the count depends on when the recorder matched, not on timing: some, and no more than 2 s
+    counts = Bag(bag).counts
+    assert 0 < counts["/joint_states"] <= 2.0 * 100 + 5, counts
