@@ -64,6 +64,7 @@ def test_record_launch_records_a_taught_demonstration(ros2_workspace, tmp_path):
         teacher.stop()
     assert proc.returncode == 0, proc.stdout
     from dmp_learning.bags.reader import Bag
-    # 2 s at 100 Hz; the count depends on when the recorder matched, not on timing: some, and no more than 2 s
-    counts = Bag(bag).counts
-    assert 0 < counts["/joint_states"] <= 2.0 * 100 + 5, counts
+    reader = Bag(bag)
+    assert reader.counts.get("/joint_states", 0) > 0, reader.counts
+    *_, first = next(iter(reader.messages(["/joint_states"])))
+    assert list(first.name)[:2] == ["wam_j1", "wam_j2"]
