@@ -173,17 +173,21 @@ class LearningRun:
                 ready.append(o)
         if not ready:
             return
-        shapes = {(np.shape(o.q), np.shape(o.qd_cmd), np.shape(o.qdd_cmd)) for o in ready}
-        if len(ready) > 1 and len(shapes) == 1:
+        first = (np.shape(ready[0].q), np.shape(ready[0].qd_cmd), np.shape(ready[0].qdd_cmd))
+        if len(ready) > 1 and all((np.shape(o.q), np.shape(o.qd_cmd), np.shape(o.qdd_cmd)) == first for o in ready):
             try:                                  # one vectorised call for the whole update
                 costs = np.asarray(self.task.costs(np.stack([o.q for o in ready]),
                                                    np.stack([o.qd_cmd for o in ready]),
                                                    np.stack([o.qdd_cmd for o in ready])), dtype=float)
             except ValueError:
                 costs = None                      # find out which one is wrong, one by one
-            if costs is not None and costs.shape[0] == len(ready) and costs.ndim == 2:
-                for o, c in zip(ready, costs):
-                    self._accept(o, c)
+            if costs is not None and costs.ndim == 2 and costs.shape[0] == len(ready):
+                finite = np.isfinite(costs).all(axis=1)
+                for o, c, ok in zip(ready, costs, finite):
+                    if ok:
+                        o.costs = c
+                    else:
+                        self._accept(o, c)        # says why
                 return
         for o in ready:
             try:
@@ -212,10 +216,11 @@ class LearningRun:
             raise RuntimeError(f"{len(self.pending)} rollout(s) of update {self.update} are still pending")
         jobs = sorted(self._jobs.values(), key=lambda j: j.index)
         outcomes = [self._outcomes[j.id] for j in jobs]
+        unexecuted = [o for o in outcomes if o.status != "ok"]
         executed = [o.costs for o in outcomes if o.status == "ok"]
-        worst = np.max(executed, axis=0) if executed else None
-        for o in outcomes:
-            if o.status != "ok" and worst is not None:
+        if unexecuted and executed:
+            worst = np.max(executed, axis=0)
+            for o in unexecuted:
                 o.costs = self.penalty * np.maximum(worst, 0.0)
         if before_tell is not None:
             before_tell(jobs, outcomes)
