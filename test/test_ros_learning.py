@@ -102,7 +102,7 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
     assert code == 0
     assert [p.id for p in executed] == ["safe"]
     q = executed[0].group("q")
-    assert np.allclose(q, dmp.rollout()[0])
+    assert np.allclose(q, dmp.rollout(from_rest=True)[0])       # a robot is started from rest
     refused = {p.id: p.meta["detail"] for p in replies}
     assert set(refused) == {"huge", "nan", "short"} and all(p.meta["status"] == "refused" for p in replies)
     assert "beyond the limit" in refused["huge"] and "NaN" in refused["nan"] and "expected" in refused["short"]

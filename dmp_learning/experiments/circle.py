@@ -29,10 +29,11 @@ VARIANCE = 1.0             # initial exploration variance of the circle runs (th
 
 
 def circle_task(dmp, robot, **kw):
-    """The circle task of the DMP's initial motion (noise-free rollout), on the DMP's grid."""
+    """The circle task of the DMP's initial motion (noise-free rollout, from rest as the generator sends it to
+    the robot), on the DMP's grid."""
     from ..tasks.circle import CircleTask
 
-    y, _, _ = dmp.rollout()
+    y, _, _ = dmp.rollout(from_rest=True)
     return CircleTask.from_demonstration(robot, dmp.times(), y, trim=False, **kw)
 
 
