@@ -167,8 +167,8 @@ class LearningRun:
             missing = (["q"] if o.q is None else []) + [name for name in COMMANDED if getattr(o, name) is None]
             if missing:
                 o.status, o.costs = "failed", None
-                o.detail = (f"cannot score: the result carries no {', '.join(missing)} (the executed q and the "
-                            f"commanded q_cmd, qd_cmd, qdd_cmd the generator sent are all needed)")
+                o.detail = (f"cannot score: the result carries no {', '.join(missing)} (scoring needs the "
+                            f"executed q and the commanded reference the generator sent)")
             else:
                 ready.append(o)
         if not ready:
