@@ -243,8 +243,8 @@ def _flatten(msg, prefix=""):
 def logged_outcomes(folder, update, n_dof):
     """Executed rollouts of ``update`` already in the run folder's bags: {index: (noise, Outcome)}.
 
-    Used when a learner resumes after a crash: those rollouts are reused instead of being executed again.
-    Unclosed bags are read up to their last complete chunk.
+    Used when a learner resumes after a crash: those rollouts are reused, with the costs they were scored
+    with, instead of being executed again.  Unclosed bags are read up to their last complete chunk.
     """
     from .run import Outcome
 
@@ -264,5 +264,6 @@ def logged_outcomes(folder, update, n_dof):
             shape = lambda a: np.asarray(a, dtype=float).reshape(n, n_dof)
             found[int(m.index)] = (np.asarray(m.noise, dtype=float),
                                    Outcome("ok", m.detail, m.worker, t=np.asarray(m.t, dtype=float), q=shape(m.q),
-                                           qd=shape(m.qd), qdd=shape(m.qdd), effort=shape(m.effort)))
+                                           qd=shape(m.qd), qdd=shape(m.qdd), effort=shape(m.effort),
+                                           costs=np.asarray(m.cost, dtype=float)))
     return found

@@ -151,7 +151,8 @@ class LearningRun:
         """
         pairs = list(pairs)
         known = [job_id in self._jobs for job_id, _ in pairs]
-        self._score([o for (_, o), k in zip(pairs, known) if k and o.status == "ok"])
+        # an outcome that comes with its costs (a rollout logged before a crash, reused on resume) keeps them
+        self._score([o for (_, o), k in zip(pairs, known) if k and o.status == "ok" and o.costs is None])
         for (job_id, outcome), k in zip(pairs, known):
             if k:
                 self._outcomes[job_id] = outcome
