@@ -213,16 +213,34 @@ def test_from_demonstration(wam, demo):
     # the targets are smooth (sensor noise smoothed out) and go once around
     assert np.all(np.diff(task.target_angles) > -1e-4)
     assert abs(task.target_angles[-1] - task.target_angles[0]) == pytest.approx(2 * np.pi, abs=0.2)
-    # calibrated weight: the acceleration term is ACCEL_SHARE of the (smoothed) demonstration's cost
-    q_s = np.asarray(q[:task.n_steps])
-    _, qdd = differentiate(q_s, task.dt, window=251)
-    track, accel = task.cost_terms(smooth_joints(q_s, task.dt), None, qdd)
-    assert accel.sum() / (track.sum() + accel.sum()) == pytest.approx(ACCEL_SHARE, rel=1e-6)
     # a fixed weight and a different grid
     task2 = CircleTask.from_demonstration(wam, t, q, n_steps=1001, accel_weight=2.5, mode="nearest")
     assert task2.n_steps == 1001 and task2.accel_weight == 2.5 and task2.mode == "nearest"
     with pytest.raises(ValueError, match="N = 1001"):
         task2.costs(q, None, q)
+
+
+@pytest.mark.parametrize("share", [ACCEL_SHARE, 0.5])
+def test_calibrated_acceleration_weight_gives_the_share_on_a_cubic_demonstration(wam, share):
+    """The calibration against accelerations known in closed form, not through the task's own differentiator.
+
+    Every joint follows a cubic q = a + b t + c t^2 + d t^3, so q'' = 2 c + 6 d t exactly, and the cubic
+    Savitzky-Golay smoothing the task applies leaves the positions as they are.  J1 moves faster than the
+    still threshold throughout, so nothing is trimmed and the task's grid is the demonstration's.
+    """
+    assert ACCEL_SHARE == 0.2                                  # the documented default
+    t = np.arange(401) * 0.01                                  # 4 s at 100 Hz
+    b = np.array([0.15, 0.02, 0.0, -0.03, 0.0, 0.0, 0.0])
+    c = np.array([0.0, 0.01, 0.0, 0.02, 0.0, 0.0, 0.0])
+    d = np.array([0.004, -0.002, 0.0, 0.003, 0.0, 0.0, 0.0])
+    q = WAM7_Q_WORK + np.outer(t, b) + np.outer(t**2, c) + np.outer(t**3, d)
+    qdd = 2 * c + 6 * np.outer(t, d)
+    task = CircleTask.from_demonstration(wam, t, q, accel_share=share)
+    assert task.n_steps == t.size and task.dt == pytest.approx(0.01)
+    accel = task.accel_weight * np.sum(qdd**2)                 # accel_weight * sum_i sum_j q''_ij^2
+    track, _ = task.cost_terms(q, None, np.zeros_like(q))
+    assert track.sum() > 0                                     # the wrist path is not the fitted circle
+    assert accel / (track.sum() + accel) == pytest.approx(share, rel=1e-6)
 
 
 def test_from_demonstration_trims_still_ends(wam):

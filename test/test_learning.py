@@ -22,16 +22,50 @@ def test_via_point_geometry():
 
 
 def test_via_point_cost_terms():
+    """Eq. 12 on poses and accelerations worked out by hand (not with the task's own formula).
+
+    The grid is t_i = i / 50 s, so the via-point term (t = 0.3 s) falls on i = 15 and the goal term (t = 0.5 s)
+    on i = 25.  Links are 0.1 m; joint angles are relative to the previous link.
+    """
     task = ViaPointTask()
-    t, y, yd, ydd = task.demonstration()
-    c = task.costs(y, yd, ydd)
-    assert c.shape == (26,)
-    w = np.arange(10, 0, -1)
-    accel = 1e-6 * (ydd**2 @ w) / w.sum()
-    assert np.allclose(np.delete(c, [15, 25]), np.delete(accel, [15, 25]))
-    via = np.sum((task.end_effector(y[15]) - [0.5, 0.5]) ** 2)
-    assert c[15] == pytest.approx(accel[15] + via)
-    assert c[25] == pytest.approx(accel[25] + np.sum((task.end_effector(y[25]) - [0, 0.6955]) ** 2))
+    n, d = 26, 10
+    still = np.zeros((n, d))
+
+    def pose(**angles):                      # the same pose at every step, e.g. pose(q1=pi/2)
+        q = np.zeros(d)
+        for name, value in angles.items():
+            q[int(name[1:]) - 1] = value
+        return np.tile(q, (n, 1))
+
+    expected = {
+        # straight along x: tip at (1, 0); via 0.5^2 + 0.5^2, goal 1^2 + 0.6955^2
+        "straight": (pose(), 0.5, 1.0 + 0.48372025),
+        # straight up: tip at (0, 1); via 0.5^2 + 0.5^2, goal (1 - 0.6955)^2 = 0.3045^2
+        "up": (pose(q1=np.pi / 2), 0.5, 0.09272025),
+        # five links up, then five along x: tip at (0.5, 0.5), the via point itself; goal 0.5^2 + 0.1955^2
+        "elbow": (pose(q1=np.pi / 2, q6=-np.pi / 2), 0.0, 0.25 + 0.03822025),
+    }
+    for name, (y, via, goal) in expected.items():
+        c = task.costs(y, None, still)
+        assert c.shape == (n,)
+        assert c[15] == pytest.approx(via, abs=1e-12), name
+        assert c[25] == pytest.approx(goal, abs=1e-12), name
+        assert np.all(np.delete(c, [15, 25]) == 0.0), name          # no position cost at any other time
+
+    # acceleration term: 1e-6 * sum_s (11 - s) a_s^2 / 55, with 55 = 10 + 9 + ... + 1
+    ydd = np.zeros((n, d))
+    ydd[3, 0] = 1000.0                       # joint 1 alone: 1e-6 * 10 * 1e6 / 55
+    ydd[4, 9] = 1000.0                       # joint 10 alone: 1e-6 * 1 * 1e6 / 55
+    ydd[5, [0, 9]] = 1000.0                  # both: the sum, 11 / 55 = 0.2
+    ydd[15, 4] = -2000.0                     # joint 5 at the via time: 1e-6 * 6 * 4e6 / 55, added to the via term
+    c = task.costs(pose(), None, ydd)
+    assert c[3] == pytest.approx(10 / 55, rel=1e-12) and c[4] == pytest.approx(1 / 55, rel=1e-12)
+    assert c[5] == pytest.approx(0.2, rel=1e-12)
+    assert c[15] == pytest.approx(0.5 + 24 / 55, rel=1e-12)
+    assert c[25] == pytest.approx(1.48372025, rel=1e-12) and c[0] == 0.0
+    # a batch of rollouts is costed rollout by rollout
+    batch = task.costs(np.stack([pose(), pose(q1=np.pi / 2)]), None, np.stack([ydd, still]))
+    assert batch.shape == (2, n) and np.array_equal(batch[0], c) and batch[1, 25] == pytest.approx(0.09272025)
 
 
 @pytest.mark.parametrize("strategy, variance", [("standard", 10.0), ("relevant", 100.0), ("dual", 100.0),
