@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from dmp_learning import coordination as coord
 from dmp_learning.dmp import Dmp, minimum_jerk
 from dmp_learning.experiments.viapoint import config_for, demonstration_dmp
 from dmp_learning.learning import LearnConfig, Learner, learn
@@ -84,30 +85,52 @@ def test_identical_seeds_identical_results(task_and_dmp):
     assert not np.array_equal(runs[0], runs[2])
 
 
-def test_cmu_drops_irrelevant_dof():
-    """Two joints matter, two do not: CMU should leave the task-irrelevant directions."""
+def four_joint_demonstration():
+    """Four joints, each a small bump of its own shape (starting and ending at rest at 0), scaled so that every
+    joint's centred forcing term has the same RMS: the demonstration has full rank and favours no joint."""
     t = np.linspace(0, 1, 101)
-    y, yd, ydd = minimum_jerk(np.zeros(4), np.array([0.5, -0.3, 0.0, 0.0]), t)
-    dmp = Dmp.fit(t, y, n_basis=8, yd=yd, ydd=ydd)
+    y = np.stack([np.sin(np.pi * t) ** 2 * np.sin(k * np.pi * t + phase)
+                  for k, phase in ((1, 0.0), (2, 0.3), (3, 0.7), (4, 1.1))], axis=1)
+    f = Dmp.fit(t, y, n_basis=10).forcing()
+    rms = (f - f.mean(axis=0)).std(axis=0)
+    return t, 0.02 * y * rms.min() / rms
 
-    class Task:
-        target = np.array([0.8, -0.1])
 
-        def costs(self, y, yd, ydd):
-            c = 1e-6 * np.sum(ydd**2, axis=-1)
-            c[..., 50] += 100 * np.sum((y[..., 50, :2] - self.target) ** 2, axis=-1)
-            return c
+class JointsOneAndTwoTask:
+    """Only joints 1 and 2 (columns 0, 1) matter: joint 1 must reach +0.4 rad at step 30, joint 2 -0.4 rad at
+    step 70, far from the demonstration's 0.02 rad bumps.  Joints 3 and 4 appear nowhere in the cost."""
 
-    cfg = LearnConfig(coordination="cmu", variance=50.0, cma=True, eta=5.0, alpha=0.5, n_updates=40, seed=3)
+    def costs(self, y, yd, ydd):
+        c = 1e-6 * np.sum(ydd[..., :2] ** 2, axis=-1)
+        c[..., 30] += 100 * (y[..., 30, 0] - 0.4) ** 2
+        c[..., 70] += 100 * (y[..., 70, 1] + 0.4) ** 2
+        return c
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_cmu_keeps_the_directions_of_the_joints_the_cost_depends_on(seed):
+    """CMU (Algorithm 1) drops the directions the task does not need: of the four joints, whose demonstration
+    forcing terms are equally strong, only joints 1 and 2 enter the cost, so K_co must end with two columns
+    spanning exactly those two joints (principal angles to span(e1, e2) near zero)."""
+    from scipy.linalg import subspace_angles
+
+    t, y = four_joint_demonstration()
+    dmp = Dmp.fit(t, y, n_basis=10)
+    _, sigma = coord.pca(dmp.forcing().T, 4)
+    assert sigma[0] / sigma[3] < 5          # nothing is dropped on the demonstration's account (eta = 10)
+    cfg = LearnConfig(coordination="cmu", variance=100.0, eliteness=3.0, eta=10.0, alpha=0.5, n_updates=80,
+                      n_rollouts=40, seed=seed)
     learner = Learner(dmp, cfg)
     assert learner.r == 4
-    hist = learn(learner, Task())
-    assert hist.r[0] == 4 and hist.r[-1] < 4
-    assert np.all(np.diff(hist.r) <= 0) and np.all(np.diff(hist.r) >= -1)
-    assert hist.cost[-1] < hist.cost[0]
+    hist = learn(learner, JointsOneAndTwoTask())
+    assert hist.cost[-1] < 1e-3 * hist.cost[0]                          # the task was learned
+    assert hist.r[0] == 4 and np.all(np.diff(hist.r) <= 0) and np.all(np.diff(hist.r) >= -1)
+    k_co = learner.policy.k_co
+    assert hist.r[-1] == 2 and k_co.shape == (4, 2), hist.r
+    angles = np.degrees(subspace_angles(k_co, np.eye(4)[:, :2]))
+    assert angles.max() < 25.0, angles         # a random plane is typically > 45 deg from span(e1, e2)
     theta, _ = learner.weights()
-    assert theta.shape == (4, 8)
-    assert learner.to_dmp().metadata["r"] == hist.r[-1]
+    assert theta.shape == (4, 10) and learner.to_dmp().metadata["r"] == 2
 
 
 def test_config_rejects_bad_values():
