@@ -128,6 +128,41 @@ def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
     assert lost_s < 1.0, lost_s                              # the documented bound: under one second of data
 
 
+ACCEL_LIMIT = 10.0      # rad/s^2: what this test configures the gate with (a URDF has no acceleration limit)
+DISCRETISATION = 0.02   # relative slack for finite differences of a reference sampled every dt
+
+
+def urdf_limits(path, joint_names):
+    """(lower, upper, velocity) of each joint as written in the URDF file, read here with ElementTree."""
+    import xml.etree.ElementTree as ET
+    joints = {j.get("name"): j.find("limit") for j in ET.parse(path).getroot().iter("joint")}
+    return tuple(np.array([float(joints[n].get(k)) for n in joint_names]) for k in ("lower", "upper", "velocity"))
+
+
+def finite_differences(t, q):
+    """Velocities (first differences) and accelerations (second differences) of sampled positions."""
+    v = np.diff(q, axis=0) / np.diff(t)[:, None]
+    return v, np.diff(v, axis=0) / (0.5 * (t[2:] - t[:-2]))[:, None]
+
+
+def usage(t, q, limits):
+    """How much of each limit positions q (N, d) use, as the largest ratios (position, velocity, acceleration):
+    the distance from the middle of a joint's range over half the range, and the finite differences over the
+    velocity and acceleration limits; 1 is at a limit.  Non-finite positions use infinitely much."""
+    lower, upper, v_max, a_max = limits
+    if not np.all(np.isfinite(q)):
+        return np.inf, np.inf, np.inf
+    v, a = finite_differences(t, q)
+    return (np.max(np.abs(q - 0.5 * (upper + lower)) / (0.5 * (upper - lower))), np.max(np.abs(v) / v_max),
+            np.max(np.abs(a) / a_max))
+
+
+def clearly_safe(t, q, limits):
+    """Positions within the central 80 % of every range, speeds and accelerations at most half their limits."""
+    p, v, a = usage(t, q, limits)
+    return p <= 0.8 and v <= 0.5 and a <= 0.5
+
+
 @pytest.fixture(scope="module")
 def gate(short_model):
     from dmp_learning.dmp import Dmp
@@ -135,8 +170,43 @@ def gate(short_model):
     from dmp_learning.robot.model import load_robot
     from dmp_learning.safety import Limits
     dmp = Dmp.load(short_model)
-    limits = Limits.from_robot(load_robot("wam7"))
-    return ReferenceGenerator(dmp, limits), dmp, limits
+    robot = load_robot("wam7")
+    lower, upper, v_max = urdf_limits(robot.urdf, dmp.joint_names)
+    assert np.all(upper > lower) and np.all(v_max > 0)
+    return (ReferenceGenerator(dmp, Limits.from_robot(robot, acceleration_limit=ACCEL_LIMIT)), dmp,
+            (lower, upper, v_max, np.full(dmp.n_dof, ACCEL_LIMIT)))
+
+
+def judge(gen, dmp, urdf, theta):
+    """The gate's verdict on ``theta`` against an independent one, from the URDF and finite differences:
+    an accepted reference must be the weights' own movement and inside the limits (up to discretisation); a
+    refused one must not be clearly safe (inside half of every limit).  Returns "accepted" or "refused"."""
+    from dmp_learning.safety import Refused
+    candidate = None
+    if np.size(theta) == dmp.theta.size and np.all(np.isfinite(theta)):
+        with np.errstate(all="ignore"):
+            candidate = dmp.rollout(np.reshape(theta, dmp.theta.shape))[0]
+    t = dmp.times()
+    try:
+        ref = gen.reference(theta)
+    except Refused as exc:
+        if candidate is not None:
+            p, v, a = usage(t, candidate, urdf)
+            assert not clearly_safe(t, candidate, urdf), (f"refused weights using only {p:.2f} of the position "
+                                                          f"range, {v:.2f} of v_max and {a:.2f} of a_max: {exc}")
+        return "refused"
+    assert candidate is not None, f"{np.size(theta)} weights (expected {dmp.theta.size}, finite) accepted"
+    same = np.array_equal(ref.t, t) and np.allclose(ref.q, candidate, rtol=1e-12, atol=1e-12)
+    assert same, "the accepted reference is not the movement of the weights"
+    p, v, a = usage(ref.t, ref.q, urdf)
+    assert p <= 1 and v <= 1 + DISCRETISATION and a <= 1 + DISCRETISATION, (
+        f"accepted a reference using {p:.3g} of the position range, {v:.3g} of v_max and {a:.3g} of a_max "
+        f"(URDF limits, finite differences)")
+    # the velocities and accelerations sent with the positions obey the limits too
+    lower, upper, v_max, a_max = urdf
+    sent = np.max(np.abs(ref.qd) / v_max), np.max(np.abs(ref.qdd) / a_max)
+    assert max(sent) <= 1, f"accepted a reference sending {sent[0]:.3g} of v_max and {sent[1]:.3g} of a_max"
+    return "accepted"
 
 
 weights = st.one_of(
@@ -148,8 +218,7 @@ weights = st.one_of(
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_fuzzed_weights_never_yield_a_reference_outside_the_limits(gate, data):
-    from dmp_learning.safety import Refused
-    gen, dmp, limits = gate
+    gen, dmp, urdf = gate
     kind = data.draw(st.sampled_from(["perturb", "random", "wrong_size"]))
     if kind == "perturb":
         scale = data.draw(st.sampled_from([1e-3, 1e-1, 1.0, 10.0, 1e3, 1e6]))
@@ -160,13 +229,27 @@ def test_fuzzed_weights_never_yield_a_reference_outside_the_limits(gate, data):
     else:
         n = data.draw(st.integers(0, 3 * dmp.theta.size).filter(lambda k: k != dmp.theta.size))
         theta = np.zeros(n)
-    try:
-        ref = gen.reference(theta)
-    except Refused:
-        return
-    low, high = limits.position_bounds
-    assert np.all(np.isfinite(ref.q)) and np.all((ref.q >= low) & (ref.q <= high))
-    assert np.all(np.abs(ref.qd) <= limits.v_max) and np.all(np.abs(ref.qdd) <= limits.a_max)
+    judge(gen, dmp, urdf, theta)
+
+
+def test_safe_weights_pass_and_unsafe_ones_are_refused(gate):
+    """Both sides of the gate on weight sets whose verdict is known in advance."""
+    gen, dmp, urdf = gate
+    t = dmp.times()
+    assert clearly_safe(t, dmp.rollout()[0], urdf), usage(t, dmp.rollout()[0], urdf)   # the demonstration
+    rng = np.random.default_rng(0)
+    per_joint = np.abs(dmp.theta).max(axis=1, keepdims=True)
+    safe = [dmp.theta] + [dmp.theta + 0.02 * per_joint * rng.uniform(-1, 1, dmp.theta.shape) for _ in range(40)]
+    for theta in safe:                                         # 2 % changes of the demonstration's weights
+        assert clearly_safe(t, dmp.rollout(theta)[0], urdf)
+        assert judge(gen, dmp, urdf, theta) == "accepted"
+    unsafe = [30 * dmp.theta, -1e6 * dmp.theta, dmp.theta + 1e4 * rng.uniform(-1, 1, dmp.theta.shape)]
+    for theta in unsafe:                                       # beyond the limits by the URDF's own numbers
+        assert max(usage(t, dmp.rollout(theta)[0], urdf)) > 1 + DISCRETISATION
+    unsafe += [np.where(dmp.theta > 0, np.nan, dmp.theta), np.full(dmp.theta.shape, np.inf), dmp.theta[:, :5],
+               np.zeros(0)]
+    assert [judge(gen, dmp, urdf, theta) for theta in unsafe] == ["refused"] * len(unsafe)
+    assert gen.refused >= len(unsafe)
 
 
 def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_model):
