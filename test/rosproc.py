@@ -60,12 +60,15 @@ def client_node(env, name="tester"):
 
 
 def wait_for(predicate, timeout, spin=None, step=0.05):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
+    """Poll ``predicate`` (spinning ``spin`` if given) until it holds or ``timeout`` s have passed.  The
+    timeout only stops a test from hanging; a test asserts the predicate's property, never the time taken."""
+    deadline = time.monotonic() + timeout
+    while True:
         if spin is not None:
             spin(step)
         else:
             time.sleep(step)
         if predicate():
             return True
-    return False
+        if time.monotonic() >= deadline:
+            return False

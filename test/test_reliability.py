@@ -104,19 +104,34 @@ def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
 
 
 def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
-    """The recorder closes an MCAP chunk every 0.5 s: after SIGKILL the bag reads back up to the last one."""
+    """The recorder closes an MCAP chunk every 0.5 s: after SIGKILL the bag reads back up to the last one.
+
+    Loss is judged with stamps against stamps: the test listens to the same joint states, and the newest stamp
+    it had received when it killed the recorder is compared with the newest stamp in the bag.  The bound is
+    the flush period plus one more for the recorder lagging behind the test's own subscriber (both lag alike
+    on a loaded machine, which shifts both stamps, not their difference).  The exact bound in messages is
+    checked without DDS by test_killed_writer_keeps_every_message_before_its_last_flush.
+    """
+    from sensor_msgs.msg import JointState
+
     env = ros_env(tmp_path, pick_domain_id())
     sim = Proc("sim", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=500.0"], env, tmp_path)
     bag = tmp_path / "killed"
     rec = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate"],
                env, tmp_path)
+    seen = []
     try:
-        assert wait_for(lambda: (bag / "killed.mcap").exists() and (bag / "killed.mcap").stat().st_size > 50_000, 30)
-        time.sleep(2.0)
-        rec.popen.send_signal(signal.SIGKILL)
-        killed_at = time.time_ns()
-        rec.popen.wait()
-        rec.stop()
+        with client_node(env, "listener") as (node, spin):
+            node.create_subscription(JointState, "/joint_states",
+                                     lambda m: seen.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+                                     10000)
+            assert wait_for(lambda: (bag / "killed.mcap").exists() and (bag / "killed.mcap").stat().st_size > 50_000,
+                            30, spin)
+            wait_for(lambda: False, 2.0, spin)                  # keep listening for 2 s more
+            rec.popen.send_signal(signal.SIGKILL)
+            newest_seen = seen[-1]
+            rec.popen.wait()
+            rec.stop()
     finally:
         assert sim.stop() == 0
     from dmp_learning.bags.reader import Bag, joint_states
@@ -124,8 +139,42 @@ def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
     assert any("no metadata.yaml" in w for w in b.warnings)
     t, _, q, _, _ = joint_states(b, absolute=True)
     assert len(t) > 500 and np.all(np.diff(t) > 0)
-    lost_s = (killed_at - t[-1]) * 1e-9
-    assert lost_s < 1.0, lost_s                              # the documented bound: under one second of data
+    assert set(t.tolist()) <= set(seen)                          # every recorded message is one the sim sent
+    flush_period_ns = 500_000_000
+    assert newest_seen - t[-1] < 2 * flush_period_ns, f"{(newest_seen - t[-1]) * 1e-9:.3f} s of stamps lost"
+
+
+def test_killed_writer_keeps_every_message_before_its_last_flush(tmp_path, monkeypatch):
+    """BagWriter flushes when a write comes flush_period after the last flush: a process dying with the writer
+    open (its file copied as it is) leaves every message up to that flush readable, in order, and loses fewer
+    than flush_period's worth.  The writer's clock is replaced by one that advances 1/512 s per message (exact
+    in binary, so the flushes fall on known messages)."""
+    import shutil
+
+    from dmp_learning.bags import types
+    from dmp_learning.bags import writer as writer_module
+    from dmp_learning.bags.reader import Bag, joint_states
+
+    clock = [100.0]
+    monkeypatch.setattr(writer_module.time, "monotonic", lambda: clock[0])
+    header = types.typestore().types["std_msgs/msg/Header"]
+    w = writer_module.BagWriter(tmp_path / "open", flush_period=0.5)
+    n = 900                                                   # 1.76 s at 512 Hz
+    for i in range(n):
+        clock[0] = 100.0 + (i + 1) / 512
+        stamp = (i + 1) * 1_953_125
+        w.write("/joint_states", types.JOINT_STATE, types.make(
+            types.JOINT_STATE, header=header(stamp=types.time_msg(stamp), frame_id=""), name=["a"],
+            position=np.array([float(i)]), velocity=np.zeros(0), effort=np.zeros(0)), stamp)
+    shutil.copytree(tmp_path / "open", tmp_path / "as_killed")  # what a SIGKILL would leave on the disk
+    w.close()
+    monkeypatch.undo()
+    t, _, q, _, _ = joint_states(Bag(tmp_path / "as_killed"), absolute=True)
+    # flushes at the writes of messages 256, 512 and 768 (0.5 s apart on the writer's clock): the first 768
+    # are on the disk, the last 132 were still in the open chunk
+    assert np.array_equal(q[:, 0], np.arange(768.0)), len(q)
+    assert np.array_equal(t, (np.arange(768) + 1) * 1_953_125)
+    assert n - len(t) < 0.5 * 512
 
 
 ACCEL_LIMIT = 10.0      # rad/s^2: what this test configures the gate with (a URDF has no acceleration limit)

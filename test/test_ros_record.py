@@ -39,11 +39,21 @@ def test_teach_and_record_then_fit(tmp_path, env):
     # most of the 4 s loop at 250 Hz
     assert 600 <= n <= 1250, counts
     from dmp_learning.bags.reader import Bag, joint_states
-    t_rec, _, _, _, _ = joint_states(Bag(bag))
-    # No gross gap: samples come every 4 ms, but the teach sim's Python timer can stall by tens of ms on a
-    # loaded 2-core machine (15 ms was seen with the soak benchmark running alongside).  Loss at the recorder
-    # itself is measured exactly, with sequence numbers, by test_soak.py.
-    assert np.max(np.diff(t_rec)) < 0.05, np.max(np.diff(t_rec))
+    from dmp_learning.robot.model import load_robot
+    from dmp_learning.robot.teach import circle_demonstration
+    t_rec, _, q_rec, _, _ = joint_states(Bag(bag))
+    # Every recorded state is a sample of the taught loop (the sim plays circle_demonstration at 250 Hz with
+    # teach_seed 0), in the order the loop was played: the index of each recorded sample in the demonstration
+    # never goes back while the stamps go forward.  The sim picks its sample by wall time, so under load it
+    # may repeat or skip one; loss at the recorder itself is counted with sequence numbers by test_soak.py.
+    _, q_demo = circle_demonstration(load_robot("wam7"), duration=4.0, rate=250.0, seed=0)
+    index = {row.tobytes(): i for i, row in enumerate(q_demo)}
+    played = np.array([index.get(row.tobytes(), -1) for row in np.ascontiguousarray(q_rec)])
+    assert np.all(played >= 0), f"{np.count_nonzero(played < 0)} recorded states are not samples of the loop"
+    assert np.all(np.diff(t_rec) > 0) and np.all(np.diff(played) >= 0)
+    # the loop is samples 250-1250 (1 s holds before and after): recording starts during its slow ramp-up and
+    # holds the motion up to its end
+    assert 250 <= played[0] < 750 and 1200 <= played[-1] <= 1500, (played[0], played[-1])
 
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -174,14 +184,12 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
             for ns in sims:
                 pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
                 node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
-                                         lambda m, ns=ns: results.setdefault(ns, (wire.from_msg(m),
-                                                                                  time.perf_counter())), qos)
+                                         lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
             assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
             t = np.arange(1501) * 0.002
             q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
             y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)
             names = [f"wam_j{i}" for i in range(1, 8)]
-            sent = time.perf_counter()
             for ns, pub in pubs.items():
                 pub.publish(wire.to_msg(wire.pack("trajectory_request", f"req{ns}", {"t": t, "q": y, "qd": yd,
                                                                                       "qdd": ydd}, names)))
@@ -190,11 +198,13 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
         codes = [p.stop() for p in sims.values()]
     assert codes == [0, 0]
     errs = {}
-    for ns, (pkt, received) in results.items():
+    for ns, pkt in results.items():
         assert pkt.kind == "trajectory_result" and pkt.id == f"req{ns}" and pkt.meta["status"] == "ok"
         assert pkt.meta["worker"] == ns
-        # the sim's own simulation time (what the pipeline benchmark subtracts) is part of the round trip
-        assert 0.0 < float(pkt.meta["compute_ms"]) / 1e3 < received - sent
+        # the executed trajectory on the request's own grid; the sim's simulation time (which the pipeline
+        # benchmark subtracts from the round trip) is reported as a positive number of ms
+        assert np.array_equal(pkt.group("t"), t) and pkt.group("q").shape == y.shape
+        assert np.isfinite(float(pkt.meta["compute_ms"])) and float(pkt.meta["compute_ms"]) > 0
         errs[ns] = np.max(np.abs(pkt.group("q") - y))
     # Nominal model: the controller cancels the dynamics, leaving only the one-step lag of the discrete
     # controller (Kd/Kp dt/2 max|qdd| ~ 1e-4 rad here); a 2 kg payload and friction unknown to it add far more.

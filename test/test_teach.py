@@ -1,6 +1,4 @@
 """The built-in kinesthetic-style circle demonstrations (dmp_learning.robot.teach)."""
-import time
-
 import numpy as np
 import pytest
 
@@ -24,12 +22,10 @@ def wam():
 
 @pytest.fixture(scope="module")
 def demo(wam):
-    """The default demonstration, with and without sensor noise, and how long it took."""
-    start = time.perf_counter()
+    """The default demonstration, with and without sensor noise (its speed is measured in benchmarks/)."""
     t, q = circle_demonstration(wam)
-    elapsed = time.perf_counter() - start
     _, q_clean = circle_demonstration(wam, noise_std=0.0)
-    return t, q, q_clean, elapsed
+    return t, q, q_clean
 
 
 @pytest.fixture(scope="module")
@@ -50,19 +46,15 @@ def test_reference_circle_is_the_wam_working_circle(wam):
 
 
 def test_shape_and_time_grid(demo):
-    t, q, _, _ = demo
+    t, q, _ = demo
     n = int(round((20.0 + 2 * HOLD) * RATE)) + 1
     assert t.shape == (n,) and q.shape == (n, 7)
     assert t[0] == 0.0 and np.allclose(np.diff(t), 1.0 / RATE)
     assert np.all(np.isfinite(q))
 
 
-def test_timing(demo):
-    assert demo[3] < 3.0, f"circle_demonstration took {demo[3]:.2f} s (target < 1.5 s)"
-
-
 def test_still_before_and_after_the_loop(demo):
-    t, _, q, _ = demo
+    t, _, q = demo
     k = int(HOLD * RATE)
     step = np.abs(np.diff(q, axis=0)).max(axis=1)
     assert step[:k].max() < 1e-8 and step[-k:].max() < 1e-8
@@ -75,7 +67,7 @@ def test_still_before_and_after_the_loop(demo):
 
 
 def test_wrist_draws_a_rough_vertical_circle(wam, demo):
-    _, _, q, _ = demo
+    _, _, q = demo
     x = forward_kinematics(wam, q)
     circle = fit_circle(x)
     ref = circle_reference(wam)
@@ -92,7 +84,7 @@ def test_wrist_draws_a_rough_vertical_circle(wam, demo):
 
 
 def test_uneven_angular_speed(wam, demo):
-    t, _, q, _ = demo
+    t, _, q = demo
     x = forward_kinematics(wam, q)
     ref = circle_reference(wam)
     k = int(HOLD * RATE)
@@ -114,7 +106,7 @@ def test_within_joint_limits(wam, demo, coaching):
 
 
 def test_wrist_joints_drift_a_little_and_do_not_move_the_wrist_centre(wam, demo):
-    _, _, q, _ = demo
+    _, _, q = demo
     peak = np.abs(q[:, 4:7]).max(axis=0)
     assert np.all(peak > 0.03) and np.all(peak < 0.2), peak
     assert np.allclose(q[0, 4:7], 0.0)
