@@ -178,7 +178,8 @@ def test_killed_writer_keeps_every_message_before_its_last_flush(tmp_path, monke
 
 
 ACCEL_LIMIT = 10.0      # rad/s^2: what this test configures the gate with (a URDF has no acceleration limit)
-DISCRETISATION = 0.02   # relative slack for finite differences of a reference sampled every dt
+DISCRETISATION = 0.02   # slack on finite differences: over one step they average the DMP's own derivatives
+                        # (which the gate bounds), so they stay at or below them up to this much
 
 
 def urdf_limits(path, joint_names):
@@ -229,7 +230,7 @@ def gate(short_model):
 def judge(gen, dmp, urdf, theta):
     """The gate's verdict on ``theta`` against an independent one, from the URDF and finite differences:
     an accepted reference must be the weights' own movement and inside the limits (up to discretisation); a
-    refused one must not be clearly safe (inside half of every limit).  Returns "accepted" or "refused"."""
+    refused one must not be clearly safe (see clearly_safe).  Returns "accepted" or "refused"."""
     from dmp_learning.safety import Refused
     candidate = None
     if np.size(theta) == dmp.theta.size and np.all(np.isfinite(theta)):
@@ -252,7 +253,7 @@ def judge(gen, dmp, urdf, theta):
         f"accepted a reference using {p:.3g} of the position range, {v:.3g} of v_max and {a:.3g} of a_max "
         f"(URDF limits, finite differences)")
     # the velocities and accelerations sent with the positions obey the limits too
-    lower, upper, v_max, a_max = urdf
+    _, _, v_max, a_max = urdf
     sent = np.max(np.abs(ref.qd) / v_max), np.max(np.abs(ref.qdd) / a_max)
     assert max(sent) <= 1, f"accepted a reference sending {sent[0]:.3g} of v_max and {sent[1]:.3g} of a_max"
     return "accepted"
