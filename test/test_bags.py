@@ -134,6 +134,85 @@ def test_truncated_mcap_file_reads_complete_chunks(tmp_path):
     assert any("truncated" in w for w in bag.warnings)
 
 
+def cut_in_last_chunk(mcap):
+    """Cut an MCAP file in the middle of its last chunk, as a copy that stopped or a full disk leaves it."""
+    from mcap.reader import make_reader
+    with open(mcap, "rb") as fh:
+        last = max(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: last.chunk_start_offset + last.chunk_length // 2])
+
+
+def test_bag_with_metadata_but_cut_short_mcap_reads_complete_chunks(tmp_path):
+    bag_path = tmp_path / "bag"
+    with BagWriter(bag_path, flush_period=1e9) as w:
+        for i in range(60):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+            if i % 20 == 19:
+                w.flush()                             # three chunks of 20 messages
+    assert (bag_path / "metadata.yaml").is_file()
+    cut_in_last_chunk(next(bag_path.glob("*.mcap")))
+    bag = Bag(bag_path)
+    assert bag.counts == {"/joint_states": 40}
+    assert any("read 40 of the 60 messages its metadata.yaml lists" in w for w in bag.warnings)
+    _, _, q, _, _ = joint_states(bag)
+    assert np.allclose(q[:, 0], 0.01 * np.arange(40))
+
+
+# What Jazzy's `ros2 bag record --all-services` writes as the schema of a service event topic: the raw .srv
+# text under an "SRV:" header (ros2/rosbag2 issue 2365), with encoding ros2msg and the _Event type as its name.
+SRV_EVENT_TYPE = "example_interfaces/srv/AddTwoInts_Event"
+SRV_EVENT_SCHEMA = "=" * 80 + "\nSRV: example_interfaces/srv/AddTwoInts\nint64 a\nint64 b\n---\nint64 sum\n"
+
+
+def service_event_payload():
+    """A CDR-serialised AddTwoInts_Event (info, one request, no response), from a typestore of its own that
+    defines the event with msg-style names (rosbags cannot name a type .../srv/...; CDR bytes do not hold names)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register({**get_types_from_msg("int64 a\nint64 b\n", "example_interfaces/msg/AddTwoInts_Request"),
+                    **get_types_from_msg("int64 sum\n", "example_interfaces/msg/AddTwoInts_Response"),
+                    **get_types_from_msg("service_msgs/msg/ServiceEventInfo info\nAddTwoInts_Request[<=1] request\n"
+                                         "AddTwoInts_Response[<=1] response\n", "example_interfaces/msg/AddTwoInts_Event")})
+    t = store.types
+    info = t["service_msgs/msg/ServiceEventInfo"](event_type=1, stamp=types.time_msg(55_000_000),
+                                                  client_gid=np.arange(16, dtype=np.uint8), sequence_number=1)
+    event = t["example_interfaces/msg/AddTwoInts_Event"](
+        info=info, request=[t["example_interfaces/msg/AddTwoInts_Request"](a=2, b=3)], response=[])
+    return (store.serialize_cdr(event, "example_interfaces/msg/AddTwoInts_Event"),
+            store.hash_rihs01("example_interfaces/msg/AddTwoInts_Event"))
+
+
+def test_topic_with_unparseable_service_event_schema_is_skipped(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+    with pytest.raises(Exception):                # the fixture's schema is one rosbags cannot parse
+        get_types_from_msg(SRV_EVENT_SCHEMA, SRV_EVENT_TYPE)
+    store = types.typestore()
+    payload, rihs01 = service_event_payload()
+    path = tmp_path / "jazzy_all_services"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store)
+        ev = w.add_connection("/add_two_ints/_service_event", SRV_EVENT_TYPE, msgdef=SRV_EVENT_SCHEMA, rihs01=rihs01)
+        for i in range(20):
+            w.write(js, i * 10_000_000, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+            if i == 5:
+                w.write(ev, i * 10_000_000 + 1, payload)
+    assert "/add_two_ints/_service_event" in (path / "metadata.yaml").read_text()
+    for source in (path, next(path.glob("*.mcap"))):  # the rosbag2 folder, and its MCAP file read as a stream
+        bag = Bag(source)
+        assert bag.counts == {"/joint_states": 20}
+        assert list(bag.skipped) == ["/add_two_ints/_service_event"]
+        # the one warning names the skipped topic (the closed folder is not read as a damaged one)
+        assert len(bag.warnings) == 1
+        assert "skipped topic /add_two_ints/_service_event" in bag.warnings[0] and SRV_EVENT_TYPE in bag.warnings[0]
+        assert {topic for topic, *_ in bag.messages()} == {"/joint_states"}
+        _, names, q, _, _ = joint_states(bag)
+        assert names == ["a", "b"] and np.allclose(q[:, 1], -0.02 * np.arange(20))
+        with pytest.raises(ValueError, match="was skipped: its schema cannot be parsed"):
+            list(bag.messages(["/add_two_ints/_service_event"]))
+
+
 def test_bag_written_by_rosbags_own_writer_sqlite3(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = types.typestore()

@@ -1,8 +1,12 @@
 """Reading bags: rosbag2 folders (MCAP or sqlite3, ours or any recorder's) and bare or unfinished MCAP files.
 
-A folder with ``metadata.yaml`` is read with rosbags' ``AnyReader``.  A folder without it (the writer was
-killed before closing) or a bare ``.mcap`` file is read record by record with ``mcap``'s stream reader, up to
-the last complete chunk, and decoded with ``mcap_ros2``; :attr:`Bag.warnings` then says how much was read.
+A folder with ``metadata.yaml`` is read with rosbags' rosbag2 ``Reader``.  A folder without it (the writer was
+killed before closing), a bare ``.mcap`` file, or a folder whose ``metadata.yaml`` exists but whose MCAP file
+rosbags cannot open (cut short by a copy that stopped or a full disk) is read record by record with ``mcap``'s
+stream reader, up to the last complete chunk, and decoded with ``mcap_ros2``.  Either way a topic whose
+schema cannot be parsed (Jazzy's ``ros2 bag record --all-services`` stores the raw ``.srv`` text as the schema
+of its ``.../srv/..._Event`` topics) is left out while the other topics stay readable.  :attr:`Bag.warnings`
+says how much was read and which topics were skipped.
 """
 from __future__ import annotations
 
@@ -19,11 +23,20 @@ class Bag:
     ----------
     path : path-like
         A rosbag2 folder or an ``.mcap`` file.
+
+    Attributes
+    ----------
+    warnings : list of str
+        What could not be read: how much of a truncated file was, which topics were skipped and why.
+    skipped : dict
+        Topic -> why it was left out (its schema cannot be parsed, or there is no decoder for it).
     """
 
     def __init__(self, path):
         self.path = Path(path)
         self.warnings = []
+        self.skipped = {}
+        self._store, self._usable = None, set()
         if self.path.is_dir() and (self.path / "metadata.yaml").is_file():
             self._mode = "rosbag2"
             self._files = None
@@ -42,26 +55,99 @@ class Bag:
 
     # ----------------------------------------------------------------------------------------------------------
     def _index(self):
-        counts, types = Counter(), {}
-        start, end = None, None
         if self._mode == "rosbag2":
-            from rosbags.highlevel import AnyReader
             try:
-                with AnyReader([self.path], default_typestore=typestore()) as reader:
-                    for c in reader.connections:
-                        counts[c.topic] += c.msgcount
-                        types[c.topic] = c.msgtype
-                    start, end = reader.start_time, reader.end_time
+                self._index_rosbag2()
+                return
             except Exception as exc:          # rosbags raises several unrelated types for a damaged bag
-                raise ValueError(f"{self.path} is not a readable rosbag2 bag: {exc}") from exc
+                files, listed = self._metadata_files()
+                if not files:
+                    raise ValueError(f"{self.path} is not a readable rosbag2 bag: {exc}") from exc
+                # an MCAP file cut short (a copy that stopped, a full disk) has no summary and no end magic:
+                # read it like an unfinished bag, record by record up to its last complete chunk
+                self._mode, self._files = "stream", files
+                self.warnings.append(f"{self.path}: rosbags cannot open it ({exc}); reading its MCAP data up "
+                                     f"to the last complete chunk")
+                self._index_stream()
+                if listed is not None:
+                    self.warnings.append(f"{self.path}: read {sum(self.counts.values())} of the {listed} "
+                                         f"messages its metadata.yaml lists")
         else:
-            for topic, msgtype, stamp, _ in self._stream(decode=False):
-                counts[topic] += 1
-                types[topic] = msgtype
-                start = stamp if start is None else min(start, stamp)
-                end = stamp if end is None else max(end, stamp)
+            self._index_stream()
+
+    def _index_rosbag2(self):
+        from rosbags.rosbag2 import Reader
+
+        counts, types = Counter(), {}
+        with Reader(self.path) as reader:
+            for c in self._readable(reader.connections):
+                counts[c.topic] += c.msgcount
+                types[c.topic] = c.msgtype
+            start, end = reader.start_time, reader.end_time
         self.counts, self.types = dict(counts), types
         self.start_ns, self.end_ns = start, end
+
+    def _index_stream(self):
+        counts, types = Counter(), {}
+        start, end = None, None
+        for topic, msgtype, stamp, _ in self._stream(decode=False):
+            counts[topic] += 1
+            types[topic] = msgtype
+            start = stamp if start is None else min(start, stamp)
+            end = stamp if end is None else max(end, stamp)
+        self.counts, self.types = dict(counts), types
+        self.start_ns, self.end_ns = start, end
+
+    def _metadata_files(self):
+        """The ``.mcap`` files of a rosbag2 folder (as its metadata.yaml lists them, else all of them) and the
+        message count it lists (None when unreadable)."""
+        import yaml
+
+        try:
+            info = yaml.safe_load((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            files, listed = [self.path / f for f in info["relative_file_paths"]], int(info["message_count"])
+        except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+            files, listed = sorted(self.path.glob("*.mcap")), None
+        return [f for f in files if f.suffix == ".mcap" and f.is_file()], listed
+
+    def _skip(self, topic, msgtype, why):
+        if topic not in self.skipped:
+            self.skipped[topic] = why
+            self.warnings.append(f"skipped topic {topic} ({msgtype}): {why}; the other topics are read")
+
+    def _readable(self, connections):
+        """The connections whose types can be built from the bag's definitions (or, for a bag without any,
+        from the Jazzy and dmp_learning types); the others' topics are skipped.  Sets the typestore used to
+        deserialise them."""
+        from rosbags.typesys import Stores, get_typestore
+
+        default = typestore()
+        typs, usable, need_default = {}, [], False
+        for c in connections:
+            try:
+                parsed = _parse_definition(c.msgdef, c.msgtype)
+                if c.msgtype not in parsed and c.msgtype not in default.fielddefs:
+                    raise ValueError("the bag holds no definition of it")
+            except Exception as exc:          # rosbags' parsers raise several types for text they cannot read
+                self._skip(c.topic, c.msgtype, f"its schema cannot be parsed by rosbags ({_first_line(exc)})")
+                continue
+            need_default |= c.msgtype not in parsed
+            typs.update(parsed)
+            usable.append(c)
+        if need_default:
+            for name, fielddef in default.fielddefs.items():
+                typs.setdefault(name, fielddef)
+        store = get_typestore(Stores.EMPTY)
+        store.register(typs)
+        readable = []
+        for c in usable:
+            if c.digest.startswith("RIHS01_") and store.hash_rihs01(c.msgtype) != c.digest:
+                self._skip(c.topic, c.msgtype, f"its definition hashes to {store.hash_rihs01(c.msgtype)}, not "
+                                               f"to the recorded {c.digest}")
+                continue
+            readable.append(c)
+        self._store, self._usable = store, {(c.topic, c.msgtype) for c in readable}
+        return readable
 
     @property
     def topics(self):
@@ -74,7 +160,8 @@ class Bag:
         return (self.end_ns - self.start_ns) * 1e-9
 
     def messages(self, topics=None, start=None, stop=None):
-        """Iterate ``(topic, msgtype, stamp_ns, message)`` in time order for the given topics (default: all).
+        """Iterate ``(topic, msgtype, stamp_ns, message)`` in time order for the given topics (default: all
+        readable ones).
 
         ``start`` / ``stop`` (ns, stop exclusive) limit the log times; a closed bag then reads only the chunks
         that overlap the window (through the MCAP index).
@@ -82,18 +169,37 @@ class Bag:
         if topics is not None:
             unknown = sorted(set(topics) - set(self.types))
             if unknown:
+                why = "".join(f"; {t} was skipped: {self.skipped[t]}" for t in unknown if t in self.skipped)
                 raise ValueError(f"topic(s) {', '.join(unknown)} not in {self.path}; it has: "
-                                 f"{', '.join(self.topics) or 'no topics'}")
+                                 f"{', '.join(self.topics) or 'no topics'}{why}")
         if self._mode == "stream":
             for item in self._stream(decode=True, topics=topics):
                 if (start is None or item[2] >= start) and (stop is None or item[2] < stop):
                     yield item
             return
-        from rosbags.highlevel import AnyReader
-        with AnyReader([self.path], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        from rosbags.rosbag2 import Reader
+        with Reader(self.path) as reader:
+            conns = [c for c in reader.connections
+                     if (c.topic, c.msgtype) in self._usable and (topics is None or c.topic in topics)]
+            if not conns:                     # rosbags reads every connection when given none
+                return
             for c, stamp, raw in reader.messages(connections=conns, start=start, stop=stop):
-                yield c.topic, c.msgtype, stamp, reader.deserialize(raw, c.msgtype)
+                yield c.topic, c.msgtype, stamp, self._store.deserialize_cdr(raw, c.msgtype)
+
+    def _decoder(self, factory, channel, schema):
+        """mcap_ros2's decoder for a channel, or None (and the topic skipped) when there is none."""
+        if schema is None:
+            self._skip(channel.topic, "no schema", "it has no schema to decode it with")
+            return None
+        try:
+            decoder = factory.decoder_for(channel.message_encoding, schema)
+        except Exception as exc:              # mcap_ros2 raises its own types for a schema it cannot parse
+            self._skip(channel.topic, schema.name, f"its schema cannot be parsed by mcap_ros2 "
+                                                   f"({type(exc).__name__}: {_first_line(exc)})")
+            return None
+        if decoder is None:
+            self._skip(channel.topic, schema.name, f"no decoder for message encoding {channel.message_encoding!r}")
+        return decoder
 
     def _stream(self, decode, topics=None):
         from mcap.exceptions import McapError
@@ -114,20 +220,48 @@ class Bag:
                             channels[rec.id] = rec
                         elif isinstance(rec, Message):
                             channel = channels[rec.channel_id]
-                            schema = schemas[channel.schema_id]
                             if topics is not None and channel.topic not in topics:
                                 continue
+                            schema = schemas.get(channel.schema_id)
+                            if channel.id not in decoders:
+                                decoders[channel.id] = self._decoder(factory, channel, schema)
+                            if decoders[channel.id] is None:
+                                continue
                             n += 1
-                            msg = None
-                            if decode:
-                                if schema.id not in decoders:
-                                    decoders[schema.id] = factory.decoder_for(channel.message_encoding, schema)
-                                msg = decoders[schema.id](rec.data)
+                            msg = decoders[channel.id](rec.data) if decode else None
                             yield channel.topic, schema.name, rec.log_time, msg
                 except (McapError, EOFError, KeyError, ValueError) as exc:
                     if not decode:          # warn once, during indexing
                         self.warnings.append(f"{file.name} is truncated or damaged ({type(exc).__name__}): read "
                                              f"{n} messages from the first {fh.tell()} of {size} bytes")
+
+
+def _first_line(exc):
+    lines = [line for line in str(exc).splitlines() if line.strip()]
+    return lines[0].rstrip(":") if lines else type(exc).__name__
+
+
+def _parse_definition(msgdef, msgtype):
+    """Types defined by one connection's message definition (``ros2msg`` or ``ros2idl``); {} when it has none.
+
+    Raises whatever rosbags raises for a definition it cannot parse."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+    if msgdef.format == MessageDefinitionFormat.MSG:
+        return get_types_from_msg(msgdef.data, msgtype)
+    if msgdef.format != MessageDefinitionFormat.IDL:
+        return {}
+    separator = "=" * 80 + "\n"
+    if not msgdef.data.startswith(separator + "IDL: "):
+        return get_types_from_idl(msgdef.data)
+    typs = {}
+    for section in msgdef.data.split(separator)[1:]:      # "IDL: <type>\n<idl text>" per type
+        header, _, idl = section.partition("\n")
+        if not header.startswith("IDL: "):
+            raise ValueError(f"expected an 'IDL: <type>' header, got {header!r}")
+        typs.update(get_types_from_idl(idl))
+    return typs
 
 
 def joint_states(bag, topic=None, joints=None, absolute=False):
