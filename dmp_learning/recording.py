@@ -20,6 +20,14 @@ import numpy as np
 MODES = ("service", "motion", "immediate")
 
 
+def nonfinite(joints, q, qd=None):
+    """The recorder's rule for NaN and infinite values: the joints of interest whose position (or, when the
+    sample carries velocities, velocity) is not finite, as labels; a sample with any is not recorded.
+    :func:`dmp_learning.bags.reader.joint_states` drops the same samples from any recorder's bag."""
+    bad = [j for j, a in zip(joints, q) if not np.isfinite(a)]
+    return bad + [f"{j} (velocity)" for j, a in zip(joints, () if qd is None else qd) if not np.isfinite(a)]
+
+
 @dataclass
 class Decision:
     record: bool
@@ -81,8 +89,7 @@ class RecordingGate:
             return self._reject(f"missing joints: {', '.join(missing)}")
         q = position[idx]
         qd = velocity[idx] if velocity.size else None
-        bad = [j for j, a in zip(self.joints, q) if not np.isfinite(a)]
-        bad += [f"{j} (velocity)" for j, a in zip(self.joints, qd if qd is not None else ()) if not np.isfinite(a)]
+        bad = nonfinite(self.joints, q, qd)
         if bad:
             return self._reject(f"NaN or infinite values: {', '.join(bad)}")
         if self._last_ns is not None and stamp_ns <= self._last_ns:

@@ -239,3 +239,35 @@ def test_not_a_bag_and_unknown_topic(tmp_path):
     (tmp_path / "junk" / "metadata.yaml").write_text("not: a bag\n")
     with pytest.raises(ValueError, match="not a readable rosbag2 bag"):
         Bag(tmp_path / "junk")
+
+
+def test_nan_samples_are_dropped_as_the_recorder_drops_them(tmp_path):
+    from dmp_learning.recording import RecordingGate
+    msgs = [joint_state(i, nan=i == 1234) for i in range(4000)]
+    msgs[3000].velocity[1] = np.inf                   # the recorder rejects a non-finite velocity too
+    path = tmp_path / "bag"
+    with BagWriter(path, flush_period=1e9) as w:
+        for i, msg in enumerate(msgs):
+            w.write("/joint_states", types.JOINT_STATE, msg, i * 10_000_000)
+    bag = Bag(path)
+    t, names, q, qd, _ = joint_states(bag)
+    kept = np.array([i for i in range(4000) if i not in (1234, 3000)])
+    assert q.shape == (3998, 2) and np.allclose(t, 0.01 * kept) and np.allclose(q[:, 1], -0.02 * kept)
+    assert np.isfinite(q).all() and np.isfinite(qd).all()
+    assert any("2 of 4000 message(s) on /joint_states held NaN or infinite values (a: 1, b (velocity): 1)" in w
+               for w in bag.warnings)
+    gate = RecordingGate(mode="immediate")           # the recorder keeps the same samples of that stream
+    recorded = [i for i, m in enumerate(msgs) if gate.offer(i * 10_000_000, m.name, m.position, m.velocity).record]
+    assert recorded == list(kept)
+
+
+def test_mostly_nan_joint_states_are_refused_in_one_line(tmp_path):
+    path = tmp_path / "bag"
+    with BagWriter(path, flush_period=1e9) as w:
+        for i in range(100):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i, nan=i % 4 != 0), i * 10_000_000)
+    with pytest.raises(ValueError) as err:
+        joint_states(Bag(path))
+    text = str(err.value)
+    assert "\n" not in text and "/joint_states" in text and "75 of 100 samples hold NaN" in text
+    assert "expected finite values in at least 50% of the samples" in text

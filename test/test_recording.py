@@ -90,3 +90,44 @@ def test_wire_round_trip_and_errors():
         wire.unpack("id=1", 5, d1[0], d1[1], data)
     with pytest.raises(ValueError, match="no column group"):
         pkt.group("effort")
+
+
+def demonstration_bag(path, nan_rows):
+    """4,000 joint states at 500 Hz: 1 s still, a 6 s minimum-jerk movement, 1 s still; NaN positions at nan_rows."""
+    from dmp_learning.bags import types
+    from dmp_learning.bags.writer import BagWriter
+    t = np.arange(4000) / 500.0
+    move, _, _ = minimum_jerk(np.zeros(2), np.array([0.5, -0.4]), t[:3000])
+    y = np.vstack([np.zeros((500, 2)), move, np.tile(move[-1], (500, 1))])
+    y[nan_rows, 0] = np.nan
+    store = types.typestore()
+    with BagWriter(path, flush_period=1e9) as w:
+        for i, (t_i, q_i) in enumerate(zip(t, y)):
+            stamp = int(round(t_i * 1e9)) + 10**9
+            header = store.types["std_msgs/msg/Header"](stamp=types.time_msg(stamp), frame_id="")
+            msg = types.make(types.JOINT_STATE, header=header, name=NAMES, position=q_i, velocity=np.zeros(0),
+                             effort=np.zeros(0))
+            w.write("/joint_states", types.JOINT_STATE, msg, stamp)
+    return path
+
+
+def test_fit_drops_one_nan_sample_among_4000_with_a_warning(tmp_path, capsys):
+    from dmp_learning import cli
+    from dmp_learning.dmp import Dmp
+    bag = demonstration_bag(tmp_path / "demo", nan_rows=[2000])          # mid-movement
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "demo.yaml"), "--n-basis", "20"]) == 0
+    err = capsys.readouterr().err
+    assert "1 of 4000 message(s) on /joint_states held NaN or infinite values (j1: 1) and were dropped" in err
+    dmp = Dmp.load(tmp_path / "demo.yaml")
+    assert dmp.joint_names == NAMES and 5.0 < dmp.tau <= 6.0           # the movement, its still tails trimmed
+
+
+def test_fit_refuses_a_mostly_nan_recording_with_one_line_and_exit_2(tmp_path, capsys):
+    from dmp_learning import cli
+    bag = demonstration_bag(tmp_path / "demo", nan_rows=np.arange(4000) % 10 != 0)  # 3,600 of 4,000
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "demo.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("dmp-learning: error: position/velocity of /joint_states")
+    assert "3600 of 4000 samples hold NaN or infinite values (j1: 3600)" in err
+    assert "expected finite values in at least 50% of the samples" in err
+    assert not (tmp_path / "demo.yaml").exists()

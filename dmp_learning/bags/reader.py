@@ -264,15 +264,26 @@ def _parse_definition(msgdef, msgtype):
     return typs
 
 
+# A JointState topic is refused when fewer than this share of its samples (those carrying the requested joints)
+# have finite values.  Linear resampling bridges a dropped sample (one NaN among 4,000 at 500 Hz is a 4 ms gap),
+# but when most samples are NaN the sensor was failing, and a fit would rest on interpolation, not on data.
+MIN_FINITE_SHARE = 0.5
+
+
 def joint_states(bag, topic=None, joints=None, absolute=False):
     """Positions, velocities and efforts of a JointState topic as arrays, in the order of ``joints``.
 
     Returns ``(t, names, q, qd, effort)`` with ``t`` in seconds from the first message (message header stamps,
-    or log times when a header stamp is zero); with ``absolute`` the stamps themselves, as int nanoseconds.  ``qd`` / ``effort`` are None when the messages carry none.  Messages lacking one of
-    the requested joints are skipped and counted in ``bag.warnings``.
+    or log times when a header stamp is zero); with ``absolute`` the stamps themselves, as int nanoseconds.
+    ``qd`` / ``effort`` are None when the messages carry none.  Messages lacking one of the requested joints
+    are skipped and counted in ``bag.warnings``.  Samples holding NaN or infinite positions or velocities for a
+    requested joint are dropped as the recorder drops them (:func:`dmp_learning.recording.nonfinite`) and
+    counted in ``bag.warnings``; a topic where they are more than ``1 - MIN_FINITE_SHARE`` of the samples is
+    refused (ValueError).
     """
     import numpy as np
 
+    from ..recording import nonfinite
     from .types import JOINT_STATE, stamp_ns
 
     if topic is None:
@@ -284,7 +295,7 @@ def joint_states(bag, topic=None, joints=None, absolute=False):
     elif bag.types.get(topic) != JOINT_STATE:
         raise ValueError(f"topic {topic!r} of {bag.path} is not sensor_msgs/msg/JointState "
                          f"(it is {bag.types.get(topic, 'absent')})")
-    stamps, q, qd, eff, skipped = [], [], [], [], 0
+    stamps, q, qd, eff, skipped, dropped = [], [], [], [], 0, Counter()
     for _, _, log_ns, msg in bag.messages([topic]):
         names = list(msg.name)
         if joints is None:
@@ -298,16 +309,32 @@ def joint_states(bag, topic=None, joints=None, absolute=False):
         if pos.size != len(names):
             skipped += 1
             continue
+        vel = np.asarray(msg.velocity, dtype=float)
+        vel = vel[idx] if vel.size == len(names) else None
+        bad = nonfinite(joints, pos[idx], vel)
+        if bad:
+            dropped.update(bad)
+            dropped[None] += 1
+            continue
         header_ns = stamp_ns(msg.header.stamp)
         stamps.append(header_ns if header_ns else log_ns)
         q.append(pos[idx])
-        vel = np.asarray(msg.velocity, dtype=float)
-        qd.append(vel[idx] if vel.size == len(names) else None)
+        qd.append(vel)
         e = np.asarray(msg.effort, dtype=float)
         eff.append(e[idx] if e.size == len(names) else None)
     if skipped:
         bag.warnings.append(f"{skipped} message(s) on {topic} lacked joints {joints} or had mismatched arrays "
                             f"and were skipped")
+    n_bad = dropped.pop(None, 0)
+    if n_bad:
+        where = ", ".join(f"{label}: {n}" for label, n in sorted(dropped.items()))
+        total = n_bad + len(q)
+        if len(q) < MIN_FINITE_SHARE * total:
+            raise ValueError(f"position/velocity of {topic} in {bag.path}: {n_bad} of {total} samples hold NaN or "
+                             f"infinite values ({where}); expected finite values in at least "
+                             f"{MIN_FINITE_SHARE:.0%} of the samples")
+        bag.warnings.append(f"{n_bad} of {total} message(s) on {topic} held NaN or infinite values ({where}) and "
+                            f"were dropped, as the recorder drops them")
     if not q:
         raise ValueError(f"topic {topic} of {bag.path} holds no usable joint states")
     stamps = np.asarray(stamps, dtype=np.int64)
