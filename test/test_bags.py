@@ -271,3 +271,30 @@ def test_mostly_nan_joint_states_are_refused_in_one_line(tmp_path):
     text = str(err.value)
     assert "\n" not in text and "/joint_states" in text and "75 of 100 samples hold NaN" in text
     assert "expected finite values in at least 50% of the samples" in text
+
+
+def test_idl_definitions_are_read_and_a_topic_whose_hash_disagrees_is_skipped(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_idl, get_typestore
+    idl = "module test_msgs { module msg { struct Sample { double value; string label; }; }; };\n"
+    idl_store = get_typestore(Stores.EMPTY)
+    idl_store.register(get_types_from_idl(idl))
+    sample = idl_store.types["test_msgs/msg/Sample"](value=2.5, label="x")
+    store = types.typestore()
+    jazzy_def, _ = store.generate_msgdef(types.JOINT_STATE, ros_version=2)
+    path = tmp_path / "foreign"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store)
+        ix = w.add_connection("/sample", "test_msgs/msg/Sample", msgdef="=" * 80 + "\nIDL: test_msgs/msg/Sample\n" + idl,
+                              rihs01=idl_store.hash_rihs01("test_msgs/msg/Sample"))
+        bad = w.add_connection("/other_joint_states", types.JOINT_STATE, msgdef=jazzy_def,
+                               rihs01="RIHS01_" + "0" * 64)
+        for i in range(5):
+            w.write(js, i, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+            w.write(bad, i, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+        w.write(ix, 9, idl_store.serialize_cdr(sample, "test_msgs/msg/Sample"))
+    bag = Bag(path)
+    assert bag.counts == {"/joint_states": 5, "/sample": 1} and list(bag.skipped) == ["/other_joint_states"]
+    assert len(bag.warnings) == 1 and "not to the recorded RIHS01_000" in bag.warnings[0]
+    (_, msgtype, _, msg), = bag.messages(["/sample"])
+    assert msgtype == "test_msgs/msg/Sample" and msg.value == 2.5 and msg.label == "x"
