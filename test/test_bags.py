@@ -134,6 +134,85 @@ def test_truncated_mcap_file_reads_complete_chunks(tmp_path):
     assert any("truncated" in w for w in bag.warnings)
 
 
+def cut_in_last_chunk(mcap):
+    """Cut an MCAP file in the middle of its last chunk, as a copy that stopped or a full disk leaves it."""
+    from mcap.reader import make_reader
+    with open(mcap, "rb") as fh:
+        last = max(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: last.chunk_start_offset + last.chunk_length // 2])
+
+
+def test_bag_with_metadata_but_cut_short_mcap_reads_complete_chunks(tmp_path):
+    bag_path = tmp_path / "bag"
+    with BagWriter(bag_path, flush_period=1e9) as w:
+        for i in range(60):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i), i * 10_000_000)
+            if i % 20 == 19:
+                w.flush()                             # three chunks of 20 messages
+    assert (bag_path / "metadata.yaml").is_file()
+    cut_in_last_chunk(next(bag_path.glob("*.mcap")))
+    bag = Bag(bag_path)
+    assert bag.counts == {"/joint_states": 40}
+    assert any("read 40 of the 60 messages its metadata.yaml lists" in w for w in bag.warnings)
+    _, _, q, _, _ = joint_states(bag)
+    assert np.allclose(q[:, 0], 0.01 * np.arange(40))
+
+
+# What Jazzy's `ros2 bag record --all-services` writes as the schema of a service event topic: the raw .srv
+# text under an "SRV:" header (ros2/rosbag2 issue 2365), with encoding ros2msg and the _Event type as its name.
+SRV_EVENT_TYPE = "example_interfaces/srv/AddTwoInts_Event"
+SRV_EVENT_SCHEMA = "=" * 80 + "\nSRV: example_interfaces/srv/AddTwoInts\nint64 a\nint64 b\n---\nint64 sum\n"
+
+
+def service_event_payload():
+    """A CDR-serialised AddTwoInts_Event (info, one request, no response), from a typestore of its own that
+    defines the event with msg-style names (rosbags cannot name a type .../srv/...; CDR bytes do not hold names)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register({**get_types_from_msg("int64 a\nint64 b\n", "example_interfaces/msg/AddTwoInts_Request"),
+                    **get_types_from_msg("int64 sum\n", "example_interfaces/msg/AddTwoInts_Response"),
+                    **get_types_from_msg("service_msgs/msg/ServiceEventInfo info\nAddTwoInts_Request[<=1] request\n"
+                                         "AddTwoInts_Response[<=1] response\n", "example_interfaces/msg/AddTwoInts_Event")})
+    t = store.types
+    info = t["service_msgs/msg/ServiceEventInfo"](event_type=1, stamp=types.time_msg(55_000_000),
+                                                  client_gid=np.arange(16, dtype=np.uint8), sequence_number=1)
+    event = t["example_interfaces/msg/AddTwoInts_Event"](
+        info=info, request=[t["example_interfaces/msg/AddTwoInts_Request"](a=2, b=3)], response=[])
+    return (store.serialize_cdr(event, "example_interfaces/msg/AddTwoInts_Event"),
+            store.hash_rihs01("example_interfaces/msg/AddTwoInts_Event"))
+
+
+def test_topic_with_unparseable_service_event_schema_is_skipped(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+    with pytest.raises(Exception):                # the fixture's schema is one rosbags cannot parse
+        get_types_from_msg(SRV_EVENT_SCHEMA, SRV_EVENT_TYPE)
+    store = types.typestore()
+    payload, rihs01 = service_event_payload()
+    path = tmp_path / "jazzy_all_services"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store)
+        ev = w.add_connection("/add_two_ints/_service_event", SRV_EVENT_TYPE, msgdef=SRV_EVENT_SCHEMA, rihs01=rihs01)
+        for i in range(20):
+            w.write(js, i * 10_000_000, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+            if i == 5:
+                w.write(ev, i * 10_000_000 + 1, payload)
+    assert "/add_two_ints/_service_event" in (path / "metadata.yaml").read_text()
+    for source in (path, next(path.glob("*.mcap"))):  # the rosbag2 folder, and its MCAP file read as a stream
+        bag = Bag(source)
+        assert bag.counts == {"/joint_states": 20}
+        assert list(bag.skipped) == ["/add_two_ints/_service_event"]
+        # the one warning names the skipped topic (the closed folder is not read as a damaged one)
+        assert len(bag.warnings) == 1
+        assert "skipped topic /add_two_ints/_service_event" in bag.warnings[0] and SRV_EVENT_TYPE in bag.warnings[0]
+        assert {topic for topic, *_ in bag.messages()} == {"/joint_states"}
+        _, names, q, _, _ = joint_states(bag)
+        assert names == ["a", "b"] and np.allclose(q[:, 1], -0.02 * np.arange(20))
+        with pytest.raises(ValueError, match="was skipped: its schema cannot be parsed"):
+            list(bag.messages(["/add_two_ints/_service_event"]))
+
+
 def test_bag_written_by_rosbags_own_writer_sqlite3(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = types.typestore()
@@ -160,3 +239,62 @@ def test_not_a_bag_and_unknown_topic(tmp_path):
     (tmp_path / "junk" / "metadata.yaml").write_text("not: a bag\n")
     with pytest.raises(ValueError, match="not a readable rosbag2 bag"):
         Bag(tmp_path / "junk")
+
+
+def test_nan_samples_are_dropped_as_the_recorder_drops_them(tmp_path):
+    from dmp_learning.recording import RecordingGate
+    msgs = [joint_state(i, nan=i == 1234) for i in range(4000)]
+    msgs[3000].velocity[1] = np.inf                   # the recorder rejects a non-finite velocity too
+    path = tmp_path / "bag"
+    with BagWriter(path, flush_period=1e9) as w:
+        for i, msg in enumerate(msgs):
+            w.write("/joint_states", types.JOINT_STATE, msg, i * 10_000_000)
+    bag = Bag(path)
+    t, names, q, qd, _ = joint_states(bag)
+    kept = np.array([i for i in range(4000) if i not in (1234, 3000)])
+    assert q.shape == (3998, 2) and np.allclose(t, 0.01 * kept) and np.allclose(q[:, 1], -0.02 * kept)
+    assert np.isfinite(q).all() and np.isfinite(qd).all()
+    assert any("2 of 4000 message(s) on /joint_states held NaN or infinite values (a: 1, b (velocity): 1)" in w
+               for w in bag.warnings)
+    gate = RecordingGate(mode="immediate")           # the recorder keeps the same samples of that stream
+    recorded = [i for i, m in enumerate(msgs) if gate.offer(i * 10_000_000, m.name, m.position, m.velocity).record]
+    assert recorded == list(kept)
+
+
+def test_mostly_nan_joint_states_are_refused_in_one_line(tmp_path):
+    path = tmp_path / "bag"
+    with BagWriter(path, flush_period=1e9) as w:
+        for i in range(100):
+            w.write("/joint_states", types.JOINT_STATE, joint_state(i, nan=i % 4 != 0), i * 10_000_000)
+    with pytest.raises(ValueError) as err:
+        joint_states(Bag(path))
+    text = str(err.value)
+    assert "\n" not in text and "/joint_states" in text and "75 of 100 samples hold NaN" in text
+    assert "expected finite values in at least 50% of the samples" in text
+
+
+def test_idl_definitions_are_read_and_a_topic_whose_hash_disagrees_is_skipped(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_idl, get_typestore
+    idl = "module test_msgs { module msg { struct Sample { double value; string label; }; }; };\n"
+    idl_store = get_typestore(Stores.EMPTY)
+    idl_store.register(get_types_from_idl(idl))
+    sample = idl_store.types["test_msgs/msg/Sample"](value=2.5, label="x")
+    store = types.typestore()
+    jazzy_def, _ = store.generate_msgdef(types.JOINT_STATE, ros_version=2)
+    path = tmp_path / "foreign"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store)
+        ix = w.add_connection("/sample", "test_msgs/msg/Sample", msgdef="=" * 80 + "\nIDL: test_msgs/msg/Sample\n" + idl,
+                              rihs01=idl_store.hash_rihs01("test_msgs/msg/Sample"))
+        bad = w.add_connection("/other_joint_states", types.JOINT_STATE, msgdef=jazzy_def,
+                               rihs01="RIHS01_" + "0" * 64)
+        for i in range(5):
+            w.write(js, i, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+            w.write(bad, i, store.serialize_cdr(joint_state(i), types.JOINT_STATE))
+        w.write(ix, 9, idl_store.serialize_cdr(sample, "test_msgs/msg/Sample"))
+    bag = Bag(path)
+    assert bag.counts == {"/joint_states": 5, "/sample": 1} and list(bag.skipped) == ["/other_joint_states"]
+    assert len(bag.warnings) == 1 and "not to the recorded RIHS01_000" in bag.warnings[0]
+    (_, msgtype, _, msg), = bag.messages(["/sample"])
+    assert msgtype == "test_msgs/msg/Sample" and msg.value == 2.5 and msg.label == "x"
