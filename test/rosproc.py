@@ -77,9 +77,13 @@ def wait_for(predicate, timeout, spin=None, step=0.05):
 def batch_worker(i, model, env, cwd, sim_args=(), generator_args=()):
     """Worker ``i``: a batch-mode sim in ``/sim<i>`` and its generator ``/generator_<i>`` (start order: sim)."""
     sim = Proc(f"sim{i}", ["sim", "--ros-args", "-r", f"__ns:=/sim{i}", *sim_args], env, cwd)
-    gen = Proc(f"generator{i}", ["generator", "--ros-args", "-r", f"__node:=generator_{i}", "-p", f"model:={model}",
-                                 "-p", f"controller:=/sim{i}", *generator_args], env, cwd)
-    return [sim, gen]
+    return [sim, generator_of(i, model, env, cwd, generator_args)]
+
+
+def generator_of(i, model, env, cwd, args=(), log_name=None):
+    """The generator ``/generator_<i>`` of the batch sim in ``/sim<i>``."""
+    return Proc(log_name or f"generator{i}", ["generator", "--ros-args", "-r", f"__node:=generator_{i}",
+                                              "-p", f"model:={model}", "-p", f"controller:=/sim{i}", *args], env, cwd)
 
 
 def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, **teach):

@@ -1,4 +1,5 @@
-"""Issue 6: resume after SIGKILL, worker faults, bags under SIGKILL, and a fuzzed safety gate."""
+"""Resume after SIGKILL, worker faults (a sim or a generator killed, a late worker), bags under SIGKILL, and a
+fuzzed safety gate."""
 import signal
 import time
 from collections import Counter
@@ -8,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rosproc import Proc, client_node, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, batch_worker, client_node, generator_of, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -24,11 +25,13 @@ def short_model(tmp_path_factory):
     return path
 
 
-def start_pipeline(tmp_path, env, model, n_workers=1, tag=""):
-    sims = [Proc(f"sim{i}{tag}", ["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, tmp_path)
-            for i in range(1, n_workers + 1)]
-    gen = Proc(f"generator{tag}", ["generator", "--ros-args", "-p", f"model:={model}"], env, tmp_path)
-    return sims, gen
+def start_workers(tmp_path, env, model, n_workers=1):
+    """``n_workers`` batch workers: [[sim, generator], ...]."""
+    return [batch_worker(i, model, env, tmp_path) for i in range(1, n_workers + 1)]
+
+
+def stop_all(workers):
+    return [p.stop() for pair in workers for p in pair]
 
 
 def learner(tmp_path, env, model, out, name, updates=6, **params):
@@ -46,7 +49,7 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
     from dmp_learning.dmp import Dmp
 
     env = ros_env(tmp_path, pick_domain_id())
-    sims, gen = start_pipeline(tmp_path, env, short_model)
+    workers = start_workers(tmp_path, env, short_model)
     try:
         ref = learner(tmp_path, env, short_model, tmp_path / "ref", "ref")
         assert ref.wait(timeout=120) == 0, ref.log()
@@ -63,7 +66,7 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
         assert second.wait(timeout=120) == 0, second.log()
         second.stop()
     finally:
-        codes = [gen.stop()] + [s.stop() for s in sims]
+        codes = stop_all(workers)
     assert codes == [0, 0]
     assert "resuming at update" in second.log()
     a, b = load_run(tmp_path / "ref"), load_run(crash_out)
@@ -80,27 +83,67 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
 
 
 def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
+    """A worker's sim dies mid-run (its generator reports the rollouts it had as lost and stops announcing
+    itself ready) and a worker joins late: the run completes with every rollout executed, on both."""
     env = ros_env(tmp_path, pick_domain_id())
-    sims, gen = start_pipeline(tmp_path, env, short_model, n_workers=2)
+    workers = start_workers(tmp_path, env, short_model, n_workers=2)
     late = None
     out = tmp_path / "faults"
     lrn = learner(tmp_path, env, short_model, out, "learner", updates=5, rollout_timeout=5.0)
     try:
         assert wait_for(lambda: "update 0/5" in lrn.log(), 60), lrn.log()
-        sims[0].popen.send_signal(signal.SIGKILL)          # a worker dies, maybe mid-rollout
-        sims[0].popen.wait()
-        time.sleep(1.0)
-        late = Proc("late", ["sim", "--ros-args", "-r", "__ns:=/late"], env, tmp_path)   # and one joins late
+        sim1 = workers[0][0]
+        sim1.popen.send_signal(signal.SIGKILL)             # a worker's robot dies, maybe mid-rollout
+        sim1.popen.wait()
+        late = batch_worker(3, short_model, env, tmp_path)  # and a worker joins late
         assert lrn.wait(timeout=120) == 0, lrn.log()
     finally:
-        codes = [lrn.stop(), gen.stop(), sims[1].stop()] + ([late.stop()] if late else [])
-        sims[0].stop()
-    assert codes == [0, 0, 0, 0]
+        codes = [lrn.stop(), workers[0][1].stop()] + [p.stop() for p in workers[1] + (late or [])]
+        workers[0][0].stop()
+    assert codes == [0] * 6
     from dmp_learning.bags.reader import Bag
-    workers = Counter(m.worker for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
-    assert "/late" in workers and "/sim2" in workers, workers
+    used = Counter(m.worker for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
+    assert "/generator_3" in used and "/generator_2" in used, used
     statuses = Counter(m.status for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
     assert statuses == {"ok": 5 * 11 + 1}
+
+
+def test_generator_killed_and_restarted_executes_no_request_twice(tmp_path, short_model):
+    """SIGKILL the only generator mid-run and start it again: the learner notices the silent worker, sends
+    what it had there again as new requests to the new process, and no request reaches the sim twice (the
+    new process ignores what was addressed to the old one; requests are never replayed to it)."""
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+
+    env = ros_env(tmp_path, pick_domain_id())
+    (sim, gen), = start_workers(tmp_path, env, short_model)
+    out = tmp_path / "restart"
+    lrn = learner(tmp_path, env, short_model, out, "learner", updates=4, max_in_flight=2)
+    seen = []
+    restarted = None
+    try:
+        with client_node(env, "spy") as (node, spin):
+            node.create_subscription(Float64MultiArray, "/sim1/batch/request",
+                                     lambda m: seen.append(wire.from_msg(m).id), QoSProfile(depth=100))
+            assert wait_for(lambda: "update 1/4" in lrn.log(), 90, spin), lrn.log()
+            gen.popen.send_signal(signal.SIGKILL)
+            gen.popen.wait()
+            before = len(seen)
+            restarted = generator_of(1, short_model, env, tmp_path, log_name="generator1_restarted")
+            assert wait_for(lambda: lrn.wait(timeout=0) is not None, 150, spin), lrn.log()
+            after = len(seen) - before
+    finally:
+        codes = [lrn.stop(), sim.stop()] + ([restarted.stop()] if restarted else [])
+        gen.stop()
+    assert codes == [0, 0, 0], lrn.log()
+    twice = [rid for rid, n in Counter(seen).items() if n > 1]
+    assert not twice, twice
+    assert after > 0, "the restarted generator executed nothing"
+    from dmp_learning.bags.reader import Bag
+    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+    assert Counter(m.status for m in rolls) == {"ok": 4 * 11 + 1}
 
 
 def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
@@ -307,19 +350,22 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
 
     from dmp_learning import wire
     from dmp_learning.dmp import Dmp
-    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
+    from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
+    from test_ros_learning import announced_worker
 
     env = ros_env(tmp_path, pick_domain_id())
     dmp = Dmp.load(short_model)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w"],
+               env, tmp_path)
     executed, replies = [], []
     try:
         with client_node(env, "fuzzer") as (node, spin):
             node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m).id),
-                                     bulk_qos())
-            node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m).id),
-                                     bulk_qos(REQUEST_DEPTH))
-            pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+                                     RESULT_QOS)
+            node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
+                                     RESULT_QOS)
+            pub = node.create_publisher(Float64MultiArray, "/rollout/request", REQUEST_QOS)
+            worker = announced_worker(node, spin).id
             assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
             rng = np.random.default_rng(0)
             from dmp_learning.generator import ReferenceGenerator
@@ -334,15 +380,16 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
                 except Refused:
                     expected_refused.add(f"r{i}")
                 pub.publish(wire.to_msg(wire.pack("rollout_request", f"r{i}", {"theta": theta.reshape(1, -1)},
-                                                  list(dmp.joint_names), worker="/w")))
+                                                  list(dmp.joint_names), worker=worker)))
             junk = Float64MultiArray()                      # malformed layouts: ignored, not fatal
             junk.layout.dim = [MultiArrayDimension(label="garbage", size=3, stride=3)]
             junk.data = [1.0, 2.0]
             pub.publish(junk)
             pub.publish(Float64MultiArray())
             pub.publish(wire.to_msg(wire.pack("rollout_request", "ok", {"theta": dmp.theta.reshape(1, -1)},
-                                              list(dmp.joint_names), worker="/w")))
-            assert wait_for(lambda: "ok" in executed and len(replies) >= len(expected_refused), 30, spin)
+                                              list(dmp.joint_names), worker=worker)))
+            refused = lambda: {p.id for p in replies if p.meta["status"] == "refused"}
+            assert wait_for(lambda: "ok" in executed and len(refused()) >= len(expected_refused), 30, spin)
             spin(0.5)
             assert gen.running()
     finally:
@@ -350,6 +397,6 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
     assert code == 0
     # every unsafe request refused, none executed; the worker's topic keeps the last 5 trajectories (a worker
     # has at most 2 in flight), so of a burst of safe ones only the latest are guaranteed to arrive
-    assert len(expected_refused) > 10 and set(replies) == expected_refused
+    assert len(expected_refused) > 10 and refused() == expected_refused
     assert not set(executed) & expected_refused and "ok" in executed
     assert "ignored a malformed rollout request" in gen.log()
