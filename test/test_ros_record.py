@@ -1,5 +1,8 @@
 """Issue 3 over real DDS: sim (teach and batch modes) and recorder as separate processes."""
+import os
+import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -117,6 +120,64 @@ def test_recorder_services_and_bad_messages(tmp_path, env):
     t, names, q, _, _ = joint_states(Bag(bag), "/arm/states", ["a", "b"])
     assert names == ["a", "b"] and len(q) == 16
     assert np.allclose(q[:, 0], -0.1 * np.r_[1:11, 14:20]) and np.allclose(q[:, 1], 0.1 * np.r_[1:11, 14:20])
+
+
+SENSOR_DATA_PUBLISHER = """
+import sys, time
+import rclpy
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+n = int(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node("sensor_driver")
+pub = node.create_publisher(JointState, "/driver/joint_states", qos_profile_sensor_data)
+deadline = time.monotonic() + 30
+while pub.get_subscription_count() == 0 and time.monotonic() < deadline:   # an incompatible reader never counts
+    time.sleep(0.05)
+print("subscribers:", pub.get_subscription_count(), flush=True)
+for i in range(n):
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(1_000_000_000 + i * 10_000_000, 1_000_000_000)
+    m.name = ["extra", "j1", "j2"]
+    m.position = [9.0, i * 1e-3, -i * 1e-3]
+    pub.publish(m)
+    time.sleep(0.01)
+print("published", n, flush=True)
+while True:                                   # stays matched until the test stops it
+    time.sleep(0.1)
+"""
+
+
+def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
+    """Issue 12: a driver publishing with qos_profile_sensor_data (best-effort) in another process; every one
+    of its messages is recorded, in order.  The recorder stops on the stamp of the last one (duration)."""
+    n = 300
+    bag = tmp_path / "sensor_bag"
+    recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate",
+                                 "-p", "topic:=/driver/joint_states", "-p", "joints:=[j1, j2]",
+                                 "-p", f"duration:={(n - 1) * 0.01 - 0.005}"], env, tmp_path)
+    log = open(tmp_path / "driver.log", "w")
+    driver = subprocess.Popen([sys.executable, "-c", SENSOR_DATA_PUBLISHER, str(n)], env=env, stdout=log,
+                              stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        code = recorder.wait(timeout=60)
+    finally:
+        driver.send_signal(signal.SIGINT)
+        try:
+            driver.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(driver.pid, signal.SIGKILL)
+            driver.wait()
+        log.close()
+        recorder.stop()
+    rec_log = recorder.log()
+    assert code == 0, rec_log + (tmp_path / "driver.log").read_text()
+    assert "matched publisher /sensor_driver on /driver/joint_states (best_effort)" in rec_log, rec_log
+    from dmp_learning.bags.reader import Bag, joint_states
+    stamps, names, q, _, _ = joint_states(Bag(bag), "/driver/joint_states", ["j1", "j2"], absolute=True)
+    assert names == ["j1", "j2"] and len(q) == n, (len(q), (tmp_path / "driver.log").read_text())
+    assert np.array_equal(np.asarray(stamps) - stamps[0], np.arange(n) * 10_000_000)
+    assert np.allclose(q[:, 0], np.arange(n) * 1e-3) and np.allclose(q[:, 1], -np.arange(n) * 1e-3)
 
 
 def test_recorder_sigterm_closes_the_bag(tmp_path, env):

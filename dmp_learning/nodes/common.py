@@ -333,19 +333,30 @@ def subscribe_joint_states(node, topic, callback, depth=JOINT_STATE_DEPTH, raw=F
 
 
 class PublisherWatch:
-    """Logs the publishers of a topic as they come and go, with their reliability (call :meth:`poll` from a
-    timer).  ``publishers`` holds the current ones as ``{"/ns/node": "reliable" | "best_effort"}``."""
+    """Logs the publishers of a topic as they come and go, with their reliability, and whether a subscription
+    with ``qos`` can hear them (call :meth:`poll` from a timer).  ``publishers`` holds the current ones as
+    ``{"/ns/node": "reliable" | "best_effort"}``."""
 
-    def __init__(self, node, topic):
-        self.node, self.topic, self.publishers = node, topic, {}
+    def __init__(self, node, topic, qos=None):
+        self.node, self.topic, self.qos, self.publishers = node, topic, qos, {}
 
     def poll(self):
-        now = {}
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+        now, refused = {}, {}
         for info in self.node.get_publishers_info_by_topic(self.topic):
             who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
             now[who] = info.qos_profile.reliability.name.lower()
+            if self.qos is not None:
+                compatible, why = qos_check_compatible(info.qos_profile, self.qos)
+                if compatible == QoSCompatibility.ERROR:
+                    refused[who] = why
         for who in sorted(set(now) - set(self.publishers)):
-            self.node.get_logger().info(f"matched publisher {who} on {self.topic} ({now[who]})")
+            if who in refused:
+                self.node.get_logger().warning(f"publisher {who} on {self.topic} ({now[who]}) cannot be heard: "
+                                               f"{refused[who]}")
+            else:
+                self.node.get_logger().info(f"matched publisher {who} on {self.topic} ({now[who]})")
         for who in sorted(set(self.publishers) - set(now)):
             self.node.get_logger().info(f"publisher {who} left {self.topic}")
         self.publishers = now

@@ -73,7 +73,7 @@ class Recorder(Node):
         self._started = now_s(self)
         self._last_log = {}
         self.sub = subscribe_joint_states(self, self.topic, self.on_raw, depth=p.qos_depth, raw=True)
-        self.publisher_watch = PublisherWatch(self, self.sub.topic_name)
+        self.publisher_watch = PublisherWatch(self, self.sub.topic_name, self.sub.qos_profile)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/stop", self.on_stop)
         self.create_timer(1.0, self.on_tick)
@@ -98,6 +98,8 @@ class Recorder(Node):
     # ----------------------------------------------------------------------------------------------------------
     def on_raw(self, data):
         self.received += 1
+        if self.received == 1:
+            self.publisher_watch.poll()            # name the publisher heard first without waiting for a tick
         try:
             msg = deserialize_message(data, JointState)
         except Exception as exc:                 # rclpy raises a bare RuntimeError-like type on bad CDR
@@ -156,6 +158,7 @@ class Recorder(Node):
             self.get_logger().warning(text)
 
     def finish(self, why):
+        self.publisher_watch.poll()
         self.gate.stop()
         self.done = True
         self.get_logger().info(f"{why}: {self.gate.accepted} samples recorded, rejected: {self.gate.rejected or 0}")
