@@ -35,6 +35,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*.msg")),
+        # `dmp-learning` on PATH in a colcon install space (ament_python puts console scripts in lib/<package>)
+        ("bin", ["scripts/dmp-learning"]),
     ],
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy>=2", "scipy>=1.10", "PyYAML>=6"],

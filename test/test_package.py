@@ -10,7 +10,6 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-PACKAGE_FILES = ("package.xml", "setup.py", "setup.cfg", "resource", "dmp_learning", "config", "msg_defs")
 
 
 def console_scripts():
@@ -29,22 +28,8 @@ def console_scripts():
 
 
 @pytest.fixture(scope="module")
-def colcon_install(tmp_path_factory):
-    if shutil.which("colcon", path=str(BIN)) is None:
-        pytest.fail("colcon is not installed in the test environment (make venv installs it)")
-    root = tmp_path_factory.mktemp("colcon")
-    src = root / "src" / "dmp_learning"
-    src.mkdir(parents=True)
-    for name in PACKAGE_FILES:
-        if (REPO / name).is_dir():
-            shutil.copytree(REPO / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
-        elif (REPO / name).exists():
-            shutil.copy(REPO / name, src / name)
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}")
-    proc = subprocess.run([str(BIN / "colcon"), "build", "--base-paths", "src"], cwd=root, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return root / "install"
+def colcon_install(colcon_workspace):
+    return colcon_workspace.install
 
 
 def test_colcon_build_places_every_executable(colcon_install):
@@ -54,22 +39,65 @@ def test_colcon_build_places_every_executable(colcon_install):
     for name in names:
         exe = lib / name
         assert exe.is_file() and os.access(exe, os.X_OK), f"{exe} missing or not executable"
+    launcher = colcon_install / "dmp_learning" / "bin" / "dmp-learning"
+    assert launcher.is_file() and os.access(launcher, os.X_OK), f"{launcher} missing or not executable"
     share = colcon_install / "dmp_learning" / "share"
     assert (share / "ament_index" / "resource_index" / "packages" / "dmp_learning").is_file()
     assert (share / "dmp_learning" / "package.xml").is_file()
 
 
-def test_colcon_installed_executable_runs_from_install_space(colcon_install, tmp_path):
-    script = f"source {colcon_install}/setup.bash && {colcon_install}/dmp_learning/lib/dmp_learning/dmp-learning --help" \
+def test_colcon_installed_executable_runs_from_install_space(colcon_workspace, tmp_path):
+    colcon_install = colcon_workspace.install
+    script = f"{colcon_install}/dmp_learning/lib/dmp_learning/dmp-learning --help" \
              f" && python -c 'import dmp_learning, ament_index_python as a; print(dmp_learning.__file__);" \
              f" print(a.get_package_share_directory(\"dmp_learning\"))'"
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", AMENT_PREFIX_PATH=sys.prefix)
-    proc = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=colcon_workspace.env, capture_output=True,
+                          text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "usage: dmp-learning" in proc.stdout
     module_path, share = proc.stdout.strip().splitlines()[-2:]
     assert module_path.startswith(str(colcon_install)), module_path
     assert share == str(colcon_install / "dmp_learning" / "share" / "dmp_learning")
+
+
+def test_dmp_learning_is_on_path_after_sourcing_the_install_space(colcon_workspace, tmp_path):
+    """After ``. install/setup.bash``, plain ``dmp-learning`` is the install space's (not the venv's)."""
+    env = dict(colcon_workspace.env)
+    # the venv's own console script must not be what answers: only the install space and system folders
+    env["PATH"] = os.pathsep.join(p for p in env["PATH"].split(os.pathsep) if Path(p) != BIN)
+    found = shutil.which("dmp-learning", path=env["PATH"])
+    assert found == str(colcon_workspace.install / "dmp_learning" / "bin" / "dmp-learning"), found
+    proc = subprocess.run(["dmp-learning", "fit", "--help"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "usage: dmp-learning fit" in proc.stdout
+
+
+ROSDEP = REPO.parent / "shared" / "reference" / "rosdep"
+
+
+def package_keys():
+    """(tag, key) of every <*depend> element of package.xml."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(REPO / "package.xml").getroot()
+    return [(el.tag, el.text.strip()) for el in root if el.tag.endswith("depend")]
+
+
+def test_every_package_xml_key_resolves_with_rosdep():
+    """`rosdep install --from-paths src --ignore-src` resolves each key as a Jazzy package or a rosdep key."""
+    if not ROSDEP.is_dir():
+        pytest.skip(f"{ROSDEP} is not beside this clone: the snapshot of Jazzy's package names and rosdep keys "
+                    f"that this test checks package.xml against is missing")
+    known = set()
+    for name in ("jazzy-packages.txt", "python.txt", "base.txt"):
+        known.update(line.strip() for line in (ROSDEP / name).read_text().splitlines() if line.strip())
+    keys = package_keys()
+    assert len(keys) > 10 and ("exec_depend", "rclpy") in keys
+    unknown = [f"<{tag}>{key}</{tag}>" for tag, key in keys if key not in known]
+    assert not unknown, f"not a Jazzy package nor a rosdep key: {', '.join(unknown)}"
+    for needed in ("control_msgs", "launch_ros", "ros2launch", "mcap-ros2-support"):
+        assert ("exec_depend", needed) in keys, needed
 
 
 BLOCKER = textwrap.dedent("""
