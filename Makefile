@@ -6,9 +6,26 @@ STAMP  := $(VENV)/.installed
 BENCH  := .venv-bench
 OUT    ?= output
 
-.PHONY: venv demo test bench clean
+.PHONY: venv demo test bench clean ros2-tools-missing
 
 venv: $(STAMP)
+
+# The real ros2 CLI / launch and control_msgs' FollowJointTrajectory (not on PyPI) come from ../shared/ros2-tools
+# when it is beside this clone (CI); a stamp makes a second `make test` skip them.  Without it the package
+# still runs and the tests that need them say why they are skipped.
+ROS2_TOOLS := ../shared/ros2-tools
+ROS2_STAMP := $(VENV)/.ros2-tools
+ifneq ($(wildcard $(ROS2_TOOLS)/install.sh),)
+venv: $(ROS2_STAMP)
+$(ROS2_STAMP): $(STAMP) $(ROS2_TOOLS)/install.sh $(ROS2_TOOLS)/build-control-msgs.sh
+	$(ROS2_TOOLS)/install.sh $(VENV)
+	$(ROS2_TOOLS)/build-control-msgs.sh $(VENV)
+	touch $(ROS2_STAMP)
+else
+venv: ros2-tools-missing
+ros2-tools-missing:
+	@echo "note: $(ROS2_TOOLS) not found: no ros2 CLI, launch or control_msgs in $(VENV); the tests that need them are skipped"
+endif
 
 # Re-installs only when the package definition changed; otherwise make sees the stamp and does nothing.
 $(STAMP): setup.py setup.cfg package.xml
