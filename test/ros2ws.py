@@ -28,6 +28,16 @@ NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.
 PENDING = {"sim", "generator", "learner"}
 
 ISOLATION = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR", "PYTHONUNBUFFERED")
+
+
+def node_modules():
+    """Every node module as a pytest parameter; those in PENDING as strict xfails."""
+    import pytest
+
+    return [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=f"{m}: PARAMETERS table not yet written"))
+            if m in PENDING else m for m in NODE_MODULES]
+
+
 WHY_NO_ROS2 = (f"the ros2 CLI is not installed: on a clone without {ROS2_TOOLS} (a user's machine) these tests "
                f"cannot run; in CI `make venv` installs it from there ({ROS2_TOOLS}/install.sh)")
 

@@ -3,39 +3,15 @@ running node declares exactly that table (names, descriptions, read-only flags) 
 
 Every module in dmp_learning/nodes/ (but common.py) is a node and must have a table and a config file.
 """
-import importlib
 from pathlib import Path
 
 import pytest
 import yaml
 
+from ros2ws import node_class, node_modules
 from rosproc import Proc, pick_domain_id, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
-NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.py")
-                      if p.stem not in ("__init__", "common"))
-# Nodes still being converted to the PARAMETERS table.  A strict xfail: as soon as a node passes, the test
-# fails ("XPASS(strict)") until its name is removed from this set.
-PENDING = {"sim", "generator", "learner"}
-
-
-def nodes():
-    return [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=f"{m}: PARAMETERS table not yet "
-                                                                           f"written")) if m in PENDING else m
-            for m in NODE_MODULES]
-
-
-def node_class(module):
-    """The one rclpy Node subclass a node module defines, with its PARAMETERS table."""
-    from rclpy.node import Node
-
-    mod = importlib.import_module(f"dmp_learning.nodes.{module}")
-    classes = [c for c in vars(mod).values()
-               if isinstance(c, type) and issubclass(c, Node) and c.__module__ == mod.__name__]
-    assert len(classes) == 1, f"{module}: expected one Node subclass, found {[c.__name__ for c in classes]}"
-    cls = classes[0]
-    assert getattr(cls, "PARAMETERS", None), f"{module}: {cls.__name__} has no PARAMETERS table (nodes/common.py)"
-    return cls
 
 
 def config(module):
@@ -44,7 +20,7 @@ def config(module):
     return path, yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
 
 
-@pytest.mark.parametrize("module", nodes())
+@pytest.mark.parametrize("module", node_modules())
 def test_config_file_matches_the_parameters_table(module):
     table = {p.name: p for p in node_class(module).PARAMETERS}
     _, params = config(module)
@@ -57,7 +33,7 @@ def test_config_file_matches_the_parameters_table(module):
         table[name].validate(value)
 
 
-@pytest.mark.parametrize("module", nodes())
+@pytest.mark.parametrize("module", node_modules())
 def test_running_node_declares_its_table_and_loads_the_file(module, tmp_path):
     """The node built in-process from its config file: declared parameters are exactly the table (plus those
     rclpy declares on every node), with the table's descriptions and read-only flags and the file's values."""

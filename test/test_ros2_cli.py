@@ -8,14 +8,11 @@ with --no-daemon, so no ros2 daemon is left behind.
 """
 import pytest
 
-from ros2ws import NODE_MODULES, PENDING, node_class
+from ros2ws import node_class, node_modules
 from rosproc import wait_for
 
-NODES = [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=f"{m}: PARAMETERS table not yet written"))
-         if m in PENDING else m for m in NODE_MODULES]
 
-
-@pytest.mark.parametrize("module", NODES)
+@pytest.mark.parametrize("module", node_modules())
 def test_ros2_run_help_lists_the_parameters_and_starts_nothing(module, ros2_workspace, tmp_path):
     env = ros2_workspace.ros_env(tmp_path)
     proc = ros2_workspace.run(["ros2", "run", "dmp_learning", module, "--help"], env, timeout=120, cwd=tmp_path)
