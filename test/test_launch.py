@@ -55,7 +55,7 @@ def test_a_failing_learner_makes_the_launch_fail(ros2_workspace, tmp_path):
 def test_record_launch_records_a_taught_demonstration(ros2_workspace, tmp_path):
     env = ros2_workspace.ros_env(tmp_path)
     teacher = ros2_workspace.start("teacher", ["ros2", "run", "dmp_learning", "sim", "--ros-args", "-p", "mode:=teach",
-                                               "-p", "teach_duration:=3.0", "-p", "publish_rate:=100.0"], env, tmp_path)
+                                               "-p", "teach_duration:=5.0", "-p", "publish_rate:=100.0"], env, tmp_path)
     bag = tmp_path / "demo"
     try:
         proc = ros2_workspace.run(["ros2", "launch", "dmp_learning", "record.launch.py", f"output:={bag}",

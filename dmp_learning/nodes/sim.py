@@ -136,7 +136,10 @@ class Sim(Node):
             offered = self._start_controller(controller, jtc.Tolerances.uniform(self.robot.nv, path_tol, goal_tol,
                                                                                goal_time))
         else:
-            self._start_teach()
+            try:
+                self._start_teach()
+            except ValueError as exc:
+                raise ParameterError(f"teach/teach_duration: {exc}") from exc
         self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}")
 
     def now(self):
