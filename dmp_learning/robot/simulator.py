@@ -36,16 +36,27 @@ Noise
     Gaussian, zero mean, standard deviation ``noise_std`` on the measured positions and ``velocity_noise_std``
     (default: ``noise_std``) on the measured velocities; drawn from ``numpy.random.default_rng(seed)`` created
     with the simulator, so a simulator's successive runs get fresh noise and two simulators with the same seed
-    produce identical runs.  The measurements are what the controller sees and what ``SimResult.q``/``qd``
+    produce identical runs.  A run draws all its noise before it steps: for each rollout in batch order, the
+    position noise of all its control samples, then their velocity noise.  Rollout k of a batch of K therefore
+    gets exactly the noise the k-th of K successive single runs would get, and the batch's results equal those
+    K single runs bit for bit.  The measurements are what the controller sees and what ``SimResult.q``/``qd``
     report; the true plant state is in ``q_true``/``qd_true``.
 Friction stability
     The friction term is integrated explicitly; :meth:`ComputedTorqueSim.run` raises ``ValueError`` when
     ``h * lambda_max(B^1/2 M^-1 B^1/2)`` at the start state reaches the integrator's stability limit (2 for
     semi-implicit Euler), with the number of substeps needed.  Keep ``h lambda`` below 1 for accurate results.
+Batches
+    The K rollouts of a batch are stepped together: each control step makes one ``pinocchio.rneaInParallel``
+    call for the controller and one ``pinocchio.abaInParallel`` call per plant evaluation, on (nv, K) blocks,
+    and does the control law, saturation, integration and joint-limit handling as numpy operations on (K, nv)
+    blocks.  Every rollout sees only its own numbers (clamping or zeroing a velocity touches only the joints of
+    the rollouts that left their range), so a rollout's result does not depend on the rest of the batch.  A
+    single trajectory is a batch of one.  ``abaInParallel`` runs ``aba`` in Pinocchio's WORLD convention, which
+    differs from ``pinocchio.aba``'s default (LOCAL) by rounding only (1e-13 relative).
 Speed
-    One ``rnea`` and ``substeps`` ``aba`` calls per control step from a preallocated Python loop (about
-    10-15 us per step for the WAM, i.e. a 20 s trajectory at 1 kHz in well under 0.4 s; see
-    ``benchmarks/bench_sim.py``).  Batches of K trajectories are run one after the other.
+    For the WAM at 1 kHz about 11 us per control step for one trajectory and about 4.5 us per rollout and step
+    for a batch of 10 (one core), against about 4 us for one ``pinocchio.rnea`` + one ``pinocchio.aba`` call
+    from Python; see ``benchmarks/bench_sim.py``.
 """
 from __future__ import annotations
 
@@ -153,6 +164,9 @@ class ComputedTorqueSim:
     plant : RobotModel, optional
         Plant model if it should differ from ``robot`` in more than payload and friction (same nv); its
         position and effort limits are the ones enforced.
+    num_threads : int
+        Threads for Pinocchio's batched ``rnea``/``aba`` (OpenMP; default 1).  The results do not depend on it;
+        more threads pay only for large batches on idle cores.
 
     Raises
     ------
@@ -163,7 +177,7 @@ class ComputedTorqueSim:
 
     def __init__(self, robot: RobotModel, kp=900.0, kd=60.0, rate=1000.0, payload=0.0, viscous_friction=0.0,
                  noise_std=0.0, seed=0, integrator="semi-implicit-euler", substeps=1, velocity_noise_std=None,
-                 payload_frame=None, plant: RobotModel | None = None):
+                 payload_frame=None, plant: RobotModel | None = None, num_threads=1):
         if not isinstance(robot, RobotModel):
             raise ValueError(f"robot must be a RobotModel (see load_robot), got {type(robot).__name__}")
         plant = robot if plant is None else plant
@@ -191,7 +205,6 @@ class ComputedTorqueSim:
         self.rng = np.random.default_rng(seed)
 
         self._ctrl_model = robot.model
-        self._ctrl_data = robot.model.createData()
         self._plant_model = pin.Model(plant.model)
         self.payload_frame = robot.ee_frame if payload_frame is None else payload_frame
         if self.payload > 0:
@@ -199,6 +212,10 @@ class ComputedTorqueSim:
             point_mass = pin.Inertia(self.payload, np.array(frame.placement.translation), np.zeros((3, 3)))
             self._plant_model.inertias[frame.parentJoint] = self._plant_model.inertias[frame.parentJoint] + point_mass
         self._plant_data = self._plant_model.createData()
+        self.num_threads = count(num_threads, "num_threads")
+        # Batched rnea / aba: one Data per thread; the pools copy the models, so the payload is added first.
+        self._ctrl_pool = pin.ModelPool(self._ctrl_model, self.num_threads)
+        self._plant_pool = pin.ModelPool(self._plant_model, self.num_threads)
         self._tau_max = np.array(plant.tau_max, dtype=float)
         self._q_lower = np.array(plant.q_lower, dtype=float)
         self._q_upper = np.array(plant.q_upper, dtype=float)
@@ -214,7 +231,8 @@ class ComputedTorqueSim:
         t_ref : array_like, shape (N,)
             Strictly increasing reference times (s), spanning at least one control period.
         q_ref, qd_ref, qdd_ref : array_like, shape (N, nv) or (K, N, nv)
-            Reference positions, velocities and accelerations; linearly interpolated to the control rate.
+            Reference positions, velocities and accelerations; linearly interpolated to the control rate.  A
+            batch of K references shares ``t_ref`` and is simulated in one pass (see "Batches" above).
         q0, qd0 : array_like, shape (nv,) or (K, nv), optional
             Initial plant state; default the first reference sample.
         output : {"reference", "control"}
@@ -252,42 +270,57 @@ class ComputedTorqueSim:
         t_ctrl = t_ref[0] + np.arange(n_ctrl) * self.dt
         qr, vr, ar = (_resample(t_ref, y, t_ctrl) for y in (q_ref, qd_ref, qdd_ref))
         for k in range(n_traj):
-            self._check_friction_stability(q0[k])
+            self._check_friction_stability(q0[k], f"q0 of rollout {k}" if batched else "q0")
 
-        shape = (n_traj, n_ctrl, nv)
-        out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
-        hits = np.zeros(shape, dtype=bool)
-        noise_q = np.zeros(shape)
-        noise_v = np.zeros(shape)
+        # Noise: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout 1, ...
+        # (exactly what K successive single runs draw), before the rollouts are stepped together.
         noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
+        noise_q = np.zeros((n_traj, n_ctrl, nv)) if noisy_q else None
+        noise_v = np.zeros((n_traj, n_ctrl, nv)) if noisy_v else None
         for k in range(n_traj):
             if noisy_q:
                 noise_q[k] = self.rng.standard_normal((n_ctrl, nv)) * self.noise_std
             if noisy_v:
                 noise_v[k] = self.rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
-            self._simulate(qr[k], vr[k], ar[k], q0[k], qd0[k],
-                           noise_q[k] if noisy_q else None, noise_v[k] if noisy_v else None,
-                           out["q_true"][k], out["qd_true"][k], out["qdd"][k], out["tau_cmd"][k],
-                           out["effort"][k], hits[k])
 
-        q_meas = out["q_true"] + noise_q
-        qd_meas = out["qd_true"] + noise_v
+        # The stepping works on time-major arrays (n_ctrl, K, nv): one control sample of the whole batch is a
+        # contiguous (K, nv) block, whose transpose is the (nv, K) column-major matrix Pinocchio's batched
+        # algorithms read and write in place.
+        def time_major(y):
+            return np.ascontiguousarray(y.transpose(1, 0, 2))
+
+        shape = (n_ctrl, n_traj, nv)
+        out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
+        hits = np.zeros(shape, dtype=bool)
+        ff = time_major(ar + self.kd * vr + self.kp * qr)  # feedforward part of a_cmd, all samples at once
+        nq_t = time_major(noise_q) if noisy_q else None
+        nv_t = time_major(noise_v) if noisy_v else None
+        out["q_true"][0] = q0
+        out["qd_true"][0] = qd0
+        self._simulate(ff, nq_t, nv_t, out["q_true"], out["qd_true"], out["qdd"], out["tau_cmd"], out["effort"],
+                       hits)
+
+        q_meas = out["q_true"] + nq_t if noisy_q else out["q_true"].copy()
+        qd_meas = out["qd_true"] + nv_t if noisy_v else out["qd_true"].copy()
         sat = out["tau_cmd"] != out["effort"]
         fast = np.abs(out["qd_true"]) > self._v_max
         counts = {
-            "saturated": sat.any(axis=2).sum(axis=1),
-            "limit_hits": hits.any(axis=2).sum(axis=1),
-            "saturated_per_joint": sat.sum(axis=1),
-            "limit_hits_per_joint": hits.sum(axis=1),
-            "overspeed": fast.any(axis=2).sum(axis=1),
+            "saturated": sat.any(axis=2).sum(axis=0),
+            "limit_hits": hits.any(axis=2).sum(axis=0),
+            "saturated_per_joint": sat.sum(axis=0),
+            "limit_hits_per_joint": hits.sum(axis=0),
+            "overspeed": fast.any(axis=2).sum(axis=0),
         }
         arrays = {"q": q_meas, "qd": qd_meas, "qdd": out["qdd"], "effort": out["effort"],
-                  "q_true": out["q_true"], "qd_true": out["qd_true"], "q_ref": qr, "qd_ref": vr}
+                  "q_true": out["q_true"], "qd_true": out["qd_true"]}
         if output == "reference":
-            arrays = {key: _resample(t_ctrl, value, t_ref) for key, value in arrays.items()}
+            arrays = {key: _resample(t_ctrl, value, t_ref, axis=0) for key, value in arrays.items()}
+            arrays = {key: time_major(value) for key, value in arrays.items()}  # back to (K, M, nv)
             arrays["q_ref"], arrays["qd_ref"] = q_ref.copy(), qd_ref.copy()
             t_out = t_ref.copy()
         else:
+            arrays = {key: time_major(value) for key, value in arrays.items()}
+            arrays["q_ref"], arrays["qd_ref"] = qr, vr
             t_out = t_ctrl
         if not batched:
             arrays = {key: value[0] for key, value in arrays.items()}
@@ -321,7 +354,7 @@ class ComputedTorqueSim:
         expected = f"({self.nv},)" + (f" or ({n_traj}, {self.nv})" if batched else "")
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
 
-    def _check_friction_stability(self, q):
+    def _check_friction_stability(self, q, where="q0"):
         """Friction is integrated explicitly: ``qdd`` contains ``-M^-1 B qd``, stable only for ``h lambda < 2``
         (semi-implicit Euler; 2.785 for RK4), lambda the largest eigenvalue of ``B^1/2 M^-1 B^1/2`` at ``q``.
         Light wrist links make this bite: on the WAM J7 (M77 = 3.8e-4 kg m^2 with armature) 1 N m s/rad is
@@ -338,72 +371,110 @@ class ComputedTorqueSim:
         if h * lam >= bound:
             need = int(math.ceil(self.dt * lam))
             raise ValueError(f"viscous_friction is too stiff for the integration step: h * lambda = {h * lam:.3g} "
-                             f">= {bound} (lambda = {lam:.4g} 1/s, largest eigenvalue of B^1/2 M^-1 B^1/2 at q0) "
+                             f">= {bound} (lambda = {lam:.4g} 1/s, largest eigenvalue of B^1/2 M^-1 B^1/2 at {where}) "
                              f"would make the {self.integrator} integration unstable; use substeps >= {need}, a "
                              f"higher rate, or less friction on the light joints")
 
-    def _simulate(self, qr, vr, ar, q0, v0, noise_q, noise_v, Q, V, A, TAU, EFF, HITS):
-        """One trajectory; fills the preallocated (n, nv) arrays Q, V (true state), A, TAU (commanded torque),
-        EFF (applied torque) and HITS (joints clamped at that sample)."""
-        rnea, aba = pin.rnea, pin.aba
-        mc, dc, mp, dp = self._ctrl_model, self._ctrl_data, self._plant_model, self._plant_data
-        kp, kd = self.kp, self.kd
-        hi = self._tau_max
-        lo = -hi
-        qlo, qhi = self._q_lower, self._q_upper
-        friction = self.viscous_friction
-        has_friction = bool(np.any(friction > 0))
+    def _simulate(self, ff, noise_q, noise_v, Q, V, A, TAU, EFF, HITS):
+        """All K rollouts of a batch, stepped together.  Arrays are time-major, shape (n, K, nv): ``ff`` the
+        feedforward ``qdd_ref + Kd qd_ref + Kp q_ref``, ``noise_q``/``noise_v`` the measurement noise (or None);
+        fills Q, V (true state; sample 0 holds the initial state), A, TAU (commanded torque), EFF (applied
+        torque) and HITS (joints clamped at that sample).  Per step: one batched ``rnea`` for the controller,
+        one batched ``aba`` per plant evaluation, and a fixed number of numpy operations on (K, nv) blocks."""
+        n, n_traj, nv = Q.shape
+        rnea, aba, threads = pin.rneaInParallel, pin.abaInParallel, self.num_threads
+        ctrl, plant = self._ctrl_pool, self._plant_pool
+        has_friction = bool(np.any(self.viscous_friction > 0))
         sub = self.substeps
         h = self.dt / sub
         rk4 = self.integrator == "rk4"
-        ff = ar + kd * vr + kp * qr  # feedforward part of a_cmd, computed for all samples at once
-        q = np.array(q0, dtype=float)
-        v = np.array(v0, dtype=float)
-        below = np.empty(self.nv, dtype=bool)
-        above = np.empty(self.nv, dtype=bool)
-        n = Q.shape[0]
+        fast = sub == 1 and not rk4
+
+        # Every constant is spread to the (K, nv) block shape once: a numpy ufunc on equal shapes costs about half
+        # of one that broadcasts a (nv,) operand, and the values (so the results) are the same.
+        def block(x):
+            return np.ascontiguousarray(np.broadcast_to(x, (n_traj, nv)), dtype=float)
+
+        kp, kd, hi, friction = block(self.kp), block(self.kd), block(self._tau_max), block(self.viscous_friction)
+        lo, step = -hi, block(h)
+        limits = block(self._q_lower), block(self._q_upper)
+        # (nv, K) column-major views of every (K, nv) block, made once: indexing them costs no transposes.
+        Qt, Vt, At, TAUt = (x.transpose(0, 2, 1) for x in (Q, V, A, TAU))
+        qm = np.empty((n_traj, nv)) if noise_q is not None else None
+        vm = np.empty((n_traj, nv)) if noise_v is not None else None
+        a_cmd = np.empty((n_traj, nv))
+        tmp = np.empty((n_traj, nv))
+        tau_p = np.empty((n_traj, nv)) if has_friction else None  # plant torque: effort - B qd
+        a_cmd_t = a_cmd.T
+        qm_t = qm.T if qm is not None else None
+        vm_t = vm.T if vm is not None else None
+        tau_p_t = tau_p.T if has_friction else None
+        outside = np.empty((2, n_traj, nv), dtype=bool)  # [below q_lower, above q_upper]
+        below, above = outside[0], outside[1]
         for k in range(n):
-            Q[k] = q
-            V[k] = v
+            q, v = Q[k], V[k]
             if noise_q is None:
-                qm = q
+                qm_k, qm_kt = q, Qt[k]
             else:
-                qm = q + noise_q[k]
+                np.add(q, noise_q[k], out=qm)
+                qm_k, qm_kt = qm, qm_t
             if noise_v is None:
-                vm = v
+                vm_k, vm_kt = v, Vt[k]
             else:
-                vm = v + noise_v[k]
-            tau = rnea(mc, dc, qm, vm, ff[k] - kd * vm - kp * qm)
-            TAU[k] = tau
+                np.add(v, noise_v[k], out=vm)
+                vm_k, vm_kt = vm, vm_t
+            # a_cmd = ff - Kd qd_m - Kp q_m ;  tau = rnea(q_m, qd_m, a_cmd) ;  effort = clip(tau)
+            np.multiply(kd, vm_k, out=tmp)
+            np.subtract(ff[k], tmp, out=a_cmd)
+            np.multiply(kp, qm_k, out=tmp)
+            np.subtract(a_cmd, tmp, out=a_cmd)
+            rnea(threads, ctrl, qm_kt, vm_kt, a_cmd_t, TAUt[k])
             eff = EFF[k]
-            np.minimum(tau, hi, out=eff)
+            np.minimum(TAU[k], hi, out=eff)
             np.maximum(eff, lo, out=eff)
+            if has_friction:
+                np.multiply(friction, v, out=tmp)
+                np.subtract(eff, tmp, out=tau_p)
+                tau_t = tau_p_t
+            else:
+                tau_t = eff.T
             if k == n - 1:
-                A[k] = aba(mp, dp, q, v, eff - friction * v if has_friction else eff)
+                aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
                 break
+            qn, vn = Q[k + 1], V[k + 1]
+            if fast:  # semi-implicit Euler, one substep: qd' = qd + h qdd ;  q' = q + h qd'
+                aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
+                np.multiply(A[k], step, out=vn)
+                np.add(v, vn, out=vn)
+                np.multiply(vn, step, out=qn)
+                np.add(q, qn, out=qn)
+                _clamp(qn, vn, limits, outside, below, above, HITS[k + 1])
+                continue
+            qn[...] = q
+            vn[...] = v
             for s in range(sub):
+                if s > 0 and has_friction:
+                    np.multiply(friction, vn, out=tmp)
+                    np.subtract(eff, tmp, out=tau_p)
                 if rk4:
-                    a = self._rk4_step(q, v, eff, h, friction, has_friction)
+                    a1 = self._rk4_step(qn, vn, eff, h, friction, has_friction)
+                    if s == 0:
+                        A[k] = a1
                 else:
-                    a = aba(mp, dp, q, v, eff - friction * v if has_friction else eff)
-                    v += h * a
-                    q += h * v
-                if s == 0:
-                    A[k] = a
-                np.less(q, qlo, out=below)
-                np.greater(q, qhi, out=above)
-                if below.any() or above.any():
-                    np.clip(q, qlo, qhi, out=q)
-                    v[below & (v < 0)] = 0.0
-                    v[above & (v > 0)] = 0.0
-                    HITS[k + 1] |= below | above
+                    a = A[k] if s == 0 else tmp
+                    aba(threads, plant, qn.T, vn.T, tau_t, a.T)
+                    vn += h * a
+                    qn += h * vn
+                _clamp(qn, vn, limits, outside, below, above, HITS[k + 1])
 
     def _rk4_step(self, q, v, eff, h, friction, has_friction):
-        """Classical RK4 over one substep with the torque held; updates q, v in place, returns qdd(q, v)."""
-        mp, dp, aba = self._plant_model, self._plant_data, pin.aba
+        """Classical RK4 over one substep with the torque held, for a (K, nv) batch; updates q, v in place and
+        returns qdd(q, v) of the first stage."""
+        aba, threads, plant = pin.abaInParallel, self.num_threads, self._plant_pool
 
         def acc(qq, vv):
-            return aba(mp, dp, qq, vv, eff - friction * vv if has_friction else eff).copy()
+            tau = eff - friction * vv if has_friction else eff
+            return aba(threads, plant, qq.T, vv.T, tau.T).T
 
         a1 = acc(q, v)
         v2 = v + 0.5 * h * a1
@@ -415,6 +486,23 @@ class ComputedTorqueSim:
         q += (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v += (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         return a1
+
+
+def _clamp(q, v, limits, outside, below, above, hits):
+    """Joint limits on a (K, nv) state, in place: clamp ``q`` to ``limits = (lower, upper)``, zero the velocity of
+    a clamped joint where it points out of the range, mark the clamped joints in ``hits``.  ``below`` and
+    ``above`` are the two halves of the boolean scratch array ``outside``, so one count decides whether anything
+    needs doing.  A rollout inside its limits is untouched, so each rollout is treated as if it ran alone."""
+    lower, upper = limits
+    np.less(q, lower, out=below)
+    np.greater(q, upper, out=above)
+    if not np.count_nonzero(outside):
+        return
+    np.clip(q, lower, upper, out=q)
+    v[below & (v < 0)] = 0.0
+    v[above & (v > 0)] = 0.0
+    hits |= below
+    hits |= above
 
 
 def _per_joint(value, name, nv):
@@ -433,8 +521,9 @@ def _non_negative(value, name):
     return float(arr)
 
 
-def _resample(t_src, y, t_dst):
-    """Linear interpolation of ``y`` (shape (K, len(t_src), nv)) along axis 1 at ``t_dst``, holding the end values.
+def _resample(t_src, y, t_dst, axis=1):
+    """Linear interpolation of ``y`` along ``axis`` (1: shape (K, len(t_src), nv); 0: (len(t_src), K, nv)) at
+    ``t_dst``, holding the end values.
 
     Where a destination time coincides with a source sample (to ``_SNAP`` of a sample period) the sample is
     copied exactly.
@@ -443,5 +532,8 @@ def _resample(t_src, y, t_dst):
     w = np.clip((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0.0, 1.0)
     w[w < _SNAP] = 0.0
     w[w > 1.0 - _SNAP] = 1.0
+    if axis == 0:
+        w = w[:, None, None]
+        return y[idx] * (1.0 - w) + y[idx + 1] * w
     w = w[:, None]
     return y[:, idx] * (1.0 - w) + y[:, idx + 1] * w
