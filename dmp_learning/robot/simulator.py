@@ -268,40 +268,39 @@ class ComputedTorqueSim:
             raise ValueError(f"t_ref must span at least one control period ({self.dt} s), "
                              f"got {t_ref[-1] - t_ref[0]} s")
         t_ctrl = t_ref[0] + np.arange(n_ctrl) * self.dt
-        qr, vr, ar = (_resample(t_ref, y, t_ctrl) for y in (q_ref, qd_ref, qdd_ref))
         for k in range(n_traj):
             self._check_friction_stability(q0[k], f"q0 of rollout {k}" if batched else "q0")
 
-        # Noise: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout 1, ...
-        # (exactly what K successive single runs draw), before the rollouts are stepped together.
-        noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
-        noise_q = np.zeros((n_traj, n_ctrl, nv)) if noisy_q else None
-        noise_v = np.zeros((n_traj, n_ctrl, nv)) if noisy_v else None
-        for k in range(n_traj):
-            if noisy_q:
-                noise_q[k] = self.rng.standard_normal((n_ctrl, nv)) * self.noise_std
-            if noisy_v:
-                noise_v[k] = self.rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
-
         # The stepping works on time-major arrays (n_ctrl, K, nv): one control sample of the whole batch is a
         # contiguous (K, nv) block, whose transpose is the (nv, K) column-major matrix Pinocchio's batched
-        # algorithms read and write in place.
-        def time_major(y):
-            return np.ascontiguousarray(y.transpose(1, 0, 2))
+        # algorithms read and write in place.  The feedforward part of a_cmd, qdd_ref + Kd qd_ref + Kp q_ref, is
+        # linear in the reference, so it is formed on the reference grid and interpolated once, into that layout.
+        ff_ref = np.multiply(self.kd, qd_ref)
+        np.add(qdd_ref, ff_ref, out=ff_ref)
+        ff_ref += self.kp * q_ref
+        ff = _resample(t_ref, np.ascontiguousarray(ff_ref.transpose(1, 0, 2)), t_ctrl, axis=0)
+        del ff_ref
 
+        # Noise: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout 1, ...
+        # (exactly what K successive single runs draw), before the rollouts are stepped together.
         shape = (n_ctrl, n_traj, nv)
+        noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
+        noise_q = np.empty(shape) if noisy_q else None
+        noise_v = np.empty(shape) if noisy_v else None
+        for k in range(n_traj):
+            if noisy_q:
+                noise_q[:, k] = self.rng.standard_normal((n_ctrl, nv)) * self.noise_std
+            if noisy_v:
+                noise_v[:, k] = self.rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
+
         out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
         hits = np.zeros(shape, dtype=bool)
-        ff = time_major(ar + self.kd * vr + self.kp * qr)  # feedforward part of a_cmd, all samples at once
-        nq_t = time_major(noise_q) if noisy_q else None
-        nv_t = time_major(noise_v) if noisy_v else None
         out["q_true"][0] = q0
         out["qd_true"][0] = qd0
-        self._simulate(ff, nq_t, nv_t, out["q_true"], out["qd_true"], out["qdd"], out["tau_cmd"], out["effort"],
-                       hits)
+        self._simulate(ff, noise_q, noise_v, out["q_true"], out["qd_true"], out["qdd"], out["tau_cmd"],
+                       out["effort"], hits)
+        del ff
 
-        q_meas = out["q_true"] + nq_t if noisy_q else out["q_true"].copy()
-        qd_meas = out["qd_true"] + nv_t if noisy_v else out["qd_true"].copy()
         sat = out["tau_cmd"] != out["effort"]
         fast = np.abs(out["qd_true"]) > self._v_max
         counts = {
@@ -311,16 +310,18 @@ class ComputedTorqueSim:
             "limit_hits_per_joint": hits.sum(axis=0),
             "overspeed": fast.any(axis=2).sum(axis=0),
         }
+        q_meas = out["q_true"] + noise_q if noisy_q else out["q_true"]
+        qd_meas = out["qd_true"] + noise_v if noisy_v else out["qd_true"]
         arrays = {"q": q_meas, "qd": qd_meas, "qdd": out["qdd"], "effort": out["effort"],
                   "q_true": out["q_true"], "qd_true": out["qd_true"]}
+        # Back to (K, M, nv), each result a new array of its own (q and q_true share no memory without noise).
         if output == "reference":
-            arrays = {key: _resample(t_ctrl, value, t_ref, axis=0) for key, value in arrays.items()}
-            arrays = {key: time_major(value) for key, value in arrays.items()}  # back to (K, M, nv)
+            arrays = {key: _resample(t_ctrl, value.transpose(1, 0, 2), t_ref) for key, value in arrays.items()}
             arrays["q_ref"], arrays["qd_ref"] = q_ref.copy(), qd_ref.copy()
             t_out = t_ref.copy()
         else:
-            arrays = {key: time_major(value) for key, value in arrays.items()}
-            arrays["q_ref"], arrays["qd_ref"] = qr, vr
+            arrays = {key: value.transpose(1, 0, 2).copy() for key, value in arrays.items()}
+            arrays["q_ref"], arrays["qd_ref"] = _resample(t_ref, q_ref, t_ctrl), _resample(t_ref, qd_ref, t_ctrl)
             t_out = t_ctrl
         if not batched:
             arrays = {key: value[0] for key, value in arrays.items()}
@@ -523,17 +524,27 @@ def _non_negative(value, name):
 
 def _resample(t_src, y, t_dst, axis=1):
     """Linear interpolation of ``y`` along ``axis`` (1: shape (K, len(t_src), nv); 0: (len(t_src), K, nv)) at
-    ``t_dst``, holding the end values.
+    ``t_dst``, holding the end values; always a new C-ordered array.
 
     Where a destination time coincides with a source sample (to ``_SNAP`` of a sample period) the sample is
-    copied exactly.
+    copied exactly; when all of them do (decimation), nothing is computed.
     """
     idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, t_src.size - 2)
     w = np.clip((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0.0, 1.0)
     w[w < _SNAP] = 0.0
     w[w > 1.0 - _SNAP] = 1.0
+    if np.all((w == 0.0) | (w == 1.0)):
+        take = np.where(w == 1.0, idx + 1, idx)
+        return np.ascontiguousarray(y[take] if axis == 0 else y[:, take])
+    # y0 (1 - w) + y1 w, computed in place in the gathered arrays (fresh temporaries of this size cost more
+    # than the arithmetic)
     if axis == 0:
         w = w[:, None, None]
-        return y[idx] * (1.0 - w) + y[idx + 1] * w
-    w = w[:, None]
-    return y[:, idx] * (1.0 - w) + y[:, idx + 1] * w
+        first, second = y[idx], y[idx + 1]
+    else:
+        w = w[:, None]
+        first, second = y[:, idx], y[:, idx + 1]
+    first *= 1.0 - w
+    second *= w
+    first += second
+    return np.ascontiguousarray(first)
