@@ -202,3 +202,17 @@ def test_a_batch_of_one_is_a_single_run(wam):
     assert isinstance(single.limit_hits, int) and single.limit_hits > 0
     np.testing.assert_array_equal(batch.q[0], single.q)
     assert batch.limit_hits[0] == single.limit_hits
+
+
+@pytest.mark.parametrize("output", ["reference", "control"])
+@pytest.mark.parametrize("rollouts", [None, slice(2, 3), slice(0, 3)], ids=["single", "batch-of-one", "batch"])
+def test_result_arrays_are_separate(wam, output, rollouts):
+    # Without noise q equals q_true, but they are two arrays: a caller that edits one must not change the other.
+    t, q, qd, qdd, _ = three_rollouts(duration=0.2)
+    pick = 0 if rollouts is None else rollouts
+    result = ComputedTorqueSim(wam).run(t, q[pick], qd[pick], qdd[pick], output=output)
+    np.testing.assert_array_equal(result.q, result.q_true)
+    names = ("q", "qd", "qdd", "effort", "q_true", "qd_true", "q_ref", "qd_ref")
+    for i, first in enumerate(names):
+        for second in names[i + 1:]:
+            assert not np.shares_memory(getattr(result, first), getattr(result, second)), (first, second)
