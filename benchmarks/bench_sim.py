@@ -170,7 +170,9 @@ def main(argv=None):
     rnea_cost, aba_cost = med("rnea"), med("aba")
     ratio_wall = statistics.median(r[0] for r in ratios)
     ratio_cpu = statistics.median(r[1] for r in ratios)
-    met = "met" if ratio_wall <= TARGET_BATCH_RATIO else "NOT met"
+    def verdict(ratio):
+        return "met" if ratio <= TARGET_BATCH_RATIO else "NOT met"
+
     rtf = args.duration / (per_step * steps)
 
     def us(x):
@@ -195,10 +197,11 @@ def main(argv=None):
         (f"rneaInParallel + abaInParallel per robot (K = {n_traj})",
          f"{us(med('rnea_par') + med('aba_par'))} ({us(med('rnea_par'))} + {us(med('aba_par'))})"),
         ("**batch per robot-step / (rnea + aba), wall clock**",
-         f"**{ratio_wall:.2f}** (target <= {TARGET_BATCH_RATIO:g}: {met}); per repetition "
+         f"**{ratio_wall:.2f}** (target <= {TARGET_BATCH_RATIO:g}: {verdict(ratio_wall)}); per repetition "
          + ", ".join(f"{r[0]:.2f}" for r in ratios)),
-        ("batch per robot-step / (rnea + aba), CPU time",
-         f"{ratio_cpu:.2f}; per repetition " + ", ".join(f"{r[1]:.2f}" for r in ratios)),
+        ("**batch per robot-step / (rnea + aba), CPU time**",
+         f"**{ratio_cpu:.2f}** (target <= {TARGET_BATCH_RATIO:g}: {verdict(ratio_cpu)}); per repetition "
+         + ", ".join(f"{r[1]:.2f}" for r in ratios)),
         ("K = 1 overhead per step (beyond rnea + aba)", us(per_step - rnea_cost - aba_cost)),
         (f"K = {n_traj} overhead per robot-step (beyond the batched calls)",
          us(per_robot_step - med("rnea_par") - med("aba_par"))),
