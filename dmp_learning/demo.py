@@ -1,9 +1,11 @@
 """``dmp-learning demo`` / ``make demo``: the whole job on the built-in simulated WAM, as separate processes.
 
-1. Start two simulator workers (``/sim1``, ``/sim2``, batch mode) and, for teaching, a third simulator in
-   teach mode (``/teacher``) with a recorder listening to ``/teacher/joint_states`` (motion-triggered).
+1. Start two simulators in batch mode (``/sim1``, ``/sim2``) and, for teaching, a third simulator in teach
+   mode (``/teacher``) with a recorder listening to ``/teacher/joint_states`` (motion-triggered).
 2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit`` logic) on a 100 Hz grid.
-3. Start the generator and the learner (CMU by default) and wait for the learner to finish.
+3. Start one generator per simulator (``generator_1`` driving ``/sim1``, ``generator_2`` driving ``/sim2``):
+   each is a worker that announces itself to the learner.  Then start the learner (CMU by default) and wait
+   for it to finish.
 4. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
 All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else a random one (printed), with discovery
@@ -17,9 +19,10 @@ import signal
 import time
 from pathlib import Path
 
-from .processes import NodeProcess
+from .processes import NodeProcess, batch_worker_commands
 
 DEFAULT_UPDATES = 130
+N_WORKERS = 2
 
 
 def _interrupt(signum, frame):
@@ -57,8 +60,11 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     previous = signal.signal(signal.SIGTERM, _interrupt)        # SIGTERM stops the demo like Ctrl-C
     started = time.monotonic()
     try:
-        for i, ns in enumerate(("sim1", "sim2"), start=1):
-            procs.start(ns, "sim", "--ros-args", "-r", f"__ns:=/{ns}", "-p", f"seed:={i}", "-p", "noise_std:=1e-4")
+        model = out / "demonstration.yaml"
+        workers = [batch_worker_commands(i, model, sim_args=("-p", f"seed:={i}", "-p", "noise_std:=1e-4"))
+                   for i in range(1, N_WORKERS + 1)]
+        for (name, args), _ in workers:                      # the simulators start now, their generators
+            procs.start(name, *args)                         # once the model is fitted
         bag = out / "demonstration"
         recorder = procs.start("recorder", "recorder", "--ros-args", "-p", f"output:={bag}",
                                "-p", "topic:=/teacher/joint_states", "-p", "start_mode:=motion",
@@ -73,13 +79,13 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         procs.stop("teacher")
 
         echo("2/3 fitting the demonstration ...")
-        model = out / "demonstration.yaml"
         from .cli import main as cli_main
         if cli_main(["fit", str(bag), "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
             raise RuntimeError("fitting the demonstration failed")
 
-        echo(f"3/3 learning the circle: {n_updates} updates of 10 rollouts on 2 workers ...")
-        procs.start("generator", "generator", "--ros-args", "-p", f"model:={model}")
+        echo(f"3/3 learning the circle: {n_updates} updates of 10 rollouts on {N_WORKERS} workers ...")
+        for _, (name, args) in workers:
+            procs.start(name, *args)
         learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={model}",
                               "-p", f"output:={out}", "-p", f"n_updates:={n_updates}",
                               "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",

@@ -61,3 +61,13 @@ class NodeProcess:
                 self.popen.wait()
         self._log.close()
         return self.popen.returncode
+
+
+def batch_worker_commands(i, model, namespace=None, sim_args=(), generator_args=()):
+    """The two processes of batch worker ``i`` as ``[(name, args), (name, args)]``, sim first: a batch-mode
+    ``sim`` in ``namespace`` (default ``/sim<i>``) and its generator, node ``generator_<i>``, which drives that
+    sim (``controller:=<namespace>``) and announces itself to the learner on ``rollout/workers``."""
+    ns = namespace or f"/sim{i}"
+    return [(ns.strip("/").replace("/", "_"), ["sim", "--ros-args", "-r", f"__ns:={ns}", *sim_args]),
+            (f"generator_{i}", ["generator", "--ros-args", "-r", f"__node:=generator_{i}", "-p", f"model:={model}",
+                                "-p", f"controller:={ns}", *generator_args])]
