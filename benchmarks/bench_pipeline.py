@@ -1,15 +1,20 @@
 """Overhead of the ROS pipeline per rollout, and learner wall time with one and two workers.
 
 1. A 20 s, 500 Hz WAM rollout, measured two ways in alternation (so that a slow spell of the machine hits both):
-   in this process, the safety-gated reference plus the 1 kHz simulation; and over DDS, the round trip from a
-   rollout request to a separate generator process, the reference to a separate sim process and the executed
-   trajectory back, followed by logging the rollout to the MCAP bag.  The sim reports the wall time of its
-   simulation (``compute_ms``), so the pipeline's own cost per rollout (messages, serialisation, logging) is
-   measured directly as round trip + logging - the sim's simulation time - the reference's time.  The
-   difference between the round trip and the in-process run is shown too; it also contains the
-   process-to-process spread of the simulation's own speed.
-2. The learner node with one and with two simulator workers for ``--updates`` updates of 10 rollouts (the
-   same 20 s, 500 Hz task); the per-update time is also scaled to 200 updates, labelled as such.
+   in this process, the safety-gated reference plus the 1 kHz simulation; and over DDS, with this process
+   playing the learner against one batch worker (a ``generator`` process driving a ``sim`` process): it reads
+   the worker's announcement on ``rollout/workers``, addresses a request to that worker's id, and times the
+   round trip learner -> generator -> sim -> generator -> learner up to the ``ok`` result (the generator's
+   ``accepted`` is skipped), followed by logging the rollout to the MCAP bag.  The executed trajectory crosses
+   two hops on its way back, and the last one also carries the commanded ``q_cmd, qd_cmd, qdd_cmd``.  The sim
+   reports the wall time of its simulation (``compute_ms``, passed through by the generator), so the
+   pipeline's own cost per rollout (messages, serialisation, logging) is measured directly as round trip +
+   logging - the sim's simulation time - the reference's time.  The difference between the round trip and
+   the in-process run is shown too; it also contains the process-to-process spread of the simulation's own
+   speed.
+2. The learner node with one and with two batch workers (sim + generator each) for ``--updates`` updates of
+   10 rollouts (the same 20 s, 500 Hz task); the per-update time is also scaled to 200 updates, labelled as
+   such.  ``--updates 0`` skips this part (the quickest run: part 1 only).
 
 Usage: python benchmarks/bench_pipeline.py [--rollouts 10] [--updates 10] [--out output/bench]
 """
@@ -28,10 +33,9 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 
-from nodes import isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
+from nodes import isolated_env, start, start_batch_worker, stop  # noqa: E402  (benchmarks/nodes.py)
 
-
-
+TIMEOUT = 60.0      # s to wait for the worker, and for each result, before giving up
 
 
 def make_model(path):
@@ -60,6 +64,14 @@ def in_process_runner(robot, dmp):
     return run
 
 
+def _spin_until(ex, predicate, timeout, what):
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise RuntimeError(f"no {what} within {timeout:g} s")
+        ex.spin_once(timeout_sec=0.01)
+
+
 def round_trips(robot, dmp, env, n, tmp):
     """``n`` alternations of an in-process rollout and a DDS round trip + logging; arrays of seconds."""
     import rclpy
@@ -70,72 +82,94 @@ def round_trips(robot, dmp, env, n, tmp):
     from dmp_learning import wire
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
-    from dmp_learning.nodes.common import REQUEST_DEPTH, bulk_qos
+    from dmp_learning.nodes.generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
     from dmp_learning.run import Job, Outcome
 
     in_process = in_process_runner(robot, dmp)
-    procs = [start(["sim", "--ros-args", "-r", "__ns:=/w"], env, tmp),
-             start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, tmp)]
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = Node("bench_learner", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    got = []
-    node.create_subscription(Float64MultiArray, "/w/batch/result", lambda m: got.append(m), bulk_qos())
-    pub = node.create_publisher(Float64MultiArray, "/rollout/request", bulk_qos(REQUEST_DEPTH))
+    procs = start_batch_worker(1, tmp / "model.yaml", env, tmp)
     rows = []                                   # (in-process ref, in-process total, trip, logging, sim compute)
+    ctx = node = ex = None
     try:
-        end = time.monotonic() + 30
-        while pub.get_subscription_count() == 0 and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        time.sleep(1.0)                                        # let the generator-sim pair match too
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        node = Node("bench_learner", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        workers, replies = {}, []
+
+        def on_announce(msg):
+            pkt = wire.from_msg(msg)
+            if pkt.kind == "worker":
+                workers[pkt.id] = pkt
+
+        node.create_subscription(Float64MultiArray, "/rollout/workers", on_announce, ANNOUNCE_QOS)
+        results = node.create_subscription(Float64MultiArray, "/rollout/result",
+                                           lambda m: replies.append(wire.from_msg(m)), RESULT_QOS)
+        pub = node.create_publisher(Float64MultiArray, "/rollout/request", REQUEST_QOS)
+        ready = lambda: [w for w in workers.values() if w.meta.get("ready") == "1"]
+        # as the learner does: a worker whose sim is matched, and both rollout topics matched with it
+        _spin_until(ex, lambda: ready() and pub.get_subscription_count() > 0 and results.get_publisher_count() > 0,
+                    TIMEOUT, f"ready worker announced (see the logs in {tmp})")
+        worker = ready()[0].id
         bag = BagWriter(tmp / "bag")
         for i in range(n + 1):                                 # the first pair warms up, not counted
             ref_s, local_s = in_process()
-            got.clear()
+            rid = f"b{i}"
+            replies.clear()
+            final = lambda: [p for p in replies if p.id == rid and p.meta.get("status") != "accepted"]
             t0 = time.perf_counter()
-            pub.publish(wire.to_msg(wire.pack("rollout_request", f"b{i}", {"theta": dmp.theta.reshape(1, -1)},
-                                              list(dmp.joint_names), worker="/w")))
-            while not got:
-                ex.spin_once(timeout_sec=0.01)
-            pkt = wire.from_msg(got[0])
+            pub.publish(wire.to_msg(wire.pack("rollout_request", rid, {"theta": dmp.theta.reshape(1, -1)},
+                                              list(dmp.joint_names), worker=worker)))
+            _spin_until(ex, final, TIMEOUT, f"result for {rid}")
+            pkt = final()[0]
             t1 = time.perf_counter()
-            job = Job(f"b{i}", 0, i, np.zeros((7, 30)), np.zeros((7, 30)), dmp.theta, None, False)
-            out = Outcome("ok", worker="/w", t=pkt.group("t"), q=pkt.group("q"), qd=pkt.group("qd"),
-                          qdd=pkt.group("qdd"), effort=pkt.group("effort"), costs=np.zeros(len(pkt.group("t"))))
+            if pkt.meta["status"] != "ok":
+                raise RuntimeError(f"rollout {rid} {pkt.meta['status']}: {pkt.meta.get('detail', '')}")
+            job = Job(rid, 0, i, np.zeros((7, 30)), np.zeros((7, 30)), dmp.theta, None, False)
+            out = Outcome("ok", worker="/generator_1", costs=np.zeros(len(pkt.group("t"))),
+                          **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort", "q_cmd", "qd_cmd", "qdd_cmd")})
             records.write_rollouts(bag, [job], [out], "standard", time.time_ns(), 7)
             t2 = time.perf_counter()
             if i:
                 rows.append((ref_s, local_s, t1 - t0, t2 - t1, float(pkt.meta["compute_ms"]) / 1e3))
         bag.close()
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        codes = [stop(p) for p in procs]
+        if ex is not None:
+            ex.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if ctx is not None:
+            rclpy.try_shutdown(context=ctx)
+        codes = [stop(p) for p in reversed(procs)]
     return np.array(rows), codes
 
 
 def learner_wall_time(n_workers, updates, env, tmp):
-    sims = [start(["sim", "--ros-args", "-r", f"__ns:=/w{i}"], env, tmp, f"sim{i}_of_{n_workers}")
-            for i in range(n_workers)]
-    gen = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, tmp, f"generator_{n_workers}")
-    t0 = time.perf_counter()
-    learner = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p", f"n_updates:={updates}",
-                     "-p", f"output:={tmp / f'run{n_workers}'}"], env, tmp, f"learner_{n_workers}")
-    learner.wait(timeout=3600)
-    wall = time.perf_counter() - t0
-    codes = [stop(learner)] + [stop(p) for p in [gen] + sims]
+    model = tmp / "model.yaml"
+    procs = []
+    try:
+        for i in range(1, n_workers + 1):
+            procs += start_batch_worker(i, model, env, tmp, namespace=f"/w{i}", suffix=f"_of_{n_workers}")
+        t0 = time.perf_counter()
+        learner = start(["learner", "--ros-args", "-p", f"model:={model}", "-p", f"n_updates:={updates}",
+                         "-p", f"output:={tmp / f'run{n_workers}'}"], env, tmp, f"learner_{n_workers}")
+        procs.append(learner)
+        learner.wait(timeout=3600)
+        wall = time.perf_counter() - t0
+    finally:
+        codes = [stop(p) for p in reversed(procs)]      # the learner first, then each generator and its sim
     return wall, codes
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rollouts", type=int, default=10, help="timed round trips (default 10)")
-    ap.add_argument("--updates", type=int, default=10, help="learner updates per worker count (default 10)")
+    ap.add_argument("--updates", type=int, default=10, help="learner updates per worker count (default 10; 0: "
+                    "skip the learner runs, time the round trips only)")
     ap.add_argument("--out", default="output/bench")
     args = ap.parse_args()
+    if args.rollouts < 1 or args.updates < 0:
+        ap.error("--rollouts: expected an integer >= 1; --updates: expected an integer >= 0")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="bench_pipeline_"))
@@ -146,7 +180,7 @@ def main():
     direct = np.median(rows[:, 2] + rows[:, 3] - rows[:, 4] - rows[:, 0])   # per pair, then the median
     compute = sim_compute + ref
     difference = trips + logging - local
-    walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)}
+    walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)} if args.updates else {}
     per_update = {n: w / (args.updates + 1) for n, (w, _) in walls.items()}
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     lines = [f"# ROS pipeline overhead ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
@@ -155,7 +189,7 @@ def main():
              f"{args.rollouts} alternating in-process / over-DDS pairs.", "",
              "| step | ms |", "|---|---:|",
              f"| in-process: safety-gated reference + simulation | {1e3 * local:.1f} |",
-             f"| over DDS: learner -> generator -> sim -> learner round trip | {1e3 * trips:.1f} |",
+             f"| over DDS: learner -> generator -> sim -> generator -> learner round trip | {1e3 * trips:.1f} |",
              f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} |",
              f"| of which the reference (in-process time) | {1e3 * ref:.1f} |",
              f"| logging the rollout to the MCAP bag (written and handed to the OS) | {1e3 * logging:.1f} |",
@@ -163,15 +197,26 @@ def main():
              f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** |",
              f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) |",
              "",
+             "The round trip runs this process (playing the learner) -> the generator's process (the request: "
+             "DMP weights; it computes the reference) -> the sim's process (the reference) -> the generator "
+             "(the executed trajectory) -> this process (executed and commanded trajectories, after the "
+             "generator's `accepted`). The big trajectory crosses two hops, the last one with the commanded "
+             "q, qd, qdd as well.", "",
              "The last row also holds the spread of the simulation's speed between this process and the sim's "
-             "(compare the in-process time with the sim's own).", "",
-             f"Learner node, {args.updates} updates x 10 rollouts (+1 noise-free each), same task:", "",
-             "| workers | wall time (s) | per update (s) | 200 updates, scaled (min) |", "|---:|---:|---:|---:|"]
-    for n, (w, c) in walls.items():
-        lines.append(f"| {n} | {w:.1f} | {per_update[n]:.2f} | {200 * per_update[n] / 60:.1f} |")
-    lines += ["", f"Speed-up with two workers: {per_update[1] / per_update[2]:.2f}x "
-              f"(2 cores shared by the sims, the generator and the learner).",
-              f"Exit codes: round-trip nodes {codes}, learner runs {[c for _, c in walls.values()]}."]
+             "(compare the in-process time with the sim's own).", ""]
+    if walls:
+        lines += [f"Learner node, {args.updates} updates x 10 rollouts (+1 noise-free each), same task; each worker "
+                  f"is a sim and the generator driving it:", "",
+                  "| workers | wall time (s) | per update (s) | 200 updates, scaled (min) |", "|---:|---:|---:|---:|"]
+        for n, (w, c) in walls.items():
+            lines.append(f"| {n} | {w:.1f} | {per_update[n]:.2f} | {200 * per_update[n] / 60:.1f} |")
+        lines += ["", f"Speed-up with two workers: {per_update[1] / per_update[2]:.2f}x "
+                  f"(2 cores shared by the sims, the generators and the learner).", ""]
+    else:
+        lines += ["Learner wall time not measured (--updates 0).", ""]
+    lines += [f"Exit codes: round-trip nodes (generator, sim) {codes}"
+              + (f", learner runs (learner, then generator and sim per worker) {[c for _, c in walls.values()]}."
+                 if walls else ".")]
     text = "\n".join(lines)
     print(text)
     (out / "pipeline.md").write_text(text + "\n")

@@ -3,7 +3,8 @@
 A publisher in this process sends sensor_msgs/JointState at ``--rate`` Hz with a sequence number in
 ``header.frame_id``; the recorder node (separate process) records them.  At the end the bag is read back and
 the sequence checked for gaps; the recorder's resident memory is sampled every second from /proc.  With
-``--learner`` a learner, a generator and two simulator workers run a circle-learning job at the same time.
+``--learner`` a learner and two batch workers (each a sim and the generator driving it) run a circle-learning
+job at the same time.
 
 Usage: python benchmarks/bench_soak.py [--duration 60] [--rate 1000] [--learner] [--out output/bench]
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 
-from nodes import isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
+from nodes import isolated_env, start, start_batch_worker, stop  # noqa: E402  (benchmarks/nodes.py)
 
 
 
@@ -37,28 +38,18 @@ def rss_mb(pid):
 
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=60.0, help="seconds of publishing (default 60)")
-    ap.add_argument("--rate", type=float, default=1000.0, help="joint-state rate in Hz (default 1000)")
-    ap.add_argument("--learner", action="store_true", help="also run learner + generator + 2 sims")
-    ap.add_argument("--out", default="output/bench")
-    args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix="soak_"))
-    env = isolated_env(tmp)
-    logs = tmp
-    bag = tmp / "soak_bag"
-    procs = {"recorder": start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
-                                "-p", "start_mode:=immediate"], env, logs)}
+def publish(args, env, logs, bag, tmp, procs):
+    """Start the recorder (and the learner's processes) into ``procs``, publish for ``--duration`` s; returns
+    ``(messages sent, [(s, recorder RSS MB)])``."""
+    procs["recorder"] = start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
+                               "-p", "start_mode:=immediate"], env, logs)
     if args.learner:
         from dmp_learning.experiments.circle import builtin_dmp
         from dmp_learning.robot.model import load_robot
         builtin_dmp(load_robot("wam7")).save(tmp / "model.yaml")
         for i in (1, 2):
-            procs[f"sim{i}"] = start(["sim", "--ros-args", "-r", f"__ns:=/sim{i}"], env, logs, f"sim{i}")
-        procs["generator"] = start(["generator", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}"], env, logs)
+            for p in start_batch_worker(i, tmp / "model.yaml", env, logs):
+                procs[p.name] = p
         procs["learner"] = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p",
                                   "n_updates:=100000", "-p", f"output:={tmp / 'run'}"], env, logs)
 
@@ -98,7 +89,27 @@ def main(argv=None):
     time.sleep(2.0)                                   # let the last messages arrive
     node.destroy_node()
     rclpy.shutdown()
-    codes = {name: stop(p) for name, p in reversed(list(procs.items()))}
+    return sent, memory
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="seconds of publishing (default 60)")
+    ap.add_argument("--rate", type=float, default=1000.0, help="joint-state rate in Hz (default 1000)")
+    ap.add_argument("--learner", action="store_true", help="also run a learner and 2 workers (sim + generator each)")
+    ap.add_argument("--out", default="output/bench")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="soak_"))
+    env = isolated_env(tmp)
+    logs = tmp
+    bag = tmp / "soak_bag"
+    procs = {}
+    try:
+        sent, memory = publish(args, env, logs, bag, tmp, procs)
+    finally:                                          # every process this benchmark started, also on an error
+        codes = {name: stop(p) for name, p in reversed(list(procs.items()))}
 
     from dmp_learning.bags.reader import Bag
     b = Bag(bag)
@@ -110,7 +121,7 @@ def main(argv=None):
     slope = np.polyfit(mem[:, 0], mem[:, 1], 1)[0] * 60 if len(mem) > 2 else float("nan")
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     lines = [f"# Soak ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, {os.cpu_count()} cores)", "",
-             f"Recorder at {args.rate:g} Hz for {args.duration:g} s" + (" with learner + generator + 2 sims running"
+             f"Recorder at {args.rate:g} Hz for {args.duration:g} s" + (" with a learner and 2 workers (sim + generator each) running"
                                                                       if args.learner else "") + ".", "",
              "| quantity | value |", "|---|---:|",
              f"| joint states published | {sent} |",

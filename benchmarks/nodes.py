@@ -1,4 +1,5 @@
-"""What the benchmark scripts share: an isolated DDS set-up and starting/stopping our executables."""
+"""What the benchmark scripts share: an isolated DDS set-up and starting/stopping our executables (one at a
+time, or a batch worker: a batch-mode sim and the generator that drives it)."""
 from __future__ import annotations
 
 import os
@@ -6,7 +7,7 @@ import random
 from pathlib import Path
 
 from dmp_learning.nodes.common import configure_dds
-from dmp_learning.processes import NodeProcess
+from dmp_learning.processes import NodeProcess, batch_worker_commands
 
 
 def isolated_env(tmp):
@@ -27,3 +28,17 @@ def start(args, env, logdir, name=None):
 
 def stop(proc):
     return proc.stop(grace=30.0)
+
+
+def start_batch_worker(i, model, env, logdir, namespace=None, suffix=""):
+    """Batch worker ``i``: a sim in ``namespace`` (default ``/sim<i>``) and the generator ``generator_<i>`` driving
+    it, started in that order; their logs are ``<name><suffix>.log``.  Returns the two processes."""
+    procs = []
+    try:
+        for name, args in batch_worker_commands(i, model, namespace):
+            procs.append(start(args, env, logdir, name + suffix))
+    except BaseException:
+        for p in procs:
+            stop(p)
+        raise
+    return procs
