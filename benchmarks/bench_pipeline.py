@@ -110,7 +110,7 @@ def round_trips(robot, dmp, env, n, tmp):
         # as the learner does: a worker whose sim is matched, and both rollout topics matched with it
         _spin_until(ex, lambda: ready() and pub.get_subscription_count() > 0 and results.get_publisher_count() > 0,
                     TIMEOUT, f"ready worker announced (see the logs in {tmp})")
-        worker = ready()[0].id
+        worker, name = ready()[0].id, ready()[0].meta.get("name", "")
         bag = BagWriter(tmp / "bag")
         for i in range(n + 1):                                 # the first pair warms up, not counted
             ref_s, local_s = in_process()
@@ -126,7 +126,7 @@ def round_trips(robot, dmp, env, n, tmp):
             if pkt.meta["status"] != "ok":
                 raise RuntimeError(f"rollout {rid} {pkt.meta['status']}: {pkt.meta.get('detail', '')}")
             job = Job(rid, 0, i, np.zeros((7, 30)), np.zeros((7, 30)), dmp.theta, None, False)
-            out = Outcome("ok", worker="/generator_1", costs=np.zeros(len(pkt.group("t"))),
+            out = Outcome("ok", worker=name, costs=np.zeros(len(pkt.group("t"))),
                           **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort", "q_cmd", "qd_cmd", "qdd_cmd")})
             records.write_rollouts(bag, [job], [out], "standard", time.time_ns(), 7)
             t2 = time.perf_counter()
