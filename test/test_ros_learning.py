@@ -133,6 +133,26 @@ def test_learner_without_workers_stops_cleanly(tmp_path, env, short_model):
     assert (out / "rollouts" / "metadata.yaml").is_file()          # the bag was closed cleanly
 
 
+def test_learner_stops_with_the_reasons_when_no_rollout_of_an_update_executes(tmp_path, env, short_model):
+    """A gate that refuses everything (an acceleration limit no movement meets): the learner does not learn
+    from penalties alone; it stops with exit code 1 and the reasons, its bag closed and nothing lost."""
+    out = tmp_path / "stuck"
+    worker = batch_worker(1, short_model, env, tmp_path, generator_args=["-p", "acceleration_limit:=1e-6"])
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=3"], env, tmp_path)
+    try:
+        code = learner.wait(timeout=90)
+    finally:
+        codes = [learner.stop()] + [p.stop() for p in worker]
+    assert code == 1 and codes[1:] == [0, 0], learner.log()
+    log = learner.log()
+    assert "no rollout of update 0 executed" in log and "refused: acceleration of" in log, log
+    assert "update 1/" not in log                                       # it did not go on
+    from dmp_learning.bags.reader import Bag
+    bag = Bag(out / "rollouts")
+    assert not bag.warnings and bag.counts["/rollouts"] == 11            # closed cleanly, every rollout logged
+
+
 def test_learner_rejects_model_of_another_robot(tmp_path, env, short_model):
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", "robot:=panda",
                                "-p", f"output:={tmp_path / 'x'}"], env, tmp_path)

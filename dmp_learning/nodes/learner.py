@@ -34,6 +34,7 @@ from .common import (Param, ParameterError, declare_all, node_main, non_negative
                      positive_int)
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
+DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
 
 
 def _coordination(value):
@@ -232,7 +233,7 @@ class LearnerNode(Node):
             else:
                 if self.no_worker_since is None:
                     self.no_worker_since = now
-                if not self.warned:
+                if not self.warned and now - self.no_worker_since > min(DISCOVERY_GRACE, self.no_worker_timeout / 2):
                     what = "no worker is ready" if self.heard else "no generator has announced itself"
                     self.get_logger().warning(f"{what}; waiting up to {self.no_worker_timeout:.0f} s (start it, or "
                                               f"check ROS_DOMAIN_ID)")
@@ -330,9 +331,9 @@ class LearnerNode(Node):
         self.run.learner.to_dmp().save(self.output / "learned.yaml")
         self.update_started = None
         self.progress(rec, now)
-        if all(o.status != "ok" for o in rec.outcomes):
-            reasons = sorted({f"{o.status}: {o.detail}" for o in rec.outcomes})
-            self.get_logger().error(f"every rollout of update {rec.update} failed, so there is nothing to learn "
+        if rec.stalled or all(o.status != "ok" for o in rec.outcomes):
+            reasons = sorted({f"{o.status}: {o.detail}" for o in rec.outcomes if o.status != "ok"})
+            self.get_logger().error(f"no rollout of update {rec.update} executed, so there is nothing to learn "
                                     f"from; stopping with everything saved in {self.output}. Reasons: "
                                     + "; ".join(reasons))
             self.exit_code, self.done = 1, True
