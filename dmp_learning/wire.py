@@ -19,6 +19,7 @@ percent-encoded.  Kinds used by the package:
 from __future__ import annotations
 
 import array
+import struct
 from dataclasses import dataclass, field
 from urllib.parse import quote, unquote
 
@@ -115,6 +116,73 @@ def _enc(value):
 
 def _dec(value):
     return unquote(value)
+
+
+# ------------------------------------------------------------------------------------- serialized messages
+# rclpy turns a message's double sequence into C one element at a time (16 ms for a 3.8 MB rollout result,
+# on each publish).  The bulk topics therefore publish and take std_msgs/Float64MultiArray already serialized:
+# the same bytes rclpy would produce (little-endian CDR, as every ROS 2 Jazzy middleware uses), so the topics
+# stay plain Float64MultiArray for `ros2 topic echo` and any other node, but built and read with one copy.
+CDR_LE = b"\x00\x01\x00\x00"          # encapsulation header: CDR, little endian
+DOUBLE_ALIGN = 8                       # doubles are 8-aligned from the start of the body
+
+
+def encode(packet_dict):
+    """The serialized ``std_msgs/Float64MultiArray`` (CDR bytes) of :func:`pack`'s output."""
+    head = bytearray()
+
+    def u32(value):
+        head.extend(b"\0" * (-len(head) % 4))
+        head.extend(struct.pack("<I", value))
+
+    dims = (packet_dict["dim0"], packet_dict["dim1"])
+    u32(len(dims))
+    for label, size, stride in dims:
+        text = str(label).encode() + b"\0"
+        u32(len(text))
+        head.extend(text)
+        u32(int(size))
+        u32(int(stride))
+    u32(0)                                                   # data_offset
+    data = np.ascontiguousarray(packet_dict["data"], dtype="<f8").reshape(-1)
+    u32(data.size)
+    head.extend(b"\0" * (-len(head) % DOUBLE_ALIGN))
+    return b"".join((CDR_LE, head, memoryview(data).cast("B")))
+
+
+def decode(raw):
+    """:class:`Packet` from a serialized ``std_msgs/Float64MultiArray`` (what a ``raw=True`` subscription gets);
+    the data are a read-only view of ``raw``.  Raises ValueError naming what is malformed."""
+    buf = memoryview(raw)
+    if bytes(buf[:2]) != CDR_LE[:2]:
+        raise ValueError(f"not a little-endian CDR message (header {bytes(buf[:4])!r})")
+    body = buf[4:]
+    pos = 0
+
+    def u32():
+        nonlocal pos
+        pos += -pos % 4
+        value, = struct.unpack_from("<I", body, pos)
+        pos += 4
+        return value
+
+    try:
+        dims = []
+        for _ in range(u32()):
+            length = u32()
+            label = bytes(body[pos:pos + length - 1]).decode()
+            pos += length
+            dims.append((label, u32(), u32()))
+        u32()                                                # data_offset
+        count = u32()
+        pos += -pos % DOUBLE_ALIGN
+        data = np.frombuffer(raw, dtype="<f8", count=count, offset=4 + pos)
+    except (struct.error, ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"malformed Float64MultiArray: {exc}") from exc
+    if len(dims) != 2:
+        raise ValueError(f"expected a 2-dimensional layout, got {len(dims)} dimensions")
+    (l0, s0, _), (l1, s1, _) = dims
+    return unpack(l0, s0, l1, s1, data)
 
 
 # --------------------------------------------------------------------------------------------- ROS adapters

@@ -137,13 +137,14 @@ class Generator(Node):
         self.outbox = deque()                              # results waiting for the learner's subscription
         self.results = self.create_publisher(Float64MultiArray, "rollout/result", RESULT_QOS)
         self.announcer = self.create_publisher(Float64MultiArray, "rollout/workers", ANNOUNCE_QOS)
-        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, REQUEST_QOS)
+        self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, REQUEST_QOS, raw=True)
         if self.interface == "batch":
             prefix = controller.rstrip("/")
             self.target = f"{prefix}/batch/request" if prefix else "batch/request"
             self.to_sim = self.create_publisher(Float64MultiArray, self.target, QoSProfile(depth=5))
             self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
-                                                     else "batch/result", self.on_sim_result, QoSProfile(depth=5))
+                                                     else "batch/result", self.on_sim_result, QoSProfile(depth=5),
+                                                     raw=True)
             self.in_sim = {}                               # request id -> reference sent to the sim
         else:
             name = controller.rstrip("/") or "joint_trajectory_controller"
@@ -198,7 +199,7 @@ class Generator(Node):
     def announce(self):
         if self.interface != "batch":
             self.state_watch.poll()
-        self.announcer.publish(wire.to_msg(wire.pack("worker", self.id, {}, self.joints,
+        self.announcer.publish(wire.encode(wire.pack("worker", self.id, {}, self.joints,
                                                      name=self.get_fully_qualified_name(),
                                                      ready=int(self.ready()), interface=self.interface)))
         if self.interface == "batch" and self.in_sim and self.to_sim.get_subscription_count() == 0:
@@ -210,7 +211,7 @@ class Generator(Node):
     def answer(self, rid, status, detail="", groups=None, **meta):
         packet = wire.pack("rollout_result", rid, groups or {}, self.joints, status=status, worker=self.id,
                            **({"detail": detail} if detail else {}), **meta)
-        self.outbox.append(wire.to_msg(packet))
+        self.outbox.append(wire.encode(packet))
         if status not in ("ok", "accepted"):
             self.get_logger().warning(f"rollout {rid} {status}: {detail}")
         self.flush()
@@ -221,7 +222,7 @@ class Generator(Node):
 
     def on_request(self, msg):
         try:
-            pkt = wire.from_msg(msg)
+            pkt = wire.decode(msg)
             if pkt.kind != "rollout_request":
                 raise ValueError(f"expected kind=rollout_request, got {pkt.kind}")
         except ValueError as exc:
@@ -246,7 +247,7 @@ class Generator(Node):
                 self.answer(pkt.id, "lost", f"no simulator on {self.target}")
                 return
             self.in_sim[pkt.id] = ref
-            self.to_sim.publish(wire.to_msg(wire.pack("trajectory_request", pkt.id, {"t": ref.t, "q": ref.q,
+            self.to_sim.publish(wire.encode(wire.pack("trajectory_request", pkt.id, {"t": ref.t, "q": ref.q,
                                                       "qd": ref.qd, "qdd": ref.qdd}, self.joints)))
         else:
             self.queue.append(RobotRollout(pkt.id, ref))
@@ -259,7 +260,7 @@ class Generator(Node):
     # ------------------------------------------------------------------------------------------ batch sim
     def on_sim_result(self, msg):
         try:
-            pkt = wire.from_msg(msg)
+            pkt = wire.decode(msg)
         except ValueError as exc:
             self.get_logger().error(f"malformed result from {self.target}: {exc}")
             return

@@ -148,8 +148,9 @@ class LearnerNode(Node):
                        "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
         self.requests = self.create_publisher(Float64MultiArray, "rollout/request", REQUEST_QOS)
-        self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS)
-        self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS)
+        self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
+                                                raw=True)
+        self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
         self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
                                  for w in workers if w != "auto"}
         self.heard = {}                                   # worker id -> (last heard, node name, ready, joints)
@@ -183,7 +184,7 @@ class LearnerNode(Node):
     # --------------------------------------------------------------------------------------------- workers
     def on_announce(self, msg):
         try:
-            pkt = wire.from_msg(msg)
+            pkt = wire.decode(msg)
         except ValueError:
             return
         if pkt.kind != "worker":
@@ -220,7 +221,7 @@ class LearnerNode(Node):
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
         rid = f"{jid}.{self.dispatcher.attempt(jid)}"
-        self.requests.publish(wire.to_msg(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
+        self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
                                                     worker=worker)))
 
     # ------------------------------------------------------------------------------------------------ loop
@@ -273,7 +274,7 @@ class LearnerNode(Node):
 
     def on_result(self, msg):
         try:
-            pkt = wire.from_msg(msg)
+            pkt = wire.decode(msg)
         except ValueError as exc:
             self.get_logger().error(f"malformed rollout result: {exc}")
             return

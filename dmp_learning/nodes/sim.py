@@ -130,7 +130,7 @@ class Sim(Node):
         if self.mode == "batch":
             reliable = QoSProfile(depth=5)             # reliable, volatile: a restarted sim gets no old request
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
-            self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable)
+            self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable, raw=True)
             self.create_timer(1.0, self.publish_state)
         elif self.mode == "realtime":
             offered = self._start_controller(controller, jtc.Tolerances.uniform(self.robot.nv, path_tol, goal_tol,
@@ -174,7 +174,7 @@ class Sim(Node):
     def on_batch(self, msg):
         rid = "unknown"
         try:
-            pkt = wire.from_msg(msg)
+            pkt = wire.decode(msg)
             rid = pkt.id
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
@@ -185,12 +185,12 @@ class Sim(Node):
             compute_ms = 1e3 * (time.perf_counter() - start)
         except (ValueError, KeyError) as exc:
             self.get_logger().error(f"rejected batch request {rid}: {exc}")
-            self.result_pub.publish(wire.to_msg(wire.pack("trajectory_result", rid, {}, self.joints,
+            self.result_pub.publish(wire.encode(wire.pack("trajectory_result", rid, {}, self.joints,
                                                           status="error", detail=str(exc))))
             return
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         groups = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "effort": res.effort}
-        self.result_pub.publish(wire.to_msg(wire.pack(
+        self.result_pub.publish(wire.encode(wire.pack(
             "trajectory_result", pkt.id, groups, self.joints, status="ok", saturated=int(res.saturated),
             limit_hits=int(res.limit_hits), compute_ms=f"{compute_ms:.3f}")))
 
