@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import uuid
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -72,16 +72,18 @@ def _duration(seconds):
 
 @dataclass
 class RobotRollout:
-    """A rollout on a robot: the approach to its start, then the reference itself."""
+    """A rollout on a robot: the approach to its start, then the reference itself, each sent as one
+    trajectory (``phase`` says which is under way)."""
 
     id: str
     ref: object
     phase: str = "approach"                 # approach | rollout
     t0: float = 0.0                         # node-clock time the current trajectory starts at
+    duration: float = 0.0                   # its length (s)
     deadline: float = 0.0                   # after this the controller's answer counts as lost
-    goal: object = None                     # the action's goal handle future, or the result future
-    result: object = None
-    extra: dict = field(default_factory=dict)
+    goal: object = None                     # action: the future of the goal handle
+    handle: object = None                   # action: the accepted goal's handle
+    result: object = None                   # action: the future of its result
 
 
 class Generator(Node):
@@ -329,8 +331,8 @@ class Generator(Node):
     def _send(self, cur, ref, start, phase):
         now = self.now()
         cur.phase, cur.t0 = phase, start if start > 0 else now
-        cur.deadline = cur.t0 + float(ref.t[-1] - ref.t[0]) + RESULT_MARGIN
-        cur.extra["duration"] = float(ref.t[-1] - ref.t[0])
+        cur.duration = float(ref.t[-1] - ref.t[0])
+        cur.deadline = cur.t0 + cur.duration + RESULT_MARGIN
         traj = self._trajectory(ref, start)
         if self.interface == "topic":
             if self.traj_pub.get_subscription_count() == 0:
@@ -350,7 +352,7 @@ class Generator(Node):
     def _finished(self, cur, now):
         """``(code, detail)`` once the current trajectory has ended, else None."""
         if self.interface == "topic":
-            if now < cur.t0 + cur.extra["duration"] + self.settle_time:
+            if now < cur.t0 + cur.duration + self.settle_time:
                 return None
             return jtc.SUCCESSFUL, ""
         if cur.result is None:
@@ -359,11 +361,10 @@ class Generator(Node):
             handle = cur.goal.result()
             if not handle.accepted:
                 return jtc.INVALID_GOAL, f"goal rejected by {self.target} (its log says why)"
-            cur.extra["handle"] = handle
-            cur.result = handle.get_result_async()
+            cur.handle, cur.result = handle, handle.get_result_async()
         if not cur.result.done():
             if now > cur.deadline:
-                cur.extra["handle"].cancel_goal_async()
+                cur.handle.cancel_goal_async()
                 return jtc.INVALID_GOAL, f"no result from {self.target} {RESULT_MARGIN:g} s after the end"
             return None
         res = cur.result.result().result
