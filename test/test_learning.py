@@ -118,7 +118,7 @@ def test_cmu_keeps_the_directions_of_the_joints_the_cost_depends_on(seed):
     dmp = Dmp.fit(t, y, n_basis=10)
     _, sigma = coord.pca(dmp.forcing().T, 4)
     assert sigma[0] / sigma[3] < 5          # nothing is dropped on the demonstration's account (eta = 10)
-    cfg = LearnConfig(coordination="cmu", variance=100.0, eliteness=3.0, eta=10.0, alpha=0.5, n_updates=80,
+    cfg = LearnConfig(coordination="cmu", variance=100.0, cma=False, eliteness=3.0, eta=10.0, alpha=0.5, n_updates=80,
                       n_rollouts=40, seed=seed)
     learner = Learner(dmp, cfg)
     assert learner.r == 4

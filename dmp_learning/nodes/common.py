@@ -39,23 +39,6 @@ def configure_dds(environ=os.environ):
     return environ
 
 
-def bulk_qos(depth=5):
-    """QoS of the request/result topics: reliable, and transient-local so that a message published just before
-    DDS matched a new subscriber (a worker or learner that started a moment ago) still arrives.
-
-    ``depth`` is what a burst may hold before older unacknowledged samples are overwritten: 5 for whole
-    trajectories (a worker has at most two in flight), :data:`REQUEST_DEPTH` for the small weight requests and
-    refusals, which the learner sends for all its workers at once.
-    """
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-REQUEST_DEPTH = 200
-
-
 class ParameterError(ValueError):
     """An invalid node parameter; the message names it and the expected form."""
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.time import Time
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -52,8 +52,10 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, node_ma
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
-REQUEST_QOS = QoSProfile(depth=100)                    # reliable, volatile: never replayed to a restarted node
-RESULT_QOS = QoSProfile(depth=20)
+# reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
+# an update accepted and refused at once) is held until the reader has it, never overwritten
+REQUEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
+RESULT_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
 ANNOUNCE_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
