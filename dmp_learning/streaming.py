@@ -9,6 +9,8 @@ carries none).
 """
 from __future__ import annotations
 
+import bisect
+import itertools
 from collections import deque
 
 import numpy as np
@@ -16,6 +18,7 @@ import numpy as np
 from .dmp import differentiate
 
 COVER_SLACK = 0.05     # s the states may start after / end before the reference (one or two state periods)
+MAX_GAP = 0.25         # s without a joint state inside an execution that make it unusable
 
 
 class StateBuffer:
@@ -64,8 +67,12 @@ class StateBuffer:
         return (self.samples[-1][0], self.samples[-1][1]) if self.samples else None
 
     def window(self, t0, t1):
-        """States stamped in ``[t0, t1]``: times relative to ``t0``, q, qd (or None), effort (or None)."""
-        rows = [s for s in self.samples if t0 - COVER_SLACK <= s[0] <= t1 + COVER_SLACK]
+        """States stamped in ``[t0, t1]``, with the last one before and the first one after it (so the window is
+        covered when the states are sparse): times relative to ``t0``, q, qd (or None), effort (or None)."""
+        stamps = [s[0] for s in self.samples]
+        lo = max(bisect.bisect_left(stamps, t0) - 1, 0)
+        hi = bisect.bisect_right(stamps, t1) + 1
+        rows = list(itertools.islice(self.samples, lo, hi))
         t = np.array([s[0] - t0 for s in rows])
         stack = lambda k: None if not rows or any(s[k] is None for s in rows) else np.array([s[k] for s in rows])
         return t, stack(1), stack(2), stack(3)
@@ -85,6 +92,11 @@ def executed_on_reference_grid(t_states, q, qd, effort, t_ref):
     if t_states[0] > t_ref[0] + COVER_SLACK or t_states[-1] < t_ref[-1] - COVER_SLACK:
         raise ValueError(f"joint states cover {t_states[0]:.2f}..{t_states[-1]:.2f} s, not the reference's "
                          f"0..{t_ref[-1]:.2f} s: the robot did not report its state throughout")
+    gaps = np.diff(t_states)
+    if gaps.size and gaps.max() > MAX_GAP:
+        i = int(np.argmax(gaps))
+        raise ValueError(f"no joint state for {gaps[i]:.2f} s ({t_states[i]:.2f}..{t_states[i + 1]:.2f} s into the "
+                         f"execution; at most {MAX_GAP:g} s is bridged): the robot's state stream stopped")
     interp = lambda a: np.stack([np.interp(t_ref, t_states, a[:, j]) for j in range(a.shape[1])], axis=1)
     q_e = interp(q)
     qd_e = interp(np.asarray(qd, dtype=float)[order]) if qd is not None else differentiate(q_e, t_ref[1] - t_ref[0])[0]

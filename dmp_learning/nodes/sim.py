@@ -39,6 +39,7 @@ from .common import Param, ParameterError, declare_all, node_main, non_negative,
 
 DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages
+MAX_CATCH_UP = 1.0              # s of simulated time one control tick may catch up after a stall
 
 
 def _control_msgs():
@@ -301,9 +302,13 @@ class Sim(Node):
             execution.done.set_result(verdict)
 
     def on_control_tick(self):
-        """Advance the arm to the node's clock in control periods, following the current trajectory."""
+        """Advance the arm to the node's clock in control periods, following the current trajectory, and publish
+        its state every publish period of that interval (all of them after a stall of the timer)."""
         now = self.now()
-        self._sim_last = max(self._sim_last, now - 0.1)    # never catch up more than 100 ms at once
+        if now - self._sim_last > MAX_CATCH_UP:
+            self.get_logger().warning(f"the simulation fell {now - self._sim_last:.2f} s behind the clock; "
+                                      f"skipping all but {MAX_CATCH_UP:g} s", throttle_duration_sec=5.0)
+            self._sim_last = now - MAX_CATCH_UP
         steps = int((now - self._sim_last) * self.sim.rate + 1e-9)
         if steps < 1:
             return
@@ -322,7 +327,9 @@ class Sim(Node):
         res = self.sim.run(grid, q_ref, qd_ref, qdd_ref, q0=self.q, qd0=self.qd)
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         self.q_meas = res.q[-1].copy()
-        self.publish_state(res.q[-1], res.qd[-1], res.effort[-1], stamp_s=times[-1])
+        every = max(int(round(self.sim.rate / self.publish_rate)), 1)
+        for i in range(steps - every * ((steps - 1) // every), steps + 1, every):
+            self.publish_state(res.q[i], res.qd[i], res.effort[i], stamp_s=times[i])
         if ex is None or times[-1] < ex.t0:
             return
         started = times[1:] >= ex.t0
