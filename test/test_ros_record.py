@@ -123,41 +123,36 @@ def test_recorder_services_and_bad_messages(tmp_path, env):
 
 
 SENSOR_DATA_PUBLISHER = """
-import sys, time
+import time
 import rclpy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-n = int(sys.argv[1])
 rclpy.init()
 node = rclpy.create_node("sensor_driver")
 pub = node.create_publisher(JointState, "/driver/joint_states", qos_profile_sensor_data)
-deadline = time.monotonic() + 30
-while pub.get_subscription_count() == 0 and time.monotonic() < deadline:   # an incompatible reader never counts
-    time.sleep(0.05)
-print("subscribers:", pub.get_subscription_count(), flush=True)
-for i in range(n):
+i = 0
+while True:                        # a driver streams until it is stopped; position j1 = sequence number / 1000
     m = JointState()
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(1_000_000_000 + i * 10_000_000, 1_000_000_000)
     m.name = ["extra", "j1", "j2"]
     m.position = [9.0, i * 1e-3, -i * 1e-3]
     pub.publish(m)
+    i += 1
     time.sleep(0.01)
-print("published", n, flush=True)
-while True:                                   # stays matched until the test stops it
-    time.sleep(0.1)
 """
 
 
 def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
-    """Issue 12: a driver publishing with qos_profile_sensor_data (best-effort) in another process; every one
-    of its messages is recorded, in order.  The recorder stops on the stamp of the last one (duration)."""
+    """Issue 12: a driver in another process streams joint states with qos_profile_sensor_data (best-effort).
+    The recorder starts on the first one it hears (what came before DDS matched is gone: best-effort keeps
+    no history) and stops on the stamp of the 300th (duration); all 300 must be there, in sequence."""
     n = 300
     bag = tmp_path / "sensor_bag"
     recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate",
                                  "-p", "topic:=/driver/joint_states", "-p", "joints:=[j1, j2]",
                                  "-p", f"duration:={(n - 1) * 0.01 - 0.005}"], env, tmp_path)
     log = open(tmp_path / "driver.log", "w")
-    driver = subprocess.Popen([sys.executable, "-c", SENSOR_DATA_PUBLISHER, str(n)], env=env, stdout=log,
+    driver = subprocess.Popen([sys.executable, "-c", SENSOR_DATA_PUBLISHER], env=env, stdout=log,
                               stderr=subprocess.STDOUT, start_new_session=True)
     try:
         code = recorder.wait(timeout=60)
@@ -171,13 +166,15 @@ def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
         log.close()
         recorder.stop()
     rec_log = recorder.log()
-    assert code == 0, rec_log + (tmp_path / "driver.log").read_text()
+    assert code == 0, rec_log
     assert "matched publisher /sensor_driver on /driver/joint_states (best_effort)" in rec_log, rec_log
     from dmp_learning.bags.reader import Bag, joint_states
     stamps, names, q, _, _ = joint_states(Bag(bag), "/driver/joint_states", ["j1", "j2"], absolute=True)
-    assert names == ["j1", "j2"] and len(q) == n, (len(q), (tmp_path / "driver.log").read_text())
+    assert names == ["j1", "j2"] and len(q) == n, len(q)
+    seq = np.rint(q[:, 0] * 1e3).astype(int)
+    assert np.array_equal(seq, seq[0] + np.arange(n)), seq                     # none lost, none reordered
     assert np.array_equal(np.asarray(stamps) - stamps[0], np.arange(n) * 10_000_000)
-    assert np.allclose(q[:, 0], np.arange(n) * 1e-3) and np.allclose(q[:, 1], -np.arange(n) * 1e-3)
+    assert np.allclose(q[:, 1], -q[:, 0])
 
 
 def test_recorder_sigterm_closes_the_bag(tmp_path, env):

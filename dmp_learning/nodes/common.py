@@ -345,6 +345,8 @@ class PublisherWatch:
 
         now, refused = {}, {}
         for info in self.node.get_publishers_info_by_topic(self.topic):
+            if info.node_name == "_NODE_NAME_UNKNOWN_":      # discovered before its node's name: next time
+                continue
             who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
             now[who] = info.qos_profile.reliability.name.lower()
             if self.qos is not None:
