@@ -363,3 +363,46 @@ class PublisherWatch:
             self.node.get_logger().info(f"publisher {who} left {self.topic}")
         self.publishers = now
         return now
+
+
+class JointStateSource:
+    """A JointState subscription whose reliability follows the topic's publishers, as rosbag2's recorder does.
+
+    It subscribes when the first publisher is discovered: reliable while every publisher is reliable (a
+    best-effort subscription would lose what a reliable publisher sends while the match is completing, and
+    gets no resends), best-effort as soon as one publisher is best-effort (sensor-data QoS, which a reliable
+    subscription cannot hear at all).  A best-effort publisher joining later makes it re-subscribe best-effort,
+    with a warning; it never switches back.  Publishers are logged by :class:`PublisherWatch`.  The graph is
+    polled on a steady clock, so this works under ``use_sim_time`` before ``/clock`` runs.
+    """
+
+    def __init__(self, node, topic, callback, depth=JOINT_STATE_DEPTH, raw=False, period=0.2):
+        from rclpy.clock import Clock, ClockType
+
+        self.node, self.callback, self.depth, self.raw = node, callback, depth, raw
+        self.topic_name = node.resolve_topic_name(topic)
+        self.sub, self.reliability = None, None
+        self.watch = PublisherWatch(node, self.topic_name)
+        self.timer = node.create_timer(period, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def poll(self):
+        from rclpy.qos import ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        publishers = self.watch.poll()
+        if not publishers:
+            return
+        want = ("reliable" if all(r == "reliable" for r in publishers.values()) else "best_effort")
+        if self.sub is not None and (self.reliability == want or self.reliability == "best_effort"):
+            return
+        qos = joint_state_qos(self.depth)
+        if want == "reliable":
+            qos.reliability = ReliabilityPolicy.RELIABLE
+        if self.sub is not None:
+            self.node.get_logger().warning(f"a best-effort publisher joined {self.topic_name}: subscribing "
+                                           f"best-effort from now on (messages in the switch may be lost)")
+            self.node.destroy_subscription(self.sub)
+        self.sub = self.node.create_subscription(JointState, self.topic_name, self.callback, qos, raw=self.raw)
+        self.reliability = want
+        self.node.get_logger().info(f"subscribed to {self.topic_name} {want.replace('_', '-')} "
+                                    f"(publishers: {', '.join(f'{w} {r}' for w, r in sorted(publishers.items()))})")

@@ -4,8 +4,9 @@ Parameters: :attr:`Recorder.PARAMETERS` (``ros2 run dmp_learning recorder --help
 ``config/recorder.yaml``); ``motion_threshold``, ``still_time``, ``duration`` and ``no_data_timeout`` can be
 changed while it runs (``ros2 param set /recorder still_time 0.5``), the others are read-only.
 
-The subscription is best-effort, so it hears reliable and best-effort (sensor-data) publishers alike; the
-log names every publisher matched and its reliability.  It is raw: accepted messages are written to the bag
+The subscription (:class:`~dmp_learning.nodes.common.JointStateSource`) follows the publishers' reliability,
+so it hears reliable and best-effort (sensor-data) publishers alike and loses nothing from reliable ones;
+the log names every publisher and its reliability.  It is raw: accepted messages are written to the bag
 as the CDR bytes that arrived, after :class:`dmp_learning.recording.RecordingGate` has checked them.
 ``~/start`` and ``~/stop`` (std_srvs/Trigger) control a ``service`` recording.  The node exits after the
 recording stops; the bag is closed cleanly then, and on SIGINT or SIGTERM.
@@ -22,8 +23,8 @@ from std_srvs.srv import Trigger
 from ..bags import types
 from ..bags.writer import BagWriter
 from ..recording import MODES, RecordingGate
-from .common import (JOINT_STATE_DEPTH, Param, ParameterError, PublisherWatch, declare_all, node_main,
-                     non_negative, now_s, one_of, positive, positive_int, subscribe_joint_states)
+from .common import (JOINT_STATE_DEPTH, JointStateSource, Param, ParameterError, declare_all, node_main,
+                     non_negative, now_s, one_of, positive, positive_int)
 
 INFO_TOPIC = "/recording_info"
 
@@ -49,7 +50,7 @@ class Recorder(Node):
         Param("qos_depth", JOINT_STATE_DEPTH, "subscription queue depth (10 s at 1 kHz)", check=positive_int),
     )
     INTERFACES = (
-        "<topic> (default joint_states): sensor_msgs/JointState, subscribed best-effort (hears any publisher)",
+        "<topic> (default joint_states): sensor_msgs/JointState, reliable or best-effort as its publishers",
         f"{INFO_TOPIC}: written into the bag only (recording metadata)",
         "~/start, ~/stop: std_srvs/Trigger (start_mode service)",
     )
@@ -72,14 +73,14 @@ class Recorder(Node):
         self.info_written = False
         self._started = now_s(self)
         self._last_log = {}
-        self.sub = subscribe_joint_states(self, self.topic, self.on_raw, depth=p.qos_depth, raw=True)
-        self.publisher_watch = PublisherWatch(self, self.sub.topic_name, self.sub.qos_profile)
+        self.source = JointStateSource(self, self.topic, self.on_raw, depth=p.qos_depth, raw=True)
+        self.topic_name = self.source.topic_name
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/stop", self.on_stop)
         self.create_timer(1.0, self.on_tick)
-        self.get_logger().info(f"recording {self.sub.topic_name} into {self.output} (start_mode={p.start_mode}; "
-                               f"best-effort subscription: reliable and best-effort publishers match)")
-        self.publisher_watch.poll()
+        self.get_logger().info(f"recording {self.topic_name} into {self.output} (start_mode={p.start_mode}); "
+                               f"subscribing when a publisher appears, with its reliability")
+        self.source.poll()
 
     # run-time parameter hooks (called with values already checked) --------------------------------------------
     # (the gate reads these on every sample, so a change holds from the next message on)
@@ -98,8 +99,6 @@ class Recorder(Node):
     # ----------------------------------------------------------------------------------------------------------
     def on_raw(self, data):
         self.received += 1
-        if self.received == 1:
-            self.publisher_watch.poll()            # name the publisher heard first without waiting for a tick
         try:
             msg = deserialize_message(data, JointState)
         except Exception as exc:                 # rclpy raises a bare RuntimeError-like type on bad CDR
@@ -116,12 +115,12 @@ class Recorder(Node):
         if decision.record:
             if not self.info_written:
                 self._write_info(stamp)
-            self.bag.write_raw(self.sub.topic_name, types.JOINT_STATE, bytes(data), stamp)
+            self.bag.write_raw(self.topic_name, types.JOINT_STATE, bytes(data), stamp)
         if decision.event == "stopped":
             self.finish("recording stopped")
 
     def _write_info(self, stamp):
-        info = types.make(types.RECORDING_INFO, stamp=stamp, robot=self.robot, topic=self.sub.topic_name,
+        info = types.make(types.RECORDING_INFO, stamp=stamp, robot=self.robot, topic=self.topic_name,
                           joint_names=list(self.gate.joints), rate=float(self.rate),
                           note=f"start_mode={self.gate.mode}")
         self.bag.write(INFO_TOPIC, types.RECORDING_INFO, info, stamp)
@@ -141,12 +140,11 @@ class Recorder(Node):
         return response
 
     def on_tick(self):
-        self.publisher_watch.poll()
         if self.received == 0:
             waited = now_s(self) - self._started
-            self._warn("silent", f"no message on {self.sub.topic_name} after {waited:.0f} s")
+            self._warn("silent", f"no message on {self.topic_name} after {waited:.0f} s")
             if self.no_data_timeout and waited >= self.no_data_timeout:
-                self.get_logger().error(f"no message on {self.sub.topic_name} within {self.no_data_timeout} s; "
+                self.get_logger().error(f"no message on {self.topic_name} within {self.no_data_timeout} s; "
                                         f"giving up (the bag {self.output} is empty)")
                 self.exit_code = 1
                 self.finish("timeout")
@@ -158,14 +156,13 @@ class Recorder(Node):
             self.get_logger().warning(text)
 
     def finish(self, why):
-        self.publisher_watch.poll()
         self.gate.stop()
         self.done = True
         self.get_logger().info(f"{why}: {self.gate.accepted} samples recorded, rejected: {self.gate.rejected or 0}")
 
     def close(self):
         self.bag.close()
-        self.get_logger().info(f"bag closed: {self.output} ({self.bag.counts.get(self.sub.topic_name, 0)} joint "
+        self.get_logger().info(f"bag closed: {self.output} ({self.bag.counts.get(self.topic_name, 0)} joint "
                                f"states)")
 
 
