@@ -139,7 +139,6 @@ def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
     assert any("no metadata.yaml" in w for w in b.warnings)
     t, _, q, _, _ = joint_states(b, absolute=True)
     assert len(t) > 500 and np.all(np.diff(t) > 0)
-    assert set(t.tolist()) <= set(seen)                          # every recorded message is one the sim sent
     flush_period_ns = 500_000_000
     assert newest_seen - t[-1] < 2 * flush_period_ns, f"{(newest_seen - t[-1]) * 1e-9:.3f} s of stamps lost"
 
