@@ -148,3 +148,24 @@ def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, **teach):
     fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
                   metadata={"robot": "wam7"}).dmp.save(path)
     return path
+
+
+def wait_for_workers(env, names, timeout=60):
+    """Block until every generator node in ``names`` has announced itself ready on /rollout/workers (so a
+    learner started next finds them all); AssertionError naming those that did not."""
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning import wire
+    from dmp_learning.nodes.generator import ANNOUNCE_QOS
+
+    ready = set()
+
+    def heard(msg):
+        pkt = wire.from_msg(msg)
+        if pkt.meta.get("ready") == "1":
+            ready.add(pkt.meta.get("name"))
+
+    with client_node(env, "worker_watch") as (node, spin):
+        node.create_subscription(Float64MultiArray, "/rollout/workers", heard, ANNOUNCE_QOS)
+        ok = wait_for(lambda: set(names) <= ready, timeout, spin)
+    assert ok, f"workers {sorted(set(names) - ready)} never announced themselves ready"

@@ -215,7 +215,7 @@ class Sim(Node):
             offered += f", action {name}/follow_joint_trajectory"
         else:
             offered += " (no action: control_msgs is not installed)"
-        self._sim_last = self.now()
+        self._sim_last = None
         self.create_timer(1.0 / self.publish_rate, self.on_control_tick)
         return offered
 
@@ -305,6 +305,9 @@ class Sim(Node):
         """Advance the arm to the node's clock in control periods, following the current trajectory, and publish
         its state every publish period of that interval (all of them after a stall of the timer)."""
         now = self.now()
+        if self._sim_last is None or now < self._sim_last:
+            self._sim_last = now                 # the first tick, or a simulated clock that started or was reset
+            return
         if now - self._sim_last > MAX_CATCH_UP:
             self.get_logger().warning(f"the simulation fell {now - self._sim_last:.2f} s behind the clock; "
                                       f"skipping all but {MAX_CATCH_UP:g} s", throttle_duration_sec=5.0)
