@@ -99,24 +99,36 @@ def test_recorder_services_and_bad_messages(tmp_path, env):
                 m.position = [0.1 * i, -0.1 * i, 5.0] if pos is None else pos
                 pub.publish(m)
 
+            # A topic message and a service request travel on different DDS readers, so the recorder may take
+            # a request before a message sent earlier (2 runs in 12 under load recorded message 0 after the
+            # start).  So each request waits for evidence that the messages before it were handled: a
+            # rejection the recorder logs, sent last on the same (reliable, ordered) publisher.
+            def logged(*reasons):
+                return lambda: all(r in recorder.log() for r in reasons)
+
             send(0)                                             # before start: not recorded
+            send(0, pos=[0.0, 0.0])                             # 3 names, 2 positions: rejected, even before start
+            assert wait_for(logged("mismatched arrays"), 15, spin), recorder.log()
             fut = start.call_async(Trigger.Request())
             assert wait_for(fut.done, 10, spin) and fut.result().success
             for i in range(1, 11):
                 send(i)
             send(11, pos=[float("nan"), 0.0, 0.0])              # NaN: rejected
             send(12, names=("a",), pos=[0.0])                   # missing joint b: rejected
-            send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected
             for i in range(14, 20):
                 send(i)
-            # stop only once the recorder has handled the messages (on a loaded machine they can still be in
-            # transit when a stop request arrives): its log shows the three rejections by then
-            assert wait_for(lambda: recorder.log().count("rejected a joint state") >= 3, 15, spin), recorder.log()
-            time.sleep(1.5)                              # messages 14-19 follow in order on the same publisher
-            spin(0.1)
+            send(13, stamp_ns=5 * 10_000_000)                   # out of order: rejected, and sent last
+            assert wait_for(logged("NaN or infinite values: b", "missing joints: b", "non-monotonic stamp"), 15,
+                            spin), recorder.log()
             fut = stop.call_async(Trigger.Request())
-            assert wait_for(fut.done, 10, spin) and fut.result().success
+            # The recorder exits as soon as it has answered, and its answer can die with it (1 run in 12 under
+            # load: "stop requested" logged, no response): the stop is judged by the exit and the log, and the
+            # response by its content when it arrives.
+            assert wait_for(lambda: fut.done() or not recorder.running(), 15, spin), recorder.log()
+            spin(0.2)
+            assert not fut.done() or fut.result().success
             assert recorder.wait(timeout=15) == 0, recorder.log()
+            assert "stop requested: 16 samples recorded" in recorder.log()
     finally:
         code = recorder.stop()
     assert code == 0
