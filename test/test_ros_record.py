@@ -250,12 +250,13 @@ def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     results = {}
     try:
         with client_node(env, "client") as (node, spin):
-            pubs = {}
+            pubs, subs = {}, {}
             for ns in sims:
                 pubs[ns] = node.create_publisher(Float64MultiArray, f"{ns}/batch/request", qos)
-                node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
-                                         lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
-            assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, spin)
+                subs[ns] = node.create_subscription(Float64MultiArray, f"{ns}/batch/result",
+                                                    lambda m, ns=ns: results.setdefault(ns, wire.from_msg(m)), qos)
+            assert wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()) and
+                            all(s.get_publisher_count() for s in subs.values()), 20, spin)
             t = np.arange(1501) * 0.002
             q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
             y, yd, ydd = minimum_jerk(q0, q0 + np.array([0.3, -0.2, 0.2, 0.3, 0.2, 0.2, 0.2]), t)

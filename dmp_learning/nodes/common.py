@@ -20,11 +20,13 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any, Callable, Optional, Union
 
 DISCOVERY_DEFAULT = "LOCALHOST"
+SHUTDOWN_GRACE = 0.3   # s a node that finished keeps spinning (wall time), so a service reply sent last arrives
 
 
 def configure_dds(environ=os.environ):
@@ -74,6 +76,10 @@ def node_main(node_class, args=None):
         while rclpy.ok() and not getattr(node, "done", False) and not stop:
             executor.spin_once(timeout_sec=0.1)
         code = getattr(node, "exit_code", 0)
+        if not stop:                   # a node that finished by itself: let its last replies and messages go out
+            grace = time.monotonic() + SHUTDOWN_GRACE
+            while rclpy.ok() and time.monotonic() < grace:
+                executor.spin_once(timeout_sec=0.05)
     except ParameterError as exc:
         print(f"[{node_class.__name__}] invalid parameter: {exc}", file=sys.stderr)
         code = 2

@@ -23,6 +23,7 @@ model mismatch are parameters (``config/sim.yaml``).
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 from rclpy.node import Node
@@ -132,6 +133,8 @@ class Sim(Node):
             reliable = QoSProfile(depth=5)             # reliable, volatile: a restarted sim gets no old request
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
             self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable, raw=True)
+            self.outbox = deque()                           # results waiting for their reader to be matched
+            self.create_timer(0.05, self.flush)
             self.create_timer(1.0, self.publish_state)
         elif self.mode == "realtime":
             offered = self._start_controller(controller, jtc.Tolerances.uniform(self.robot.nv, path_tol, goal_tol,
@@ -186,14 +189,22 @@ class Sim(Node):
             compute_ms = 1e3 * (time.perf_counter() - start)
         except (ValueError, KeyError) as exc:
             self.get_logger().error(f"rejected batch request {rid}: {exc}")
-            self.result_pub.publish(wire.encode(wire.pack("trajectory_result", rid, {}, self.joints,
-                                                          status="error", detail=str(exc))))
+            self.outbox.append(wire.encode(wire.pack("trajectory_result", rid, {}, self.joints, status="error",
+                                                     detail=str(exc))))
+            self.flush()
             return
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         groups = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "effort": res.effort}
-        self.result_pub.publish(wire.encode(wire.pack(
+        self.outbox.append(wire.encode(wire.pack(
             "trajectory_result", pkt.id, groups, self.joints, status="ok", saturated=int(res.saturated),
             limit_hits=int(res.limit_hits), compute_ms=f"{compute_ms:.3f}")))
+        self.flush()
+
+    def flush(self):
+        """Publish the results held back while no reader was matched (a volatile reliable message published
+        before DDS matched its reader is lost)."""
+        while self.outbox and self.result_pub.get_subscription_count() > 0:
+            self.result_pub.publish(self.outbox.popleft())
 
     # ------------------------------------------------------------------------------ realtime: the controller
     def _start_controller(self, name, tolerances):
