@@ -153,7 +153,7 @@ class LearnerNode(Node):
         self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
         self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
                                  for w in workers if w != "auto"}
-        self.heard = {}                                   # worker id -> (last heard, node name, ready, joints)
+        self.heard = {}                                   # worker id -> (last heard, node name, ready)
         self.refused_workers = set()
         self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts, max_in_flight=in_flight)
         self.done, self.exit_code = False, 0

@@ -288,10 +288,10 @@ class Sim(Node):
     async def execute_goal(self, goal_handle):
         execution = self._goals.pop(id(goal_handle))
         verdict = await execution.done
-        if verdict.code == jtc.SUCCESSFUL:
-            goal_handle.succeed()
-        elif goal_handle.is_cancel_requested:
+        if goal_handle.is_cancel_requested:
             goal_handle.canceled()
+        elif verdict.code == jtc.SUCCESSFUL:
+            goal_handle.succeed()
         else:
             goal_handle.abort()
         return self.action_type.Result(error_code=verdict.code, error_string=verdict.message)
