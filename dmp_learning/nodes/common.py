@@ -26,7 +26,7 @@ from types import SimpleNamespace
 from typing import Any, Callable, Optional, Union
 
 DISCOVERY_DEFAULT = "LOCALHOST"
-SHUTDOWN_GRACE = 0.3   # s a node that finished keeps spinning (wall time), so a service reply sent last arrives
+SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
 
 
 def configure_dds(environ=os.environ):
@@ -76,10 +76,8 @@ def node_main(node_class, args=None):
         while rclpy.ok() and not getattr(node, "done", False) and not stop:
             executor.spin_once(timeout_sec=0.1)
         code = getattr(node, "exit_code", 0)
-        if not stop:                   # a node that finished by itself: let its last replies and messages go out
-            grace = time.monotonic() + SHUTDOWN_GRACE
-            while rclpy.ok() and time.monotonic() < grace:
-                executor.spin_once(timeout_sec=0.05)
+        if not stop:                   # a node that finished by itself: DDS delivers its last replies meanwhile
+            time.sleep(SHUTDOWN_GRACE)
     except ParameterError as exc:
         print(f"[{node_class.__name__}] invalid parameter: {exc}", file=sys.stderr)
         code = 2

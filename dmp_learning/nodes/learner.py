@@ -226,6 +226,8 @@ class LearnerNode(Node):
 
     # ------------------------------------------------------------------------------------------------ loop
     def tick(self):
+        if self.done:
+            return
         now = self.now()
         if now - self._last_discovery > 0.5:
             self._last_discovery = now
