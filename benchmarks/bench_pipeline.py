@@ -97,14 +97,14 @@ def round_trips(robot, dmp, env, n, tmp):
         ex.add_node(node)
         workers, replies = {}, []
 
-        def on_announce(msg):
-            pkt = wire.from_msg(msg)
+        def on_announce(msg):                                  # serialized, as the learner takes them
+            pkt = wire.decode(msg)
             if pkt.kind == "worker":
                 workers[pkt.id] = pkt
 
-        node.create_subscription(Float64MultiArray, "/rollout/workers", on_announce, ANNOUNCE_QOS)
+        node.create_subscription(Float64MultiArray, "/rollout/workers", on_announce, ANNOUNCE_QOS, raw=True)
         results = node.create_subscription(Float64MultiArray, "/rollout/result",
-                                           lambda m: replies.append(wire.from_msg(m)), RESULT_QOS)
+                                           lambda m: replies.append(wire.decode(m)), RESULT_QOS, raw=True)
         pub = node.create_publisher(Float64MultiArray, "/rollout/request", REQUEST_QOS)
         ready = lambda: [w for w in workers.values() if w.meta.get("ready") == "1"]
         # as the learner does: a worker whose sim is matched, and both rollout topics matched with it
@@ -118,7 +118,7 @@ def round_trips(robot, dmp, env, n, tmp):
             replies.clear()
             final = lambda: [p for p in replies if p.id == rid and p.meta.get("status") != "accepted"]
             t0 = time.perf_counter()
-            pub.publish(wire.to_msg(wire.pack("rollout_request", rid, {"theta": dmp.theta.reshape(1, -1)},
+            pub.publish(wire.encode(wire.pack("rollout_request", rid, {"theta": dmp.theta.reshape(1, -1)},
                                               list(dmp.joint_names), worker=worker)))
             _spin_until(ex, final, TIMEOUT, f"result for {rid}")
             pkt = final()[0]

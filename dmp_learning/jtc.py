@@ -16,8 +16,8 @@ Interpolation (:class:`Spline`)
 Tolerances (:class:`Tolerances`)
     Path tolerance (per joint, rad) is checked on every sample of the execution (violation ->
     ``PATH_TOLERANCE_VIOLATED``, the goal is aborted and the arm holds where it is); the goal tolerance is
-    checked from the last point's time until ``goal_time`` later (-> ``GOAL_TOLERANCE_VIOLATED``).  A
-    tolerance of 0 is not checked.  A goal's own ``path_tolerance`` / ``goal_tolerance`` entries override the
+    checked from the last point's time until ``goal_time`` later (-> ``GOAL_TOLERANCE_VIOLATED``; with
+    ``goal_time`` 0 the controller waits for it indefinitely).  A tolerance of 0 is not checked.  A goal's own ``path_tolerance`` / ``goal_tolerance`` entries override the
     controller's per joint: > 0 sets it, -1 turns the check off, 0 keeps the controller's value.
 The result codes are ``control_msgs/action/FollowJointTrajectory``'s.
 """
@@ -199,8 +199,8 @@ def judge(spline, tol, joint_names, times, q_measured):
     """Check measured positions ``(m, n)`` at ``times`` (s from the start) against the spline and ``tol``.
 
     Returns a :class:`Verdict`: PATH_TOLERANCE_VIOLATED at the first sample off the path, SUCCESSFUL once past
-    the end within the goal tolerance, GOAL_TOLERANCE_VIOLATED once past ``end + goal_time`` outside it, else
-    still running (code None).  ``desired`` holds the spline's samples.
+    the end within the goal tolerance, GOAL_TOLERANCE_VIOLATED once past ``end + goal_time`` outside it (never
+    with ``goal_time`` 0), else still running (code None).  ``desired`` holds the spline's samples.
     """
     times = np.atleast_1d(np.asarray(times, dtype=float))
     q_measured = np.atleast_2d(np.asarray(q_measured, dtype=float))
@@ -219,7 +219,7 @@ def judge(spline, tol, joint_names, times, q_measured):
         ok = np.all((tol.goal <= 0) | (goal_err <= tol.goal), axis=1)
         if ok.any():
             return Verdict(SUCCESSFUL, "", desired)
-        if times[after[-1]] >= spline.end + tol.goal_time:
+        if tol.goal_time > 0 and times[after[-1]] >= spline.end + tol.goal_time:
             j = int(np.argmax(goal_err[-1] - np.where(tol.goal > 0, tol.goal, np.inf)))
             return Verdict(GOAL_TOLERANCE_VIOLATED, f"{joint_names[j]} ended {goal_err[-1, j]:.4g} rad from the goal "
                            f"(goal tolerance {tol.goal[j]:g} rad, goal time {tol.goal_time:g} s)", desired)

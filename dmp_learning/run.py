@@ -293,13 +293,6 @@ class LearningRun:
         self.noise_free_costs = [float(c) for c in arrays["noise_free_costs"]]
         self.dims = [int(r) for r in arrays["dims"]]
 
-
-def run_inprocess(run, generator, simulator, callback=None):
-    """Drive ``run`` to the end with a :class:`SimExecutor` of ``generator`` and ``simulator`` (see
-    :meth:`LearningRun.drive`); kept for callers of the former in-process loop."""
-    return run.drive(SimExecutor(generator, simulator), callback)
-
-
 class DmpExecutor:
     """Executes jobs on the DMP itself, without a robot: executed = commanded (the via-point task, Sec. IV-A).
 

@@ -9,7 +9,7 @@ The generator sends each safety-gated rollout as a FollowJointTrajectory goal to
 also starts ``sim`` in realtime mode as that controller, so the same file runs without an arm.
 
 Arguments (``--show-args``): robot (named once for every node), model, controller, interface, joint_states,
-simulate, task, n_updates, n_rollouts, output, approach_time, learner_params.
+simulate, task, n_updates, n_rollouts, output, approach_time, rollout_timeout, learner_params.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -32,6 +32,7 @@ ARGS = {
     "n_rollouts": ("10", "rollouts per update"),
     "output": ("learning_run", "the learner's output folder (resumed if it holds a checkpoint)"),
     "approach_time": ("2.0", "s of the move to each rollout's start"),
+    "rollout_timeout": ("120.0", "s the learner waits for a rollout (more than approach_time + the movement)"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
 }
@@ -50,7 +51,8 @@ def generate_launch_description():
                    parameters=[arg("learner_params"),
                                {"model": arg("model"), "robot": arg("robot"), "task": arg("task"),
                                 "n_updates": arg("n_updates"), "n_rollouts": arg("n_rollouts"),
-                                "output": arg("output"), "max_in_flight": 1}])
+                                "output": arg("output"), "max_in_flight": 1,
+                                "rollout_timeout": arg("rollout_timeout")}])
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]

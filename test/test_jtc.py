@@ -85,6 +85,8 @@ def test_path_and_goal_tolerances():
     assert jtc.judge(spline, tol, JOINTS, [1.2], [[1.0, 1.02]]).code is None          # still within goal time
     late = jtc.judge(spline, tol, JOINTS, [1.6], [[1.0, 1.02]])
     assert late.code == jtc.GOAL_TOLERANCE_VIOLATED and "b ended" in late.message
+    patient = jtc.Tolerances.uniform(2, path=0.05, goal=0.01, goal_time=0.0)      # 0: wait for the goal, as JTC
+    assert jtc.judge(spline, patient, JOINTS, [100.0], [[1.0, 1.02]]).code is None
     # a goal's own entries: -1 turns a check off, > 0 sets it, 0 keeps the controller's
     loose = tol.overridden(JOINTS, path_entries=[("b", -1.0)], goal_entries=[("b", 0.05)])
     assert jtc.judge(spline, loose, JOINTS, t, off).code is None

@@ -93,19 +93,6 @@ def node_main(node_class, args=None):
     return code
 
 
-def declare(node, name, default, description="", check=None):
-    """Declare a parameter and return its value, validated by ``check(value)`` -> value or ParameterError."""
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    value = node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-    if check is not None:
-        try:
-            value = check(value)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(f"{name}: {exc}") from exc
-    return value
-
-
 def positive(value):
     if not float(value) > 0:
         raise ValueError(f"expected a positive number, got {value!r}")

@@ -69,7 +69,8 @@ _fraction.form = "in [0, 0.5)"
 
 
 def _duration(seconds):
-    return Duration(sec=int(seconds), nanosec=int(round((seconds - int(seconds)) * 1e9)) % 1_000_000_000)
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 @dataclass
@@ -309,7 +310,7 @@ class Generator(Node):
     def _begin(self, cur, now):
         latest = self.states.latest
         if latest is None or now - latest[0] > 1.0:
-            self._fail(f"no joint_states on {self.states_topic} (matched by the names {self.joints})")
+            self._fail(f"no joint_states on {self.states_topic} (matched by the names {self.joints})", status="lost")
             return
         if np.max(np.abs(latest[1] - cur.ref.q[0])) < 1e-3:
             self._send(cur, cur.ref, now + self.start_delay, "rollout")
@@ -338,12 +339,12 @@ class Generator(Node):
         traj = self._trajectory(ref, start)
         if self.interface == "topic":
             if self.traj_pub.get_subscription_count() == 0:
-                self._fail(f"no controller listens on {self.target}")
+                self._fail(f"no controller listens on {self.target}", status="lost")
                 return
             self.traj_pub.publish(traj)
             return
         if not self.client.server_is_ready():
-            self._fail(f"no action server {self.target}")
+            self._fail(f"no action server {self.target}", status="lost")
             return
         goal = self.action_type.Goal(trajectory=traj)
         if self.path_tolerance > 0:

@@ -283,10 +283,14 @@ class LearnerNode(Node):
         jid, _, attempt = pkt.id.rpartition(".")
         worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
         name = self.heard.get(worker, (0, worker))[1]
+        current = attempt == str(self.dispatcher.attempt(jid))     # not a late reply to an earlier try
         if status == "accepted":
-            self.dispatcher.acknowledge(jid, worker)
+            if current:
+                self.dispatcher.acknowledge(jid, worker)
             return
         if status == "lost":
+            if not current:
+                return
             if self.dispatcher.lost(jid, worker):
                 self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
             return

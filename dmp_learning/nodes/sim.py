@@ -301,10 +301,12 @@ class Sim(Node):
             self._finish(jtc.Verdict(jtc.INVALID_GOAL, "preempted by a new trajectory"))
         self.execution = execution
 
-    def _finish(self, verdict):
-        """End the current trajectory with ``verdict`` and hold the arm where it is."""
+    def _finish(self, verdict, reached_end=False):
+        """End the current trajectory with ``verdict``: the arm holds the last point when the trajectory reached
+        its end (as the controller keeps commanding it), where it is otherwise (aborted, canceled, stopped)."""
         execution, self.execution = self.execution, None
-        self.hold = self.q_meas.copy()
+        at_end = reached_end and execution is not None and execution.spline is not None
+        self.hold = execution.spline.q_end.copy() if at_end else self.q_meas.copy()
         if execution is None:
             return
         if verdict.code != jtc.SUCCESSFUL:
@@ -338,7 +340,13 @@ class Sim(Node):
             qd_ref = qdd_ref = np.zeros_like(q_ref)
         else:
             q_ref, qd_ref, qdd_ref = ex.spline.sample(np.clip(times - ex.t0, 0.0, None))
-        res = self.sim.run(grid, q_ref, qd_ref, qdd_ref, q0=self.q, qd0=self.qd)
+        try:
+            res = self.sim.run(grid, q_ref, qd_ref, qdd_ref, q0=self.q, qd0=self.qd)
+        except ValueError as exc:                          # e.g. friction the integrator cannot hold here
+            self.get_logger().error(f"simulation step failed, the arm holds: {exc}", throttle_duration_sec=5.0)
+            if ex is not None:
+                self._finish(jtc.Verdict(jtc.PATH_TOLERANCE_VIOLATED, f"the simulation failed: {exc}"))
+            return
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         self.q_meas = res.q[-1].copy()
         every = max(int(round(self.sim.rate / self.publish_rate)), 1)
@@ -349,7 +357,7 @@ class Sim(Node):
         started = times[1:] >= ex.t0
         verdict = jtc.judge(ex.spline, ex.tol, self.joints, times[1:][started] - ex.t0, res.q[1:][started])
         if verdict.code is not None:
-            self._finish(verdict)
+            self._finish(verdict, reached_end=verdict.code == jtc.SUCCESSFUL)
         elif ex.goal_handle is not None and now - ex.last_feedback >= FEEDBACK_PERIOD:
             ex.last_feedback = now
             self._feedback(ex, verdict.desired, res)
