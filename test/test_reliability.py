@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rosproc import Proc, batch_worker, client_node, generator_of, pick_domain_id, ros_env, wait_for
+from rosproc import Proc, batch_worker, client_node, generator_of, wait_for_workers, pick_domain_id, ros_env, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -83,27 +83,32 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
 
 
 def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
-    """A worker's sim dies mid-run (its generator reports the rollouts it had as lost and stops announcing
-    itself ready) and a worker joins late: the run completes with every rollout executed, on both."""
+    """After update 0 (run on both workers), worker 1 (its sim and its generator) dies with SIGKILL, maybe
+    mid-rollout (it falls silent, and the learner sends what it had elsewhere), worker 2 is stopped, and a
+    third worker joins late: the run completes on it, every rollout executed.  Stopping worker 2 makes the
+    late worker needed, so the test does not depend on how fast the machine is."""
     env = ros_env(tmp_path, pick_domain_id())
     workers = start_workers(tmp_path, env, short_model, n_workers=2)
+    wait_for_workers(env, ["/generator_1", "/generator_2"])
     late = None
     out = tmp_path / "faults"
     lrn = learner(tmp_path, env, short_model, out, "learner", updates=5, rollout_timeout=5.0)
     try:
         assert wait_for(lambda: "update 0/5" in lrn.log(), 60), lrn.log()
-        sim1 = workers[0][0]
-        sim1.popen.send_signal(signal.SIGKILL)             # a worker's robot dies, maybe mid-rollout
-        sim1.popen.wait()
+        for proc in workers[0]:                             # a worker dies, maybe mid-rollout
+            proc.popen.send_signal(signal.SIGKILL)
+            proc.popen.wait()
+        sim2_code = [p.stop() for p in workers[1]]          # another leaves
         late = batch_worker(3, short_model, env, tmp_path)  # and a worker joins late
-        assert lrn.wait(timeout=120) == 0, lrn.log()
+        assert lrn.wait(timeout=150) == 0, lrn.log()
     finally:
-        codes = [lrn.stop(), workers[0][1].stop()] + [p.stop() for p in workers[1] + (late or [])]
-        workers[0][0].stop()
-    assert codes == [0] * 6
+        codes = [lrn.stop()] + [p.stop() for p in late or []]
+        for proc in workers[0] + workers[1]:
+            proc.stop()
+    assert codes == [0] * 3 and sim2_code == [0, 0], codes
     from dmp_learning.bags.reader import Bag
     used = Counter(m.worker for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
-    assert "/generator_3" in used and "/generator_2" in used, used
+    assert {"/generator_1", "/generator_2", "/generator_3"} <= set(used), used
     statuses = Counter(m.status for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
     assert statuses == {"ok": 5 * 11 + 1}
 
@@ -168,8 +173,8 @@ def test_recorder_sigkill_loses_at_most_the_flush_period(tmp_path):
             node.create_subscription(JointState, "/joint_states",
                                      lambda m: seen.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
                                      10000)
-            assert wait_for(lambda: (bag / "killed.mcap").exists() and (bag / "killed.mcap").stat().st_size > 50_000,
-                            30, spin)
+            assert wait_for(lambda: seen and (bag / "killed.mcap").exists()
+                            and (bag / "killed.mcap").stat().st_size > 50_000, 60, spin)
             wait_for(lambda: False, 2.0, spin)                  # keep listening for 2 s more
             rec.popen.send_signal(signal.SIGKILL)
             newest_seen = seen[-1]

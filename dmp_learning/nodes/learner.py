@@ -293,6 +293,9 @@ class LearnerNode(Node):
                 return
             if self.dispatcher.lost(jid, worker):
                 self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
+            # its robot went away: not used again until it announces itself ready, so the retry goes elsewhere
+            self.heard.pop(worker, None)
+            self.discover(self.now())
             return
         if not self.dispatcher.complete(jid, worker):
             return                                  # a late duplicate, or another run's result
