@@ -20,6 +20,7 @@
     seed: 0
     output: learning_run      # resumed if it holds a checkpoint.npz
     workers: [auto]           # [auto]: every generator that announces itself; or node names, e.g. [/generator_1]
+                              # (then the run starts once all of them are ready)
     # dynamic (ros2 param set /learner NAME VALUE while it runs):
     worker_timeout: 3.0       # s without an announcement before a worker counts as gone (its rollouts run elsewhere)
     rollout_timeout: 30.0     # s before a rollout is retried on another worker (robot: > approach + duration)

@@ -21,8 +21,8 @@ def env(tmp_path):
 def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     out = tmp_path / "run"
     workers = [p for i in (1, 2) for p in batch_worker(i, short_model, env, tmp_path, sim_args=["-p", f"seed:={i}"])]
-    wait_for_workers(env, ["/generator_1", "/generator_2"])            # so that both are used from the start
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "workers:=[/generator_1,/generator_2]",     # starts once both are ready
                                "-p", "n_updates:=3", "-p", "seed:=2", "-p", "variance:=4.0",
                                "-p", "coordination:=cmu"], env, tmp_path)
     try:

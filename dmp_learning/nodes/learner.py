@@ -77,8 +77,8 @@ class LearnerNode(Node):
         Param("n_rollouts", _D.n_rollouts, "rollouts per update (plus the noise-free one)", check=positive_int),
         Param("seed", int(_D.seed), "seed of the exploration noise"),
         Param("output", "learning_run", "output folder (resumed if it holds a checkpoint)"),
-        Param("workers", ["auto"], "generator node names to use (e.g. [/generator_1]), or [auto]: every "
-              "generator that announces itself"),
+        Param("workers", ["auto"], "generator node names to use (e.g. [/generator_1]; the run starts once all "
+              "are ready), or [auto]: every generator that announces itself"),
         Param("worker_timeout", 3.0, "s of silence after which a worker counts as gone", check=positive,
               apply=lambda node, v: setattr(node, "worker_timeout", v)),
         Param("rollout_timeout", 30.0, "s before a rollout is retried on another worker", check=positive,
@@ -154,6 +154,7 @@ class LearnerNode(Node):
         self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
                                  for w in workers if w != "auto"}
         self.heard = {}                                   # worker id -> (last heard, node name, ready)
+        self.ready_names, self.listed_wait_over = set(), False
         self.refused_workers = set()
         self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts, max_in_flight=in_flight)
         self.done, self.exit_code = False, 0
@@ -213,7 +214,22 @@ class LearnerNode(Node):
             self.get_logger().warning(f"rollout {jid} lost with its worker {self.dispatcher.max_attempts} times; "
                                       f"giving up")
             self.run.record(jid, Outcome("failed", "lost with its worker on every try"))
+        self.ready_names = {self.heard[w][1] for w in names}
         return names
+
+    def waiting_for_listed(self, now):
+        """Before the first update, with ``workers`` listed: wait until every one of them is ready (at most
+        ``no_worker_timeout``, then go on with those that are), so that all of them share the run."""
+        if self.listed_wait_over or not self.explicit_workers:
+            return False
+        missing = self.explicit_workers - self.ready_names
+        if missing and now - self.started < self.no_worker_timeout:
+            return True
+        if missing:
+            self.get_logger().warning(f"listed worker(s) {sorted(missing)} not ready after "
+                                      f"{self.no_worker_timeout:.0f} s; going on without them")
+        self.listed_wait_over = True
+        return False
 
     def send(self, jid, worker):
         job = self.run.job(jid)
@@ -248,6 +264,8 @@ class LearnerNode(Node):
                 return
         if self.run.done:
             self.finish()
+            return
+        if self.update_started is None and self.waiting_for_listed(now):
             return
         if self.update_started is None:
             jobs = self.run.start_update()
