@@ -284,6 +284,13 @@ def now_s(node):
     return node.get_clock().now().nanoseconds * 1e-9
 
 
+def stamp_msg(node, seconds):
+    """A ``builtin_interfaces/Time`` for ``seconds`` on the node's clock (the inverse of :func:`now_s`)."""
+    from rclpy.time import Time
+
+    return Time(nanoseconds=int(round(seconds * 1e9)), clock_type=node.get_clock().clock_type).to_msg()
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Joint states from any publisher
 

@@ -38,7 +38,6 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
-from rclpy.time import Time
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -48,7 +47,7 @@ from ..generator import ReferenceGenerator
 from ..robot.model import load_robot
 from ..streaming import StateBuffer, executed_on_reference_grid
 from .common import (Param, ParameterError, PublisherWatch, declare_all, node_main, non_negative, now_s, one_of,
-                     positive, subscribe_joint_states)
+                     positive, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
@@ -188,7 +187,7 @@ class Generator(Node):
         self.gen.limits = safety.Limits.from_robot(self.robot, value, self.params.margin)
 
     def stamp(self, seconds):
-        return Time(nanoseconds=int(round(seconds * 1e9)), clock_type=self.get_clock().clock_type).to_msg()
+        return stamp_msg(self, seconds)
 
     # --------------------------------------------------------------------------------------- learner side
     def ready(self):

@@ -28,7 +28,6 @@ from collections import deque
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -36,7 +35,8 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import jtc, wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
-from .common import Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive
+from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
+                     stamp_msg)
 
 DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages
@@ -406,8 +406,7 @@ class Sim(Node):
     # -------------------------------------------------------------------------------------------------------
     def publish_state(self, q=None, qd=None, effort=None, stamp_s=None):
         msg = JointState()
-        msg.header.stamp = (self.get_clock().now() if stamp_s is None else
-                            Time(nanoseconds=int(round(stamp_s * 1e9)), clock_type=self.get_clock().clock_type)).to_msg()
+        msg.header.stamp = self.get_clock().now().to_msg() if stamp_s is None else stamp_msg(self, stamp_s)
         msg.name = self.joints
         msg.position = (self.q if q is None else q).tolist()
         msg.velocity = (self.qd if qd is None else qd).tolist()
