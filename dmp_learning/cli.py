@@ -109,7 +109,15 @@ def build_parser():
                           "this one (repeatable; needs --coordination)")
     fit.set_defaults(func=_cmd_fit)
 
-    demo = sub.add_parser("demo", help="the main job on the simulated WAM: record, fit, learn (separate nodes)")
+    demo = sub.add_parser("demo", help="the main job on a simulated arm: record, fit, learn (separate nodes)",
+                          epilog="examples:\n  dmp-learning demo                                   # the WAM circle\n"
+                                 "  dmp-learning demo --robot panda --task viapoint\n"
+                                 "  dmp-learning demo --robot ur5 --task viapoint --updates 60",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    demo.add_argument("--robot", default="wam7",
+                      help="wam7, an example-robot-data name (panda, ur5, ...) or a URDF path (default wam7)")
+    demo.add_argument("--task", default="circle", choices=("circle", "viapoint"),
+                      help="circle (Sec. IV-B) or viapoint (a via-point and a goal in the robot's workspace)")
     demo.add_argument("--out", default=None, help="output folder (default output/demo_<date>_<time>)")
     demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 130, about 5 min)")
     demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
@@ -242,7 +250,7 @@ def _cmd_demo(args):
     from . import demo
     out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
     return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
-                    strategy=args.strategy, seed=args.seed)
+                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task)
 
 
 def _cmd_circle(args):

@@ -1,12 +1,17 @@
-"""``dmp-learning demo`` / ``make demo``: the whole job on the built-in simulated WAM, as separate processes.
+"""``dmp-learning demo`` / ``make demo``: the whole job on a simulated arm (the WAM by default), as separate
+processes.
 
 1. Start two simulators in batch mode (``/sim1``, ``/sim2``) and, for teaching, a third simulator in teach
-   mode (``/teacher``) with a recorder listening to ``/teacher/joint_states`` (motion-triggered).
-2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit`` logic) on a 100 Hz grid.
-3. Start one generator per simulator (``generator_1`` driving ``/sim1``, ``generator_2`` driving ``/sim2``):
+   mode (``/teacher``: a loop of the tool around a circle, :mod:`dmp_learning.robot.teach`) with a recorder
+   listening to ``/teacher/joint_states`` (motion-triggered).
+2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit --robot``) on a 100 Hz grid.
+3. The task: ``circle`` (Sec. IV-B: the circle fitted to the taught loop), or ``viapoint``: one via-point at
+   mid-time and a goal at the end, chosen inside the robot's workspace from the fitted motion and written to
+   ``task.yaml`` (the learner's ``task_file``).
+4. Start one generator per simulator (``generator_1`` driving ``/sim1``, ``generator_2`` driving ``/sim2``):
    each is a worker that announces itself to the learner.  Then start the learner (CMU by default) and wait
    for it to finish.
-4. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
+5. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
 All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else a random one (printed), with discovery
 on this machine only.  Everything lands in one output folder.
@@ -23,6 +28,9 @@ from .processes import NodeProcess, batch_worker_commands
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
+TASKS = ("circle", "viapoint")
+#: s of the taught loop per task: the circle is the paper's (about 20 s); a via-point reach needs less
+TEACH_DURATION = {"circle": 20.0, "viapoint": 10.0}
 
 
 def _interrupt(signum, frame):
@@ -46,11 +54,33 @@ class Processes:
         return {name: self.stop(name) for name in list(self.procs)[::-1]}
 
 
-def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard", seed=0, echo=print):
+def viapoint_task_file(model, robot_name, path):
+    """``task.yaml`` of the built-in via-point demo: a via-point and a goal inside the robot's workspace, chosen
+    from the fitted model's initial motion (:func:`dmp_learning.tasks.viapoint.demo_settings`)."""
+    import yaml
+
+    from .dmp import Dmp
+    from .robot.model import load_robot
+    from .tasks.base import TaskContext
+    from .tasks.viapoint import demo_settings
+
+    dmp = Dmp.load(model)
+    robot = load_robot(robot_name)
+    context = TaskContext.from_dmp(dmp.reordered(robot.joint_names), robot)
+    settings = demo_settings(robot, context.times, context.q_initial)
+    Path(path).write_text(yaml.safe_dump(settings, sort_keys=False))
+    return settings
+
+
+def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard", seed=0, robot="wam7",
+        task="circle", echo=print):
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
-    (out / "logs").mkdir(parents=True, exist_ok=True)
+    if task not in TASKS:
+        raise ValueError(f"--task must be one of {', '.join(TASKS)}, got {task!r}")
+    from .robot.model import load_robot
+    load_robot(robot)                                  # a one-line error now rather than in every node    (out / "logs").mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -61,7 +91,9 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     started = time.monotonic()
     try:
         model = out / "demonstration.yaml"
-        workers = [batch_worker_commands(i, model, sim_args=("-p", f"seed:={i}", "-p", "noise_std:=1e-4"))
+        workers = [batch_worker_commands(i, model, sim_args=("-p", f"seed:={i}", "-p", "noise_std:=1e-4",
+                                                             "-p", f"robot:={robot}"),
+                                         generator_args=("-p", f"robot:={robot}"))
                    for i in range(1, N_WORKERS + 1)]
         for (name, args), _ in workers:                      # the simulators start now, their generators
             procs.start(name, *args)                         # once the model is fitted
@@ -69,10 +101,12 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         recorder = procs.start("recorder", "recorder", "--ros-args", "-p", f"output:={bag}",
                                "-p", "topic:=/teacher/joint_states", "-p", "start_mode:=motion",
                                "-p", "motion_threshold:=0.01", "-p", "still_time:=1.5", "-p", "rate:=500.0",
-                               "-p", "no_data_timeout:=60.0")
+                               "-p", "no_data_timeout:=60.0", "-p", f"robot:={robot}")
+        teach_s = TEACH_DURATION[task]
         procs.start("teacher", "sim", "--ros-args", "-r", "__ns:=/teacher", "-p", "mode:=teach",
-                    "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}")
-        echo("1/3 recording the taught circle (about 25 s) ...")
+                    "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}", "-p", f"robot:={robot}",
+                    "-p", f"teach_duration:={teach_s}")
+        echo(f"1/3 recording a taught loop of the {robot}'s tool (about {teach_s + 5:.0f} s) ...")
         if recorder.wait(timeout=120) != 0:
             raise RuntimeError(f"the recorder failed (see {out / 'logs' / 'recorder.log'})")
         procs.stop("recorder")
@@ -80,16 +114,25 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
 
         echo("2/3 fitting the demonstration ...")
         from .cli import main as cli_main
-        if cli_main(["fit", str(bag), "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
+        if cli_main(["fit", str(bag), "--robot", robot, "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
             raise RuntimeError("fitting the demonstration failed")
+        task_args = []
+        if task == "viapoint":
+            settings = viapoint_task_file(model, robot, out / "task.yaml")
+            echo("   via-point task (task.yaml): " + "; ".join(
+                f"{name} {', '.join(f'{v:.3f}' for v in point)} m" for name, point in
+                [(f"t = {t:g} s", p) for t, p in zip(settings["times"], settings["points"])]
+                + [("goal", settings["goal"])]))
+            task_args = ["-p", f"task_file:={out / 'task.yaml'}"]
 
-        echo(f"3/3 learning the circle: {n_updates} updates of 10 rollouts on {N_WORKERS} workers ...")
+        echo(f"3/3 learning the {task} task: {n_updates} updates of 10 rollouts on {N_WORKERS} workers ...")
         for _, (name, args) in workers:
             procs.start(name, *args)
         learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={model}",
                               "-p", f"output:={out}", "-p", f"n_updates:={n_updates}",
                               "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",
-                              "-p", f"seed:={seed}")
+                              "-p", f"seed:={seed}", "-p", f"robot:={robot}", "-p", f"task:={task}",
+                              *task_args)
         log = out / "logs" / "learner.log"
         shown = 0
         while learner.poll() is None:
@@ -115,5 +158,5 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     echo(f"all done in {(time.monotonic() - started) / 60:.1f} min; processes stopped"
          + (f" (non-zero exits: {bad})" if bad else " cleanly"))
     echo(f"outputs in {out}: demonstration/ (bag), demonstration.yaml, rollouts/ (bag), learned.yaml, "
-         f"learning_curve.png, summary.md")
+         f"learning_curve.png, summary.md" + (", task.yaml" if task == "viapoint" else ""))
     return 0

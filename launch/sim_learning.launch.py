@@ -4,8 +4,8 @@ and the learner; everything stops when the learner does.
     ros2 launch dmp_learning sim_learning.launch.py model:=circle.yaml workers:=2 n_updates:=50 output:=run1
 
 Arguments (``ros2 launch dmp_learning sim_learning.launch.py --show-args``): robot (named once for every
-node), model, task, workers, n_updates, n_rollouts, output, learner_params (a parameter file for the learner;
-the installed config/learner.yaml by default).
+node), model, task, task_params, task_file, workers, n_updates, n_rollouts, output, learner_params (a
+parameter file for the learner; the installed config/learner.yaml by default).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -18,7 +18,9 @@ from dmp_learning.launching import stop_with
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
-    "task": ("circle", "the learner's task"),
+    "task": ("circle", "the learner's task: circle | viapoint | track | external | package.module:Name"),
+    "task_params": ("", "the task's settings as YAML text of a mapping (see the README's Tasks section)"),
+    "task_file": ("", "a YAML file of the task's settings"),
     "workers": ("2", "number of simulated arms (sim + generator pairs)"),
     "n_updates": ("200", "PI2 updates"),
     "n_rollouts": ("10", "rollouts per update"),
@@ -49,13 +51,19 @@ def workers(context):
     return actions
 
 
+def learner(context):
+    """The learner, with the task's settings only where given (an empty argument leaves the parameter file's)."""
+    given = {name: LaunchConfiguration(name) for name in ("model", "robot", "task", "n_updates", "n_rollouts",
+                                                           "output")}
+    given.update({name: LaunchConfiguration(name).perform(context) for name in ("task_params", "task_file")
+                  if LaunchConfiguration(name).perform(context)})
+    node = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
+                parameters=[LaunchConfiguration("learner_params"), given])
+    return [node, stop_with(node, "the learner")]
+
+
 def generate_launch_description():
-    learner = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
-                   parameters=[LaunchConfiguration("learner_params"),
-                               {name: LaunchConfiguration(name)
-                                for name in ("model", "robot", "task", "n_updates", "n_rollouts", "output")}])
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]
-        + [OpaqueFunction(function=workers), learner,
-           stop_with(learner, "the learner")])
+        + [OpaqueFunction(function=workers), OpaqueFunction(function=learner)])

@@ -291,6 +291,14 @@ def stamp_msg(node, seconds):
     return Time(nanoseconds=int(round(seconds * 1e9)), clock_type=node.get_clock().clock_type).to_msg()
 
 
+def duration_msg(seconds):
+    """A ``builtin_interfaces/Duration`` of ``seconds`` (rounded to the nanosecond)."""
+    from builtin_interfaces.msg import Duration
+
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Joint states from any publisher
 

@@ -27,11 +27,11 @@ from ..bags.writer import BagWriter
 from ..checkpoint import load_checkpoint, save_checkpoint
 from ..dispatch import Dispatcher
 from ..dmp import Dmp
-from ..experiments.circle import circle_task, write_summary
+from ..experiments.circle import write_summary
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
-from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
-                     positive_int)
+from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
+                     positive, positive_int)
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
@@ -46,6 +46,16 @@ def _coordination(value):
     raise ValueError(f"expected none, cmu, model or a positive integer r, got {value!r}")
 
 
+def _task_spec(value):
+    """The form of a task name (whether it exists is checked when the task is built)."""
+    value = str(value).strip()
+    name, sep, attr = value.partition(":")
+    if name.replace(".", "_").isidentifier() and (not sep or attr.isidentifier()):
+        return value
+    raise ValueError(f"expected a built-in task name (circle, viapoint, track, external) or package.module:Name, "
+                     f"got {value!r}")
+
+
 _D = LearnConfig      # one place holds every learner default (dmp_learning.learning.LearnConfig)
 
 
@@ -57,8 +67,13 @@ class LearnerNode(Node):
     NODE_NAME = "learner"
     PARAMETERS = (
         Param("model", "", "DMP model file from dmp-learning fit (required)"),
-        Param("robot", "wam7", "robot the task's forward kinematics uses"),
-        Param("task", "circle", "task: circle (Sec. IV-B)", check=one_of("circle")),
+        Param("robot", "wam7", "robot the task's forward kinematics uses (wam7, an example-robot-data name, or a "
+              "URDF path)"),
+        Param("task", "circle", "circle (Sec. IV-B) | viapoint | track | external (costs from your node on "
+              "task/cost) | package.module:Name (your own Task class)", check=_task_spec),
+        Param("task_params", "", "the task's settings as YAML text of a mapping, e.g. \"{timeout: 30.0}\" "
+              "(entries override task_file's)"),
+        Param("task_file", "", "YAML file of the task's settings (a mapping)"),
         Param("strategy", _D.strategy, "exploration: standard | relevant (Eq. 4) | dual (Eq. 5)",
               check=one_of("standard", "relevant", "dual")),
         Param("n_explore", _D.n_explore, "M relevant directions, or second-layer kernels, per DoF",
@@ -126,7 +141,14 @@ class LearnerNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.dmp, self.cfg = dmp, cfg
-        self.task = circle_task(dmp, robot)
+        try:
+            from ..tasks import make_task, task_settings
+            from ..tasks.base import TaskContext
+            settings = task_settings(p.task_params, p.task_file)
+            self.task = make_task(p.task, TaskContext.from_dmp(dmp, robot), settings)
+        except ValueError as exc:
+            raise ParameterError(f"task: {exc}") from exc
+        self.external = bool(getattr(self.task, "asynchronous", False))
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
         self.output.mkdir(parents=True, exist_ok=True)
         self.resumed, self.reusable = False, {}
@@ -141,7 +163,8 @@ class LearnerNode(Node):
                 raise ParameterError(f"output: {exc}") from exc
             self.resumed = True
         self.bag = BagWriter(self._new_bag_path())
-        self.config = {"model": str(model), "robot": self.robot_name, "task": "circle",
+        self.config = {"model": str(model), "robot": self.robot_name, "task": p.task,
+                       "task_settings": settings,
                        **cfg.to_dict(), "coordination_param": str(coordination),
                        "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
                        "resumed_at_update": self.run.update if self.resumed else None,
@@ -151,6 +174,12 @@ class LearnerNode(Node):
         self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
                                                 raw=True)
         self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
+        self.awaiting = {}                                # external task: job id -> (outcome, deadline)
+        self.no_scorer_since = None
+        if self.external:
+            from trajectory_msgs.msg import JointTrajectory
+            self.task_rollouts = self.create_publisher(JointTrajectory, self.task.rollout_topic, RESULT_QOS)
+            self.create_subscription(Float64MultiArray, self.task.cost_topic, self.on_cost, RESULT_QOS)
         self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
                                  for w in workers if w != "auto"}
         self.heard = {}                                   # worker id -> (last heard, node name, ready)
@@ -231,6 +260,23 @@ class LearnerNode(Node):
         self.listed_wait_over = True
         return False
 
+    def waiting_for_scorer(self, now):
+        """External task: no rollout is sent before a node subscribes to the rollout topic (a rollout published
+        before that would be lost); after ``no_worker_timeout`` without one, stop."""
+        if not self.external or self.task_rollouts.get_subscription_count() > 0:
+            self.no_scorer_since = None
+            return False
+        if self.no_scorer_since is None:
+            self.no_scorer_since = now
+            self.get_logger().warning(f"external task: waiting for a node that scores rollouts (a subscriber of "
+                                      f"{self.task_rollouts.topic_name})")
+        elif now - self.no_scorer_since > self.no_worker_timeout:
+            self.get_logger().error(f"external task: no node subscribed to {self.task_rollouts.topic_name} for "
+                                    f"{self.no_worker_timeout:.0f} s; stopping with everything done so far saved "
+                                    f"in {self.output}")
+            self.exit_code, self.done = 1, True
+        return True
+
     def send(self, jid, worker):
         job = self.run.job(jid)
         groups = {"theta": job.theta.reshape(1, -1)}
@@ -267,6 +313,8 @@ class LearnerNode(Node):
             return
         if self.update_started is None and self.waiting_for_listed(now):
             return
+        if self.update_started is None and self.waiting_for_scorer(now):
+            return
         if self.update_started is None:
             jobs = self.run.start_update()
             fresh = []
@@ -289,6 +337,8 @@ class LearnerNode(Node):
             if gave_up:
                 self.run.record(jid, Outcome("failed", f"no result after {self.dispatcher.max_attempts} tries",
                                              worker))
+        if self.awaiting:
+            self.expire_costs(now)
         if not self.run.pending:
             self.complete_update(now)
 
@@ -328,14 +378,66 @@ class LearnerNode(Node):
         except ValueError as exc:                       # a worker that sends other columns or joints
             self.get_logger().error(f"unusable result for {jid} from {name}: {exc}")
             outcome = Outcome("failed", f"unusable result: {exc}", name)
+        if self.external and outcome.status == "ok":
+            self.ask_for_cost(jid, outcome)
+            return
+        self.scored(jid, outcome)
+
+    def scored(self, jid, outcome):
+        """Record an executed rollout (scored by the task now, or carrying its external cost) and log it."""
         self.run.record(jid, outcome)                    # scoring problems also turn it into "failed"
         if outcome.status != "ok":
-            self.get_logger().error(f"rollout {jid} from {name} failed: {outcome.detail}")
+            self.get_logger().error(f"rollout {jid} from {outcome.worker} failed: {outcome.detail}")
             return
         # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(jid)], [outcome], self.cfg.strategy, self._stamp(),
                                self.dmp.n_dof)
         self.rollouts_done += 1
+
+    # ------------------------------------------------------------------------------ external task (costs)
+    def ask_for_cost(self, jid, outcome):
+        """Publish the executed rollout on the task's rollout topic and wait for its cost (at most ``timeout``)."""
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+        msg = JointTrajectory()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = jid
+        msg.joint_names = list(self.dmp.joint_names)
+        t = outcome.t - outcome.t[0]
+        shape = np.shape(outcome.q)
+        columns = {field: np.asarray(a).tolist() for field, a in
+                   (("positions", outcome.q), ("velocities", outcome.qd), ("accelerations", outcome.qdd),
+                    ("effort", outcome.effort)) if a is not None and np.shape(a) == shape}
+        points = []
+        for i, ti in enumerate(t):
+            points.append(JointTrajectoryPoint(time_from_start=duration_msg(ti),
+                                               **{field: rows[i] for field, rows in columns.items()}))
+        msg.points = points
+        self.awaiting[jid] = (outcome, self.now() + self.task.timeout)
+        self.task_rollouts.publish(msg)
+
+    def on_cost(self, msg):
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        if label not in self.awaiting:
+            self.get_logger().warning(f"a cost on {self.task.cost_topic} for {label or 'no rollout id'} (layout.dim[0]"
+                                      f".label), which is not a rollout waiting for its cost: ignored",
+                                      throttle_duration_sec=5.0)
+            return
+        outcome, _ = self.awaiting.pop(label)
+        try:
+            outcome.costs = self.task.costs_from_answer(msg.data)
+        except ValueError as exc:
+            outcome.status, outcome.detail = "failed", f"external task: {exc}"
+        self.scored(label, outcome)
+
+    def expire_costs(self, now):
+        for jid, (outcome, deadline) in list(self.awaiting.items()):
+            if now > deadline:
+                del self.awaiting[jid]
+                outcome.status = "failed"
+                outcome.detail = (f"external task: no cost for {jid} on {self.task.cost_topic} within "
+                                  f"{self.task.timeout:g} s")
+                self.scored(jid, outcome)
 
     def _stamp(self):
         """Log time of the current update's records: its rollouts and its Update share it (see analysis)."""
