@@ -3,17 +3,16 @@ time, or a batch worker: a batch-mode sim and the generator that drives it)."""
 from __future__ import annotations
 
 import os
-import random
 from pathlib import Path
 
 from dmp_learning.nodes.common import configure_dds
-from dmp_learning.processes import NodeProcess, batch_worker_commands
+from dmp_learning.processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 
 def isolated_env(tmp):
     """Environment for the benchmark's processes (own domain, loopback discovery, ROS_HOME in ``tmp``); this
     process gets the same DDS configuration, since it plays a node too."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env = dict(os.environ, ROS_DOMAIN_ID=str(pick_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_HOME=str(Path(tmp) / "ros"))
     configure_dds(env)
     configure_dds(os.environ)

@@ -13,18 +13,17 @@ processes.
    for it to finish.
 5. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
-All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else a random one (printed), with discovery
-on this machine only.  Everything lands in one output folder.
+All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else one that nothing else on this machine
+uses (:func:`~dmp_learning.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
 """
 from __future__ import annotations
 
 import os
-import random
 import signal
 import time
 from pathlib import Path
 
-from .processes import NodeProcess, batch_worker_commands
+from .processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
@@ -82,7 +81,8 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     from .robot.model import load_robot
     load_robot(robot)                                  # a one-line error now rather than in every node    (out / "logs").mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+    if "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(pick_domain_id())
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_HOME", str(out / "logs" / "ros"))
     echo(f"demo in {out} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']})")

@@ -5,16 +5,13 @@ starts is stopped by it (SIGINT, then SIGKILL after a grace period) and its exit
 """
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import sys
-import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from dmp_learning.processes import NodeProcess
+from dmp_learning.processes import NodeProcess, domains_in_use, pick_domain_id  # noqa: F401 (re-exported)
 
 BIN = Path(sys.executable).parent
 
@@ -27,60 +24,6 @@ def ros_env(tmp_path, domain_id):
     env.pop("ROS_LOCALHOST_ONLY", None)
     (tmp_path / "ros_home").mkdir(exist_ok=True)
     return env
-
-
-_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "dmp_learning-ros-domains"
-_held_domain = None       # (domain id, open lock file) of the test running now in this process
-
-
-def domains_in_use():
-    """DDS domains with a participant on this host now, from the UDP ports bound (Linux ``/proc/net/udp``).
-
-    RTPS gives participant i of domain d the unicast ports 7400 + 250 d + 10 + 2 i and + 11, whatever the
-    vendor or the process (another clone's tests, ``make demo``, a benchmark).  Empty where /proc is missing.
-    """
-    used = set()
-    for table in ("/proc/net/udp", "/proc/net/udp6"):
-        try:
-            lines = Path(table).read_text().splitlines()[1:]
-        except OSError:
-            continue
-        for line in lines:
-            port = int(line.split()[1].rsplit(":", 1)[1], 16)
-            domain, offset = divmod(port - 7400, 250)
-            if port >= 7400 and offset >= 10:
-                used.add(domain)
-    return used
-
-
-def pick_domain_id():
-    """A DDS domain (1-100) no other test run on this machine uses while this test runs.
-
-    Random domains alone collided: with several developers' suites running on one machine, two or three
-    domains are busy at any moment, so a suite of ~25 DDS tests shared a domain with a stranger's nodes now
-    and then (foreign workers, recorders hearing another sim), which failed tests for no fault of theirs.  Now a
-    domain is taken only if no participant on this host has bound its ports and an exclusive lock on
-    ``<tmp>/dmp_learning-ros-domains/<id>.lock`` is free; the lock is held until this process picks its next
-    domain (the previous test has stopped its processes by then) or exits.
-    """
-    global _held_domain
-    if _held_domain is not None:
-        _held_domain[1].close()                      # closing the file releases its lock
-        _held_domain = None
-    _DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    busy = domains_in_use()
-    candidates = [d for d in range(1, 101) if d not in busy]
-    random.Random(os.getpid() ^ time.monotonic_ns()).shuffle(candidates)
-    for domain in candidates:
-        lock = open(_DOMAIN_LOCK_DIR / f"{domain}.lock", "a")
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            lock.close()
-            continue
-        _held_domain = (domain, lock)
-        return domain
-    raise RuntimeError("every DDS domain from 1 to 100 is in use on this machine; cannot isolate this test")
 
 
 class Proc(NodeProcess):
