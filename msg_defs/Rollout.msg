@@ -20,3 +20,7 @@ float64[] qdd
 float64[] effort
 float64[] cost               # immediate cost per timestep, n_steps
 float64 total_cost
+string[] term_names          # the task's named cost terms, in order (empty when not scored: refused, failed)
+float64[] terms              # their immediate costs, len(term_names) x n_steps, row-major; cost is their sum
+string[] error_names         # the task's distances, e.g. "via 1", "goal" or "rms", "max"
+float64[] errors             # one per name, in metres (radians where the name ends in " (rad)"); NaN if unknown

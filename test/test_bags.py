@@ -23,7 +23,8 @@ def rollout_msg(update, index):
                       r=3, status="ok", detail="", worker="/w1", n_dof=2, n_steps=3, parameters=np.ones(6),
                       noise=np.full(6, 0.5), theta=np.arange(8.0), theta_e=np.zeros(4), t=np.arange(3.0),
                       q=np.arange(6.0), qd=np.zeros(6), qdd=np.zeros(6), effort=np.zeros(6),
-                      cost=np.array([1.0, 2.0, 3.0]), total_cost=6.0)
+                      cost=np.array([1.0, 2.0, 3.0]), total_cost=6.0, term_names=["track", "accel"],
+                      terms=np.array([0.5, 1.5, 2.5, 0.5, 0.5, 0.5]), error_names=["goal"], errors=np.array([0.004]))
 
 
 def write_sample_bag(path, n=50):
@@ -54,6 +55,7 @@ def test_round_trip_with_rosbags_and_mcap(tmp_path):
     assert sum(1 for t, _ in decoded if t == "/joint_states") == 50
     roll = next(m for t, m in decoded if t == "/rollouts")
     assert roll.strategy == "dual" and list(roll.cost) == [1.0, 2.0, 3.0]
+    assert list(roll.term_names) == ["track", "accel"] and list(roll.errors) == [0.004]
 
 
 def test_custom_types_hash_like_rosidl():

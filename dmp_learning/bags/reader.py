@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from .types import typestore
+from .types import earlier_fielddefs, typestore
 
 
 class Bag:
@@ -131,7 +131,14 @@ class Bag:
             except Exception as exc:          # rosbags' parsers raise several types for text they cannot read
                 self._skip(c.topic, c.msgtype, f"its schema cannot be parsed by rosbags ({_first_line(exc)})")
                 continue
-            need_default |= c.msgtype not in parsed
+            earlier = None
+            if (c.msgtype not in parsed and c.digest.startswith("RIHS01_")
+                    and default.hash_rihs01(c.msgtype) != c.digest):
+                # no definition in the bag, and ours has changed since: the earlier one it was written with
+                earlier = earlier_fielddefs(c.msgtype, c.digest)
+                if earlier is not None:
+                    parsed = {**parsed, c.msgtype: earlier}
+            need_default |= c.msgtype not in parsed or earlier is not None
             typs.update(parsed)
             usable.append(c)
         if need_default:
@@ -248,6 +255,8 @@ def _parse_definition(msgdef, msgtype):
     from rosbags.interfaces import MessageDefinitionFormat
     from rosbags.typesys import get_types_from_idl, get_types_from_msg
 
+    if not (msgdef.data or "").strip():    # an empty schema is no definition (not an empty message)
+        return {}
     if msgdef.format == MessageDefinitionFormat.MSG:
         return get_types_from_msg(msgdef.data, msgtype)
     if msgdef.format != MessageDefinitionFormat.IDL:

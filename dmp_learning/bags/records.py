@@ -4,6 +4,11 @@ Topics: ``/run_config`` (dmp_learning/msg/RunConfig, once), ``/rollouts`` (dmp_l
 ``/updates`` (dmp_learning/msg/Update).  Arrays are stored row-major with their sizes in the message, so any
 tool with the ``.msg`` definitions can rebuild them.  Every rollout of an update is written (and handed to the OS)
 before the update that uses it.
+
+Each scored rollout also carries the task's breakdown of its cost into named terms (``term_names``, ``terms``:
+one row of immediate costs per term) and the task's distances (``error_names``, ``errors``: metres).  Bags
+written before these fields existed hold their own (older) Rollout definition and are read with it; their
+rollouts simply have no terms and no distances (:func:`rollout_terms` and :func:`rollout_errors` give ``{}``).
 """
 from __future__ import annotations
 
@@ -21,15 +26,63 @@ def _flat(a):
     return np.zeros(0) if a is None else np.ascontiguousarray(a, dtype=float).reshape(-1)
 
 
+def _terms(outcome):
+    """``(names, row-major values)`` of an outcome's cost terms (``outcome.terms``: name -> (N,) array)."""
+    terms = getattr(outcome, "terms", None) or {}
+    if not terms:
+        return [], np.zeros(0)
+    rows = [np.asarray(v, dtype=float).reshape(-1) for v in terms.values()]
+    n = np.size(outcome.costs) if outcome.costs is not None else rows[0].size
+    if any(row.size != n for row in rows):
+        raise ValueError(f"outcome.terms: expected one array of {n} immediate costs per term (the length of "
+                         f"costs), got sizes {', '.join(f'{k}: {row.size}' for k, row in zip(terms, rows))}")
+    return [str(k) for k in terms], np.concatenate(rows)
+
+
+def _errors(outcome):
+    """``(names, values)`` of an outcome's distances (``outcome.errors``: name -> float, metres)."""
+    errors = getattr(outcome, "errors", None) or {}
+    values = []
+    for name, value in errors.items():
+        v = np.asarray(value, dtype=float)
+        if v.size != 1:
+            raise ValueError(f"outcome.errors[{name!r}]: expected one distance (m) per rollout, got shape {v.shape}")
+        values.append(float(v.reshape(-1)[0]))
+    return [str(k) for k in errors], np.array(values, dtype=float)
+
+
+def rollout_terms(msg):
+    """The cost terms of a Rollout record: {name: (n,) immediate costs}; {} when it has none (not scored, or
+    written before terms were logged, or sizes that do not add up)."""
+    names = list(getattr(msg, "term_names", None) or [])
+    values = np.asarray(getattr(msg, "terms", None) if names else [], dtype=float)
+    if not names or values.size % len(names):
+        return {}
+    rows = values.reshape(len(names), -1)
+    return {str(n): rows[i] for i, n in enumerate(names)}
+
+
+def rollout_errors(msg):
+    """The distances of a Rollout record: {name: metres}; {} when it has none."""
+    names = list(getattr(msg, "error_names", None) or [])
+    values = np.asarray(getattr(msg, "errors", None) if names else [], dtype=float)
+    if not names or values.size != len(names):
+        return {}
+    return {str(n): float(v) for n, v in zip(names, values)}
+
+
 def rollout_message(job, outcome, strategy, stamp_ns, n_dof):
     n_steps = 0 if outcome.t is None else len(outcome.t)
+    term_names, terms = _terms(outcome)
+    error_names, errors = _errors(outcome)
     return types.make(
         types.ROLLOUT, stamp=stamp_ns, update=job.update, index=job.index, strategy=strategy,
         r=job.parameters.shape[0], status=outcome.status, detail=outcome.detail, worker=outcome.worker,
         n_dof=n_dof, n_steps=n_steps, parameters=_flat(job.parameters), noise=_flat(job.noise),
         theta=_flat(job.theta), theta_e=_flat(job.theta_e), t=_flat(outcome.t), q=_flat(outcome.q),
         qd=_flat(outcome.qd), qdd=_flat(outcome.qdd), effort=_flat(outcome.effort), cost=_flat(outcome.costs),
-        total_cost=float(np.sum(outcome.costs)) if outcome.costs is not None else float("nan"))
+        total_cost=float(np.sum(outcome.costs)) if outcome.costs is not None else float("nan"),
+        term_names=term_names, terms=terms, error_names=error_names, errors=errors)
 
 
 def update_message(record, stamp_ns):
