@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .report import Progress, markdown_table, plot_curves, quartiles
+from .report import before_after_rows, error_line, fmt_cost    # write_summary's before/after lines
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate (1 kHz)
@@ -56,25 +57,46 @@ def first_drops(dims):
     return out
 
 
-def write_summary(output, run, config, elapsed):
-    """``summary.md`` and ``learning_curve.png`` of a finished (or stopped) learning run."""
+def write_summary(output, run, config, elapsed, errors=None, terms=None):
+    """``summary.md`` and ``learning_curve.png`` of a finished (or stopped) learning run.
+
+    ``run`` is the :class:`~dmp_learning.run.LearningRun`.  ``errors`` and ``terms`` are optional pairs
+    ``(first, last)`` for the noise-free rollout of the first and of the last update: the task's distances
+    (name -> metres) and its cost terms (name -> immediate costs (N,) or their total); the summary shows them
+    before and after learning beside the cost (mm, and each term's share).  Any part may be missing: the
+    summary says what is (no update, a noise-free policy that never executed, nothing logged).
+    """
     output = Path(output)
     costs = np.array(run.noise_free_costs, dtype=float)
-    if costs.size:
-        plot_curves({"noise-free policy": costs[None]}, output / "learning_curve.png",
-                    f"{config.get('strategy')} exploration, coordination {config.get('coordination_param')}")
+    finite = np.isfinite(costs)
+    plot_curves({"noise-free policy": costs[None]}, output / "learning_curve.png",
+                f"{config.get('strategy')} exploration, coordination {config.get('coordination_param')}")
     drops = first_drops(run.dims)
+    if not costs.size:
+        cost_line = "- cost of the noise-free policy: none yet (no update finished)"
+    elif not finite.any():
+        cost_line = "- cost of the noise-free policy: never executed (no noise-free rollout was scored)"
+    else:
+        cost_line = f"- cost of the noise-free policy: {fmt_cost(costs[0])} -> {fmt_cost(costs[-1])}"
+        if not finite.all():
+            cost_line += (f" (not executed at update(s) "
+                          f"{', '.join(str(u) for u in np.flatnonzero(~finite))})")
     lines = ["# Learning run", "",
              f"- model: `{config.get('model')}`, robot: {config.get('robot')}, task: {config.get('task')}",
              f"- strategy: {config.get('strategy')}, coordination: {config.get('coordination_param')}, "
              f"variance {config.get('variance')}, CMA {config.get('cma')}",
              f"- updates completed: {max(run.update - 1, 0)} of {run.n_updates}; wall time {elapsed / 60:.1f} min",
-             f"- cost of the noise-free policy: {costs[0]:.4g} -> {costs[-1]:.4g}" if costs.size else "- no cost yet",
-             f"- coordination dimension r: {run.dims[0]} -> {run.dims[-1]}" if run.dims else "",
+             cost_line,
+             f"- coordination dimension r: {run.dims[0]} -> {run.dims[-1]}" if run.dims
+             else "- coordination dimension r: no update yet",
              "- DoF dropped by CMU at updates: " + (", ".join(f"r={r} at {u}" for r, u in sorted(drops.items(),
-                                                                                          reverse=True)) or "none"),
-             "", "Files: `rollouts/` (MCAP bag of every rollout), `learned.yaml`, `checkpoint.npz`, "
-             "`learning_curve.png`."]
+                                                                                          reverse=True)) or "none")]
+    if costs.size:
+        lines += ["", f"## Noise-free policy before learning and after {costs.size - 1} update(s)", "",
+                  "- " + error_line(*(errors or (None, None))), "",
+                  markdown_table(("", "before", "after"), before_after_rows((costs[0], costs[-1]), terms, errors))]
+    lines += ["", "Files: `rollouts/` (MCAP bag of every rollout), `learned.yaml`, `checkpoint.npz`, "
+              "`learning_curve.png`."]
     path = output / "summary.md"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -1,4 +1,5 @@
-"""Shared pieces of the experiment scripts: a terminal progress bar, learning-curve statistics and plots."""
+"""Shared pieces of the experiment scripts and reports: a terminal progress bar, learning-curve statistics and
+plots, and the before/after lines of summaries (cost, its terms, the tool's distances in mm)."""
 from __future__ import annotations
 
 import sys
@@ -52,29 +53,128 @@ def plot_curves(curves, path, title, ylabel="cost of the noise-free policy"):
 
     ``curves`` maps a label to an array (reps, updates + 1).  The band is mean +- one standard deviation
     over the repetitions, its lower edge clipped at the smallest cost observed (a log axis cannot show
-    zero or negative values; the seed notes the same asymmetry).
+    zero or negative values; the seed notes the same asymmetry).  NaN (a noise-free rollout that did not
+    execute) is left out of an update's mean and spread; an update where no repetition has a cost leaves a gap.
+    The axis is linear when some cost is zero or negative, and a figure with no finite cost at all says so in
+    its middle instead of a curve.
     """
+    import warnings
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.0, 4.5), dpi=100)
+    seen = []
     for label, c in curves.items():
         c = np.asarray(c, dtype=float)
-        mean, std = c.mean(axis=0), c.std(axis=0)
+        c = c.reshape(1, -1) if c.ndim < 2 else c
+        if not np.isfinite(c).any():
+            continue
+        with warnings.catch_warnings():                  # all-NaN updates give NaN: a gap
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean, std, low = np.nanmean(c, axis=0), np.nanstd(c, axis=0), np.nanmin(c, axis=0)
+        lower, upper = np.maximum(mean - std, low), mean + std
         x = np.arange(c.shape[1])
-        (line,) = ax.plot(x, mean, label=label, lw=1.6)
-        ax.fill_between(x, np.maximum(mean - std, c.min(axis=0)), mean + std, color=line.get_color(), alpha=0.2)
-    ax.set_yscale("log")
+        (line,) = ax.plot(x, mean, label=label, lw=1.6, marker="o" if np.isfinite(mean).sum() == 1 else None)
+        ax.fill_between(x, lower, upper, color=line.get_color(), alpha=0.2)
+        seen += [v[np.isfinite(v)] for v in (mean, lower, upper)]
+    if not seen:
+        empty = not any(np.size(c) for c in curves.values())
+        ax.text(0.5, 0.5, "no cost recorded yet" if empty else "no finite cost: the noise-free policy never executed",
+                ha="center", va="center", transform=ax.transAxes)
+    elif min(float(v.min()) for v in seen if v.size) > 0:
+        ax.set_yscale("log")
     ax.set_xlabel("update")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    if seen:
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def fmt_cost(value):
+    """A total cost for tables and logs: 4 significant digits, or "not executed" for NaN (or None)."""
+    if value is None or not np.isfinite(value):
+        return "not executed"
+    return f"{value:.4g}"
+
+
+def is_angle(name):
+    """Whether a task's distance ``name`` is in radians (a joint-space task marks them " (rad)")."""
+    return str(name).endswith("(rad)")
+
+
+def fmt_distance(name, value, unit=True):
+    """A task's distance in mm (or rad for names ending in " (rad)"); "n/a" for None or NaN."""
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    if is_angle(name):
+        return f"{value:.3g}" + (" rad" if unit else "")
+    mm = 1e3 * float(value)
+    return (f"{mm:.1f}" if abs(mm) >= 0.95 else f"{mm:.2g}") + (" mm" if unit else "")
+
+
+def _names(*dicts):
+    return list(dict.fromkeys(k for d in dicts if d for k in d))
+
+
+def error_line(first, last):
+    """One line of the tool's distances before and after learning, e.g.
+    ``"tool distance: goal 12.3 -> 1.4 mm, via 1 40.2 -> 3.1 mm"``.
+
+    ``first`` and ``last`` map a distance's name to metres (radians for names ending in " (rad)"), as a
+    task's :class:`~dmp_learning.tasks.base.Evaluation` ``errors`` of the noise-free rollout of the first and
+    of the last update; either may be None or lack a name ("n/a").  Without any distance the line says so.
+    """
+    first, last = dict(first or {}), dict(last or {})
+    names = _names(first, last)
+    if not names:
+        return "tool distance: not logged (the task reports none, or no noise-free rollout was scored)"
+    unit = lambda n: " rad" if is_angle(n) else " mm"
+    label = lambda n: n[:-len("(rad)")].rstrip() if is_angle(n) else n
+    return "tool distance: " + ", ".join(
+        f"{label(n)} {fmt_distance(n, first.get(n), unit=False)} -> {fmt_distance(n, last.get(n), unit=False)}"
+        f"{unit(n)}" for n in names)
+
+
+def _total(value):
+    return None if value is None else float(np.sum(value))
+
+
+def before_after_rows(costs, terms=None, errors=None):
+    """Rows ``(quantity, before, after)`` of the noise-free policy before and after learning.
+
+    ``costs`` is ``(first, last)`` total costs (NaN: not executed); ``terms`` is ``(first, last)`` dicts of
+    cost term -> immediate costs (an array, summed) or a total, each shown with its share of the total;
+    ``errors`` is ``(first, last)`` dicts of distance -> metres.  Missing dicts (None) show "n/a"; when no
+    terms or no distances were logged a row says so.
+    """
+    rows = [("cost", fmt_cost(costs[0]), fmt_cost(costs[1]))]
+    t0, t1 = [{k: _total(v) for k, v in (d or {}).items()} for d in (terms or (None, None))]
+    names = _names(t0, t1)
+
+    def share(d, n):
+        total = sum(v for v in d.values() if v is not None and np.isfinite(v))
+        v = d.get(n)
+        if v is None or not np.isfinite(v):
+            return "n/a"
+        return f"{v:.4g} ({100 * v / total:.0f} %)" if total > 0 else f"{v:.4g}"
+
+    rows += [(f"cost term: {n}", share(t0, n), share(t1, n)) for n in names]
+    if not names:
+        rows.append(("cost terms", "not logged", "not logged"))
+    e0, e1 = (dict(d or {}) for d in (errors or (None, None)))
+    names = _names(e0, e1)
+    rows += [(f"tool distance: {n}" + ("" if is_angle(n) else " (mm)"), fmt_distance(n, e0.get(n), unit=False),
+              fmt_distance(n, e1.get(n), unit=False)) for n in names]
+    if not names:
+        rows.append(("tool distance", "not logged", "not logged"))
+    return rows
 
 
 def markdown_table(header, rows):
