@@ -2,15 +2,23 @@
 
 Every figure is 800 x 500 pixels (8 x 5 in at 100 dpi) unless it needs a grid of panels (per joint: 1000 x
 700).  The report's numbers are computed from the bag's records, never typed in.
+
+The report shows the noise-free policy before and after learning: its cost, the cost's split into the task's
+terms and the tool's distances from the target (mm), all as the task logged them with the rollouts (so any
+task is reported the same way, nothing is scored again).  For the circle task (Sec. IV-B) it also draws the
+wrist paths against the fitted circle.  A figure that cannot be drawn (nothing executed, no update finished,
+a model or demonstration that is not there) is listed in the report with the reason instead.
 """
 from __future__ import annotations
 
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from .analysis import load_run, rollouts_of, trajectory
-from .experiments.report import markdown_table, quartiles
+from .analysis import before_after, load_run, noise_free, rollout_statuses, rollouts_of, trajectory
+from .experiments.report import before_after_rows, fmt_cost, markdown_table
 
 SIZE = (8.0, 5.0)
 GRID = (10.0, 7.0)
@@ -24,6 +32,22 @@ def _plt():
     return plt
 
 
+class MissingData(ValueError):
+    """A figure cannot be drawn from what the bag holds; the message says what is missing."""
+
+
+def _log_scale(ax, *arrays):
+    """A log y axis when every finite value is positive (and there is one), else linear."""
+    values = np.concatenate([np.ravel(np.asarray(a, dtype=float)) for a in arrays] or [np.zeros(0)])
+    values = values[np.isfinite(values)]
+    if values.size and values.min() > 0:
+        ax.set_yscale("log")
+
+
+def _executed(record):
+    return record is not None and record.status == "ok" and int(record.n_steps) > 0
+
+
 def _save(fig, path):
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
@@ -33,6 +57,10 @@ def _save(fig, path):
 
 def learning_curve(run, path, label=None):
     """Cost of the noise-free policy per update and the spread of the update's rollouts (log scale)."""
+    cost = np.asarray(run.cost, dtype=float)
+    if not np.isfinite(cost).any():
+        raise MissingData("the noise-free policy never executed (no finite cost)" if cost.size
+                          else "no update finished")
     plt = _plt()
     fig, ax = plt.subplots(figsize=SIZE)
     rc = [c[np.isfinite(c)] for c in run.rollout_costs]
@@ -45,8 +73,14 @@ def learning_curve(run, path, label=None):
         x = run.update[have]
         ax.fill_between(x, lo, hi, alpha=0.15, color="C0", label="rollouts: min-max")
         ax.fill_between(x, q1, q3, alpha=0.3, color="C0", label="rollouts: interquartile")
-    ax.plot(run.update, run.cost, color="C0", lw=1.8, label=label or "noise-free policy")
-    ax.set_yscale("log")
+    ax.plot(run.update, cost, color="C0", lw=1.8, marker="o" if np.isfinite(cost).sum() == 1 else None,
+            label=label or "noise-free policy")
+    gaps = run.update[~np.isfinite(cost)]
+    for u in gaps:
+        ax.axvline(u, color="C3", lw=0.8, alpha=0.5)
+    if gaps.size:
+        ax.plot([], [], color="C3", lw=0.8, alpha=0.5, label="noise-free policy not executed")
+    _log_scale(ax, cost, *(rc[i] for i in have))
     ax.set(xlabel="update", ylabel="cost", title="Learning curve")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
@@ -55,12 +89,24 @@ def learning_curve(run, path, label=None):
 
 def exploration_samples(run, path, updates, joint=1, n_samples=5):
     """Joint position variation of exploration rollouts against the initial motion (as the seed's Fig. 3)."""
+    base = noise_free(run, int(run.update[0]))["record"]
+    if not _executed(base):
+        raise MissingData(f"the initial policy's noise-free rollout (update {int(run.update[0])}) did not execute")
+    base_t, base_q = trajectory(base)
+    picked = {}
+    for u in updates:
+        if u in run.update:
+            rolls = [r for r in rollouts_of(run, u) if _executed(r) and np.any(r.noise)
+                     and int(r.n_steps) == base_q.shape[0]][:n_samples]
+            if rolls:
+                picked[u] = rolls
+    if not picked:
+        raise MissingData(f"no exploration rollout of update(s) {', '.join(map(str, updates))} executed")
     plt = _plt()
-    base_t, base_q = trajectory(rollouts_of(run, 0)[-1])          # the noise-free policy of update 0
     names = run.config.get("joint_names") or [f"joint {j + 1}" for j in range(base_q.shape[1])]
-    fig, axes = plt.subplots(1, len(updates), figsize=SIZE, sharey=True, squeeze=False)
-    for ax, u in zip(axes[0], updates):
-        rolls = [r for r in rollouts_of(run, u) if r.status == "ok" and np.any(r.noise)][:n_samples]
+    joint = min(joint, base_q.shape[1] - 1)
+    fig, axes = plt.subplots(1, len(picked), figsize=SIZE, sharey=True, squeeze=False)
+    for ax, (u, rolls) in zip(axes[0], picked.items()):
         for r in rolls:
             t, q = trajectory(r)
             ax.plot(t, q[:, joint] - base_q[:, joint], lw=0.9)
@@ -72,10 +118,24 @@ def exploration_samples(run, path, updates, joint=1, n_samples=5):
 
 
 def wrist_paths(run, path, robot, dmp, demo_q=None):
-    """Demonstrated, initial and final wrist paths against the fitted circle of ``dmp``'s task, in 3-D."""
+    """Demonstrated, initial and final wrist paths against the fitted circle of ``dmp``'s task, in 3-D.
+
+    Only for the circle task (Sec. IV-B): the circle is fitted to ``dmp``'s initial motion as the learner's
+    task is.  Returns {path: (RMS, max distance to the circle in m)} of the paths that executed.
+    """
     from .experiments.circle import circle_task
     from .robot.model import forward_kinematics
 
+    paths = {}
+    if demo_q is not None:
+        paths["demonstrated"] = forward_kinematics(robot, demo_q)
+    first, last = before_after(run)
+    if _executed(first["record"]):
+        paths["initial"] = forward_kinematics(robot, trajectory(first["record"])[1])
+    if _executed(last["record"]) and last["update"] != first["update"]:
+        paths[f"final (update {last['update']})"] = forward_kinematics(robot, trajectory(last["record"])[1])
+    if not any(name != "demonstrated" for name in paths):
+        raise MissingData("neither the first nor the last update's noise-free rollout executed")
     plt = _plt()
     task = circle_task(dmp, robot)
     fig = plt.figure(figsize=SIZE)
@@ -83,12 +143,6 @@ def wrist_paths(run, path, robot, dmp, demo_q=None):
     circle = task.circle
     pts = circle.point(np.linspace(0, 2 * np.pi, 200))
     ax.plot(*pts.T, "k--", lw=1.0, label=f"fitted circle (r = {100 * circle.radius:.1f} cm)")
-    paths = {}
-    if demo_q is not None:
-        paths["demonstrated"] = forward_kinematics(robot, demo_q)
-    paths["initial"] = forward_kinematics(robot, trajectory(rollouts_of(run, 0)[-1])[1])
-    last = int(run.update[-1])
-    paths[f"final (update {last})"] = forward_kinematics(robot, trajectory(rollouts_of(run, last)[-1])[1])
     for name, p in paths.items():
         ax.plot(*p.T, lw=1.2, label=name)
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Wrist path")
@@ -143,74 +197,146 @@ def coordination(run, path):
 
 def covariance(run, path):
     """Mean and range of the exploration variances over updates (log scale)."""
+    if not run.update.size:
+        raise MissingData("no update finished")
     plt = _plt()
     fig, ax = plt.subplots(figsize=SIZE)
-    mean = [np.mean(c) for c in run.covariance]
-    lo = [np.min(c) for c in run.covariance]
-    hi = [np.max(c) for c in run.covariance]
+    with np.errstate(invalid="ignore"):
+        mean = [np.mean(c) if np.size(c) else np.nan for c in run.covariance]
+        lo = [np.min(c) if np.size(c) else np.nan for c in run.covariance]
+        hi = [np.max(c) if np.size(c) else np.nan for c in run.covariance]
     done = run.update + 1                            # record u holds the covariance after update u + 1
     ax.fill_between(done, lo, hi, alpha=0.25, label="min-max over parameters")
     ax.plot(done, mean, label="mean variance")
-    ax.set_yscale("log")
+    _log_scale(ax, lo, hi)
     ax.set(xlabel="updates done", ylabel="exploration variance", title="Exploration covariance (diagonal)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return _save(fig, path)
 
 
+def _status_table(statuses):
+    rows = sorted(statuses.items(), key=lambda kv: -kv[1])
+    return markdown_table(("status", "why", "rollouts"),
+                          [(s, (d or "-").replace("|", "/"), str(n)) for (s, d), n in rows])
+
+
 def analyse(path, out, demo=None):
-    """All figures and ``report.md`` of one run into ``out``; returns the report's text."""
+    """All figures and ``report.md`` of one run into ``out``; returns the report's text and the figures.
+
+    A run that has not finished an update, or whose rollouts never executed, still gets a report: it says
+    what is missing and why (the rollouts' statuses and reasons).
+    """
     from .bags.reader import Bag, joint_states
     from .dmp import Dmp
-    from .robot.model import load_robot
 
     run = load_run(path)
-    if not np.isfinite(run.cost).any():
-        raise ValueError(f"{path}: the noise-free policy never executed, there is no learning curve to analyse")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     c = run.config
-    figures = {"learning curve": learning_curve(run, out / "learning_curve.png")}
+    figures, missing = {}, []
+    head = [f"# Learning run: {path}", ""]
+    if not run.update.size:
+        lines = head + [f"No update finished: the bag holds the run configuration but no update record "
+                        f"({run.logged_rollouts} rollout(s) logged).", ""]
+        if run.logged_rollouts:
+            lines += ["Rollouts logged so far:", "", _status_table(rollout_statuses(run)), ""]
+        return _write_report(out, lines, figures, ["every figure: no update finished"], run.warnings)
+
+    def attempt(name, draw, *args):
+        try:
+            figures[name] = draw(*args)
+        except MissingData as exc:
+            missing.append(f"{name}: {exc}")
+
+    attempt("learning curve", learning_curve, run, out / "learning_curve.png")
     last = int(run.update[-1])
-    figures["exploration samples"] = exploration_samples(run, out / "exploration.png",
-                                                         sorted({0, last // 2, max(last - 1, 0)}))
+    attempt("exploration samples", exploration_samples, run, out / "exploration.png",
+            sorted({int(run.update[0]), last // 2, max(last - 1, 0)}))
     demo_bag = Path(demo) if demo else Path(path) / "demonstration"
     demo_q = demo_t = None
     if demo_bag.exists():
-        demo_t, _, demo_q, _, _ = joint_states(Bag(demo_bag), joints=c.get("joint_names"))
+        try:
+            demo_t, _, demo_q, _, _ = joint_states(Bag(demo_bag), joints=c.get("joint_names"))
+        except ValueError as exc:
+            missing.append(f"DMP fit: the demonstration {demo_bag} cannot be read ({exc})")
     dmp = Dmp.load(c["model"]) if c.get("model") and Path(c["model"]).is_file() else None
-    lines = [f"# Learning run: {path}", ""]
-    if dmp is not None and c.get("task") == "circle":
-        robot = load_robot(c.get("robot", "wam7"))
-        errs = wrist_paths(run, out / "wrist_paths.png", robot, dmp, demo_q)
-        figures["wrist paths"] = out / "wrist_paths.png"
-        lines += ["## Tracking of the circle", "",
-                  markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),
-                                 [(n, f"{1e3 * r:.2f}", f"{1e3 * m:.2f}") for n, (r, m) in errs.items()]), ""]
+    lines = []
+    if c.get("task") == "circle":                  # only the circle task is scored against a fitted circle
+        if dmp is None:
+            missing.append(f"wrist paths: the model file {c.get('model')!r} is not there")
+        else:
+            from .robot.model import load_robot
+            try:
+                errs = wrist_paths(run, out / "wrist_paths.png", load_robot(c.get("robot", "wam7")), dmp, demo_q)
+                figures["wrist paths"] = out / "wrist_paths.png"
+                lines += ["## Tracking of the circle", "",
+                          markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),
+                                         [(n, f"{1e3 * r:.2f}", f"{1e3 * m:.2f}") for n, (r, m) in errs.items()]),
+                          ""]
+            except MissingData as exc:
+                missing.append(f"wrist paths: {exc}")
     if dmp is not None and demo_q is not None:
         figures["DMP fit"] = dmp_fit(demo_t - demo_t[0], demo_q, dmp, out / "dmp_fit.png")
     if len(set(run.r)) > 1 or c.get("coordination") == "cmu":
         figures["coordination"] = coordination(run, out / "coordination.png")
-    figures["exploration covariance"] = covariance(run, out / "covariance.png")
-    best = int(np.nanargmin(run.cost))
-    summary = [("updates", str(run.n_updates)), ("strategy", str(c.get("strategy"))),
+    attempt("exploration covariance", covariance, run, out / "covariance.png")
+
+    finite = np.isfinite(run.cost)
+    best = (f"{run.cost[int(np.nanargmin(run.cost))]:.4g} (update {int(run.update[int(np.nanargmin(run.cost))])})"
+            if finite.any() else "not executed")
+    summary = [("updates", str(run.n_updates)), ("task", str(c.get("task"))), ("strategy", str(c.get("strategy"))),
                ("coordination", str(c.get("coordination_param", c.get("coordination")))),
-               ("initial cost", f"{run.cost[0]:.4g}"), ("final cost", f"{run.cost[-1]:.4g}"),
-               ("best cost", f"{run.cost[best]:.4g} (update {int(run.update[best])})"),
+               ("initial cost", fmt_cost(run.cost[0])), ("final cost", fmt_cost(run.cost[-1])),
+               ("best cost", best),
                ("r", f"{int(run.r_policy[0])} -> {int(run.r_policy[-1])}"),
                ("DoF dropped (update: new r)", ", ".join(f"{u}: {r}" for u, r in run.drops) or "none"),
                ("exploration rollouts", str(sum(len(x) for x in run.rollout_costs)))]
-    lines = lines[:2] + [markdown_table(("quantity", "value"), summary), ""] + lines[2:]
-    lines += ["## Figures", ""] + [f"![{name}]({Path(p).name})" for name, p in figures.items()]
-    if run.warnings:
-        lines += ["", "Warnings: " + "; ".join(run.warnings)]
+    first, final = before_after(run)
+    rows = before_after_rows((first["cost"], final["cost"]), (first["terms"], final["terms"]),
+                             (first["errors"], final["errors"]))
+    notes = list(dict.fromkeys(f"The noise-free rollout of update {e['update']} {_what(e)}."
+                               for e in (first, final) if e["status"] != "ok"))
+    if any(e["status"] == "ok" and not (e["terms"] or e["errors"]) for e in (first, final)):
+        notes.append("Cost terms and distances are shown where the task logged them with the rollouts (bags "
+                     "written before they were logged have none).")
+    ba = ["## Noise-free policy before and after learning", "",
+          markdown_table(("", f"initial policy (update {first['update']})",
+                          f"after {final['update']} update(s)"), rows), ""] + [f"- {n}" for n in notes]
+    if notes:
+        ba.append("")
+    if not finite.any():
+        ba += ["## Why nothing was learned", "", "No noise-free rollout executed. The run's rollouts:", "",
+               _status_table(rollout_statuses(run)), ""]
+    lines = head + [markdown_table(("quantity", "value"), summary), ""] + ba + lines
+    return _write_report(out, lines, figures, missing, run.warnings)
+
+
+def _what(entry):
+    if entry["status"] == "not logged":
+        return "is not in the bag"
+    return f"was {entry['status']}" + (f" ({entry['detail']})" if entry["detail"] else "")
+
+
+def _write_report(out, lines, figures, missing, warnings):
+    lines = list(lines)
+    if figures:
+        lines += ["## Figures", ""] + [f"![{name}]({Path(p).name})" for name, p in figures.items()]
+    if missing:
+        lines += ["", "Not drawn:", ""] + [f"- {m}" for m in missing]
+    if warnings:
+        lines += ["", "Warnings: " + "; ".join(warnings)]
     text = "\n".join(lines) + "\n"
     (out / "report.md").write_text(text)
     return text, figures
 
 
 def compare(paths, labels, out):
-    """Learning curves of several runs on one plot (median and spread per label) and a table of final costs."""
+    """Learning curves of several runs on one plot (median and spread per label) and a table of final costs.
+
+    A run without any update is listed without a curve; NaN (a noise-free rollout that did not execute) is
+    left out of the median and the spread of its update.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     labels = labels or [Path(p).name for p in paths]
@@ -218,25 +344,48 @@ def compare(paths, labels, out):
         raise ValueError(f"--labels must name each of the {len(paths)} runs, got {len(labels)} labels")
     groups = {}
     for p, lab in zip(paths, labels):
-        groups.setdefault(lab, []).append(load_run(p).cost)
+        groups.setdefault(lab, []).append(np.asarray(load_run(p).cost, dtype=float))
     plt = _plt()
     fig, ax = plt.subplots(figsize=SIZE)
-    rows = []
+    rows, plotted = [], []
     for lab, curves in groups.items():
-        n = min(len(c) for c in curves)
-        arr = np.array([c[:n] for c in curves])
-        med, _ = quartiles(arr)
+        have = [c for c in curves if c.size]
+        if not have:
+            rows.append((lab, str(len(curves)), "no update", "no update", "-"))
+            continue
+        n = min(len(c) for c in have)
+        arr = np.array([c[:n] for c in have])
+        with np.errstate(invalid="ignore"), _quiet():
+            med = np.nanmedian(arr, axis=0)
+            first = np.nanmedian(arr[:, 0])
+            q1, fmed, q3 = np.nanpercentile(arr[:, -1], [25, 50, 75])
         x = np.arange(n)
-        (line,) = ax.plot(x, med, label=f"{lab} (n = {len(curves)})")
-        if len(curves) > 1:
-            ax.fill_between(x, arr.min(axis=0), arr.max(axis=0), color=line.get_color(), alpha=0.2)
-        fmed, fiqr = quartiles(arr[:, -1])
-        rows.append((lab, str(len(curves)), f"{np.median(arr[:, 0]):.4g}", f"{fmed:.4g}", f"{fiqr:.3g}"))
-    ax.set_yscale("log")
+        if np.isfinite(arr).any():
+            (line,) = ax.plot(x, med, marker="o" if n == 1 else None, label=f"{lab} (n = {len(have)})")
+            if len(have) > 1:
+                with _quiet():
+                    ax.fill_between(x, np.nanmin(arr, axis=0), np.nanmax(arr, axis=0), color=line.get_color(),
+                                    alpha=0.2)
+            plotted.append(arr)
+        iqr = q3 - q1
+        rows.append((lab, str(len(curves)), fmt_cost(first), fmt_cost(fmed),
+                     f"{iqr:.3g}" if np.isfinite(iqr) else "-"))
+    if plotted:
+        _log_scale(ax, *plotted)
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, "no finite cost in any run", ha="center", va="center", transform=ax.transAxes)
     ax.set(xlabel="update", ylabel="cost of the noise-free policy", title="Comparison")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
     _save(fig, out / "compare.png")
     table = markdown_table(("run", "repetitions", "initial cost", "final median", "final IQR"), rows)
     (out / "compare.md").write_text(table + "\n")
     return table
+
+
+@contextmanager
+def _quiet():
+    """Silence numpy's warnings about all-NaN slices (they give NaN, which the callers show as missing)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        yield
