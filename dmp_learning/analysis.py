@@ -94,7 +94,8 @@ def load_run(path):
     ms = [rows[u][0] for u in sorted(rows)]
     run = RunData(config=config, update=np.array([m.update for m in ms], dtype=int),
                    cost=np.array([m.noise_free_cost for m in ms], dtype=float),
-                   r=np.array([m.r for m in ms], dtype=int), dropped=np.array([bool(m.dropped) for m in ms], dtype=bool),
+                   r=np.array([m.r for m in ms], dtype=int),
+                   dropped=np.array([bool(m.dropped) for m in ms], dtype=bool),
                    rollout_costs=[np.asarray(m.rollout_costs) for m in ms],
                    covariance=[np.asarray(m.covariance_diag) for m in ms],
                    k_co=[np.asarray(m.k_co).reshape(m.n_dof, m.r) for m in ms],

@@ -1,6 +1,5 @@
 """Cost terms and distances in the rollout bag, old bags, and reports (analyse, summary, compare, info, export)
 on NaN and empty data.  ROS-free and in-process: small runs on a 3-DoF DMP executed by DmpExecutor."""
-import re
 import struct
 from pathlib import Path
 from types import SimpleNamespace
@@ -311,7 +310,8 @@ def test_write_summary_shows_distances_and_terms_before_and_after(tmp_path):
     text = path.read_text()
     assert "- tool distance: goal 12.3 -> 1.4 mm, via 1 40.2 -> 3.1 mm" in text
     assert "| cost | 250 | 12.5 |" in text
-    assert "| cost term: track | 200 (80 %) | 10 (80 %) |" in text and "| cost term: accel | 50 (20 %) | 2.5 (20 %) |" in text
+    assert "| cost term: track | 200 (80 %) | 10 (80 %) |" in text
+    assert "| cost term: accel | 50 (20 %) | 2.5 (20 %) |" in text
     assert "| tool distance: via 1 (mm) | 40.2 | 3.1 |" in text
     assert "after 2 update(s)" in text and "cost of the noise-free policy: 250 -> 12.5" in text
     assert png(tmp_path / "learning_curve.png") == (700, 450)
@@ -335,29 +335,34 @@ def test_write_summary_on_nan_and_empty_costs(tmp_path, costs, says):
 
 
 @pytest.fixture
-def axes_text(monkeypatch):
-    """The strings figures write with Axes.text."""
+def axes_calls(monkeypatch):
+    """What figures write with Axes.text and the y scales they set."""
     from matplotlib.axes import Axes
 
-    seen, real = [], Axes.text
-    monkeypatch.setattr(Axes, "text", lambda self, x, y, s, *a, **k: (seen.append(s), real(self, x, y, s, *a, **k))[1])
+    seen = SimpleNamespace(text=[], yscale=[])
+    text, yscale = Axes.text, Axes.set_yscale
+    monkeypatch.setattr(Axes, "text",
+                        lambda self, x, y, s, *a, **k: (seen.text.append(s), text(self, x, y, s, *a, **k))[1])
+    monkeypatch.setattr(Axes, "set_yscale", lambda self, v, **k: (seen.yscale.append(v), yscale(self, v, **k))[1])
     return seen
 
 
-@pytest.mark.parametrize("curve, says", [
-    (np.full((1, 4), np.nan), "no finite cost"),
-    (np.full((1, 1), np.nan), "no finite cost"),
-    (np.zeros((1, 0)), "no cost recorded yet"),
-    (np.array([[np.nan, 3.0, 2.0, 1.0]]), None),
-    (np.array([[np.nan, 3.0], [2.0, np.nan]]), None),
-    (np.array([[1.0, 0.0, 0.5]]), None),
+@pytest.mark.parametrize("curve, says, log", [
+    (np.full((1, 4), np.nan), "no finite cost", False),
+    (np.full((1, 1), np.nan), "no finite cost", False),
+    (np.zeros((1, 0)), "no cost recorded yet", False),
+    (np.array([[np.nan, 3.0, 2.0, 1.0]]), None, True),
+    (np.array([[np.nan, 3.0], [2.0, np.nan]]), None, True),      # no update where every rep executed
+    (np.array([[1.0, 0.0, 0.5]]), None, False),                   # a zero cost: a linear axis shows it
+    (np.array([[0.0, 0.0]]), None, False),
 ])
-def test_plot_curves_on_nan_and_empty_data(tmp_path, axes_text, curve, says):
+def test_plot_curves_on_nan_and_empty_data(tmp_path, axes_calls, curve, says, log):
     from dmp_learning.experiments.report import plot_curves
 
     plot_curves({"x": curve}, tmp_path / "c.png", "t")
     assert png(tmp_path / "c.png") == (700, 450)
-    assert [s for s in axes_text if says and says in s] if says else not axes_text
+    assert [s for s in axes_calls.text if says in s] if says else not axes_calls.text
+    assert ("log" in axes_calls.yscale) == log
 
 
 def test_analyse_info_compare_when_every_rollout_failed(tmp_path, capsys):
