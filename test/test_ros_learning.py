@@ -280,3 +280,25 @@ def test_dual_strategy_executes_through_the_generator(tmp_path, env, short_model
     rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
     assert len(rolls) == 2 * 11 + 1 and all(r.status == "ok" for r in rolls)
     assert all(len(r.theta_e) == 7 * 5 for r in rolls)
+
+
+def test_a_simulator_of_another_robot_stops_the_run_with_its_reason_and_no_traceback(tmp_path, env, short_model):
+    """The WAM model's generator drives a sim started for the panda: the sim rejects every request, the
+    learner logs the sim's reason, stops after update 0 (exit 1) instead of updating on NaN costs, and writes
+    its summary and learning curve without a traceback."""
+    out = tmp_path / "wrong"
+    worker = batch_worker(1, short_model, env, tmp_path, sim_args=["-p", "robot:=panda"])
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=3", "-p", "n_rollouts:=3"], env, tmp_path)
+    try:
+        code = learner.wait(timeout=90)
+    finally:
+        codes = [learner.stop()] + [p.stop() for p in worker]
+    log = learner.log()
+    assert code == 1 and codes[1:] == [0, 0], log
+    assert "Traceback" not in log, log
+    assert "no rollout of update 0 executed" in log and "simulator:" in log and "panda" in log, log
+    assert "update 1/" not in log
+    from dmp_learning.bags.reader import Bag
+    assert Bag(out / "rollouts").counts["/rollouts"] == 4
+    assert "not executed" in (out / "summary.md").read_text() and (out / "learning_curve.png").is_file()

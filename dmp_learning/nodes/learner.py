@@ -28,6 +28,7 @@ from ..checkpoint import load_checkpoint, save_checkpoint
 from ..dispatch import Dispatcher
 from ..dmp import Dmp
 from ..experiments.circle import write_summary
+from ..experiments.report import error_line, fmt_cost
 from ..learning import LearnConfig, Learner
 from ..run import LearningRun, Outcome
 from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
@@ -152,6 +153,7 @@ class LearnerNode(Node):
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
         self.output.mkdir(parents=True, exist_ok=True)
         self.resumed, self.reusable = False, {}
+        self.first_noise_free = self.last_noise_free = None   # noise-free outcomes of the first and last update
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
             from ..analysis import logged_outcomes
@@ -159,6 +161,8 @@ class LearnerNode(Node):
                 load_checkpoint(ckpt, self.run)
                 # rollouts of the interrupted update that were logged before the crash are not executed again
                 self.reusable = logged_outcomes(self.output, self.run.update, dmp.n_dof)
+                first = logged_outcomes(self.output, 0, dmp.n_dof).get(cfg.n_rollouts)
+                self.first_noise_free = None if first is None else first[1]
             except ValueError as exc:
                 raise ParameterError(f"output: {exc}") from exc
             self.resumed = True
@@ -460,12 +464,17 @@ class LearnerNode(Node):
         save_checkpoint(self.output / "checkpoint.npz", self.run)
         self.run.learner.to_dmp().save(self.output / "learned.yaml")
         self.update_started = None
+        nf = rec.outcomes[-1]                            # the noise-free policy's rollout
+        if self.first_noise_free is None:
+            self.first_noise_free = nf
+        self.last_noise_free = nf
         self.progress(rec, now)
         if rec.stalled or all(o.status != "ok" for o in rec.outcomes):
             reasons = sorted({f"{o.status}: {o.detail}" for o in rec.outcomes if o.status != "ok"})
             self.get_logger().error(f"no rollout of update {rec.update} executed, so there is nothing to learn "
                                     f"from; stopping with everything saved in {self.output}. Reasons: "
                                     + "; ".join(reasons))
+            self.write_summary()
             self.exit_code, self.done = 1, True
 
     def progress(self, rec, now):
@@ -478,16 +487,25 @@ class LearnerNode(Node):
         failed = sum(o.status == "failed" for o in rec.outcomes)
         extra = (f", {refused} refused" if refused else "") + (f", {failed} failed" if failed else "") + \
             (" (DoF dropped)" if rec.dropped else "")
-        self.get_logger().info(f"update {rec.update}/{self.run.n_updates}: cost {rec.noise_free_cost:.4g} "
-                               f"(initial {self.run.noise_free_costs[0]:.4g}), r {rec.r}, {rate:.1f} rollouts/s, "
+        self.get_logger().info(f"update {rec.update}/{self.run.n_updates}: cost {fmt_cost(rec.noise_free_cost)} "
+                               f"(initial {fmt_cost(self.run.noise_free_costs[0])}), r {rec.r}, {rate:.1f} rollouts/s, "
                                f"ETA {eta / 60:.1f} min{extra}")
+
+    def write_summary(self):
+        first, last = self.first_noise_free, self.last_noise_free
+        part = lambda name: (getattr(first, name, None), getattr(last, name, None))
+        return write_summary(self.output, self.run, self.config, self.now() - self.started, errors=part("errors"),
+                             terms=part("terms"))
 
     def finish(self):
         if self.done:
             return
-        path = write_summary(self.output, self.run, self.config, self.now() - self.started)
-        self.get_logger().info(f"done: cost {self.run.noise_free_costs[0]:.4g} -> {self.run.noise_free_costs[-1]:.4g}, "
-                               f"r {self.run.dims[0]} -> {self.run.dims[-1]}; summary in {path}")
+        path = self.write_summary()
+        costs = self.run.noise_free_costs
+        first, last = self.first_noise_free, self.last_noise_free
+        self.get_logger().info(f"done: cost {fmt_cost(costs[0])} -> {fmt_cost(costs[-1])}, r {self.run.dims[0]} -> "
+                               f"{self.run.dims[-1]}; {error_line(getattr(first, 'errors', None), getattr(last, 'errors', None))}; "
+                               f"summary in {path}")
         self.done = True
 
     def close(self):
