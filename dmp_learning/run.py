@@ -76,6 +76,8 @@ class Outcome:
     q_cmd: np.ndarray = None    # the commanded (generator's) reference, (N, d): what the learner scores
     qd_cmd: np.ndarray = None
     qdd_cmd: np.ndarray = None
+    terms: dict = None          # the task's named cost terms {name: (N,)}, from its Evaluation
+    errors: dict = None         # the task's distances {name: float} (m, or rad for joint space)
 
 
 @dataclass
@@ -98,9 +100,12 @@ class UpdateRecord:
 class LearningRun:
     """Bookkeeping of a run of ``n_updates`` PI2 updates of ``learner`` on ``task``."""
 
-    def __init__(self, learner, task, n_updates=None, penalty=PENALTY, run_id="run", n_rollouts=None):
+    def __init__(self, learner, task, n_updates=None, penalty=PENALTY, run_id="run", n_rollouts=None, robot=None):
         self.learner = learner
         self.task = task
+        self.robot = robot if robot is not None else getattr(task, "robot", None)
+        dmp = getattr(getattr(learner, "policy", None), "dmp", None)
+        self.joint_names = list(getattr(dmp, "joint_names", None) or [])
         self.n_updates = learner.config.n_updates if n_updates is None else int(n_updates)
         self.n_rollouts = learner.config.n_rollouts if n_rollouts is None else int(n_rollouts)
         self.penalty = float(penalty)
@@ -161,7 +166,12 @@ class LearningRun:
     def _score(self, outcomes):
         """Immediate costs of executed outcomes: tracking on ``q``, smoothness on the commanded ``qd/qdd_cmd``.
 
-        Outcomes that cannot be scored (no commanded trajectory, wrong sizes, NaN) become ``failed``.
+        A :class:`~dmp_learning.tasks.base.Task` (anything with ``evaluate``) gets a
+        :class:`~dmp_learning.tasks.base.Rollout` of the executed and the commanded arrays, the whole update in
+        one call when the task is ``batched`` and the outcomes' shapes agree (else one by one); its
+        :class:`~dmp_learning.tasks.base.Evaluation` fills ``costs``, ``terms`` and ``errors``.  Any other task
+        object gets ``task.costs(q, qd_cmd, qdd_cmd)``.  Outcomes that cannot be scored (no commanded
+        trajectory, wrong sizes, NaN) become ``failed``.
         """
         ready = []
         for o in outcomes:
@@ -173,6 +183,9 @@ class LearningRun:
             else:
                 ready.append(o)
         if not ready:
+            return
+        if callable(getattr(self.task, "evaluate", None)):
+            self._evaluate(ready)
             return
         first = (np.shape(ready[0].q), np.shape(ready[0].qd_cmd), np.shape(ready[0].qdd_cmd))
         if len(ready) > 1 and all((np.shape(o.q), np.shape(o.qd_cmd), np.shape(o.qdd_cmd)) == first for o in ready):
@@ -197,6 +210,72 @@ class LearningRun:
                 o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
                 continue
             self._accept(o, c)
+
+    def _rollout(self, outcomes):
+        """The :class:`Rollout` of one outcome, or of several stacked along a leading axis."""
+        from .tasks.base import Rollout
+
+        def field_of(name):
+            values = [getattr(o, name) for o in outcomes]
+            if any(v is None for v in values):
+                return None
+            return np.asarray(values[0]) if len(outcomes) == 1 else np.stack(values)
+
+        t = outcomes[0].t
+        return Rollout(t=None if t is None else np.asarray(t), q=field_of("q"), qd=field_of("qd"),
+                       qdd=field_of("qdd"), q_cmd=field_of("q_cmd"), qd_cmd=field_of("qd_cmd"),
+                       qdd_cmd=field_of("qdd_cmd"), robot=self.robot, joint_names=list(self.joint_names))
+
+    @staticmethod
+    def _signature(o):
+        return tuple(None if getattr(o, name) is None else np.shape(getattr(o, name))
+                     for name in ("t", "q", "qd", "qdd", "q_cmd", "qd_cmd", "qdd_cmd"))
+
+    def _evaluate(self, ready):
+        """Score outcomes with ``task.evaluate``: batched when the task says so and the shapes agree."""
+        task = self.task
+        first = self._signature(ready[0])
+        same_t = all(o.t is None for o in ready) or all(
+            o.t is not None and np.array_equal(o.t, ready[0].t) for o in ready)
+        if getattr(task, "batched", False) and len(ready) > 1 and same_t and \
+                all(self._signature(o) == first for o in ready):
+            try:                                  # one vectorised call for the whole update
+                ev = task.evaluate(self._rollout(ready))
+                costs = np.asarray(ev.costs, dtype=float)
+            except ValueError:
+                ev = None                         # find out which one is wrong, one by one
+            if ev is not None and costs.ndim == 2 and costs.shape[0] == len(ready):
+                for k, o in enumerate(ready):
+                    self._accept(o, costs[k])
+                    if o.costs is not None:
+                        o.terms, o.errors = self._parts(ev, k, costs.shape)
+                return
+        for o in ready:
+            try:
+                ev = task.evaluate(self._rollout([o]))
+                c = np.asarray(ev.costs, dtype=float)
+            except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
+                o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
+                continue
+            self._accept(o, c)
+            if o.costs is not None:
+                o.terms, o.errors = self._parts(ev, None, c.shape)
+
+    @staticmethod
+    def _parts(ev, k, shape):
+        """Rollout ``k``'s (or the only rollout's, ``k=None``) terms and errors of an Evaluation."""
+        terms, errors = {}, {}
+        for name, value in (getattr(ev, "terms", None) or {}).items():
+            value = np.asarray(value, dtype=float)
+            if value.shape == tuple(shape):
+                terms[name] = np.array(value if k is None else value[k])
+        for name, value in (getattr(ev, "errors", None) or {}).items():
+            value = np.asarray(value, dtype=float)
+            if value.ndim == 0:
+                errors[name] = float(value)
+            elif k is not None and value.shape == (shape[0],):
+                errors[name] = float(value[k])
+        return terms, errors
 
     @staticmethod
     def _accept(outcome, costs):

@@ -64,6 +64,8 @@ from scipy import optimize, signal
 
 from ..robot.model import forward_kinematics
 from ..validation import choice, finite_array, positive
+from .base import Evaluation, Task
+from .common import check_settings, commanded_accelerations, non_negative as _non_negative
 
 #: Default weight of the tracking term (m^-2): the squared wrist error counts in cm^2.
 TRACK_WEIGHT = 1e4
@@ -72,6 +74,10 @@ ACCEL_WEIGHT = 4.0
 #: Default share of the acceleration term in the demonstration's cost, for :meth:`CircleTask.from_demonstration`.
 ACCEL_SHARE = 0.2
 MODES = ("time", "nearest")
+#: Default limit of :func:`circle_shape`'s residual: RMS distance of the path from its circle / radius.
+MAX_RESIDUAL = 0.08
+#: Default least angle (degrees) the path must sweep about the fitted centre.
+MIN_SWEEP_DEG = 270.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,8 +247,64 @@ def smooth_angles(angles, dt, smoothing=0.5):
     return signal.savgol_filter(angles, window, 3, mode="interp")
 
 
-class CircleTask:
+class CircleShape(NamedTuple):
+    """How close a path is to a circle: the fitted circle, ``residual`` (RMS distance of the points from it
+    divided by its radius) and ``sweep_deg`` (the range of the points' unwrapped angle about its centre, deg)."""
+
+    circle: Circle
+    residual: float
+    sweep_deg: float
+
+
+def circle_shape(points):
+    """:func:`fit_circle` of ``points`` (N, 3) with the two measures :func:`check_circle` judges it by.
+
+    Both are needed: a straight or gently curved reach fits a large circle with a small residual (the points
+    lie on a short arc of it) but sweeps only a few degrees about its centre; an L-shaped reach sweeps about
+    half a turn and leaves a residual of over 10 % of the radius.  The built-in demonstrations
+    (:func:`~dmp_learning.robot.teach.circle_demonstration`, :func:`~dmp_learning.robot.teach.coaching_demonstration`)
+    have residuals of 1.2-3.4 % and sweep 359-360 degrees.
+    """
+    p = finite_array(points, "points", shape=(None, 3))
+    circle = fit_circle(p)
+    residual = float(np.sqrt(np.mean(circle.distance(p) ** 2)) / circle.radius)
+    angles = np.unwrap(circle.angle_of(p))
+    return CircleShape(circle, residual, float(np.degrees(angles.max() - angles.min())))
+
+
+def check_circle(points, max_residual=MAX_RESIDUAL, min_sweep_deg=MIN_SWEEP_DEG, what="the tool path"):
+    """:func:`circle_shape` of ``points``, or a one-line ValueError saying why they are not close to a circle.
+
+    Refused: a residual above ``max_residual`` (a fraction of the radius) or a sweep below ``min_sweep_deg``
+    (degrees), or points on one line.  The message gives the measured values and the limits.
+    """
+    max_residual = positive(max_residual, "max_residual")
+    min_sweep_deg = _non_negative(min_sweep_deg, "min_sweep_deg")
+    try:
+        shape = circle_shape(points)
+    except ValueError as exc:
+        raise ValueError(f"task 'circle': {what} is not close to a circle ({exc})") from exc
+    problems = []
+    if shape.residual > max_residual:
+        problems.append(f"its RMS distance from the best-fitting circle (radius {shape.circle.radius:.3g} m) is "
+                        f"{100 * shape.residual:.1f} % of the radius, above the limit max_residual = "
+                        f"{max_residual:g} ({100 * max_residual:g} %)")
+    if shape.sweep_deg < min_sweep_deg:
+        problems.append(f"it sweeps {shape.sweep_deg:.0f} deg about the circle's centre, below the limit "
+                        f"min_sweep_deg = {min_sweep_deg:g}")
+    if problems:
+        raise ValueError(f"task 'circle': {what} is not close to a circle: " + "; ".join(problems)
+                         + " (set max_residual / min_sweep_deg in task_params to accept it)")
+    return shape
+
+
+class CircleTask(Task):
     """Circle tracking with the wrist centre: immediate costs of executed joint trajectories for PI2.
+
+    As a :class:`~dmp_learning.tasks.base.Task` (the learner's ``task:=circle``), :meth:`evaluate` scores the
+    *executed* positions ``q`` against the targets and the *commanded* accelerations ``qdd_cmd``; its terms are
+    ``"track"`` and ``"accel"``, its errors ``"rms"`` and ``"max"`` (m) of the wrist from the targets (from the
+    circle in ``mode="nearest"``).  :meth:`from_params` builds it from the model's initial motion.
 
     Parameters
     ----------
@@ -262,6 +324,12 @@ class CircleTask:
     dt : float, optional
         Step of the grid (s), kept for reference (``times``).
     """
+
+    name = "circle"
+    batched = True
+    #: Settings accepted by :meth:`from_params` (task_params / task_file).
+    SETTINGS = ("mode", "smoothing", "track_weight", "accel_weight", "accel_share", "max_residual",
+                "min_sweep_deg")
 
     def __init__(self, robot, circle, target_angles, track_weight=TRACK_WEIGHT, accel_weight=ACCEL_WEIGHT,
                  mode="time", dt=None):
@@ -358,27 +426,72 @@ class CircleTask:
             accel_weight = share / (1.0 - share) * track.sum() / max(accel.sum(), 1e-300)
         return cls(robot, circle, angles, track_weight=track_weight, accel_weight=accel_weight, mode=mode, dt=dt)
 
+    @classmethod
+    def from_params(cls, context, **params):
+        """The task of the learner: the circle of the model's initial motion (``context.q_initial`` on
+        ``context.times``), as :func:`~dmp_learning.experiments.circle.circle_task` builds it.
+
+        Settings: ``mode``, ``smoothing``, ``track_weight``, ``accel_weight``, ``accel_share`` (as in
+        :meth:`from_demonstration`) and ``max_residual`` (default :data:`MAX_RESIDUAL`), ``min_sweep_deg``
+        (default :data:`MIN_SWEEP_DEG`): the initial motion's wrist path is refused (ValueError) unless it is
+        close to a circle by :func:`check_circle`.
+        """
+        check_settings(cls.name, params, cls.SETTINGS)
+        if context.robot is None:
+            raise ValueError("task 'circle' needs the robot (its forward kinematics); the context has none")
+        if context.q_initial is None or context.times is None:
+            raise ValueError("task 'circle' needs the model's initial motion (TaskContext.from_dmp)")
+        limits = {k: params.pop(k) for k in ("max_residual", "min_sweep_deg") if k in params}
+        check_circle(wrist_path(context.robot, context.q_initial), what="the initial motion's wrist path",
+                     **limits)
+        return cls.from_demonstration(context.robot, context.times, context.q_initial, trim=False, **params)
+
     # ----------------------------------------------------------------------------------------------------------
-    def cost_terms(self, y, yd, ydd):
-        """The weighted tracking and acceleration terms separately: ``(track, accel)``, each (N,) or (K, N)."""
-        y = finite_array(y, "y", ndim=(2, 3))
+    def _squared_error(self, wrist):
+        """Squared distance (m^2) of wrist positions from the targets (``"time"``) or the circle."""
+        if self.mode == "time":
+            return np.sum((wrist - self.targets) ** 2, axis=-1)
+        return self.circle.distance(wrist) ** 2
+
+    def _check(self, y, ydd, yd=None, names=("y", "ydd", "yd")):
+        y = finite_array(y, names[0], ndim=(2, 3))
         nq = self.robot.nq
         if y.shape[-2:] != (self.n_steps, nq):
-            raise ValueError(f"y must have shape (N, {nq}) or (K, N, {nq}) with N = {self.n_steps} steps "
-                             f"(the task's grid), got {y.shape}")
-        ydd = finite_array(ydd, "ydd", ndim=(2, 3))
+            raise ValueError(f"{names[0]} must have shape (N, {nq}) or (K, N, {nq}) with N = {self.n_steps} "
+                             f"steps (the task's grid), got {y.shape}")
+        ydd = finite_array(ydd, names[1], ndim=(2, 3))
         if ydd.shape != y.shape:
-            raise ValueError(f"ydd must have the shape of y, {y.shape}, got {ydd.shape}")
+            raise ValueError(f"{names[1]} must have the shape of {names[0]}, {y.shape}, got {ydd.shape}")
         if yd is not None:
-            yd = finite_array(yd, "yd", ndim=(2, 3))
+            yd = finite_array(yd, names[2], ndim=(2, 3))
             if yd.shape != y.shape:
-                raise ValueError(f"yd must have the shape of y, {y.shape}, got {yd.shape}")
-        wrist = wrist_path(self.robot, y)
-        if self.mode == "time":
-            err2 = np.sum((wrist - self.targets) ** 2, axis=-1)
-        else:
-            err2 = self.circle.distance(wrist) ** 2
+                raise ValueError(f"{names[2]} must have the shape of {names[0]}, {y.shape}, got {yd.shape}")
+        return y, ydd
+
+    def cost_terms(self, y, yd, ydd):
+        """The weighted tracking and acceleration terms separately: ``(track, accel)``, each (N,) or (K, N)."""
+        y, ydd = self._check(y, ydd, yd)
+        err2 = self._squared_error(wrist_path(self.robot, y))
         return self.track_weight * err2, self.accel_weight * np.sum(ydd**2, axis=-1)
+
+    def evaluate(self, rollout):
+        """Terms ``track`` (executed ``q``) and ``accel`` (commanded ``qdd_cmd``); errors ``rms``, ``max`` (m).
+
+        The costs equal :meth:`costs` ``(q, qd_cmd, qdd_cmd)``.
+        """
+        q, qdd = self._check(rollout.q, commanded_accelerations(rollout), names=("q", "qdd_cmd", "qd_cmd"))
+        err2 = self._squared_error(wrist_path(self.robot, q))
+        dist = np.sqrt(err2)
+        errors = {"rms": np.sqrt(np.mean(err2, axis=-1)), "max": np.max(dist, axis=-1)}
+        if q.ndim == 2:
+            errors = {k: float(v) for k, v in errors.items()}
+        return Evaluation.of({"track": self.track_weight * err2, "accel": self.accel_weight * np.sum(qdd**2, axis=-1)},
+                             errors)
+
+    def describe(self):
+        c = self.circle
+        return (f"circle: radius {c.radius:.3f} m about ({', '.join(f'{x:.3f}' for x in c.centre)}) m, "
+                f"{self.mode}-indexed, track_weight {self.track_weight:g}, accel_weight {self.accel_weight:.3g}")
 
     def costs(self, y, yd, ydd):
         """Immediate costs per timestep of executed joint trajectories.
@@ -420,12 +533,3 @@ def _window(smoothing, dt, n):
     window = int(round(positive(smoothing, "smoothing") / dt)) | 1
     return min(window, n if n % 2 else n - 1)
 
-
-def _non_negative(value, name):
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from exc
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    return value
