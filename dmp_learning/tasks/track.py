@@ -230,10 +230,15 @@ def read_csv(path):
 
 
 def _times(t, source):
-    try:
-        return increasing_times(t, "t")
-    except ValueError as exc:
-        raise ValueError(f"task 'track': the times of {source}: {exc}") from exc
+    t = np.asarray(t, dtype=float)
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"task 'track': the times of {source} must be finite")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise ValueError(f"task 'track': the times of {source} must be strictly increasing: sample {i + 2} "
+                         f"(t = {float(t[i + 1]):g} s) does not follow sample {i + 1} (t = {float(t[i]):g} s)")
+    return t
 
 
 def _split_columns(columns, values, joint_names, source):
