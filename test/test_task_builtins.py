@@ -158,10 +158,10 @@ def test_viapoint_tolerances_cost_only_the_squared_excess():
     q = np.tile(p + [0.03, 0.0, 0.04], (11, 1))              # 5 cm from p at every step
     still = np.zeros_like(q)
     for tol, expected in [(0.0, 0.05 ** 2), (0.02, 0.03 ** 2), (0.05, 0.0), (0.08, 0.0)]:
-        task = identity_task(points=[p], times=[0.42], tolerance=tol, weight=2.0)
+        task = identity_task(points=[p], times=[0.46], tolerance=tol, weight=2.0)
         ev = task.evaluate(Rollout(t=grid, q=q, qdd_cmd=still))
-        assert ev.costs[4] == pytest.approx(2.0 * expected, abs=1e-15), tol        # 0.42 s -> step 4 (0.4 s)
-        assert np.all(np.delete(ev.costs, 4) == 0.0)
+        assert ev.costs[5] == pytest.approx(2.0 * expected, abs=1e-15), tol        # 0.46 s -> step 5 (0.5 s)
+        assert np.all(np.delete(ev.costs, 5) == 0.0)
         assert ev.errors == {"via 1": pytest.approx(0.05, rel=1e-12)}
     # two via-points and a goal, each with its own tolerance
     task = identity_task(points=[p, p + 0.1], times=[0.2, 0.7], tolerance=[0.0, 0.01], goal=p - 0.1,
@@ -171,7 +171,8 @@ def test_viapoint_tolerances_cost_only_the_squared_excess():
     d = np.sqrt(3) * 0.1
     assert ev.costs[2] == 0.0 and ev.costs[7] == pytest.approx((d - 0.01) ** 2, rel=1e-12)
     assert ev.costs[10] == pytest.approx((d - 0.1) ** 2, rel=1e-12)
-    assert ev.errors["via 1"] == 0.0 and ev.errors["via 2"] == pytest.approx(d) and ev.errors["goal"] == pytest.approx(d)
+    assert ev.errors["via 1"] == 0.0 and ev.errors["via 2"] == pytest.approx(d)
+    assert ev.errors["goal"] == pytest.approx(d)
 
 
 def test_viapoint_acceleration_penalty_with_joint_weights():
@@ -237,6 +238,17 @@ def test_viapoints_in_the_workspace_are_reachable_away_from_the_path_and_determi
     assert np.array_equal(task.points, chosen.points) and np.array_equal(task.goal, chosen.goal)
     other = viapoints_in_workspace(wam, context.times, context.q_initial, seed=1)
     assert not np.array_equal(other.points, chosen.points)
+
+
+def test_viapoints_in_the_workspace_keep_within_tight_joint_limits(wam, context):
+    from dataclasses import replace
+
+    q = context.q_initial
+    tight = replace(wam, q_lower=q.min(axis=0) - 0.1, q_upper=q.max(axis=0) + 0.1)   # narrower than the 0.3 rad draws
+    chosen = viapoints_in_workspace(tight, context.times, q)
+    for q_star in (chosen.q_via, chosen.q_goal):
+        assert np.all(q_star >= tight.q_lower + 0.05 - 1e-12) and np.all(q_star <= tight.q_upper - 0.05 + 1e-12)
+    assert np.allclose(forward_kinematics(wam, chosen.q_via), chosen.points[0], atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------------------- track
@@ -318,8 +330,9 @@ def write_path_bag(path, t, names=None, q=None, points=None):
             stamp = int(round(1e9 * (100.0 + ti)))
             header = store.types["std_msgs/msg/Header"](stamp=types.time_msg(stamp), frame_id="base_link")
             if q is not None:
-                msg = types.make(types.JOINT_STATE, header=header, name=list(names), position=np.ascontiguousarray(q[i]),
-                                 velocity=np.zeros(len(names)), effort=np.zeros(0))
+                msg = types.make(types.JOINT_STATE, header=header, name=list(names),
+                                 position=np.ascontiguousarray(q[i]), velocity=np.zeros(len(names)),
+                                 effort=np.zeros(0))
                 w.write("/joint_states", types.JOINT_STATE, msg, stamp)
             if points is not None:
                 pose = store.types["geometry_msgs/msg/Pose"](
