@@ -4,7 +4,7 @@
     model: ""                 # required: DMP model from `dmp-learning fit`
     robot: wam7
     task: circle              # circle (Sec. IV-B) | viapoint | track | external | package.module:Name
-    task_params: ""           # the task's settings, YAML text of a mapping, e.g. "{timeout: 30.0}"
+    task_params: ""           # the task's settings: "{timeout: 30.0}" here; on the command line timeout=30.0
     task_file: ""             # or a YAML file of them (task_params entries override the file's)
     strategy: standard        # standard | relevant | dual (Sec. II)
     n_explore: 5              # relevant directions M, or second-layer kernels, per DoF

@@ -83,12 +83,8 @@ def test_running_node_declares_its_table_and_loads_the_file(module, tmp_path):
 
 def test_learner_starts_from_its_params_file(tmp_path):
     env = ros_env(tmp_path, pick_domain_id())
-    from dmp_learning.dmp import Dmp, minimum_jerk
-    import numpy as np
-    t = np.linspace(0, 2, 101)
-    q0 = np.array([0, 0.6, 0, 1.8, 0, 0, 0.0])
-    Dmp.fit(t, minimum_jerk(q0, q0 + 0.1, t)[0], n_basis=10,
-            joint_names=[f"wam_j{i}" for i in range(1, 8)]).save(tmp_path / "m.yaml")
+    from rosproc import taught_model
+    taught_model(tmp_path / "m.yaml")                 # a circle: the parameter file's task
     proc = Proc("learner", ["learner", "--ros-args", "--params-file", str(REPO / "config" / "learner.yaml"),
                             "-p", f"model:={tmp_path / 'm.yaml'}", "-p", f"output:={tmp_path / 'out'}",
                             "-p", "no_worker_timeout:=1.0"], env, tmp_path)

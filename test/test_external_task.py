@@ -39,7 +39,7 @@ def test_costs_come_from_the_users_node_and_a_missing_or_bad_answer_fails_only_t
     procs = [scorer(env, tmp_path, "--silent", "1", "--short", "2", "--total", "3")]
     procs += batch_worker(1, short_model, env, tmp_path)
     wait_for_workers(env, ["/generator_1"])
-    learn = learner(env, tmp_path, short_model, out, "n_updates:=2", "task_params:={timeout: 3.0}")
+    learn = learner(env, tmp_path, short_model, out, "n_updates:=2", "task_params:=timeout=3.0")
     try:
         assert learn.wait(timeout=120) == 0, learn.log()
     finally:
@@ -75,7 +75,7 @@ def test_no_answer_at_all_stops_the_run_with_the_reason(tmp_path, env, short_mod
     procs = [scorer(env, tmp_path, "--silent", "0,1,2,3,4")]
     procs += batch_worker(1, short_model, env, tmp_path)
     wait_for_workers(env, ["/generator_1"])
-    learn = learner(env, tmp_path, short_model, out, "n_updates:=3", "task_params:={timeout: 2.0}")
+    learn = learner(env, tmp_path, short_model, out, "n_updates:=3", "task_params:=timeout=2.0")
     try:
         code = learn.wait(timeout=90)
     finally:
@@ -89,7 +89,7 @@ def test_no_answer_at_all_stops_the_run_with_the_reason(tmp_path, env, short_mod
 
 
 def test_bad_task_settings_are_one_line_errors(tmp_path, env, short_model):
-    learn = learner(env, tmp_path, short_model, tmp_path / "run", "task_params:={timeout: -1}")
+    learn = learner(env, tmp_path, short_model, tmp_path / "run", "task_params:=timeout=-1")
     assert learn.wait(timeout=30) == 2
     learn.stop()
     lines = [l for l in learn.log().splitlines() if "invalid parameter" in l]

@@ -172,8 +172,8 @@ def test_task_settings_errors_name_their_source(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("points: [1, 2\n")
     cases = [(("{a: [1,}",), "task_params is not valid YAML at line 1"),
-             (("[1, 2]",), "task_params must be a YAML mapping of settings"),
-             (("7",), "task_params must be a YAML mapping"),
+             (("[1, 2]",), "task_params must be YAML text of a mapping"),
+             (("7",), "task_params must be YAML text of a mapping"),
              (("", str(tmp_path / "absent.yaml")), "task_file"),
              (("", str(f)), f"task_file '{f}' must be a YAML mapping"),
              (("", str(bad)), f"task_file '{bad}' is not valid YAML"),
@@ -269,3 +269,16 @@ def test_a_task_gets_the_robot_of_the_run():
     run.record_many(zip([j.id for j in jobs], DmpExecutor(dmp).execute(jobs)))
     assert all(call.robot is robot for call in task.calls)
     assert Rollout(t=None, q=np.zeros((3, 2))).robot is None
+
+
+def test_task_params_as_name_value_pairs_as_rcl_lets_them_through():
+    """``-p task_params:={a: 1}`` is refused by rcl (it parses the value as a mapping), so the command line
+    form is name=value pairs; commas inside brackets do not split."""
+    from dmp_learning.tasks import task_settings
+
+    assert task_settings("points=[[0.5, 0, 0.6], [0.4, 0.1, 0.5]], times=[1.0, 2.0], cost_topic=/score") == {
+        "points": [[0.5, 0, 0.6], [0.4, 0.1, 0.5]], "times": [1.0, 2.0], "cost_topic": "/score"}
+    assert task_settings("timeout=3") == {"timeout": 3}
+    for bad in ("timeout", "=3", "a b=1"):
+        with pytest.raises(ValueError, match="name=value pairs"):
+            task_settings(bad)

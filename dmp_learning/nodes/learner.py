@@ -72,8 +72,8 @@ class LearnerNode(Node):
               "URDF path)"),
         Param("task", "circle", "circle (Sec. IV-B) | viapoint | track | external (costs from your node on "
               "task/cost) | package.module:Name (your own Task class)", check=_task_spec),
-        Param("task_params", "", "the task's settings as YAML text of a mapping, e.g. \"{timeout: 30.0}\" "
-              "(entries override task_file's)"),
+        Param("task_params", "", "the task's settings: name=value pairs (\"timeout=30.0, cost_topic=/score\"), or "
+              "YAML text of a mapping in a parameter file; entries override task_file's"),
         Param("task_file", "", "YAML file of the task's settings (a mapping)"),
         Param("strategy", _D.strategy, "exploration: standard | relevant (Eq. 4) | dual (Eq. 5)",
               check=one_of("standard", "relevant", "dual")),

@@ -109,9 +109,13 @@ def make_task(spec, context, params=None):
 
 def task_settings(task_params_text="", task_file=""):
     """The task's settings: the YAML file ``task_file`` (a mapping), overridden entry by entry by
-    ``task_params_text`` (YAML text of a mapping, e.g. ``"{points: [[0.5, 0, 0.6]], times: [1.0]}"``).
+    ``task_params_text``.
 
-    Empty strings give no settings.  Raises a one-line ValueError naming ``task_params`` or ``task_file``.
+    ``task_params_text`` is either YAML text of a mapping (``"{points: [[0.5, 0, 0.6]], times: [1.0]}"``, as
+    in a parameter file), or ``name=value`` pairs separated by commas outside brackets, each value YAML
+    (``"points=[[0.5, 0, 0.6]], times=[1.0]"``): the form that survives ``ros2 run ... -p task_params:=...``,
+    where rcl parses a value that looks like a mapping as one and refuses it.  Empty strings give no settings.
+    Raises a one-line ValueError naming ``task_params`` or ``task_file``.
     """
     settings = {}
     if task_file:
@@ -124,8 +128,36 @@ def task_settings(task_params_text="", task_file=""):
     if isinstance(task_params_text, dict):
         settings.update(_mapping(task_params_text, "task_params"))
     elif task_params_text is not None and str(task_params_text).strip():
-        settings.update(_mapping(str(task_params_text), "task_params"))
+        text = str(task_params_text).strip()
+        settings.update(_mapping(text if text.startswith("{") else _pairs(text), "task_params"))
     return settings
+
+
+def _pairs(text):
+    """``"a=1, b=[1, 2]"`` -> ``{"a": 1, "b": [1, 2]}`` (commas inside brackets or braces do not split)."""
+    import yaml
+
+    items, depth, start = [], 0, 0
+    for i, ch in enumerate(text + ","):
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            items.append(text[start:i].strip())
+            start = i + 1
+    out = {}
+    for item in filter(None, items):
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip().isidentifier():
+            raise ValueError(f"task_params must be YAML text of a mapping (\"{{timeout: 30.0}}\") or name=value pairs "
+                             f"separated by commas (\"timeout=30.0, cost_topic=/score\"); got {item!r}")
+        try:
+            out[name.strip()] = yaml.safe_load(value) if value.strip() else None
+        except yaml.YAMLError as exc:
+            raise ValueError(f"task_params: the value of {name.strip()} is not valid YAML: "
+                             f"{getattr(exc, 'problem', None) or one_line(exc)}") from exc
+    return out
 
 
 def _mapping(text, what):
