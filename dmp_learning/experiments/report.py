@@ -1,36 +1,72 @@
-"""Shared pieces of the experiment scripts: a terminal progress bar, learning-curve statistics and plots."""
+"""Shared pieces of the experiment scripts: progress lines with an ETA, learning-curve statistics, tests, plots."""
 from __future__ import annotations
 
+import math
 import sys
 import time
+import warnings
+from typing import NamedTuple
 
 import numpy as np
 
 
-class Progress:
-    """A one-line progress bar on stderr, shown only when stderr is a terminal."""
+def format_duration(seconds):
+    """``42 s``, ``4.1 min`` or ``2.3 h``: a duration in the unit a reader of a progress line thinks in."""
+    seconds = float(seconds)
+    if not math.isfinite(seconds):
+        return "?"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 2 * 3600:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
 
-    def __init__(self, total, label="", stream=None, width=30):
-        self.total, self.label, self.width = max(int(total), 1), label, width
+
+class Progress:
+    """Progress of ``total`` items, with the elapsed time and an ETA.
+
+    On a terminal: one line redrawn in place (a bar).  Elsewhere (a log file, a pipe, a CI job): one line per
+    finished item, e.g. ``circle 12/60 runs, r=4 rep 3 done, elapsed 4.1 min, ETA 16.3 min``, at most one every
+    ``min_interval`` seconds (the last item always prints).  The ETA is ``elapsed / done * (total - done)``:
+    with items of similar cost run on a pool of processes it is the wall time still to go.
+    """
+
+    def __init__(self, total, label="", stream=None, width=30, unit="", min_interval=0.0, clock=time.monotonic):
+        self.total, self.label, self.width, self.unit = max(int(total), 1), label, width, unit
         self.stream = sys.stderr if stream is None else stream
-        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.min_interval = float(min_interval)
+        self.clock = clock
         self.done = 0
-        self.start = time.monotonic()
+        self.start = clock()
+        self._last_line = -math.inf
+
+    def line(self, note=""):
+        """The text of the current progress line (without bar or line end)."""
+        elapsed = self.clock() - self.start
+        eta = elapsed / self.done * max(self.total - self.done, 0) if self.done else math.inf
+        unit = f" {self.unit}" if self.unit else ""
+        note = f", {note} done" if note else ""
+        return (f"{self.label} {self.done}/{self.total}{unit}{note}, elapsed {format_duration(elapsed)}, "
+                f"ETA {format_duration(eta)}").lstrip()
 
     def step(self, n=1, note=""):
         self.done += n
-        if not self.enabled:
-            return
-        frac = min(self.done / self.total, 1.0)
-        elapsed = time.monotonic() - self.start
-        eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        bar = "#" * int(frac * self.width)
-        self.stream.write(f"\r{self.label} [{bar:<{self.width}}] {self.done}/{self.total} "
-                          f"ETA {eta:5.1f}s {note}\x1b[K")
+        text = self.line(note)
+        if self.tty:
+            frac = min(self.done / self.total, 1.0)
+            bar = "#" * int(frac * self.width)
+            self.stream.write(f"\r[{bar:<{self.width}}] {text}\x1b[K")
+        else:
+            now = self.clock()
+            if now - self._last_line < self.min_interval and self.done < self.total:
+                return
+            self._last_line = now
+            self.stream.write(text + "\n")
         self.stream.flush()
 
     def close(self):
-        if self.enabled:
+        if self.tty:
             self.stream.write("\n")
             self.stream.flush()
 
@@ -45,6 +81,93 @@ def first_reaching(curve, level):
     """First index at which ``curve <= level``, or None."""
     hits = np.flatnonzero(np.asarray(curve) <= level)
     return int(hits[0]) if hits.size else None
+
+
+class CurveStats(NamedTuple):
+    """Per-update statistics of learning curves over repetitions (arrays of the curves' length)."""
+
+    n: np.ndarray        # finite values per update
+    median: np.ndarray
+    q1: np.ndarray
+    q3: np.ndarray
+
+    @property
+    def iqr(self):
+        return self.q3 - self.q1
+
+
+def curve_stats(values, axis=0):
+    """Count, median and quartiles along ``axis``, ignoring NaN (a run whose noise-free rollout failed).
+
+    A column with no finite value gives NaN statistics and ``n = 0``.
+    """
+    values = np.asarray(values, dtype=float)
+    n = np.sum(np.isfinite(values), axis=axis)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        q1, med, q3 = np.nanpercentile(values, [25, 50, 75], axis=axis)
+    return CurveStats(n, med, q1, q3)
+
+
+class UTest(NamedTuple):
+    """A two-sided Mann-Whitney U test of samples ``x`` and ``y``."""
+
+    u: float         # U of x: pairs (x_i, y_j) with x_i > y_j, ties counting one half
+    p: float         # two-sided p-value
+    n1: int
+    n2: int
+    method: str      # "exact" (no ties, small samples), "asymptotic" (normal, tie and continuity corrected), "none"
+    effect: float    # U / (n1 n2): the probability that a value of x exceeds one of y (0.5: no difference)
+
+
+EXACT_MAX = 50       # exact null distribution while both samples have at most this many values and no ties
+
+
+def mann_whitney(x, y):
+    """Two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) of the finite values of ``x`` and ``y``.
+
+    The exact null distribution is used for samples of up to :data:`EXACT_MAX` values without ties (10 final
+    costs per variant: the normal approximation is rough there), the normal approximation with tie and
+    continuity corrections otherwise.  Fewer than one finite value in either sample gives ``p = NaN``.
+    """
+    from scipy import stats
+
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    n1, n2 = x.size, y.size
+    if n1 == 0 or n2 == 0:
+        return UTest(math.nan, math.nan, n1, n2, "none", math.nan)
+    ties = np.unique(np.concatenate([x, y])).size < n1 + n2
+    method = "exact" if not ties and max(n1, n2) <= EXACT_MAX else "asymptotic"
+    res = stats.mannwhitneyu(x, y, alternative="two-sided", method=method)
+    return UTest(float(res.statistic), float(res.pvalue), n1, n2, method, float(res.statistic) / (n1 * n2))
+
+
+def holm(pvalues):
+    """Holm's step-down adjustment of a family of p-values (NaN entries are left out of the family and kept).
+
+    The k-th smallest of m p-values becomes ``max_{j <= k} min(1, (m - j + 1) p_(j))``: rejecting where the
+    adjusted value is below alpha keeps the family-wise error rate at alpha.
+    """
+    p = np.asarray(pvalues, dtype=float)
+    out = np.full(p.shape, np.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    m = idx.size
+    order = idx[np.argsort(p[idx], kind="stable")]
+    running = 0.0
+    for k, i in enumerate(order):
+        running = max(running, min(1.0, (m - k) * p[i]))
+        out[i] = running
+    return out
+
+
+def format_p(p):
+    """A p-value for a table: two significant digits, scientific below 1e-3."""
+    if not np.isfinite(p):
+        return "-"
+    return f"{p:.1e}" if p < 1e-3 else f"{p:.2g}"
+
 
 
 def plot_curves(curves, path, title, ylabel="cost of the noise-free policy"):
@@ -82,3 +205,30 @@ def markdown_table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def plot_lines(series, path, title, ylabel, xlabel="update", log=False, steps=False):
+    """One line per label (``series`` maps a label to a 1-D array over updates), e.g. median r per update."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.5), dpi=100)
+    for label, y in series.items():
+        y = np.asarray(y, dtype=float)
+        x = np.arange(y.size)
+        if steps:
+            ax.step(x, y, where="post", label=label, lw=1.6)
+        else:
+            ax.plot(x, y, label=label, lw=1.6)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
