@@ -14,13 +14,16 @@ from __future__ import annotations
 import csv
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+import warnings
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from .report import Progress, markdown_table, plot_curves, quartiles
+from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, markdown_table,
+                     plot_curves, plot_lines)
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate (1 kHz)
@@ -81,77 +84,667 @@ def write_summary(output, run, config, elapsed):
 
 
 # ------------------------------------------------------------------------------------------------ benchmark
+#: The combinations the seed leaves for future work: CMU with the other two exploration strategies (Sec. II).
+COMBINATIONS = ("cmu+dual", "cmu+relevant")
+ALL_VARIANTS = VARIANTS + COMBINATIONS
+#: Control rate (Hz) of the benchmark: the WAM's own control loop runs at 500 Hz.
+SIM_RATE = 500.0
+#: CMU thresholds of the eta sweep (``--eta-sweep`` without values).
+ETA_GRID = (5.0, 10.0, 20.0, 40.0, 80.0)
+#: Unmodelled payload (kg) at the wrist of the mismatched plant (``--mismatch``).
+MISMATCH_PAYLOAD = 1.5
+#: Viscous friction of the mismatched plant per joint, as a share of the joint's continuous torque limit per
+#: rad/s (s/rad); see :func:`mismatch_friction`.
+FRICTION_SHARE = 0.01
+#: Variants run on the mismatched plant: full r = 7 with standard exploration, and the best CMU combination.
+MISMATCH_VARIANTS = ("r=7", "best")
+#: Relevant directions / second-layer kernels per DoF of the combinations (the seed's value for Sec. IV-A).
+N_EXPLORE = 5
+ALPHA = 0.05
+
+
+def mismatch_friction(robot, share=FRICTION_SHARE):
+    """Viscous friction (N m s/rad) of the mismatched plant: ``share * tau_max`` per joint.
+
+    The reference (``wam7.md``) gives no friction figures for the WAM, so the value is chosen, not measured.
+    Its joints are backdrivable cable drives (no harmonic gears), so friction is a small share of what the
+    motors deliver; 1 % of each joint's continuous torque per rad/s gives (0.63, 0.84, 0.50, 0.27, 0.069, 0.069,
+    0.014) N m s/rad, i.e. 0.2-0.5 N m on J1, J2, J4 at the circle's peak speeds of 0.35-0.54 rad/s (wam7.md,
+    Sec. 5): up to a third of J1's peak torque on the circle and a few per cent of J2's gravity torque.  Scaling
+    with the torque limit gives the wrist's small motors (0.356 N m continuous against 1.49 N m) a
+    proportionally small friction, as their smaller gearing and bearings have.  The friction term stays far
+    inside the integrator's stability limit at 500 Hz (``h lambda`` below 0.1).
+    """
+    return float(share) * np.asarray(robot.tau_max, dtype=float)
+
+
+def parse_variant(name):
+    """``(strategy, coordination)`` of a variant name: ``r=<k>`` or ``cmu``, optionally ``+dual``/``+relevant``.
+
+    ``r=4`` is standard exploration on a PCA coordination matrix of rank 4 (Sec. III-B), ``cmu`` standard
+    exploration with CMU (Algorithm 1), ``cmu+dual`` CMU with dual-layer exploration (Eq. 5), ``cmu+relevant``
+    CMU with relevant directions (Eq. 4).
+    """
+    from ..exploration import STRATEGIES
+
+    text = str(name).strip()
+    coord, plus, strategy = text.partition("+")
+    strategy = strategy if plus else "standard"
+    if coord == "cmu":
+        coordination = "cmu"
+    elif coord.startswith("r=") and coord[2:].isdigit() and int(coord[2:]) >= 1:
+        coordination = int(coord[2:])
+    else:
+        coordination = None
+    if coordination is None or strategy not in STRATEGIES:
+        raise ValueError(f"variant must be r=<rank> or cmu, optionally followed by +dual or +relevant "
+                         f"(e.g. r=4, cmu, cmu+dual), got {name!r}")
+    return strategy, coordination
+
+
+def uses_cmu(variant):
+    return parse_variant(variant)[1] == "cmu"
+
+
 @dataclass
 class CircleSettings:
+    """Settings of ``dmp-learning bench circle``; the defaults are the seed's Fig. 5 protocol at 500 Hz."""
+
     variants: tuple = VARIANTS
     reps: int = 10
     updates: int = 200
     rollouts: int = 10
     seed: int = 0
     variance: float = VARIANCE
-    sim_rate: float = 1000.0
+    variances: dict = None        # variant -> initial exploration variance, overriding ``variance``
+    sim_rate: float = SIM_RATE
     rate: float = DEMO_RATE
-    eta: float = None
+    eta: float = None             # CMU threshold of the CMU variants; None: learning.CMU_ETA
     jobs: int = None
+    n_explore: int = N_EXPLORE
+    mismatch: bool = False        # also run MISMATCH_VARIANTS on the mismatched plant
+    mismatch_variants: tuple = MISMATCH_VARIANTS
+    payload: float = MISMATCH_PAYLOAD
+    friction_share: float = FRICTION_SHARE
+    eta_sweep: tuple = ()         # CMU thresholds to run "cmu" with (empty: no sweep)
+
+    @classmethod
+    def full(cls, **kw):
+        """Everything issue 13 asks of the circle benchmark: the paper's variants and the CMU combinations,
+        the mismatched plant and the eta sweep, with 10 repetitions each."""
+        kw.setdefault("variants", ALL_VARIANTS)
+        kw.setdefault("mismatch", True)
+        kw.setdefault("eta_sweep", ETA_GRID)
+        return cls(**kw)
+
+    def variance_of(self, variant):
+        return float((self.variances or {}).get(variant, self.variance))
+
+    @property
+    def default_eta(self):
+        from ..learning import CMU_ETA
+        return float(CMU_ETA if self.eta is None else self.eta)
+
+
+class RunSpec(NamedTuple):
+    """One run of the benchmark: a variant, a repetition, its CMU threshold (None without CMU), the plant."""
+
+    variant: str
+    rep: int
+    eta: float = None
+    mismatch: bool = False
+
+    @property
+    def group(self):
+        """The runs that are repetitions of one another: ``(variant, eta, mismatch)``."""
+        return self.variant, self.eta, self.mismatch
+
+
+@dataclass
+class RunResult:
+    """Curves of one run, index u = the noise-free policy after u updates (u = 0 .. updates)."""
+
+    spec: RunSpec
+    costs: np.ndarray      # noise-free cost (NaN where the noise-free rollout did not execute)
+    dims: np.ndarray       # coordination dimension r of each update's rollouts
+    rms_mm: np.ndarray     # RMS distance (mm) of the noise-free executed wrist path from the task's targets
+    seconds: float = float("nan")
+    unexecuted: int = 0    # refused or failed rollouts over the run
+    stalled: str = ""      # why the run stopped early (its remaining entries are NaN), else ""
+
+
+def group_label(group, default_eta=None):
+    """``cmu``, ``cmu eta=5``, ``r=7 mismatch``: the name of a group of runs in tables, CSV notes and plots."""
+    variant, eta, mismatch = group
+    text = variant
+    if eta is not None and (default_eta is None or not np.isclose(eta, default_eta)):
+        text += f" eta={eta:g}"
+    return text + (" mismatch" if mismatch else "")
+
+
+_SETUP = {}
+
+
+def _setup(rate):
+    """Robot, DMP and task of the built-in circle (built once per worker process and DMP rate)."""
+    if rate not in _SETUP:
+        from ..robot.model import load_robot
+        robot = load_robot("wam7")
+        dmp = builtin_dmp(robot, rate=rate)
+        _SETUP[rate] = robot, dmp, circle_task(dmp, robot)
+    return _SETUP[rate]
 
 
 def run_variant(args):
-    """One (variant, rep) run, in-process; returns (variant, rep, costs, dims)."""
-    variant, rep, s = args
+    """One run, in-process: ``args = (RunSpec, CircleSettings)`` -> :class:`RunResult`.
+
+    The learner, the generator (safety gate), the batch simulator and the task are the nodes' own classes;
+    :meth:`LearningRun.drive` is the node's loop.  Every update's noise-free outcome gives the cost and the
+    wrist's RMS distance (mm) from the task's time-indexed targets (:meth:`CircleTask.tracking_error` of the
+    executed path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
+    """
+    spec, s = args
     from ..generator import ReferenceGenerator
-    from ..learning import CMU_ETA, LearnConfig, Learner
-    from ..robot.model import load_robot
+    from ..learning import LearnConfig, Learner
     from ..robot.simulator import ComputedTorqueSim
-    from ..run import LearningRun, SimExecutor
+    from ..run import LearningRun, SimExecutor, Stalled
     from ..safety import Limits
 
-    robot = load_robot("wam7")
-    dmp = builtin_dmp(robot, rate=s.rate)
-    coordination = "cmu" if variant == "cmu" else int(variant.split("=")[1])
-    cfg = LearnConfig(strategy="standard", coordination=coordination, variance=s.variance, cma=True,
-                      n_updates=s.updates, n_rollouts=s.rollouts, seed=[s.seed, rep],
-                      eta=CMU_ETA if s.eta is None else s.eta)
-    run = LearningRun(Learner(dmp, cfg), circle_task(dmp, robot), run_id=f"{variant}-{rep}")
-    sim = ComputedTorqueSim(robot, rate=s.sim_rate, seed=rep)
-    run.drive(SimExecutor(ReferenceGenerator(dmp, Limits.from_robot(robot)), sim))   # the node's loop, in-process
-    return variant, rep, np.array(run.noise_free_costs), np.array(run.dims)
+    t0 = time.monotonic()
+    robot, dmp, task = _setup(s.rate)
+    strategy, coordination = parse_variant(spec.variant)
+    cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
+                      variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates, n_rollouts=s.rollouts,
+                      seed=[s.seed, spec.rep], eta=s.default_eta if spec.eta is None else spec.eta)
+    run = LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}")
+    plant = dict(payload=s.payload, viscous_friction=mismatch_friction(robot, s.friction_share)) if spec.mismatch else {}
+    sim = ComputedTorqueSim(robot, rate=s.sim_rate, seed=spec.rep, **plant)
+    mm, unexecuted = [], [0]
+
+    def record(rec):
+        nf = rec.outcomes[-1]
+        mm.append(1e3 * float(task.tracking_error(nf.q).rms) if nf.status == "ok" else float("nan"))
+        unexecuted[0] += sum(o.status != "ok" for o in rec.outcomes)
+
+    stalled = ""
+    try:
+        run.drive(SimExecutor(ReferenceGenerator(dmp, Limits.from_robot(robot)), sim), callback=record)
+    except Stalled as exc:
+        stalled = str(exc)
+    n = s.updates + 1
+
+    def pad(values):
+        values = np.asarray(values, dtype=float)
+        return np.concatenate([values, np.full(n - values.size, np.nan)])
+
+    return RunResult(spec, pad(run.noise_free_costs), pad(run.dims), pad(mm), time.monotonic() - t0,
+                     unexecuted[0], stalled)
 
 
-def bench(settings, out, echo=print):
+# ---------------------------------------------------------------------------------------- what is run, in order
+def nominal_specs(s):
+    return [RunSpec(v, rep, s.default_eta if uses_cmu(v) else None) for rep in range(s.reps) for v in s.variants]
+
+
+def sweep_specs(s):
+    """The eta sweep: plain ``cmu`` for each threshold (a threshold equal to the default is the nominal run)."""
+    return [RunSpec("cmu", rep, float(eta)) for rep in range(s.reps) for eta in s.eta_sweep]
+
+
+def mismatch_specs(s, best=None):
+    """The mismatched plant's runs; ``best`` replaces the name ``best`` (None: leave those out for now)."""
+    names = []
+    for v in s.mismatch_variants if s.mismatch else ():
+        v = best if v == "best" else v
+        if v is not None and v not in names:
+            names.append(v)
+    return [RunSpec(v, rep, s.default_eta if uses_cmu(v) else None, True) for rep in range(s.reps) for v in names]
+
+
+def best_combination(results, s):
+    """The variant whose nominal runs end at the lowest median cost, among the CMU variants run (the
+    combinations); if none ran, among all variants but r=7."""
+    ran = [v for v in s.variants if any(spec.group == (v, s.default_eta if uses_cmu(v) else None, False)
+                                       for spec in results)]
+    pool = [v for v in ran if uses_cmu(v)] or [v for v in ran if v != "r=7"] or ran
+    finals = {}
+    for v in pool:
+        g = (v, s.default_eta if uses_cmu(v) else None, False)
+        c = np.array([r.costs[-1] for spec, r in results.items() if spec.group == g], dtype=float)
+        finals[v] = np.nanmedian(c) if np.isfinite(c).any() else np.inf
+    return min(pool, key=lambda v: finals[v]) if pool else None
+
+
+def _unique(specs):
+    return list(dict.fromkeys(specs))
+
+
+def _note(spec, default_eta):
+    return f"{group_label(spec.group, default_eta)} rep {spec.rep}"
+
+
+def execute(s, progress_stream=None, echo=print):
+    """Run every run of the settings on ``s.jobs`` processes; returns ({RunSpec: RunResult}, processes).
+
+    The nominal runs are queued first, then the eta sweep and the mismatched plant's runs; ``best`` in the
+    mismatch variants is resolved as soon as the nominal runs are in.  One progress line per finished run.
+    """
+    nominal = nominal_specs(s)
+    queued = _unique(nominal + sweep_specs(s) + mismatch_specs(s))
+    pending_best = s.mismatch and "best" in s.mismatch_variants
+    later = s.reps if pending_best else 0     # the best variant's runs (an estimate until it is known)
+    total = len(queued) + later
+    jobs = s.jobs or min(total, os.cpu_count() or 1)
+    echo(f"circle: {total} runs ({len(nominal)} nominal, {len(_unique(nominal + sweep_specs(s))) - len(nominal)} "
+         f"more for the eta sweep, {len(mismatch_specs(s)) + later} on the mismatched plant) of {s.updates} "
+         f"updates x {s.rollouts} rollouts at {s.sim_rate:g} Hz on {jobs} processes")
+    prog = Progress(total, "circle", stream=progress_stream, unit="runs")
+    results = {}
+    pool = ProcessPoolExecutor(max_workers=jobs)
+    try:
+        futures = {pool.submit(run_variant, (spec, s)): spec for spec in queued}
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for f in done:
+                spec = futures.pop(f)
+                results[spec] = f.result()
+                prog.step(note=_note(spec, s.default_eta))
+            if pending_best and all(spec in results for spec in nominal):
+                pending_best = False
+                best = best_combination(results, s)
+                extra = [sp for sp in mismatch_specs(s, best) if sp not in results and sp not in futures.values()]
+                prog.total = prog.done + len(futures) + len(extra)
+                futures.update({pool.submit(run_variant, (spec, s)): spec for spec in extra})
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        prog.close()
+    pool.shutdown()
+    return results, jobs
+
+
+# --------------------------------------------------------------------------------------------- the statistics
+def groups_of(results):
+    """{group: [RunResult sorted by rep]} in the order the groups first appear."""
+    out = {}
+    for spec in results:
+        out.setdefault(spec.group, [])
+    for g in out:
+        out[g] = sorted((r for spec, r in results.items() if spec.group == g), key=lambda r: r.spec.rep)
+    return out
+
+
+def stack(runs, field):
+    return np.array([getattr(r, field) for r in runs], dtype=float)
+
+
+def relative_changes(costs):
+    """``c[u] / c[u-1] - 1`` for u = 1 .. (array of one run's or (reps, U+1) curves)."""
+    c = np.asarray(costs, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return c[..., 1:] / c[..., :-1] - 1.0
+
+
+def drop_updates(dims):
+    """Updates u whose rollouts have a smaller r than those of update u-1 (CMU removed a column before u)."""
+    d = np.asarray(dims, dtype=float)
+    return [u for u in range(1, d.size) if d[u] < d[u - 1]]
+
+
+class Discontinuities(NamedTuple):
+    """CMU's cost jumps: the change of the noise-free cost in the update right after each DoF drop."""
+
+    n_drops: int
+    at_drops: np.ndarray       # relative cost change c[u]/c[u-1] - 1 at every drop (all reps)
+    elsewhere: np.ndarray      # the same at every other update of the same runs
+    same_update: np.ndarray    # at the drops' update indices, in the reps that did not drop there
+    recovery: np.ndarray       # updates after each drop until the cost is back at its pre-drop value (NaN: never)
+    test: object               # UTest of at_drops against elsewhere
+
+
+def discontinuities(runs):
+    at, elsewhere, same, recovery = [], [], [], []
+    drops = [set(drop_updates(r.dims)) for r in runs]
+    changes = [relative_changes(r.costs) for r in runs]
+    for r, ds, ch in zip(runs, drops, changes):
+        for u in range(1, r.costs.size):
+            (at if u in ds else elsewhere).append(ch[u - 1])
+        for u in sorted(ds):
+            after = np.flatnonzero(r.costs[u:] <= r.costs[u - 1])
+            recovery.append(float(after[0]) if after.size else np.nan)
+    for u in sorted(set().union(*drops)) if drops else ():
+        same += [ch[u - 1] for ds, ch in zip(drops, changes) if u not in ds]
+    at, elsewhere = np.array(at, dtype=float), np.array(elsewhere, dtype=float)
+    return Discontinuities(int(at.size), at, elsewhere, np.array(same, dtype=float),
+                           np.array(recovery, dtype=float), mann_whitney(at, elsewhere))
+
+
+#: The seed's claims about Fig. 5 (Sec. IV-B): (claim, variant A, variant B, expected relation of A's costs to B's)
+CLAIMS = (("r=4 beats r=7", "r=4", "r=7", "less"),
+          ("r=3 hurts (r=3 vs r=4)", "r=3", "r=4", "greater"),
+          ("CMU as good as r=4", "cmu", "r=4", "equal"))
+
+
+def verdict(relation, med_a, med_b, p, alpha=ALPHA):
+    """Wording of a test result against the claim's expected ``relation`` (less, greater, equal)."""
+    if not np.isfinite(p):
+        return "not tested"
+    sig = p < alpha
+    if relation == "equal":
+        if not sig:
+            return f"consistent: no significant difference (p >= {alpha:g}; not a proof of equivalence)"
+        return "A better than B" if med_a < med_b else "contradicted: A worse than B"
+    holds = med_a < med_b if relation == "less" else med_a > med_b
+    if not sig:
+        return "not significant"
+    return "confirmed" if holds else "contradicted (significant the other way)"
+
+
+def _med(values):
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else float("nan")
+
+
+def _mm(values):
+    """``median [q1, q3]`` of distances in mm."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return "-"
+    q1, med, q3 = np.percentile(v, [25, 50, 75])
+    return f"{med:.3g} [{q1:.3g}, {q3:.3g}]"
+
+
+def _num(x, spec=".4g"):
+    return "-" if not np.isfinite(x) else format(x, spec)
+
+
+def _pct(x):
+    return "-" if not np.isfinite(x) else f"{100 * x:+.1f} %"
+
+
+def claim_rows(groups, default_eta):
+    """Rows of the claims table: a two-sided Mann-Whitney U test per claim on the final costs, and one on CMU's
+    cost changes after a DoF drop against those at its other updates; Holm's adjustment over the rows."""
+    def finals(variant, field="costs"):
+        g = (variant, default_eta if uses_cmu(variant) else None, False)
+        return stack(groups[g], field)[:, -1] if g in groups else np.array([])
+
+    rows, ps = [], []
+    for claim, a, b, relation in CLAIMS:
+        ca, cb = finals(a), finals(b)
+        t = mann_whitney(ca, cb)
+        ma, mb = _med(ca), _med(cb)
+        rows.append([claim, f"{a} vs {b}", _num(ma), _mm(finals(a, "rms_mm")), _num(mb),
+                     _mm(finals(b, "rms_mm")), _num(t.u, "g"), format_p(t.p), None, verdict(relation, ma, mb, t.p)])
+        ps.append(t.p)
+    g = ("cmu", default_eta, False)
+    if g in groups:
+        d = discontinuities(groups[g])
+        ma, mb = _med(d.at_drops), _med(d.elsewhere)
+        rows.append(["CMU's discontinuities", "cost change after a drop vs at other updates",
+                     _pct(ma), "-", _pct(mb), "-", _num(d.test.u, "g"), format_p(d.test.p), None,
+                     verdict("greater", ma, mb, d.test.p)])
+        ps.append(d.test.p)
+    for row, p in zip(rows, holm(ps)):
+        row[8] = format_p(p)
+    return rows
+
+
+CLAIM_HEADER = ("claim (seed, Sec. IV-B)", "test", "A: median final cost", "A: final mm", "B: median final cost",
+                "B: final mm", "U", "p (two-sided)", "p (Holm)", "verdict at alpha = 0.05 on p")
+
+
+def best_fixed_level(groups):
+    """The lowest final median cost of the fixed-r nominal variants, and its variant."""
+    best = (np.inf, None)
+    for (variant, eta, mismatch), runs in groups.items():
+        if not mismatch and not uses_cmu(variant) and parse_variant(variant)[0] == "standard":
+            level = _med(stack(runs, "costs")[:, -1])
+            if np.isfinite(level) and level < best[0]:
+                best = (level, variant)
+    return best
+
+
+def _drops_text(runs):
+    """``6@3, 5@12, 4@40``: median update at which r first fell to each value, over the reps where it did."""
+    per = {}
+    for r in runs:
+        for u in drop_updates(r.dims):
+            per.setdefault(int(r.dims[u]), []).append(u)
+    return ", ".join(f"{k}@{np.median(v):g}" + (f" ({len(v)}/{len(runs)})" if len(v) < len(runs) else "")
+                     for k, v in sorted(per.items(), reverse=True)) or "-"
+
+
+def summary_rows(groups, default_eta):
+    """One row per group of runs: costs with the wrist's RMS distance (mm) beside each, r, and the updates the
+    median curve needs to reach the best fixed-r final median cost."""
+    level, _ = best_fixed_level(groups)
+    rows = []
+    for g, runs in groups.items():
+        costs, mm, dims = stack(runs, "costs"), stack(runs, "rms_mm"), stack(runs, "dims")
+        st = curve_stats(costs)
+        reach = first_reaching(st.median, level) if np.isfinite(level) else None
+        per_rep = [first_reaching(c, level) for c in costs] if np.isfinite(level) else []
+        hit = [u for u in per_rep if u is not None]
+        rows.append((group_label(g, default_eta), "mismatch" if g[2] else "nominal", str(len(runs)),
+                     f"{_med(costs[:, 0]):.4g}", _mm(mm[:, 0]), f"{st.median[-1]:.4g}", f"{st.iqr[-1]:.3g}",
+                     _mm(mm[:, -1]), f"{_med(dims[:, -1]):g}",
+                     "-" if reach is None else str(reach),
+                     f"{np.median(hit):g} ({len(hit)}/{len(runs)})" if hit else f"- (0/{len(runs)})",
+                     _drops_text(runs) if uses_cmu(g[0]) else "-"))
+    return rows
+
+
+SUMMARY_HEADER = ("run", "plant", "reps", "initial cost", "initial mm", "final cost (median)", "final IQR",
+                  "final mm", "final r", "median curve reaches best fixed-r final at update",
+                  "per rep (reps reaching)", "CMU: r fell to k at update (median)")
+
+
+def discontinuity_rows(groups, default_eta):
+    rows = []
+    for g, runs in groups.items():
+        if not uses_cmu(g[0]):
+            continue
+        d = discontinuities(runs)
+        big = np.nanpercentile(np.abs(d.elsewhere), 95) if np.isfinite(d.elsewhere).any() else np.nan
+        above = int(np.sum(d.at_drops > big)) if np.isfinite(big) else 0
+        rows.append((group_label(g, default_eta), str(d.n_drops), _pct(_med(d.at_drops)),
+                     _pct(_med(np.abs(d.elsewhere))), _pct(_med(d.elsewhere)), _pct(_med(d.same_update)),
+                     f"{above}/{d.n_drops}", f"{_med(d.recovery):g}" if d.n_drops else "-",
+                     f"{int(np.sum(~np.isfinite(d.recovery)))}", format_p(d.test.p)))
+    return rows
+
+
+DISCONTINUITY_HEADER = ("run", "drops (all reps)", "median cost change in the update after a drop",
+                        "median abs. change at other updates", "median change at other updates",
+                        "median change at the drops' updates in reps without a drop there",
+                        "drops above the 95th pct of abs. other changes", "median updates to recover",
+                        "drops never recovered", "U-test p (after a drop vs other updates)")
+
+
+def mismatch_rows(groups, default_eta):
+    """Cost and wrist distance (mm) before and after learning, on the nominal and the mismatched plant."""
+    rows = []
+    for g, runs in groups.items():
+        if not g[2]:
+            continue
+        for plant, key in (("nominal", (g[0], g[1], False)), ("mismatch", g)):
+            if key not in groups:
+                continue
+            costs, mm = stack(groups[key], "costs"), stack(groups[key], "rms_mm")
+            rows.append((g[0], plant, str(len(groups[key])), f"{_med(costs[:, 0]):.4g}", f"{_med(costs[:, -1]):.4g}",
+                         _mm(mm[:, 0]), _mm(mm[:, -1]), _pct(_med(mm[:, -1] / mm[:, 0] - 1.0))))
+    return rows
+
+
+MISMATCH_HEADER = ("variant", "plant", "reps", "initial cost", "final cost", "mm before learning",
+                   "mm after learning", "change of mm (median)")
+
+
+def checkpoints(updates):
+    return sorted({0, updates // 8, updates // 4, updates // 2, (3 * updates) // 4, updates})
+
+
+def eta_guide(s):
+    """Where eta acts: CMU drops a column while sigma_1 / sigma_r of the filtered excitation exceeds eta, and that
+    starts as the demonstration's forcing term, whose ratios the text gives."""
+    from ..coordination import pca
+
+    _, dmp, _ = _setup(s.rate)
+    _, sigma = pca(dmp.forcing().T, dmp.n_dof)
+    ratios = ", ".join(f"{sigma[0] / x:.3g}" for x in sigma)
+    return (f"CMU drops a column while sigma_1 / sigma_r > eta; for the demonstration's forcing term (where the "
+            f"filtered excitation starts) sigma_1 / sigma_k for k = 1..{dmp.n_dof} is {ratios}, so an eta between "
+            f"the k-th and the (k+1)-th value first settles near r = k.")
+
+
+def eta_rows(groups, s):
+    """Per CMU threshold: final cost and mm, final r, median r at a few updates, when r fell."""
+    etas = sorted({g[1] for g in groups if g[0] == "cmu" and not g[2] and g[1] is not None})
+    rows = []
+    for eta in etas:
+        runs = groups[("cmu", eta, False)]
+        costs, dims = stack(runs, "costs"), stack(runs, "dims")
+        st = curve_stats(costs)
+        r_med = curve_stats(dims).median
+        rows.append((f"{eta:g}", str(len(runs)), f"{st.median[-1]:.4g}", f"{st.iqr[-1]:.3g}",
+                     _mm(stack(runs, "rms_mm")[:, -1]),
+                     f"{_med(dims[:, -1]):g} ({np.nanmin(dims[:, -1]):g}-{np.nanmax(dims[:, -1]):g})",
+                     " / ".join(f"{r_med[u]:g}" for u in checkpoints(dims.shape[1] - 1)), _drops_text(runs)))
+    return rows
+
+
+def eta_header(updates):
+    return ("eta", "reps", "final cost (median)", "final IQR", "final mm", "final r median (range)",
+            "median r at updates " + "/".join(str(u) for u in checkpoints(updates)), "r fell to k at update (median)")
+
+
+# ------------------------------------------------------------------------------------------------- the files
+def write_runs_csv(results, path):
+    """``circle.csv``: one row per run and update: variant, eta, plant, rep, update, cost, r, rms_mm."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["variant", "eta", "plant", "rep", "update", "cost", "r", "rms_mm"])
+        for spec, res in results.items():
+            for u in range(res.costs.size):
+                w.writerow([spec.variant, "" if spec.eta is None else f"{spec.eta:g}",
+                            "mismatch" if spec.mismatch else "nominal", spec.rep, u, repr(float(res.costs[u])),
+                            "" if not np.isfinite(res.dims[u]) else int(res.dims[u]), repr(float(res.rms_mm[u]))])
+    return path
+
+
+STATS_COLUMNS = ["variant", "eta", "plant", "update", "n", "cost_median", "cost_q1", "cost_q3", "cost_iqr",
+                 "rms_mm_median", "rms_mm_q1", "rms_mm_q3", "r_median", "r_min", "r_max"]
+
+
+def write_stats_csv(groups, path):
+    """``circle_stats.csv``: per group and update, the median and quartiles over the reps of the cost and of the
+    wrist's RMS distance (mm), and the median and range of r."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(STATS_COLUMNS)
+        for (variant, eta, mismatch), runs in groups.items():
+            c, mm, dims = curve_stats(stack(runs, "costs")), curve_stats(stack(runs, "rms_mm")), stack(runs, "dims")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                r_med, r_min, r_max = np.nanmedian(dims, 0), np.nanmin(dims, 0), np.nanmax(dims, 0)
+            for u in range(dims.shape[1]):
+                w.writerow([variant, "" if eta is None else f"{eta:g}", "mismatch" if mismatch else "nominal", u,
+                            int(c.n[u])] + [repr(float(x)) for x in (c.median[u], c.q1[u], c.q3[u], c.iqr[u],
+                                                                     mm.median[u], mm.q1[u], mm.q3[u])]
+                           + [f"{x:g}" for x in (r_med[u], r_min[u], r_max[u])])
+    return path
+
+
+def _curves(groups, keys, default_eta, field="costs"):
+    return {group_label(g, default_eta) + (" nominal" if len({k[2] for k in keys}) > 1 and not g[2] else ""):
+            stack(groups[g], field) for g in keys if g in groups}
+
+
+def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
+    """CSV files, pictures and ``circle.md`` of a finished benchmark; returns the Markdown text."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tasks = [(v, rep, settings) for rep in range(settings.reps) for v in settings.variants]
-    jobs = settings.jobs or min(len(tasks), os.cpu_count() or 1)
-    prog = Progress(len(tasks), "circle")
-    results = {}
+    eta0 = s.default_eta
+    groups = groups_of(results)
+    write_runs_csv(results, out / "circle.csv")
+    write_stats_csv(groups, out / "circle_stats.csv")
+    nominal = [g for g in groups if not g[2] and (g[1] is None or np.isclose(g[1], eta0))]
+    pictures = []
+
+    def picture(name, curves, title, **kw):
+        if curves:
+            plot_curves(curves, out / name, title, **kw)
+            pictures.append(name)
+        return name
+
+    reps = max((len(r) for r in groups.values()), default=0)
+    rates = f"{reps} reps, PI2-CMA, {s.sim_rate:g} Hz"
+    picture("circle.png", _curves(groups, nominal, eta0), f"WAM circle task ({rates})")
+    picture("circle_mm.png", _curves(groups, nominal, eta0, "rms_mm"), f"WAM circle task ({rates})",
+            ylabel="RMS wrist distance from the targets (mm)")
+    mis = [g for g in groups if g[2]]
+    mis_keys = [k for g in mis for k in ((g[0], g[1], False), g)]
+    picture("circle_mismatch.png", _curves(groups, mis_keys, eta0, "rms_mm"),
+            f"Mismatched plant: {s.payload:g} kg payload and viscous friction ({rates})",
+            ylabel="RMS wrist distance from the targets (mm)")
+    sweep = sorted((g for g in groups if g[0] == "cmu" and not g[2] and g[1] is not None
+                    and (s.eta_sweep and any(np.isclose(g[1], e) for e in s.eta_sweep))), key=lambda g: g[1])
+    if sweep:
+        picture("circle_eta.png", {f"eta={g[1]:g}": stack(groups[g], "costs") for g in sweep},
+                f"CMU threshold eta ({rates})")
+        plot_lines({f"eta={g[1]:g}": curve_stats(stack(groups[g], "dims")).median for g in sweep},
+                   out / "circle_eta_r.png", f"CMU: coordination dimension r over updates ({reps} reps)",
+                   "median r", steps=True)
+        pictures.append("circle_eta_r.png")
+
+    level, level_variant = best_fixed_level(groups)
+    times = np.array([r.seconds for r in results.values()], dtype=float)
+    unexecuted = sum(r.unexecuted for r in results.values())
+    stalled = [f"{group_label(spec.group, eta0)} rep {spec.rep}" for spec, r in results.items() if r.stalled]
+    head = (f"WAM circle task: {len(results)} runs of {s.updates} updates x {s.rollouts} rollouts (+ the noise-free "
+            f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
+            f"{s.rate:g} Hz; {elapsed / 60:.1f} min on {jobs} processes, {np.nanmean(times):.0f} s per run "
+            f"(mean)" + (f"; {unexecuted} rollouts refused or failed" if unexecuted else "")
+            + (f"; stalled: {', '.join(stalled)}" if stalled else ""))
+    mm_note = ("mm: RMS distance of the noise-free rollout's executed wrist path from the task's time-indexed "
+               "circle targets (CircleTask.tracking_error), median [quartiles] over the reps.")
+    sections = [f"# {head}", mm_note,
+                "## All runs\n\n" + markdown_table(SUMMARY_HEADER, summary_rows(groups, eta0))
+                + (f"\n\nBest fixed-r final median cost: {level:.4g} ({level_variant})." if level_variant else "")]
+    claims = claim_rows(groups, eta0)
+    if claims:
+        sections.append("## The seed's claims (two-sided Mann-Whitney U tests on the final costs)\n\n"
+                        + markdown_table(CLAIM_HEADER, claims))
+    disc = discontinuity_rows(groups, eta0)
+    if disc:
+        sections.append("## CMU's discontinuities (relative change of the noise-free cost, c[u] / c[u-1] - 1)\n\n"
+                        + markdown_table(DISCONTINUITY_HEADER, disc))
+    if mis:
+        robot = _setup(s.rate)[0]
+        b = ", ".join(f"{x:.2g}" for x in mismatch_friction(robot, s.friction_share))
+        sections.append(f"## Mismatched plant: {s.payload:g} kg at the wrist and viscous friction ({b}) N m s/rad "
+                        f"({100 * s.friction_share:g} % of each joint's continuous torque per rad/s), unknown to the "
+                        f"controller\n\n" + markdown_table(MISMATCH_HEADER, mismatch_rows(groups, eta0)))
+    eta = eta_rows(groups, s) if sweep else []
+    if eta:
+        finals = {row[0]: float(row[2]) for row in eta}
+        sections.append("## CMU threshold eta\n\n" + markdown_table(eta_header(s.updates), eta)
+                        + f"\n\nLowest final median cost at eta = {min(finals, key=finals.get)}.  " + eta_guide(s))
+    sections.append("Files: `circle.csv` (every run's curves), `circle_stats.csv` (median and quartiles per "
+                    "update), " + ", ".join(f"![{p}]({p})" for p in pictures))
+    text = "\n\n".join(sections) + "\n"
+    (out / "circle.md").write_text(text)
+    echo(text)
+    return text
+
+
+def bench(settings, out, echo=print, progress_stream=None):
+    """Run the benchmark of ``settings`` and write its files into ``out``; returns {RunSpec: RunResult}."""
     t0 = time.monotonic()
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for variant, rep, costs, dims in pool.map(run_variant, tasks):
-            results[variant, rep] = (costs, dims)
-            prog.step(note=f"{variant} rep {rep}")
-    prog.close()
-    with open(out / "circle.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["variant", "rep", "update", "cost", "r"])
-        for (variant, rep), (costs, dims) in sorted(results.items()):
-            for u, (c, r) in enumerate(zip(costs, dims)):
-                w.writerow([variant, rep, u, repr(float(c)), int(r)])
-    curves = {v: np.array([results[v, rep][0] for rep in range(settings.reps)]) for v in settings.variants}
-    plot_curves(curves, out / "circle.png", f"WAM circle task, {settings.reps} repetitions, PI2-CMA")
-    rows = []
-    for v in settings.variants:
-        med, iqr = quartiles(curves[v])
-        drops = ""
-        if v == "cmu":
-            per_rep = [first_drops(results[v, rep][1]) for rep in range(settings.reps)]
-            levels = sorted({r for d in per_rep for r in d}, reverse=True)
-            drops = "; ".join(f"r={r}: " + ",".join(str(d[r]) if r in d else "-" for d in per_rep) for r in levels)
-        rows.append((v, f"{np.median(curves[v][:, 0]):.4g}", f"{med[-1]:.4g}", f"{iqr[-1]:.3g}", drops or "-"))
-    table = markdown_table(("variant", "initial cost", "final median", "final IQR",
-                            "CMU: update at which r fell (per rep)"), rows)
-    head = (f"WAM circle task ({settings.reps} reps x {settings.updates} updates x {settings.rollouts} rollouts, "
-            f"variance {settings.variance:g}, simulator {settings.sim_rate:g} Hz, DMP grid {settings.rate:g} Hz, "
-            f"{(time.monotonic() - t0) / 60:.1f} min on {jobs} processes)")
-    echo(head + "\n\n" + table)
-    (out / "circle.md").write_text(head + "\n\n" + table + "\n")
-    return curves
+    results, jobs = execute(settings, progress_stream, echo)
+    write_results(results, settings, out, time.monotonic() - t0, jobs, echo)
+    return results
