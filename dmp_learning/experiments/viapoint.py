@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import itertools
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,7 @@ class ViaPointSettings:
     rollouts: int = 10
     seed: int = 0
     exploration: dict = None      # strategy -> initial variance; missing entries take the seed's values
-    n_basis: int = N_BASIS
+    n_basis: int = N_BASIS        # or a sequence of counts, each run in turn (see main)
 
     def variance(self, strategy):
         return (self.exploration or {}).get(strategy, SEED_EXPLORATION[strategy])
@@ -62,8 +62,23 @@ def run_seed(base_seed, strategy, rep, stream="compare"):
 
 
 def demonstration_dmp(task, n_basis=N_BASIS):
+    """The DMP of the task's minimum-jerk demonstration, on the task's grid, with ``n_basis`` kernels per DoF.
+
+    The fit is on the task's own samples while there are at least ``n_basis`` of them (10 and 20 kernels on
+    0.5 s at 50 Hz = 26 samples).  With more kernels (30) that least-squares problem is under-determined, so the
+    demonstration -- an analytic minimum-jerk trajectory -- is evaluated on a grid ``k`` times finer (``k`` the
+    smallest integer giving at least ``2 n_basis`` intervals), fitted there, and the DMP is put back on the
+    task's grid with the same weights and ``tau`` (the kernels are functions of the phase, not of the samples).
+    On the task's grid it then follows the demonstration to 2.4e-4 rad for 30 kernels, as the grid fits do for
+    10 (3.7e-4) and 20 (2.2e-4).
+    """
     t, y, yd, ydd = task.demonstration()
-    return Dmp.fit(t, y, n_basis=n_basis, yd=yd, ydd=ydd)
+    if t.size >= n_basis:
+        return Dmp.fit(t, y, n_basis=n_basis, yd=yd, ydd=ydd)
+    k = -(-2 * n_basis // (t.size - 1))
+    t_f, y_f, yd_f, ydd_f = replace(task, rate=task.rate * k).demonstration()
+    dmp = Dmp.fit(t_f, y_f, n_basis=n_basis, yd=yd_f, ydd=ydd_f)
+    return replace(dmp, dt=float(t[1] - t[0]), n_steps=t.size)
 
 
 def run_curves(settings, progress=None, variances=None, stream="compare"):
@@ -139,32 +154,68 @@ def write_sweep_csv(all_curves, path):
     return write_curves(path, ["strategy", "exploration"], all_curves)
 
 
+def kernel_counts(settings):
+    """The kernel counts per DoF to run: ``settings.n_basis`` is one count or a sequence of them."""
+    n = settings.n_basis
+    counts = tuple(int(k) for k in n) if isinstance(n, (tuple, list)) else (int(n),)
+    if not counts or any(k < 1 for k in counts):
+        raise ValueError(f"n_basis must be a positive integer or a list of them, got {n!r}")
+    return counts
+
+
 def main(settings, out, do_sweep=False, echo=print):
-    """Run the comparison (after a sweep if asked), write CSV, PNG and table into ``out``; return the table."""
+    """Run the comparison (after a sweep if asked), write CSV, PNG and table into ``out``; return the curves.
+
+    With one kernel count (``settings.n_basis`` an int) the files are ``viapoint.csv`` (``strategy,rep,update,
+    cost``), ``viapoint.png`` and ``viapoint.md``.  With several (e.g. ``(10, 20, 30)``: Fig. 4 with more kernels
+    per joint, where relevant directions keep a smaller share of each joint's directions) every count is run
+    in turn (with its own sweep if asked), the CSV files get a leading ``kernels`` column, the table a
+    ``kernels`` column, and each count its picture ``viapoint_k<n>.png``; the returned curves are keyed by
+    ``(kernels, strategy)``.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sections = []
-    variances = {s: settings.variance(s) for s in settings.strategies}
-    if do_sweep:
-        prog = Progress(len(SWEEP_GRID) * len(settings.strategies) * settings.reps, "sweep")
-        best, rows, all_curves = sweep(settings, progress=prog)
+    counts = kernel_counts(settings)
+    multi = len(counts) > 1
+    sections, rows, heads, pictures = [], [], [], []
+    all_curves, all_sweeps = {}, {}
+    for n_basis in counts:
+        s = replace(settings, n_basis=n_basis)
+        tag = f", {n_basis} kernels per DoF" if multi else ""
+        variances = {st: s.variance(st) for st in s.strategies}
+        if do_sweep:
+            prog = Progress(len(SWEEP_GRID) * len(s.strategies) * s.reps, "sweep" + tag)
+            best, sweep_rows, sweep_curves = sweep(s, progress=prog)
+            prog.close()
+            all_sweeps.update({((n_basis,) + key if multi else key): c for key, c in sweep_curves.items()})
+            sweep_table = markdown_table(("strategy",) + tuple(f"{v:g}" for v in SWEEP_GRID) + ("best",), sweep_rows)
+            sections.append(f"Final median cost by initial exploration variance{tag}\n\n" + sweep_table)
+            echo(sections[-1] + "\n")
+            variances = best
+        prog = Progress(len(s.strategies) * s.reps, "via-point" + tag)
+        curves = run_curves(s, prog, variances)
         prog.close()
-        write_sweep_csv(all_curves, out / "sweep.csv")
-        sweep_table = markdown_table(("strategy",) + tuple(f"{v:g}" for v in SWEEP_GRID) + ("best",), rows)
-        sections.append("Final median cost by initial exploration variance\n\n" + sweep_table)
-        echo(sections[-1] + "\n")
-        variances = best
-    prog = Progress(len(settings.strategies) * settings.reps, "via-point")
-    curves = run_curves(settings, prog, variances)
-    prog.close()
-    write_csv(curves, out / "viapoint.csv")
-    label = {s: f"{s} ({variances[s]:g})" for s in curves}
-    plot_curves({label[s]: c for s, c in curves.items()}, out / "viapoint.png",
-                f"Via-point task, {settings.reps} repetitions (exploration variance in brackets)")
-    table = markdown_table(TABLE_HEADER, summary_rows(curves))
-    head = ", ".join(f"{s}={variances[s]:g}" for s in settings.strategies)
+        picture = f"viapoint_k{n_basis}.png" if multi else "viapoint.png"
+        label = {st: f"{st} ({variances[st]:g})" for st in curves}
+        plot_curves({label[st]: c for st, c in curves.items()}, out / picture,
+                    f"Via-point task{tag}, {s.reps} repetitions (exploration variance in brackets)")
+        pictures.append(picture)
+        rows += [((str(n_basis),) if multi else ()) + row for row in summary_rows(curves)]
+        all_curves.update({((n_basis, st) if multi else st): c for st, c in curves.items()})
+        heads.append((f"{n_basis} kernels: " if multi else "") + ", ".join(f"{st}={variances[st]:g}"
+                                                                          for st in s.strategies))
+    if multi:
+        write_curves(out / "viapoint.csv", ["kernels", "strategy"], all_curves)
+        if do_sweep:
+            write_curves(out / "sweep.csv", ["kernels", "strategy", "exploration"], all_sweeps)
+    else:
+        write_csv(all_curves, out / "viapoint.csv")
+        if do_sweep:
+            write_sweep_csv(all_sweeps, out / "sweep.csv")
+    table = markdown_table((("kernels",) if multi else ()) + TABLE_HEADER, rows)
     sections.append(f"Via-point comparison ({settings.reps} reps x {settings.updates} updates x "
-                    f"{settings.rollouts} rollouts; exploration {head})\n\n" + table)
+                    f"{settings.rollouts} rollouts; exploration {'; '.join(heads)})\n\n" + table)
     echo(sections[-1])
+    sections.append(" ".join(f"![{p}]({p})" for p in pictures))
     (out / "viapoint.md").write_text("\n\n".join(sections) + "\n")
-    return curves
+    return all_curves
