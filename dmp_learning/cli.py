@@ -14,6 +14,7 @@ EPILOG_BENCH = """examples:
   dmp-learning bench viapoint --reps 3 --updates 50 --strategies standard,dual
   dmp-learning bench viapoint --exploration standard=100,dual=1000
   dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
+  dmp-learning bench viapoint --n-basis 10,20,30       # Fig. 4 with 10, 20 and 30 kernels per joint
 """
 
 
@@ -25,8 +26,16 @@ EPILOG_FIT = """examples:
 
 
 EPILOG_CIRCLE = """examples:
-  dmp-learning bench circle --reps 2 --updates 200          # the paper's comparison, fewer repetitions
-  dmp-learning bench circle --variants r=4,cmu --reps 1 --updates 50 --sim-rate 500
+  dmp-learning bench circle --full                          # everything of issue 13 (see below), 10 reps
+  dmp-learning bench circle                                 # the paper's Fig. 5: r=3..7 and cmu, 10 reps, 500 Hz
+  dmp-learning bench circle --variants r=4,cmu,cmu+dual --reps 3 --updates 50
+  dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80
+  dmp-learning bench circle --variants r=7,cmu,cmu+dual,cmu+relevant --mismatch
+
+--full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
+The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
+Progress: one line per finished run with the elapsed time and an ETA on stderr.  Files in --out: circle.csv,
+circle_stats.csv, circle.md and circle*.png.
 """
 
 
@@ -56,6 +65,62 @@ def _exploration(text):
     return out
 
 
+def _circle_variants(text, allow_best=False):
+    from .experiments.circle import parse_variant
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    try:
+        for v in names:
+            if not (allow_best and v == "best"):
+                parse_variant(v)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of variants: {exc}") from None
+    if not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of distinct variants, got {text!r}")
+    return names
+
+
+def _mismatch_variants(text):
+    return _circle_variants(text, allow_best=True)
+
+
+def _variant_values(text):
+    from .experiments.circle import parse_variant
+    out = {}
+    for item in text.split(","):
+        name, sep, value = item.rpartition("=")          # r=4=2: variant r=4, variance 2
+        try:
+            var = float(value)
+            parse_variant(name)
+        except ValueError:
+            var = -1.0
+        if not sep or not var > 0 or not np.isfinite(var):
+            raise argparse.ArgumentTypeError(f"expected VARIANT=VARIANCE[,...] with a positive variance and a variant "
+                                             f"like r=4, cmu or cmu+dual, got {item!r}")
+        out[name.strip()] = var
+    return out
+
+
+def _positive_floats(text):
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        values = ()
+    if not values or not all(np.isfinite(v) and v > 0 for v in values) or len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of distinct positive numbers, got {text!r}")
+    return values
+
+
+def _positive_ints(text):
+    try:
+        values = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        values = ()
+    if not values or not all(v > 0 for v in values) or len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"expected a positive integer or a comma-separated list of distinct "
+                                         f"positive integers, got {text!r}")
+    return values
+
+
 def _positive_int(text):
     try:
         value = int(text)
@@ -80,7 +145,9 @@ def build_parser():
     via.add_argument("--updates", type=_positive_int, default=100, help="PI2 updates (default 100)")
     via.add_argument("--rollouts", type=_positive_int, default=10, help="rollouts per update (default 10)")
     via.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    via.add_argument("--n-basis", type=_positive_int, default=None, help="kernels per DoF of the main DMP")
+    via.add_argument("--n-basis", type=_positive_ints, default=None, metavar="N[,N...]",
+                     help="kernels per DoF of the main DMP (default 10); a list, e.g. 10,20,30, runs each count and "
+                          "writes one table with a kernels column and a picture per count")
     via.add_argument("--exploration", type=_exploration, default=None,
                      help="initial exploration variance per strategy, e.g. standard=1e2,dual=1e3 "
                           "(default: the seed's 1e4 / 1e5 / 1e4 / 1e4)")
@@ -125,15 +192,34 @@ def build_parser():
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=_cmd_demo)
 
-    circ = bench_sub.add_parser("circle", help="WAM circle task: fixed r against CMU (Fig. 5)",
+    circ = bench_sub.add_parser("circle", help="WAM circle task: fixed r against CMU (Fig. 5), and past the paper",
                                 epilog=EPILOG_CIRCLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    circ.add_argument("--full", action="store_true",
+                      help="all variants incl. cmu+dual and cmu+relevant, --mismatch and --eta-sweep (see below)")
     circ.add_argument("--reps", type=_positive_int, default=10, help="repetitions per variant (default 10)")
     circ.add_argument("--updates", type=_positive_int, default=200, help="PI2 updates (default 200)")
     circ.add_argument("--rollouts", type=_positive_int, default=10, help="rollouts per update (default 10)")
-    circ.add_argument("--variants", default=None, help="comma-separated subset of r=3,r=4,r=5,r=6,r=7,cmu")
+    circ.add_argument("--variants", type=_circle_variants, default=None,
+                      help="comma-separated: r=3,r=4,r=5,r=6,r=7,cmu (default) and cmu+dual, cmu+relevant")
     circ.add_argument("--variance", type=float, default=None, help="initial exploration variance (default 1)")
-    circ.add_argument("--sim-rate", type=float, default=1000.0, help="simulator control rate in Hz (default 1000)")
-    circ.add_argument("--eta", type=float, default=None, help="CMU threshold on sigma_1 / sigma_r")
+    circ.add_argument("--variances", type=_variant_values, default=None, metavar="VARIANT=V,...",
+                      help="initial exploration variance per variant, e.g. cmu+dual=3 (others: --variance)")
+    circ.add_argument("--n-explore", type=_positive_int, default=None,
+                      help="relevant directions / second-layer kernels per joint of the combinations (default 5)")
+    circ.add_argument("--sim-rate", type=float, default=None,
+                      help="simulator control rate in Hz (default 500, the WAM's own control loop)")
+    circ.add_argument("--eta", type=float, default=None, help="CMU threshold on sigma_1 / sigma_r (default 20)")
+    circ.add_argument("--eta-sweep", type=_positive_floats, nargs="?", const="5,10,20,40,80", default=None,
+                      metavar="ETA,...", help="also run cmu with each of these thresholds (default list 5,10,20,40,80)")
+    circ.add_argument("--mismatch", action="store_true",
+                      help="also run r=7 and the best CMU combination on a plant with an unmodelled payload at the "
+                           "wrist and viscous friction")
+    circ.add_argument("--mismatch-variants", type=_mismatch_variants, default=None, metavar="VARIANT,...",
+                      help="variants for --mismatch; 'best' is the CMU variant with the lowest final median cost "
+                           "(default r=7,best)")
+    circ.add_argument("--payload", type=float, default=None, help="payload (kg) of the mismatched plant (default 1.5)")
+    circ.add_argument("--friction-share", type=float, default=None, metavar="S",
+                      help="viscous friction of the mismatched plant, per joint S * tau_max N m s/rad (default 0.01)")
     circ.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: cores)")
     circ.add_argument("--seed", type=int, default=0)
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
@@ -183,9 +269,13 @@ def _cmd_viapoint(args):
     if args.strategies:
         settings.strategies = args.strategies
     if args.n_basis:
-        settings.n_basis = args.n_basis
+        settings.n_basis = args.n_basis if len(args.n_basis) > 1 else args.n_basis[0]
     viapoint.main(settings, args.out, do_sweep=args.sweep)
-    print(f"\nwrote {args.out}/viapoint.csv, viapoint.png, viapoint.md")
+    if isinstance(settings.n_basis, tuple):
+        pictures = ", ".join(f"viapoint_k{n}.png" for n in settings.n_basis)
+    else:
+        pictures = "viapoint.png"
+    print(f"\nwrote {args.out}/viapoint.csv, {pictures}, viapoint.md")
     return 0
 
 
@@ -255,21 +345,35 @@ def _cmd_demo(args):
 
 def _cmd_circle(args):
     from .experiments import circle
-    s = circle.CircleSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed,
-                              sim_rate=args.sim_rate, eta=args.eta, jobs=args.jobs)
+    s = (circle.CircleSettings.full if args.full else circle.CircleSettings)(
+        reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed, eta=args.eta, jobs=args.jobs)
+    for name, value, low in (("--variance", args.variance, "positive"), ("--sim-rate", args.sim_rate, "positive"),
+                             ("--eta", args.eta, "positive"), ("--payload", args.payload, "non-negative"),
+                             ("--friction-share", args.friction_share, "non-negative")):
+        if value is not None and not (np.isfinite(value) and (value > 0 or (low == "non-negative" and value == 0))):
+            raise ValueError(f"{name} must be a {low} number, got {value}")
     if args.variance is not None:
-        if not args.variance > 0:
-            raise ValueError(f"--variance must be positive, got {args.variance}")
         s.variance = args.variance
+    if args.sim_rate is not None:
+        s.sim_rate = args.sim_rate
     if args.variants:
-        names = tuple(v.strip() for v in args.variants.split(",") if v.strip())
-        bad = [v for v in names if v not in circle.VARIANTS]
-        if bad or not names:
-            raise ValueError(f"--variants expected a comma-separated subset of {','.join(circle.VARIANTS)}, "
-                             f"got {args.variants!r}")
-        s.variants = names
+        s.variants = args.variants
+    if args.variances:
+        s.variances = args.variances
+    if args.n_explore:
+        s.n_explore = args.n_explore
+    if args.eta_sweep:
+        s.eta_sweep = args.eta_sweep
+    if args.mismatch or args.mismatch_variants:
+        s.mismatch = True
+    if args.mismatch_variants:
+        s.mismatch_variants = args.mismatch_variants
+    if args.payload is not None:
+        s.payload = args.payload
+    if args.friction_share is not None:
+        s.friction_share = args.friction_share
     circle.bench(s, args.out)
-    print(f"\nwrote {args.out}/circle.csv, circle.png, circle.md")
+    print(f"\nwrote {args.out}/circle.csv, circle_stats.csv, circle.md and the circle*.png pictures")
     return 0
 
 

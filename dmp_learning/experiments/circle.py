@@ -7,7 +7,14 @@ needs only the model file, and sensor noise of the recording does not enter the 
 ``dmp-learning bench circle`` runs the seed's comparison -- fixed r = 3, 4, 5, 6, full r = 7 (all PCA
 coordination matrices of the demonstration, Sec. III-B) and automatic CMU (Algorithm 1), all with PI2-CMA --
 in-process, through the same :class:`~dmp_learning.generator.ReferenceGenerator` (safety gate), simulator
-and :class:`~dmp_learning.tasks.circle.CircleTask` costs the nodes use.
+and :class:`~dmp_learning.tasks.circle.CircleTask` costs the nodes use, at the WAM's 500 Hz control rate, on
+a pool of processes.  Past the seed it also runs (``--full``, or each alone): CMU combined with dual-layer
+exploration and with relevant directions (``cmu+dual``, ``cmu+relevant``), a plant the controller does not
+know (``--mismatch``: a payload at the wrist and viscous friction) and a sweep of CMU's threshold eta
+(``--eta-sweep``).  :func:`write_results` turns the runs into ``circle.csv`` (every run's curves),
+``circle_stats.csv`` (median and quartiles per update), pictures and ``circle.md``: every cost beside the
+wrist's RMS distance from the circle targets in mm, two-sided Mann-Whitney U tests of the seed's claims, and
+CMU's cost jumps after each DoF drop against its other update-to-update changes.
 """
 from __future__ import annotations
 
@@ -26,7 +33,7 @@ from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann
                      plot_curves, plot_lines)
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
-DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate (1 kHz)
+DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate
 N_BASIS = 30
 VARIANCE = 1.0             # initial exploration variance of the circle runs (the seed gives none)
 
