@@ -22,6 +22,7 @@ import csv
 import os
 import time
 import warnings
+import zlib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -229,6 +230,44 @@ def group_label(group, default_eta=None):
     return text + (" mismatch" if mismatch else "")
 
 
+def run_seed(base_seed, spec):
+    """Exploration seed of a run: one stream per (variant, repetition), independent across variants, so the
+    U tests compare independent samples.  The eta sweep and the mismatched plant reuse their variant's streams
+    (common random numbers: their differences come from eta or from the plant, not from the noise)."""
+    return [int(base_seed), int(spec.rep), zlib.crc32(spec.variant.encode())]
+
+
+def validate(s):
+    """Check the settings before any run starts; ValueError naming the setting otherwise."""
+    from ..validation import count, positive
+
+    nq = 7                                        # the WAM's joints: the largest coordination rank
+    if not s.variants:
+        raise ValueError("variants must name at least one variant, e.g. r=4,cmu")
+    if len(set(s.variants)) != len(s.variants):
+        raise ValueError(f"variants must be distinct, got {','.join(s.variants)}")
+    for v in tuple(s.variants) + tuple(m for m in (s.mismatch_variants if s.mismatch else ()) if m != "best"):
+        _, coordination = parse_variant(v)
+        if coordination != "cmu" and coordination > nq:
+            raise ValueError(f"variant {v} asks for rank {coordination}, but the WAM has {nq} joints (r=1..{nq})")
+    count(s.reps, "reps")
+    count(s.updates, "updates")
+    count(s.rollouts, "rollouts", low=2)
+    count(s.n_explore, "n_explore")
+    positive(s.variance, "variance")
+    positive(s.sim_rate, "sim_rate")
+    positive(s.default_eta, "eta")
+    for v, var in (s.variances or {}).items():
+        parse_variant(v)
+        positive(var, f"variances[{v}]")
+    for eta in s.eta_sweep:
+        positive(eta, "eta_sweep values")
+    for name in ("payload", "friction_share"):
+        value = getattr(s, name)
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+
+
 _SETUP = {}
 
 
@@ -262,7 +301,7 @@ def run_variant(args):
     strategy, coordination = parse_variant(spec.variant)
     cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
                       variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates, n_rollouts=s.rollouts,
-                      seed=[s.seed, spec.rep], eta=s.default_eta if spec.eta is None else spec.eta)
+                      seed=run_seed(s.seed, spec), eta=s.default_eta if spec.eta is None else spec.eta)
     run = LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}")
     plant = dict(payload=s.payload, viscous_friction=mismatch_friction(robot, s.friction_share)) if spec.mismatch else {}
     sim = ComputedTorqueSim(robot, rate=s.sim_rate, seed=spec.rep, **plant)
@@ -336,6 +375,7 @@ def execute(s, progress_stream=None, echo=print):
     The nominal runs are queued first, then the eta sweep and the mismatched plant's runs; ``best`` in the
     mismatch variants is resolved as soon as the nominal runs are in.  One progress line per finished run.
     """
+    validate(s)
     nominal = nominal_specs(s)
     queued = _unique(nominal + sweep_specs(s) + mismatch_specs(s))
     pending_best = s.mismatch and "best" in s.mismatch_variants

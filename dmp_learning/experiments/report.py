@@ -41,9 +41,9 @@ class Progress:
         self.start = clock()
         self._last_line = -math.inf
 
-    def line(self, note=""):
+    def line(self, note="", now=None):
         """The text of the current progress line (without bar or line end)."""
-        elapsed = self.clock() - self.start
+        elapsed = (self.clock() if now is None else now) - self.start
         eta = elapsed / self.done * max(self.total - self.done, 0) if self.done else math.inf
         unit = f" {self.unit}" if self.unit else ""
         note = f", {note} done" if note else ""
@@ -52,13 +52,13 @@ class Progress:
 
     def step(self, n=1, note=""):
         self.done += n
-        text = self.line(note)
+        now = self.clock()
+        text = self.line(note, now)
         if self.tty:
             frac = min(self.done / self.total, 1.0)
             bar = "#" * int(frac * self.width)
             self.stream.write(f"\r[{bar:<{self.width}}] {text}\x1b[K")
         else:
-            now = self.clock()
             if now - self._last_line < self.min_interval and self.done < self.total:
                 return
             self._last_line = now

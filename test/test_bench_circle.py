@@ -1,0 +1,313 @@
+"""The benchmark's statistics, progress lines and outputs (dmp_learning.experiments: report, circle, viapoint).
+
+The statistics are checked on hand-made data against values computed here independently (enumeration of the
+exact null distribution, the normal approximation written out); the benchmarks themselves only in smoke runs
+of one repetition and two updates (the full protocol is an hour of both cores: never run in tests).
+"""
+import csv
+import io
+import itertools
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmp_learning.experiments import circle
+from dmp_learning.experiments.circle import (CircleSettings, RunResult, RunSpec, claim_rows, discontinuities,
+                                             drop_updates, groups_of, parse_variant, relative_changes,
+                                             summary_rows)
+from dmp_learning.experiments.report import Progress, curve_stats, format_duration, holm, mann_whitney
+
+CLI = str(Path(sys.executable).parent / "dmp-learning")
+
+
+def run_cli(*args):
+    return subprocess.run([CLI, *args], capture_output=True, text=True, timeout=300)
+
+
+def read_csv(path):
+    with open(path) as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
+
+
+# ---------------------------------------------------------------------------------------- Mann-Whitney U test
+def exact_two_sided_p(x, y):
+    """P(|U - n1 n2 / 2| >= |U_obs - n1 n2 / 2|) under H0, by enumerating every split of the pooled ranks."""
+    pooled = np.concatenate([x, y])
+    ranks = np.argsort(np.argsort(pooled)) + 1            # no ties in the samples used here
+    n1, n2 = len(x), len(y)
+    u_obs = ranks[:n1].sum() - n1 * (n1 + 1) / 2
+    centre = n1 * n2 / 2
+    splits = list(itertools.combinations(range(1, n1 + n2 + 1), n1))
+    extreme = sum(abs(sum(s) - n1 * (n1 + 1) / 2 - centre) >= abs(u_obs - centre) - 1e-9 for s in splits)
+    return u_obs, extreme / len(splits)
+
+
+@pytest.mark.parametrize("x, y", [
+    ([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]),                   # complete separation: p = 2 / C(6, 3) = 0.1
+    ([1.5, 3.0, 5.0], [2.0, 4.0, 6.0, 8.0]),
+    ([0.3, 2.2, 0.9, 4.1, 1.7], [2.5, 3.3, 5.8, 0.1]),
+    ([10.0, 12.0, 9.5], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+])
+def test_u_test_p_is_the_exact_two_sided_p_of_the_enumerated_null(x, y):
+    res = mann_whitney(x, y)
+    u, p = exact_two_sided_p(np.array(x), np.array(y))
+    assert res.method == "exact"
+    assert res.u == u
+    assert res.p == pytest.approx(p, rel=1e-12)
+    assert res.effect == pytest.approx(u / (len(x) * len(y)))
+
+
+def test_u_test_known_case_and_ten_against_ten():
+    assert mann_whitney([1, 2, 3], [4, 5, 6]).p == pytest.approx(0.1)
+    # 10 runs all better than 10 others: p = 2 / C(20, 10)
+    res = mann_whitney(np.arange(10.0), np.arange(10.0) + 100)
+    assert res.p == pytest.approx(2 / math.comb(20, 10))
+    assert res.u == 0
+
+
+def test_u_test_with_ties_is_the_corrected_normal_approximation():
+    x = np.array([1, 2, 2, 3, 5], dtype=float)
+    y = np.array([2, 3, 4, 4, 6, 7], dtype=float)
+    n1, n2, n = x.size, y.size, x.size + y.size
+    u = sum((a > b) + 0.5 * (a == b) for a in x for b in y)
+    _, counts = np.unique(np.concatenate([x, y]), return_counts=True)
+    var = n1 * n2 / 12 * ((n + 1) - np.sum(counts**3 - counts) / (n * (n - 1)))
+    z = (abs(u - n1 * n2 / 2) - 0.5) / math.sqrt(var)
+    res = mann_whitney(x, y)
+    assert res.method == "asymptotic"
+    assert res.u == u
+    assert res.p == pytest.approx(math.erfc(z / math.sqrt(2)), rel=1e-9)
+
+
+def test_u_test_ignores_nan_and_says_when_it_cannot_test():
+    a = mann_whitney([1.0, np.nan, 2.0, 3.0], [4.0, 5.0, np.nan, 6.0])
+    assert (a.n1, a.n2) == (3, 3) and a.p == pytest.approx(0.1)
+    b = mann_whitney([np.nan], [1.0, 2.0])
+    assert b.method == "none" and math.isnan(b.p)
+
+
+def test_holm_adjustment_by_hand():
+    # sorted 0.01, 0.03, 0.04 of m = 3: 3 * 0.01, max(0.03, 2 * 0.03), max(0.06, 1 * 0.04); NaN stays out
+    assert np.allclose(holm([0.04, 0.01, np.nan, 0.03]), [0.06, 0.03, np.nan, 0.06], equal_nan=True)
+    assert np.allclose(holm([0.2, 0.9]), [0.4, 0.9]) and holm([0.6, 0.9])[0] == 1.0   # capped at 1
+
+
+def test_curve_stats_ignore_nan_per_update():
+    values = np.array([[1.0, 10.0, np.nan], [2.0, 20.0, np.nan], [3.0, np.nan, np.nan], [4.0, 40.0, np.nan]])
+    st = curve_stats(values)
+    assert st.n.tolist() == [4, 3, 0]
+    assert st.median[:2].tolist() == [2.5, 20.0]
+    assert st.q1[0] == 1.75 and st.q3[0] == 3.25 and st.iqr[0] == 1.5      # numpy's linear quartiles
+    assert st.q1[1] == 15.0 and st.q3[1] == 30.0
+    assert math.isnan(st.median[2])
+
+
+# ------------------------------------------------------------------------------- CMU's discontinuities, claims
+def result(variant, rep, costs, dims=None, mm=None, eta=None, mismatch=False):
+    costs = np.asarray(costs, dtype=float)
+    dims = np.full(costs.size, 7.0) if dims is None else np.asarray(dims, dtype=float)
+    mm = np.linspace(2.0, 1.0, costs.size) if mm is None else np.asarray(mm, dtype=float)
+    return RunResult(RunSpec(variant, rep, eta, mismatch), costs, dims, mm, 1.0)
+
+
+def test_drops_and_relative_changes():
+    assert drop_updates([7, 7, 6, 6, 5, 5, 5]) == [2, 4]
+    assert np.allclose(relative_changes([10.0, 5.0, 6.0]), [-0.5, 0.2])
+
+
+def test_discontinuities_are_the_cost_changes_right_after_each_drop():
+    # drop at update 2 (cost 8 -> 12: +50 %) and 4 (10 -> 15: +50 %); the others fall by 20 % or so
+    a = result("cmu", 0, [10, 8, 12, 10, 15, 12, 9.6], dims=[7, 7, 6, 6, 5, 5, 5], eta=20.0)
+    b = result("cmu", 1, [10, 8, 6.4, 12, 9.6, 7.68, 6.144], dims=[7, 7, 7, 6, 6, 6, 6], eta=20.0)
+    d = discontinuities([a, b])
+    assert d.n_drops == 3
+    assert np.allclose(sorted(d.at_drops), [0.5, 0.5, 12 / 6.4 - 1])
+    assert np.allclose(d.elsewhere, -0.2, atol=0.035) and d.elsewhere.size == 2 * 6 - 3
+    # updates until the cost is back at its pre-drop value: a's first drop never (8 is not reached again), its
+    # second after 2 updates (9.6 <= 10), b's after 3 (6.144 <= 6.4)
+    assert np.allclose(d.recovery, [np.nan, 2.0, 3.0], equal_nan=True)
+    # the drops' updates in the rep that did not drop there: b at 2 and 4, a at 3
+    assert np.allclose(sorted(d.same_update), sorted([-0.2, -0.2, 10 / 12 - 1]))
+    assert d.test.p == pytest.approx(mann_whitney(d.at_drops, d.elsewhere).p)
+    assert d.test.p < 0.05
+
+
+def synthetic_groups():
+    rng = np.random.default_rng(1)
+    out = {}
+    finals = {"r=3": 50.0, "r=4": 10.0, "r=7": 20.0, "cmu": 10.5}
+    for v, final in finals.items():
+        for rep in range(10):
+            c = np.geomspace(40.0, final * (1 + 0.01 * rng.standard_normal()), 21)   # -6.5 % per update
+            dims = [7, 7] + [6] * 4 + [5] * 4 + [4] * 11 if v == "cmu" else [int(v[2:])] * 21
+            if v == "cmu":
+                for u in drop_updates(dims):                       # +31 % in the update after each drop
+                    c[u:] *= 1.4
+            out[RunSpec(v, rep, 20.0 if v == "cmu" else None)] = result(v, rep, c, dims, eta=20.0 if v == "cmu"
+                                                                        else None)
+    return out
+
+
+def test_claim_rows_test_the_papers_claims_on_the_final_costs():
+    results = synthetic_groups()
+    groups = groups_of(results)
+    rows = {r[0]: r for r in claim_rows(groups, 20.0)}
+    finals = {v: [r.costs[-1] for s, r in results.items() if s.variant == v] for v in ("r=3", "r=4", "r=7", "cmu")}
+    beats = rows["r=4 beats r=7"]
+    assert float(beats[7]) == pytest.approx(float(f"{2 / math.comb(20, 10):.1e}"))
+    assert float(beats[7]) == pytest.approx(mann_whitney(finals["r=4"], finals["r=7"]).p, rel=0.05)
+    assert beats[-1] == "confirmed"
+    assert rows["r=3 hurts (r=3 vs r=4)"][-1] == "confirmed"
+    # cmu (10.5 x 1.4^3) against r=4 (10): separated as well, so "as good" is contradicted
+    assert rows["CMU as good as r=4"][-1].startswith("contradicted")
+    assert rows["CMU's discontinuities"][-1] == "confirmed"
+    # the mm columns: the final distance's median and quartiles
+    assert beats[3].startswith("1 [1, 1]")
+    # Holm over the four tests: the discontinuity test's p is the smallest (30 drops against 170 other updates);
+    # the three separated pairs share p = 2 / C(20, 10), ranks 2-4: 3 p, max(3 p, 2 p), max(3 p, p)
+    assert float(rows["CMU's discontinuities"][7]) < 1e-6
+    for claim in ("r=4 beats r=7", "r=3 hurts (r=3 vs r=4)", "CMU as good as r=4"):
+        assert float(rows[claim][8]) == pytest.approx(3 * 2 / math.comb(20, 10), rel=0.05)
+
+
+def test_summary_counts_updates_to_reach_the_best_fixed_r_final():
+    results = synthetic_groups()
+    rows = {r[0]: r for r in summary_rows(groups_of(results), 20.0)}
+    # best fixed-r final median is r=4's (about 10); the geometric curves of cmu end at about 10.5 > 10
+    med4 = np.median([r.costs for s, r in results.items() if s.variant == "r=4"], axis=0)
+    level = med4[-1]
+    assert rows["r=4"][9] == str(int(np.flatnonzero(med4 <= level)[0]))
+    assert rows["cmu"][9] == "-"
+    assert rows["cmu"][11] == "6@2, 5@6, 4@10"
+
+
+# ------------------------------------------------------------------------------------------------- progress
+def test_progress_prints_a_line_with_eta_per_item_without_a_terminal():
+    clock = iter([0.0, 60.0, 120.0, 150.0, 240.0])
+    stream = io.StringIO()                               # not a tty
+    prog = Progress(4, "circle", stream=stream, unit="runs", clock=lambda: next(clock))
+    prog.step(note="r=4 rep 3")
+    prog.step(note="cmu rep 0")
+    prog.step()
+    prog.close()
+    lines = stream.getvalue().splitlines()
+    assert lines == ["circle 1/4 runs, r=4 rep 3 done, elapsed 60 s, ETA 3.0 min",
+                     "circle 2/4 runs, cmu rep 0 done, elapsed 2.0 min, ETA 2.0 min",
+                     "circle 3/4 runs, elapsed 2.5 min, ETA 50 s"]
+    assert format_duration(3 * 3600) == "3.0 h"
+
+
+def test_progress_throttles_lines_but_always_prints_the_last():
+    t = iter([0.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0])
+    stream = io.StringIO()
+    prog = Progress(3, "x", stream=stream, min_interval=10.0, clock=lambda: next(t))
+    for _ in range(3):
+        prog.step()
+    assert [l.split(",")[0] for l in stream.getvalue().splitlines()] == ["x 1/3", "x 3/3"]
+
+
+# ------------------------------------------------------------------------------------------ settings, variants
+def test_variants_and_settings_are_checked():
+    assert parse_variant("cmu+dual") == ("dual", "cmu")
+    assert parse_variant("cmu+relevant") == ("relevant", "cmu")
+    assert parse_variant("r=4") == ("standard", 4)
+    for bad in ("r=0", "cmu+greedy", "pca", "r=x"):
+        with pytest.raises(ValueError, match="variant must be"):
+            parse_variant(bad)
+    with pytest.raises(ValueError, match="7 joints"):
+        circle.validate(CircleSettings(variants=("r=8",)))
+    full = CircleSettings.full()
+    assert set(full.variants) == set(circle.VARIANTS) | {"cmu+dual", "cmu+relevant"}
+    assert full.mismatch and len(full.eta_sweep) >= 5 and full.sim_rate == 500.0 and full.reps == 10
+    # the eta sweep's run at the default eta is the nominal cmu run, not run twice
+    s = CircleSettings(variants=("cmu",), reps=2, eta_sweep=(5.0, 20.0))
+    assert len(circle._unique(circle.nominal_specs(s) + circle.sweep_specs(s))) == 4
+
+
+def test_bad_circle_arguments_exit_2_with_one_line(tmp_path):
+    for args in (["--variants", "r=4,foo"], ["--variants", "r=9"], ["--eta-sweep", "5,-1"], ["--payload", "-1"]):
+        proc = run_cli("bench", "circle", *args, "--out", str(tmp_path))
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()[-1]) > 0
+        assert not (tmp_path / "circle.csv").exists()
+
+
+# ------------------------------------------------------------------------------------------------ smoke runs
+def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
+    """1 rep x 2 updates x 3 rollouts of r=7 and cmu+dual, with the mismatched plant (r=7 and the best, i.e.
+    cmu+dual) and a one-value eta sweep: 5 runs."""
+    proc = run_cli("bench", "circle", "--reps", "1", "--updates", "2", "--rollouts", "3", "--variants", "r=7,cmu+dual",
+                   "--mismatch", "--eta-sweep", "40", "--jobs", "1", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    # one progress line per run with an ETA, although stderr is a pipe
+    progress = [l for l in proc.stderr.splitlines() if l.startswith("circle ") and "ETA" in l]
+    assert len(progress) == 5 and progress[-1].startswith("circle 5/5 runs")
+
+    header, rows = read_csv(tmp_path / "circle.csv")
+    assert header == ["variant", "eta", "plant", "rep", "update", "cost", "r", "rms_mm"]
+    assert len(rows) == 5 * 3
+    runs = {(r[0], r[1], r[2]) for r in rows}
+    assert runs == {("r=7", "", "nominal"), ("cmu+dual", "20", "nominal"), ("cmu", "40", "nominal"),
+                    ("r=7", "", "mismatch"), ("cmu+dual", "20", "mismatch")}
+    mm = np.array([float(r[7]) for r in rows])
+    assert np.all(np.isfinite(mm)) and np.all(mm > 0) and np.all(mm < 50)
+    assert all(np.isfinite(float(r[5])) for r in rows)
+    # the unmodelled payload and friction move the wrist further from the circle than the nominal plant
+    mm_of = {(r[0], r[2], r[4]): float(r[7]) for r in rows}
+    assert mm_of["r=7", "mismatch", "0"] > mm_of["r=7", "nominal", "0"]
+
+    header, stats = read_csv(tmp_path / "circle_stats.csv")
+    assert header == circle.STATS_COLUMNS
+    assert len(stats) == 5 * 3
+    assert all(np.isfinite(float(r[header.index("rms_mm_median")])) for r in stats)
+    # median of one rep = its value
+    row = next(r for r in stats if r[0] == "r=7" and r[2] == "nominal" and r[3] == "2")
+    assert float(row[5]) == float(next(r for r in rows if r[:3] == ["r=7", "", "nominal"] and r[4] == "2")[5])
+
+    md = (tmp_path / "circle.md").read_text()
+    for section in ("## All runs", "## The seed's claims", "## CMU's discontinuities", "## Mismatched plant",
+                    "## CMU threshold eta"):
+        assert section in md
+    summary = md.split("## All runs")[1].split("\n## ")[0]
+    table = [l for l in summary.splitlines() if l.startswith(("| r=7 | nominal |", "| cmu+dual | nominal |"))]
+    assert len(table) == 2
+    for line in table:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        for cell in (cells[4], cells[7]):                    # initial and final mm: "median [q1, q3]"
+            assert np.isfinite(float(cell.split()[0]))
+    assert "| r=7 | mismatch |" in md and "| cmu+dual | mismatch |" in md
+    for picture in ("circle.png", "circle_mm.png", "circle_mismatch.png", "circle_eta.png", "circle_eta_r.png"):
+        assert (tmp_path / picture).stat().st_size > 1000
+        assert f"({picture})" in md
+
+
+def test_bench_viapoint_kernel_list(tmp_path):
+    proc = run_cli("bench", "viapoint", "--reps", "1", "--updates", "2", "--rollouts", "4", "--n-basis", "10,30",
+                   "--strategies", "standard,relevant", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    header, rows = read_csv(tmp_path / "viapoint.csv")
+    assert header == ["kernels", "strategy", "rep", "update", "cost"]
+    assert len(rows) == 2 * 2 * 3
+    assert {(r[0], r[1]) for r in rows} == {(k, s) for k in ("10", "30") for s in ("standard", "relevant")}
+    md = (tmp_path / "viapoint.md").read_text()
+    assert "| kernels | strategy |" in md
+    assert sum(l.startswith("| 30 | ") for l in md.splitlines()) == 2
+    for k in (10, 30):
+        assert (tmp_path / f"viapoint_k{k}.png").stat().st_size > 1000
+    assert not (tmp_path / "viapoint.png").exists()
+
+
+def test_viapoint_dmp_with_more_kernels_than_samples_follows_the_demonstration():
+    from dmp_learning.experiments.viapoint import demonstration_dmp
+    from dmp_learning.tasks.viapoint import ViaPointTask
+
+    task = ViaPointTask()
+    t, y, _, _ = task.demonstration()
+    dmp = demonstration_dmp(task, 30)
+    assert dmp.n_basis == 30 and dmp.n_steps == t.size
+    assert np.abs(dmp.rollout()[0] - y).max() < 5e-4
