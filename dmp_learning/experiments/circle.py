@@ -540,7 +540,7 @@ def claim_rows(groups, default_eta):
     return rows
 
 
-CLAIM_HEADER = ("claim (seed, Sec. IV-B)", "test", "A: median final cost", "A: final mm", "B: median final cost",
+CLAIM_HEADER = ("claim (seed, Sec. IV-B)", "test (final costs unless said)", "A: median", "A: final mm", "B: median",
                 "B: final mm", "U", "p (two-sided)", "p (Holm)", "verdict at alpha = 0.05 on p")
 
 
@@ -738,8 +738,7 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
     picture("circle_mismatch.png", _curves(groups, mis_keys, eta0, "rms_mm"),
             f"Mismatched plant: {s.payload:g} kg payload and viscous friction ({rates})",
             ylabel="RMS wrist distance from the targets (mm)")
-    sweep = sorted((g for g in groups if g[0] == "cmu" and not g[2] and g[1] is not None
-                    and (s.eta_sweep and any(np.isclose(g[1], e) for e in s.eta_sweep))), key=lambda g: g[1])
+    sweep = sorted((g for g in groups if g[0] == "cmu" and not g[2]), key=lambda g: g[1]) if s.eta_sweep else []
     if sweep:
         picture("circle_eta.png", {f"eta={g[1]:g}": stack(groups[g], "costs") for g in sweep},
                 f"CMU threshold eta ({rates})")
