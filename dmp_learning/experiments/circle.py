@@ -119,7 +119,7 @@ def mismatch_friction(robot, share=FRICTION_SHARE):
     motors deliver; 1 % of each joint's continuous torque per rad/s gives (0.63, 0.84, 0.50, 0.27, 0.069, 0.069,
     0.014) N m s/rad, i.e. 0.34, 0.29 and 0.12 N m on J1, J2 and J4 at the circle's peak speeds of 0.54, 0.35 and
     0.45 rad/s (wam7.md, Sec. 5): a fifth of J1's peak torque on the circle (1.7 N m) and 1-3 % of J2's and J4's
-    (21.7 and 4.5 N m, mostly gravity), while the payload's weight adds several N m at the shoulder.  Scaling
+    (21.7 and 4.5 N m, mostly gravity), while the payload's weight adds 8.7 and 3.5 N m there.  Scaling
     with the torque limit gives the wrist's small motors (0.356 N m continuous against 1.49 N m) a
     proportionally small friction, as their smaller gearing and bearings have.  The friction term stays far
     inside the integrator's stability limit at 500 Hz (``h lambda`` below 0.1).
