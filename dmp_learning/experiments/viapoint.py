@@ -76,7 +76,8 @@ def demonstration_dmp(task, n_basis=N_BASIS):
     if t.size >= n_basis:
         return Dmp.fit(t, y, n_basis=n_basis, yd=yd, ydd=ydd)
     k = -(-2 * n_basis // (t.size - 1))
-    t_f, y_f, yd_f, ydd_f = replace(task, rate=task.rate * k).demonstration()
+    fine = ViaPointTask(n_dof=task.n_dof, link_length=task.link_length, duration=task.duration, rate=task.rate * k)
+    t_f, y_f, yd_f, ydd_f = fine.demonstration()
     dmp = Dmp.fit(t_f, y_f, n_basis=n_basis, yd=yd_f, ydd=ydd_f)
     return replace(dmp, dt=float(t[1] - t[0]), n_steps=t.size)
 
