@@ -23,8 +23,6 @@ import signal
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 DEFAULT_UPDATES = 130
@@ -56,28 +54,18 @@ class Processes:
 
 
 def viapoint_task_file(model, robot_name, path):
-    """``task.yaml`` of the built-in via-point demo, chosen inside the robot's workspace from the fitted model.
-
-    The via-point, at mid-time, is the tool position of the initial motion's configuration there with the
-    joints moved by up to 0.3 rad inside their limits, 5-10 cm from the initial tool path
-    (:func:`dmp_learning.tasks.viapoint.viapoints_in_workspace`).  The goal is where the model ends (the tool
-    at its joint goal g): learning changes the DMP's weights, not g (Eqs. 1-3), so the tool must pass the
-    via-point and still arrive there.
-    """
+    """``task.yaml`` of the built-in via-point demo: the via-point task's own choice inside the robot's
+    workspace (:func:`dmp_learning.tasks.viapoint.default_points`), written out so the run shows it."""
     import yaml
 
     from .dmp import Dmp
-    from .robot.model import forward_kinematics, load_robot
+    from .robot.model import load_robot
     from .tasks.base import TaskContext
-    from .tasks.viapoint import viapoints_in_workspace
+    from .tasks.viapoint import default_points
 
-    dmp = Dmp.load(model)
     robot = load_robot(robot_name)
-    dmp = dmp.reordered(robot.joint_names) if hasattr(dmp, "reordered") else dmp
-    context = TaskContext.from_dmp(dmp, robot)
-    chosen = viapoints_in_workspace(robot, context.times, context.q_initial)
-    settings = {"points": np.round(chosen.points, 4).tolist(), "times": [round(float(t), 4) for t in chosen.times],
-                "tolerance": 0.0, "goal": np.round(forward_kinematics(robot, dmp.goal), 4).tolist()}
+    dmp = Dmp.load(model).reordered(robot.joint_names)
+    settings = default_points(TaskContext.from_dmp(dmp, robot))
     Path(path).write_text(yaml.safe_dump(settings, sort_keys=False))
     return settings
 

@@ -233,9 +233,12 @@ def test_viapoints_in_the_workspace_are_reachable_away_from_the_path_and_determi
         assert np.all(q_star >= wam.q_lower + 0.05 - 1e-12) and np.all(q_star <= wam.q_upper - 0.05 + 1e-12)
         assert np.max(np.abs(q_star - q_ref)) <= 0.3 + 1e-12
         assert 0.05 <= np.linalg.norm(p - forward_kinematics(wam, q_ref)) <= 0.10
-    # the learner's default: these points, when the settings give none
+    # the learner's default when the settings give none: this via-point (to 0.1 mm), and as the goal the tool at
+    # the DMP's joint goal g, where the motion ends whatever the weights (a goal elsewhere cannot be learned)
     task = make_task("viapoint", context)
-    assert np.array_equal(task.points, chosen.points) and np.array_equal(task.goal, chosen.goal)
+    assert np.allclose(task.points, chosen.points, atol=1e-4)
+    assert np.allclose(task.goal, forward_kinematics(wam, context.dmp.goal), atol=1e-4)
+    assert np.linalg.norm(task.goal - forward_kinematics(wam, context.q_initial[-1])) < 0.01
     other = viapoints_in_workspace(wam, context.times, context.q_initial, seed=1)
     assert not np.array_equal(other.points, chosen.points)
 

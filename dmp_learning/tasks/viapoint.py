@@ -170,7 +170,7 @@ class ViaPoints(Task):
         ``points``/``times``/``tolerance``, ``goal``/``goal_tolerance``, ``weight``, ``accel_weight``,
         ``joint_weights``, ``frame`` (a frame of the robot for the tool, default its end-effector frame) and
         ``kinematics`` (``"package.module:function"``, a callable ``q -> positions``).  With neither ``points``
-        nor ``goal`` the points are chosen by :func:`viapoints_in_workspace`.
+        nor ``goal`` the points are :func:`default_points`.
         """
         check_settings(cls.name, params, cls.SETTINGS)
         if context.times is None:
@@ -187,10 +187,7 @@ class ViaPoints(Task):
         else:
             kin = robot_kinematics(context.robot, frame)
         if "points" not in params and "goal" not in params:
-            if context.q_initial is None:
-                raise ValueError("task 'viapoint' needs points (or the initial motion to choose them)")
-            chosen = viapoints_in_workspace(context.robot, context.times, context.q_initial, kinematics=kin)
-            params.update(points=chosen.points, times=chosen.times, goal=chosen.goal)
+            params.update(default_points(context, kin))
         elif "times" not in params and np.size(params.get("points", ())):
             raise ValueError("task 'viapoint': times must give the time (s) of each of the points")
         task = cls(context.times, kinematics=kin, robot=context.robot, **params)
@@ -277,6 +274,23 @@ class ViaPointTask(ViaPoints):
 
 
 # ---------------------------------------------------------------------------------------------- demo points
+def default_points(context, kinematics=None):
+    """The via-point task's settings when the user gives no points: ``{"points", "times", "goal"}`` (lists).
+
+    The via-point, at mid-time, is :func:`viapoints_in_workspace`'s (5-10 cm from the initial tool path, reachable
+    by construction).  The goal is where the model ends: the tool at the DMP's joint goal ``g``.  PI2 learns the
+    DMP's weights, not ``g`` (Eqs. 1-3), and the motion converges to ``g`` as the forcing term fades, so a goal
+    elsewhere could not be learned; the goal term then keeps the learned motion arriving where it should.
+    """
+    if context.q_initial is None:
+        raise ValueError("task 'viapoint' needs points (or the initial motion to choose them)")
+    kin = robot_kinematics(context.robot) if kinematics is None else kinematics
+    chosen = viapoints_in_workspace(context.robot, context.times, context.q_initial, kinematics=kin)
+    end = context.q_initial[-1] if context.dmp is None else np.asarray(context.dmp.goal, dtype=float)
+    return {"points": np.round(chosen.points, 4).tolist(), "times": [round(float(t), 4) for t in chosen.times],
+            "goal": np.round(np.asarray(kin(end), dtype=float), 4).tolist()}
+
+
 class WorkspacePoints(NamedTuple):
     """Via-points chosen by :func:`viapoints_in_workspace`: ``points`` (1, 3), ``times`` (1,), ``goal`` (3,),
     and the configurations ``q_via``, ``q_goal`` whose tool positions they are."""
