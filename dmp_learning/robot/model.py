@@ -12,7 +12,22 @@ Robots
         ``panda_hand``), ``"ur3"``, ``"ur5"``, ``"ur10"`` (``tool0``) and ``"xarm7"`` (``link_eef``).  The URDFs
         come from the ``example-robot-data`` wheel, found under ``<site-packages>/cmeel.prefix/share``.
     a path to a ``.urdf`` file
-        Any fixed-base URDF; the end-effector frame defaults to the last body frame on the last joint.
+        Any fixed-base URDF; the end-effector frame defaults to the last body frame on the last (kept) joint.
+
+Joints (``load_robot(..., joints=[...])``)
+    The joints named in ``joints`` are the model's degrees of freedom, in the URDF's order (whatever the order
+    of the list); every other joint is locked with ``pinocchio.buildReducedModel`` at its neutral value
+    (``pinocchio.neutral``, 0 for revolute and prismatic joints) clipped into its position limits, so a URDF
+    with gripper fingers gives a 7-DoF arm.  ``joints=None``: all joints of the URDF (the panda's fingers
+    locked, as listed in :data:`EXAMPLE_ROBOT_DATA`).
+
+Default posture (:attr:`RobotModel.q_default`, where a simulator starts and a taught circle is centred)
+    The WAM: :data:`WAM7_Q_WORK`.  Otherwise the reference posture of the robot's SRDF file when there is
+    one (example-robot-data: :data:`EXAMPLE_ROBOT_DATA_SRDF`; a URDF path: ``<stem>.srdf`` next to it or in
+    ``../srdf/``), read with ``pinocchio.loadReferenceConfigurations`` (the group state called ``default``,
+    ``home``, ``ready`` or ``neutral``, else the first by name), if it lies inside the position limits; else
+    the middle of each joint's range (0 for a joint without limits).  :attr:`RobotModel.q_default_source`
+    says which.
 
 Limits are taken from the URDF as Pinocchio parses it (``lowerPositionLimit``, ``upperPositionLimit``,
 ``velocityLimit``, ``effortLimit``); a velocity or effort limit of 0 (unset in the URDF) is reported as ``inf``.
@@ -55,6 +70,17 @@ EXAMPLE_ROBOT_DATA = {
     "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef", ()),
 }
 
+#: SRDF files of the example-robot-data robots (under the same ``robots`` folder); ur3 and ur10 ship none, and
+#: ur5.srdf holds no group state, so their default posture is the middle of the joint ranges.
+EXAMPLE_ROBOT_DATA_SRDF = {
+    "panda": "panda_description/srdf/panda.srdf",
+    "ur5": "ur_description/srdf/ur5.srdf",
+    "xarm7": "xarm_description/srdf/xarm7.srdf",
+}
+
+#: Names of SRDF group states taken as the default posture, in order of preference.
+POSTURE_NAMES = ("default", "home", "ready", "neutral")
+
 _WAM7_EE_FRAME = "wrist_centre"
 
 
@@ -82,6 +108,13 @@ class RobotModel:
         ``"wam7"``, an example-robot-data name, or the URDF file's stem.
     urdf : pathlib.Path or None
         The URDF file the model was built from.
+    q_default : ndarray, shape (nq,)
+        Default posture, inside the position limits (see the module docstring): where the simulator starts and
+        where the taught circle of a robot other than the WAM is centred.  Default: the middle of the limits.
+    q_default_source : str
+        Where :attr:`q_default` comes from, for logs (e.g. ``"SRDF group state 'default'"``).
+    locked : dict
+        Joints of the URDF that are not degrees of freedom of the model -> the position they are locked at.
     """
 
     model: pin.Model
@@ -94,6 +127,14 @@ class RobotModel:
     ee_frame: str
     name: str
     urdf: Path | None = field(default=None)
+    q_default: np.ndarray = None
+    q_default_source: str = "middle of the joint ranges"
+    locked: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.q_default is None:
+            self.q_default = _mid_range(self.model)
+        self.q_default = finite_array(self.q_default, "q_default", shape=(self.model.nq,)).copy()
 
     @property
     def nq(self):
@@ -140,7 +181,7 @@ def available_robots():
     return ["wam7", *(name for name, (relative, _, _) in EXAMPLE_ROBOT_DATA.items() if (root / relative).is_file())]
 
 
-def load_robot(robot="wam7", armature=True, ee_frame=None):
+def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     """Build a :class:`RobotModel`.
 
     Parameters
@@ -153,7 +194,11 @@ def load_robot(robot="wam7", armature=True, ee_frame=None):
         ``False``: zero; an array: these values, for any robot.
     ee_frame : str, optional
         End-effector frame; default ``wrist_centre`` (WAM), the frame listed in :data:`EXAMPLE_ROBOT_DATA`, or
-        for a URDF file the last body frame attached to the last joint.
+        for a URDF file the last body frame attached to the last joint that is kept.
+    joints : sequence of str, optional
+        Joints to keep as degrees of freedom (any order; the model keeps the URDF's order); the others are
+        locked at their neutral value clipped into their limits.  Default: all joints (the panda's fingers
+        locked).
 
     Returns
     -------
@@ -163,37 +208,49 @@ def load_robot(robot="wam7", armature=True, ee_frame=None):
     ------
     ValueError
         For an unknown robot name (the message lists the accepted names), a missing URDF file (naming its
-        path), a file the URDF parser rejects (naming the file and quoting the parser), or an unknown
-        ``ee_frame``.
+        path), a file the URDF parser rejects (naming the file and quoting the parser), an unknown
+        ``ee_frame``, or ``joints`` that are not the robot's (the message lists the robot's joints).
     """
     is_name = isinstance(robot, str) and (robot == "wam7" or robot in EXAMPLE_ROBOT_DATA)
+    srdf, locked_by_default = None, ()
     if not is_name and (isinstance(robot, os.PathLike) or (isinstance(robot, str) and _looks_like_path(robot))):
         path = Path(robot).expanduser()
-        model = _build_model(path)
-        name, default_ee = path.stem, _last_body_frame(model)
+        full = _build_model(path)
+        name, default_ee = path.stem, None
+        srdf = next((p for p in (path.with_suffix(".srdf"), path.parent.parent / "srdf" / f"{path.stem}.srdf")
+                     if p.is_file()), None)
     elif robot == "wam7":
         path = _wam7_urdf()
-        model = _build_model(path)
+        full = _build_model(path)
         name, default_ee = "wam7", _WAM7_EE_FRAME
     elif robot in EXAMPLE_ROBOT_DATA:
-        relative, default_ee, locked = EXAMPLE_ROBOT_DATA[robot]
-        path = _example_robot_data_dir() / relative
-        model = _build_model(path)
-        if locked:
-            ids = [model.getJointId(joint) for joint in locked]
-            model = pin.buildReducedModel(model, ids, pin.neutral(model))
+        relative, default_ee, locked_by_default = EXAMPLE_ROBOT_DATA[robot]
+        root = _example_robot_data_dir()
+        path = root / relative
+        full = _build_model(path)
         name = robot
+        if robot in EXAMPLE_ROBOT_DATA_SRDF and (root / EXAMPLE_ROBOT_DATA_SRDF[robot]).is_file():
+            srdf = root / EXAMPLE_ROBOT_DATA_SRDF[robot]
     else:
         accepted = ", ".join(repr(n) for n in available_robots())
         raise ValueError(f"robot must be one of {accepted}, or a path to a .urdf file; got {robot!r}")
 
+    all_joints = [full.names[j] for j in range(1, full.njoints)]
+    keep = ([j for j in all_joints if j not in locked_by_default] if joints is None
+            else _kept_joints(joints, all_joints, name))
+    if default_ee is None:
+        default_ee = _last_body_frame(full, max(full.getJointId(j) for j in keep))
+    model, locked = _reduced(full, [j for j in all_joints if j not in keep])
+
     _set_armature(model, armature, name)
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     q_lower, q_upper = _position_limits(model)
+    q_default, source = _default_posture(name, full, model, srdf)
     result = RobotModel(model=model, data=model.createData(), joint_names=joint_names,
                         q_lower=q_lower, q_upper=q_upper,
                         v_max=_positive_or_inf(model.velocityLimit), tau_max=_positive_or_inf(model.effortLimit),
-                        ee_frame=default_ee if ee_frame is None else ee_frame, name=name, urdf=path)
+                        ee_frame=default_ee if ee_frame is None else ee_frame, name=name, urdf=path,
+                        q_default=q_default, q_default_source=source, locked=locked)
     result.frame_id(result.ee_frame)  # validates the frame name
     return result
 
@@ -359,8 +416,97 @@ def _xml_error(path):
     return ""
 
 
-def _last_body_frame(model):
-    last_joint = model.njoints - 1
+def _kept_joints(joints, all_joints, name):
+    """``joints`` checked against the robot's: a non-empty list of distinct names of its joints."""
+    listed = ", ".join(all_joints)
+    try:
+        given = None if isinstance(joints, str) else list(joints)
+    except TypeError:
+        given = None
+    if given is None or not all(isinstance(j, str) for j in given):
+        raise ValueError(f"joints must be a list of joint names of robot {name!r} ({listed}), got {joints!r}")
+    joints = given
+    if not joints:
+        raise ValueError(f"joints must name at least one joint of robot {name!r} ({listed}), got none")
+    unknown = [j for j in joints if j not in all_joints]
+    if unknown:
+        raise ValueError(f"joints {', '.join(unknown)} are not joints of robot {name!r}; its joints: {listed}")
+    twice = sorted({j for j in joints if joints.count(j) > 1})
+    if twice:
+        raise ValueError(f"joints must name each joint once; {', '.join(twice)} listed twice")
+    return joints
+
+
+def _reduced(full, lock):
+    """``(model, locked)``: ``full`` with the joints named in ``lock`` locked at their neutral value clipped into
+    their limits (``pinocchio.buildReducedModel``), and ``{name: value}`` of those joints."""
+    if not lock:
+        return full, {}
+    q_lock = pin.neutral(full)
+    low, high = full.lowerPositionLimit, full.upperPositionLimit
+    bounded = low <= high
+    q_lock[bounded] = np.clip(q_lock[bounded], low[bounded], high[bounded])
+    ids = [full.getJointId(j) for j in lock]
+    locked = {}
+    for j, jid in zip(lock, ids):
+        joint = full.joints[jid]
+        value = q_lock[joint.idx_q:joint.idx_q + joint.nq]
+        locked[j] = float(value[0]) if joint.nq == 1 else value.tolist()
+    return pin.buildReducedModel(full, ids, q_lock), locked
+
+
+def _mid_range(model):
+    """The middle of each joint's position range; 0 (pinocchio's neutral) where a joint has no finite limits,
+    the nearest limit where it has one."""
+    q = pin.neutral(model)
+    low, high = model.lowerPositionLimit, model.upperPositionLimit
+    for joint in model.joints[1:]:
+        if joint.nq != joint.nv:
+            continue
+        for k in range(joint.idx_q, joint.idx_q + joint.nq):
+            lo, hi = low[k], high[k]
+            if np.isfinite(lo) and np.isfinite(hi) and lo <= hi:
+                q[k] = 0.5 * (lo + hi)
+            elif np.isfinite(lo) or np.isfinite(hi):
+                q[k] = min(max(q[k], lo), hi)
+    return q
+
+
+def _srdf_posture(full, srdf):
+    """``(group state name, configuration of full)`` from the SRDF's reference configurations, or None."""
+    try:
+        pin.loadReferenceConfigurations(full, str(srdf), False)
+        postures = {entry.key(): np.array(entry.data()) for entry in full.referenceConfigurations}
+    except Exception:                   # an SRDF of another robot, or one pinocchio cannot read: no posture
+        return None
+    if not postures:
+        return None
+    chosen = next((n for n in POSTURE_NAMES if n in postures), sorted(postures)[0])
+    return chosen, postures[chosen]
+
+
+def _default_posture(name, full, model, srdf):
+    """``(q_default, source)``; see the module docstring."""
+    if name == "wam7" and model.nq == WAM7_Q_WORK.size:
+        return WAM7_Q_WORK.copy(), "WAM working configuration q_c"
+    mid = _mid_range(model)
+    found = _srdf_posture(full, srdf) if srdf is not None else None
+    if found is None:
+        return mid, "middle of the joint ranges"
+    state, q_full = found
+    q = mid.copy()
+    for jid in range(1, model.njoints):
+        joint, full_joint = model.joints[jid], full.joints[full.getJointId(model.names[jid])]
+        q[joint.idx_q:joint.idx_q + joint.nq] = q_full[full_joint.idx_q:full_joint.idx_q + full_joint.nq]
+    low, high = model.lowerPositionLimit, model.upperPositionLimit
+    bounded = low <= high
+    if not np.all(np.isfinite(q)) or np.any((q < low)[bounded] | (q > high)[bounded]):
+        return mid, f"middle of the joint ranges (SRDF group state {state!r} is outside the limits)"
+    return q, f"SRDF group state {state!r} ({Path(srdf).name})"
+
+
+def _last_body_frame(model, last_joint=None):
+    last_joint = model.njoints - 1 if last_joint is None else last_joint
     for frame in reversed(model.frames):
         if frame.type == pin.FrameType.BODY and frame.parentJoint == last_joint:
             return frame.name

@@ -1,4 +1,4 @@
-"""Built-in kinesthetic-style demonstrations for the WAM circle experiment (Secs. III-C and IV-B), ROS-free.
+"""Built-in kinesthetic-style demonstrations for the circle experiment (Secs. III-C and IV-B), ROS-free.
 
 The seed's circle experiment starts from a person guiding the wrist of a real WAM around a circle ("very
 inaccurate").  Without the robot, :func:`circle_demonstration` synthesises what such a recording looks like
@@ -35,6 +35,21 @@ Inverse kinematics (:func:`wrist_ik`)
     the two previous solutions; every sample is converged to ``tol`` (default 1e-9 m) and the result is
     checked against the joint limits.  About 1-2 Pinocchio Jacobian evaluations per sample: 22 s at 500 Hz
     take about 0.2 s.
+Any other arm of 6 or more DoF (:func:`circle_demonstration` on a robot that is not the WAM)
+    The WAM's demonstration above is kept exactly as it is (benchmarks depend on it).  For any other robot the
+    teacher guides the tool frame (``robot.ee_frame``) around a circle centred at the tool position of the
+    robot's default posture ``q_default`` (:attr:`~dmp_learning.robot.model.RobotModel.q_default`), in the
+    vertical plane facing out from the base: ``normal`` is the horizontal direction from the base's z axis to
+    the tool (``(1, 0, 0)`` when the tool is within 5 cm of that axis), ``u = z x normal``, ``v = z``, the
+    same convention as the WAM's circle.  Timing, radius and out-of-plane wobble and sensor noise are drawn
+    as above, in the same order from the same seed; the grip drift (0.05-0.15 rad) is applied to the
+    posture that the null-space term pulls towards on the last three joints (the wrist of a 6- or 7-DoF
+    arm), since they are not prescribed here.  Joint positions come from :func:`tool_ik`: position-only
+    damped least squares on all joints with a null-space pull towards that posture, all samples iterated
+    together (vectorised), each warm-started from its own previous iterate, the first from ``q_default``.
+    If the IK does not converge or the path leaves the joint limits, the radius is shrunk (factors
+    :data:`SHRINK_FACTORS`, down to a quarter of the request); if even that fails, or the robot has fewer than
+    6 DoF, a one-line ValueError says why.  The coaching demonstration (J3 swing) exists for the WAM only.
 """
 from __future__ import annotations
 
@@ -43,7 +58,12 @@ import pinocchio as pin
 
 from ..tasks.circle import Circle
 from ..validation import count, finite_array, positive
-from .model import WAM7_Q_WORK, forward_kinematics
+from .model import WAM7_Q_WORK, forward_kinematics, frame_position
+
+#: Radii tried for a robot other than the WAM, as fractions of the requested radius, until one fits.
+SHRINK_FACTORS = (1.0, 0.75, 0.5, 0.35, 0.25)
+#: Fewest degrees of freedom of an arm the generic circle is built for.
+MIN_DOF = 6
 
 #: Joints solved by the wrist-position IK (q1, q2, q4; 0-based indices).
 IK_JOINTS = (0, 1, 3)
@@ -53,29 +73,47 @@ ROLL_JOINT = 2
 WRIST_JOINTS = (4, 5, 6)
 
 
-def circle_reference(robot, radius=0.10, q_centre=WAM7_Q_WORK):
-    """The nominal circle of the demonstrations: vertical, facing the robot, centred at the wrist of ``q_centre``.
-
-    Returns
-    -------
-    Circle
-        ``centre`` = wrist-centre position of ``q_centre`` (base frame), ``normal = (1, 0, 0)``,
-        ``u = (0, 1, 0)``, ``v = (0, 0, 1)``.
-    """
-    _check_robot(robot)
-    centre = forward_kinematics(robot, finite_array(q_centre, "q_centre", shape=(robot.nq,)))
-    return Circle(centre=centre, normal=np.array([1.0, 0.0, 0.0]), radius=positive(radius, "radius"),
-                  u=np.array([0.0, 1.0, 0.0]), v=np.array([0.0, 0.0, 1.0]))
-
-
-def circle_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1.0, seed=0, noise_std=2e-4,
-                         start_angle=0.0, ramp=2.0, speed_variation=0.25):
-    """A person guiding the WAM's wrist once around a roughly 10 cm vertical circle.
+def circle_reference(robot, radius=0.10, q_centre=None):
+    """The nominal circle of the demonstrations: vertical, facing out from the base, centred at the tool.
 
     Parameters
     ----------
     robot : RobotModel
-        The WAM (``load_robot("wam7")``).
+    radius : float
+        Radius (m).
+    q_centre : array_like, shape (nq,), optional
+        Configuration whose end-effector position is the centre (default :data:`WAM7_Q_WORK` for the WAM,
+        ``robot.q_default`` otherwise).
+
+    Returns
+    -------
+    Circle
+        For the WAM: ``centre`` = wrist-centre position of ``q_centre`` (base frame), ``normal = (1, 0, 0)``,
+        ``u = (0, 1, 0)``, ``v = (0, 0, 1)``.  For another robot: ``normal`` the horizontal direction from the
+        base's z axis to the centre (``(1, 0, 0)`` within 5 cm of the axis), ``u = z x normal``, ``v = z``.
+    """
+    if _is_wam(robot):
+        q_centre = WAM7_Q_WORK if q_centre is None else q_centre
+        centre = forward_kinematics(robot, finite_array(q_centre, "q_centre", shape=(robot.nq,)))
+        return Circle(centre=centre, normal=np.array([1.0, 0.0, 0.0]), radius=positive(radius, "radius"),
+                      u=np.array([0.0, 1.0, 0.0]), v=np.array([0.0, 0.0, 1.0]))
+    q_centre = robot.q_default if q_centre is None else q_centre
+    centre = forward_kinematics(robot, finite_array(q_centre, "q_centre", shape=(robot.nq,)))
+    out = np.array([centre[0], centre[1], 0.0])
+    reach = float(np.linalg.norm(out))
+    normal = out / reach if reach > 0.05 else np.array([1.0, 0.0, 0.0])
+    v = np.array([0.0, 0.0, 1.0])
+    return Circle(centre=centre, normal=normal, radius=positive(radius, "radius"), u=np.cross(v, normal), v=v)
+
+
+def circle_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1.0, seed=0, noise_std=2e-4,
+                         start_angle=0.0, ramp=2.0, speed_variation=0.25, return_circle=False):
+    """A person guiding the WAM's wrist (any other arm's tool) once around a roughly 10 cm vertical circle.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The WAM (``load_robot("wam7")``), or any arm of at least 6 DoF (see the module docstring).
     duration : float
         Length of the loop (s), between the two still segments.
     rate : float
@@ -94,16 +132,31 @@ def circle_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1.0
         Duration (s) of the speed-up and of the slow-down (at most ``duration / 2``).
     speed_variation : float
         Standard deviation of the log of the angular speed's random modulation.
+    return_circle : bool
+        Also return the nominal circle (for a robot other than the WAM its radius may have been shrunk).
 
     Returns
     -------
     t : ndarray, shape (N,)
         Times from 0, ``N = round((duration + 2 hold) rate) + 1``.
-    q : ndarray, shape (N, 7)
+    q : ndarray, shape (N, nq)
         Joint positions (rad).
+    circle : Circle
+        Only with ``return_circle``: the nominal circle the wobbly path goes around.
+
+    Raises
+    ------
+    ValueError
+        For bad arguments, and for a robot other than the WAM with fewer than 6 DoF or on which no circle of at
+        least a quarter of ``radius`` fits (out of reach or outside the joint limits); the message says which.
     """
-    return _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp,
+    if not _is_wam(robot):
+        t, q, circle = _any_arm_demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle,
+                                              ramp, speed_variation)
+        return (t, q, circle) if return_circle else (t, q)
+    t, q = _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp,
                           speed_variation, swing=0.0, swings=2)
+    return (t, q, circle_reference(robot, radius)) if return_circle else (t, q)
 
 
 def coaching_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1.0, seed=1, noise_std=2e-4,
@@ -116,7 +169,15 @@ def coaching_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1
     demonstration's forcing term therefore has a J3 component that :func:`circle_demonstration` lacks.
     With the same ``seed`` both functions draw the same wrist path, timing and grip drift (and noise).
     Other parameters and the return value as in :func:`circle_demonstration`.
+
+    Raises
+    ------
+    ValueError
+        Also for any robot other than the WAM (the swing is of the WAM's upper-arm roll).
     """
+    if not _is_wam(robot):
+        raise ValueError(f"the coaching demonstration swings the WAM's upper-arm roll J3 and exists for the WAM only; "
+                         f"robot {robot.name!r} can be taught the circle (teach: circle)")
     return _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp,
                           speed_variation, swing=float(swing), swings=count(swings, "swings"))
 
@@ -188,11 +249,153 @@ def wrist_ik(robot, targets, q_fixed, q_start=None, tol=1e-9, damping=1e-4, max_
     return out
 
 
+def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_iter=100, frame=None, stride=20,
+            step_tol=1e-7):
+    """Position-only IK of a frame along a path, by damped least squares on all joints, all samples together.
+
+    Each iteration evaluates every unconverged sample's Jacobian (one Pinocchio call each) and then, for all of
+    them at once (batched NumPy), takes the damped least-squares step towards its target plus the projection
+    of the pull towards its rest posture onto the null space of the Jacobian::
+
+        J+ = J^T (J J^T + lambda^2 I)^-1,    dq = J+ e + (I - Q Q^T) (q_rest - q)
+
+    with ``Q`` an orthonormal basis of the rows of ``J`` (QR of ``J^T``), an exact projector (the damped
+    ``I - J+ J`` is not, and would leave a position error of order ``lambda^2``): a redundant arm (more than 3
+    joints) settles on the solution nearest ``q_rest``.  Joint limits: a joint at a limit that the step would push
+    further is left out of that step (its Jacobian column zeroed, the step recomputed), and every iterate is
+    clipped into the limits.
+    Warm start: every ``stride``-th sample is solved first, starting from ``q_start``; the solutions,
+    interpolated linearly, start all the samples, which then converge in two or three iterations.  A sample is
+    done when its position error is below ``tol`` and its last step below ``step_tol`` rad (a thousandth of the
+    demonstration's sensor noise).  A path through a near-singular configuration converges slowly (the
+    damping dominates) and is reported as not converged rather than solved imprecisely.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    targets : array_like, shape (N, 3)
+        Positions (m, base frame) of ``frame``.
+    q_rest : array_like, shape (nq,) or (N, nq)
+        Posture the null-space term pulls towards (per sample, or one for all).
+    q_start : array_like, shape (nq,), optional
+        Initial guess (default: ``q_rest``'s first row).
+    tol : float
+        Convergence threshold (m) on the position error.
+    step_tol : float
+        Convergence threshold (rad) on the last step of every joint.
+    damping : float
+        Damping ``lambda`` (m).
+    max_iter : int
+        Iterations allowed (in each of the two passes).
+    frame : str, optional
+        Frame to place (default ``robot.ee_frame``).
+    stride : int
+        Samples between the warm-start solutions (1: no first pass).
+
+    Returns
+    -------
+    ndarray, shape (N, nq)
+
+    Raises
+    ------
+    ValueError
+        If a sample has not converged after ``max_iter`` iterations (the message names the worst one).
+    """
+    model = robot.model
+    frame = robot.ee_frame if frame is None else frame
+    fid = robot.frame_id(frame)
+    if model.nq != model.nv:
+        raise ValueError(f"tool_ik needs nq = nv (no continuous or free joints), robot {robot.name!r} has "
+                         f"nq = {model.nq}, nv = {model.nv}")
+    targets = finite_array(targets, "targets", shape=(None, 3))
+    n, nv = targets.shape[0], model.nv
+    q_rest = finite_array(q_rest, "q_rest", ndim=(1, 2))
+    q_rest = np.broadcast_to(q_rest, (n, nv)) if q_rest.ndim == 1 else q_rest
+    if q_rest.shape != (n, nv):
+        raise ValueError(f"q_rest must have shape ({nv},) or ({n}, {nv}), got {q_rest.shape}")
+    start = q_rest[0] if q_start is None else finite_array(q_start, "q_start", shape=(nv,))
+    stride = count(stride, "stride")
+    args = (robot, fid, positive(tol, "tol"), float(damping), count(max_iter, "max_iter"),
+            positive(step_tol, "step_tol"))
+    q = np.array(np.broadcast_to(start, (n, nv)), dtype=float)
+    if stride > 1 and n > 2 * stride:
+        coarse = np.unique(np.append(np.arange(0, n, stride), n - 1))
+        q_coarse, failed = _dls_path(targets[coarse], q_rest[coarse], q[coarse], *args)
+        if failed is not None:
+            raise _ik_error(robot, frame, targets[coarse], q_coarse, failed, n, max_iter, coarse)
+        index = np.arange(n)
+        q = np.stack([np.interp(index, coarse, q_coarse[:, k]) for k in range(nv)], axis=1)
+    q, failed = _dls_path(targets, q_rest, q, *args)
+    if failed is not None:
+        raise _ik_error(robot, frame, targets, q, failed, n, max_iter)
+    return q
+
+
+def _dls_path(targets, q_rest, q, robot, fid, tol, damping, max_iter, step_tol):
+    """The iteration of :func:`tool_ik` from the starts ``q`` (N, nv): ``(q, None)`` once every sample has
+    converged, else ``(q, indices of the unconverged samples)``."""
+    model, data = robot.model, robot.data
+    n, nv = q.shape
+    low, high = robot.q_lower, robot.q_upper
+    lam2 = damping ** 2 * np.eye(3)
+    jac = np.empty((n, 3, nv))
+    pos = np.empty((n, 3))
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    compute_jacobian = pin.computeFrameJacobian
+    active = np.arange(n)
+    for _ in range(max_iter):
+        for i in active:
+            jac[i] = compute_jacobian(model, data, q[i], fid, lwa)[:3]
+            pos[i] = data.oMf[fid].translation
+        j, err = jac[active], targets[active] - pos[active]
+        qa = q[active]
+        pull = q_rest[active] - qa
+        step = _dls_step(j, err, pull, None, lam2)
+        blocked = ((qa <= low) & (step < 0)) | ((qa >= high) & (step > 0))       # pushing against a limit
+        rows = np.flatnonzero(blocked.any(axis=1))
+        if rows.size:
+            step[rows] = _dls_step(j[rows], err[rows], pull[rows], ~blocked[rows], lam2)
+        new = np.clip(q[active] + step, low, high)
+        done = (np.einsum("ij,ij->i", err, err) < tol * tol) & (np.abs(new - q[active]).max(axis=1) < step_tol)
+        q[active[~done]] = new[~done]
+        active = active[~done]
+        if active.size == 0:
+            return q, None
+    return q, active
+
+
+def _dls_step(j, err, pull, free, lam2):
+    """The step of :func:`tool_ik` for stacked Jacobians ``j`` (m, 3, nv), errors (m, 3) and pulls (m, nv);
+    joints where ``free`` (m, nv) is False are left out (their columns zeroed: they stay where they are)."""
+    if free is not None:
+        j = j * free[:, None, :]
+        pull = pull * free
+    jt = np.swapaxes(j, 1, 2)
+    step = (jt @ np.linalg.solve(j @ jt + lam2, err[:, :, None]))[:, :, 0]
+    basis = np.linalg.qr(jt)[0]                                                    # (m, nv, 3)
+    step += pull - (basis @ (np.swapaxes(basis, 1, 2) @ pull[:, :, None]))[:, :, 0]
+    return step if free is None else step * free
+
+
+def _ik_error(robot, frame, targets, q, failed, n, max_iter, index=None):
+    miss = np.linalg.norm(targets[failed] - frame_position(robot, q[failed], frame), axis=1)
+    worst = int(failed[int(np.argmax(miss))])
+    sample = worst if index is None else int(index[worst])
+    return ValueError(f"tool IK did not converge for {failed.size} of {targets.shape[0]} samples in {max_iter} "
+                      f"iterations (worst: sample {sample} of {n}, {miss.max():.3g} m from target "
+                      f"{np.round(targets[worst], 4).tolist()}): out of reach, or held by a joint limit?")
+
+
 # --------------------------------------------------------------------------------------------------- helpers
 
 
+def _is_wam(robot):
+    """Whether the WAM demonstration applies: the 7-DoF WAM with its wrist centre as end effector."""
+    return robot.name == "wam7" and robot.nq == robot.nv == 7 and robot.ee_frame == "wrist_centre"
+
+
 def _check_robot(robot):
-    if robot.nq != 7 or robot.nv != 7:
+    if not _is_wam(robot):
         raise ValueError(f"robot must be the 7-DoF WAM (load_robot('wam7')), got {robot.name!r} with nq = "
                          f"{robot.nq}")
 
@@ -224,9 +427,8 @@ def _progress(rng, t_loop, duration, ramp, speed_variation):
     return p / p[-1]
 
 
-def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp, speed_variation,
-                   swing, swings):
-    _check_robot(robot)
+def _settings(duration, rate, radius, hold, noise_std, ramp, speed_variation):
+    """The demonstration's scalar arguments, checked (ValueError naming the bad one)."""
     duration = positive(duration, "duration")
     rate = positive(rate, "rate")
     radius = positive(radius, "radius")
@@ -242,8 +444,13 @@ def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_a
     speed_variation = float(speed_variation)
     if not (np.isfinite(speed_variation) and speed_variation >= 0):
         raise ValueError(f"speed_variation must be a non-negative number, got {speed_variation!r}")
-    rng = np.random.default_rng(seed)
+    return duration, rate, radius, hold, noise_std, ramp, speed_variation
 
+
+def _imperfections(rng, duration, rate, radius, hold, ramp, speed_variation, n_grip):
+    """The teacher's timing, wobble and grip drift, drawn from ``rng`` in a fixed order: ``(t, p, dr, dn, grip)``
+    with ``p`` the progress along the loop, ``dr``/``dn`` the radial and out-of-plane offsets (m) and ``grip``
+    (N, n_grip) the drift of the wrist joints (rad)."""
     n = int(round((duration + 2.0 * hold) * rate)) + 1
     t = np.arange(n) / rate
     t_loop = np.clip(t - hold, 0.0, duration)
@@ -256,30 +463,85 @@ def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_a
     # the teacher aims for the start point: three quarters of the end's miss is taken out gradually
     dr -= 0.75 * (dr[-1] - dr[0]) * p
     dn -= 0.75 * (dn[-1] - dn[0]) * p
-    grip = np.empty((n, len(WRIST_JOINTS)))
-    for j in range(len(WRIST_JOINTS)):
+    grip = np.empty((n, n_grip))
+    for j in range(n_grip):
         drift = _smooth_random(rng, p, 3, 0.3, 1.5)
         drift -= drift[0]
         drift /= np.max(np.abs(drift))
         grip[:, j] = drift * rng.uniform(0.05, 0.15) * rng.choice([-1.0, 1.0])
+    return t, p, dr, dn, grip
 
-    circle = circle_reference(robot, radius)
+
+def _wobbly_targets(circle, radius, start_angle, p, dr, dn):
     phi = start_angle + 2.0 * np.pi * p
     rho = (radius + dr)[:, None]
-    targets = (circle.centre + rho * (np.cos(phi)[:, None] * circle.u + np.sin(phi)[:, None] * circle.v)
-               + dn[:, None] * circle.normal)
+    return (circle.centre + rho * (np.cos(phi)[:, None] * circle.u + np.sin(phi)[:, None] * circle.v)
+            + dn[:, None] * circle.normal)
 
-    q_fixed = np.zeros((n, robot.nq))
+
+def _outside_limits(robot, t, q):
+    """A one-line description of the first sample of ``q`` outside the joint limits, or None."""
+    low, high = robot.q_lower, robot.q_upper
+    outside = (q < low) | (q > high)
+    if not np.any(outside):
+        return None
+    i, j = np.argwhere(outside)[0]
+    return (f"joint {robot.joint_names[j]} = {q[i, j]:.3f} rad at t = {t[i]:.3f} s, limits "
+            f"[{low[j]}, {high[j]}]")
+
+
+def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp, speed_variation,
+                   swing, swings):
+    _check_robot(robot)
+    duration, rate, radius, hold, noise_std, ramp, speed_variation = _settings(duration, rate, radius, hold,
+                                                                               noise_std, ramp, speed_variation)
+    rng = np.random.default_rng(seed)
+    t, p, dr, dn, grip = _imperfections(rng, duration, rate, radius, hold, ramp, speed_variation,
+                                        len(WRIST_JOINTS))
+    targets = _wobbly_targets(circle_reference(robot, radius), radius, start_angle, p, dr, dn)
+
+    q_fixed = np.zeros((t.size, robot.nq))
     q_fixed[:, list(WRIST_JOINTS)] = grip
     if swing:
         q_fixed[:, ROLL_JOINT] = swing * np.sin(swings * np.pi * p)
     q = wrist_ik(robot, targets, q_fixed, q_start=WAM7_Q_WORK)
 
-    low, high = robot.q_lower, robot.q_upper
-    outside = (q < low) | (q > high)
-    if np.any(outside):
-        i, j = np.argwhere(outside)[0]
-        raise ValueError(f"the demonstration leaves the joint limits (joint {robot.joint_names[j]} = {q[i, j]:.3f}"
-                         f" rad at t = {t[i]:.3f} s, limits [{low[j]}, {high[j]}]): reduce radius or swing")
+    outside = _outside_limits(robot, t, q)
+    if outside:
+        raise ValueError(f"the demonstration leaves the joint limits ({outside}): reduce radius or swing")
     q += rng.normal(0.0, noise_std, q.shape)
     return t, q
+
+
+def _any_arm_demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp,
+                           speed_variation):
+    """The circle demonstration of a robot other than the WAM (module docstring): ``(t, q, circle)``."""
+    duration, rate, radius, hold, noise_std, ramp, speed_variation = _settings(duration, rate, radius, hold,
+                                                                               noise_std, ramp, speed_variation)
+    if robot.nv < MIN_DOF:
+        raise ValueError(f"the taught circle needs an arm of at least {MIN_DOF} DoF; robot {robot.name!r} has "
+                         f"{robot.nv} ({', '.join(robot.joint_names)})")
+    n_grip = min(3, robot.nv)
+    reasons = []
+    for factor in SHRINK_FACTORS:
+        r = radius * factor
+        rng = np.random.default_rng(seed)          # the same draws for every radius tried
+        t, p, dr, dn, grip = _imperfections(rng, duration, rate, r, hold, ramp, speed_variation, n_grip)
+        circle = circle_reference(robot, r)
+        targets = _wobbly_targets(circle, r, start_angle, p, dr, dn)
+        q_rest = np.repeat(robot.q_default[None], t.size, axis=0)
+        q_rest[:, robot.nv - n_grip:] += grip
+        try:
+            q = tool_ik(robot, targets, q_rest, q_start=robot.q_default)
+        except ValueError as exc:
+            reasons.append(f"r = {r:.3g} m: {exc}")
+            continue
+        outside = _outside_limits(robot, t, q)
+        if outside:
+            reasons.append(f"r = {r:.3g} m leaves the joint limits ({outside})")
+            continue
+        q += rng.normal(0.0, noise_std, q.shape)
+        return t, q, circle
+    raise ValueError(f"no circle of radius {radius:.3g} m down to {radius * SHRINK_FACTORS[-1]:.3g} m fits robot "
+                     f"{robot.name!r} around the tool {robot.ee_frame!r} of its default posture "
+                     f"({robot.q_default_source}); {reasons[-1]}")
