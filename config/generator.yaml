@@ -4,6 +4,7 @@
   ros__parameters:
     model: ""                 # required: DMP model from `dmp-learning fit` (or learned.yaml of a run)
     robot: wam7               # whose URDF limits gate every reference
+    joints: [""]              # joints the robot drives (the others locked); [""]: the model's joints
     margin: 0.05              # dynamic: fraction kept inside every position, velocity and acceleration limit
     acceleration_limit: 10.0  # dynamic: rad/s^2 for every joint (URDF has no acceleration limits)
     interface: batch          # batch: sim in batch mode; action: FollowJointTrajectory; topic: JointTrajectory

@@ -3,6 +3,7 @@
 /**:
   ros__parameters:
     robot: wam7               # wam7 (config/wam7.urdf), an example-robot-data name (panda, ur5, ...), or a URDF path
+    joints: [""]              # joints to simulate (the others locked, e.g. a gripper); [""]: all (panda: fingers locked)
     mode: batch               # batch (faster than real time) | realtime (a joint_trajectory_controller) | teach
     rate: 1000.0              # control rate (Hz); semi-implicit Euler plant integration at this rate
     kp: 900.0                 # dynamic; computed-torque error dynamics: wn^2 with wn = 30 rad/s
@@ -12,13 +13,13 @@
     noise_std: 0.0            # measurement noise on q (rad), also on qd (rad/s)
     seed: 0
     publish_rate: 500.0       # joint_states rate in realtime and teach modes (Hz)
-    initial_position: [0.0]   # [0.0]: the robot's default (WAM: q_c = 0, 0.6, 0, 1.8, 0, 0, 0)
+    initial_position: [0.0]   # [0.0]: the robot's default (WAM: q_c = 0, 0.6, 0, 1.8, 0, 0, 0; else SRDF posture or mid-range)
     controller_name: joint_trajectory_controller  # realtime: <name>/follow_joint_trajectory, <name>/joint_trajectory
     start_tolerance: 0.05     # dynamic; realtime: rad a first point at time 0 may lie from the current position
     path_tolerance: 0.0       # dynamic; realtime: rad off the path that aborts a goal (0: not checked)
     goal_tolerance: 0.0       # dynamic; realtime: rad from the last point at the end (0: not checked)
     goal_time: 0.0            # dynamic; realtime: s after the end to reach the goal tolerance
-    teach: circle             # teach mode: circle | coaching (moves J3 too, Sec. III-C)
+    teach: circle             # teach mode: circle (any arm of >= 6 DoF) | coaching (WAM only: moves J3 too, Sec. III-C)
     teach_duration: 20.0      # s for the taught loop
     teach_tail: 2.0           # s of holding still before the teach sim exits
     teach_seed: 0

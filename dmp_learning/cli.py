@@ -21,6 +21,8 @@ EPILOG_FIT = """examples:
   dmp-learning fit demo_bag -o demo.yaml
   dmp-learning fit demo_bag --n-basis 30 --coordination 4 -o demo.yaml
   dmp-learning fit robot.mcap --topic /wam/joint_states --joints j1,j2,j3,j4,j5,j6,j7 -o demo.npz
+  dmp-learning fit panda_bag --robot panda -o demo.yaml      # the panda's 7 joints in its order, fingers ignored
+  dmp-learning fit arm_bag --robot arm.urdf --joints j1,j2,j3,j4,j5,j6 -o demo.yaml   # URDF without its gripper
 """
 
 
@@ -95,7 +97,11 @@ def build_parser():
     fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
     fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
     fit.add_argument("--joints", default=None,
-                     help="comma-separated joints to fit (default: the recording's, else all in the messages)")
+                     help="comma-separated joints to fit (default: the recording's, else all in the messages; "
+                          "with --robot: a subset of its joints, fitted in the robot's order)")
+    fit.add_argument("--robot", default=None,
+                     help="wam7, an example-robot-data name or a URDF path: fit exactly this robot's joints "
+                          "(those of --joints if given) in its order, whatever the bag's order and extra joints")
     fit.add_argument("--n-basis", type=_positive_int, default=30, help="kernels per joint (default 30)")
     fit.add_argument("--rate", type=float, default=None, help="resampling rate in Hz (default: the recording's)")
     fit.add_argument("--still-threshold", type=float, default=0.005,
@@ -194,12 +200,21 @@ def _cmd_fit(args):
         raise ValueError(f"--output must end in .yaml, .yml or .npz, got {out.name!r}")
     bag = Bag(args.bag)
     joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
+    if args.robot is not None:
+        from .robot.model import load_robot
+        try:
+            robot = load_robot(args.robot, joints=joints)
+        except ValueError as exc:
+            raise ValueError(f"--robot{'/--joints' if joints else ''}: {exc}") from None
+        joints = list(robot.joint_names)             # the robot's order, whatever the bag's or --joints's
     meta = {"source": str(bag.path)}
     info_topics = [t for t, m in bag.types.items() if m == RECORDING_INFO]
     if info_topics:
         info = next(msg for *_, msg in bag.messages(info_topics[:1]))
         meta.update(robot=str(info.robot), topic=str(info.topic))
         joints = joints or [str(j) for j in info.joint_names] or None
+    if args.robot is not None:
+        meta["robot"] = str(args.robot)
     t, names, q, _, _ = joint_states(bag, args.topic, joints)
     for warning in bag.warnings:
         print(f"warning: {warning}", file=sys.stderr)

@@ -440,6 +440,40 @@ class Dmp:
         y_dmp, _, _ = self.rollout()
         return np.sqrt(np.mean((y_dmp - y_ref) ** 2, axis=0))
 
+    def reordered(self, joint_names):
+        """The same movement with its joints in the order of ``joint_names`` (e.g. a robot's).
+
+        Every per-joint quantity is permuted consistently: the rows of ``theta`` and ``theta_e``, ``y0``,
+        ``goal``, ``yd0`` and the rows of the coordination matrix ``metadata["k_co"]`` (d x r, Sec. III-B), so
+        the rollout of the result is the rollout of this DMP with its columns permuted.  Returns ``self`` when
+        the order is already that one.
+
+        Raises
+        ------
+        ValueError
+            If ``joint_names`` is not a permutation of :attr:`joint_names` (the message lists both).
+        """
+        names = [str(n) for n in joint_names] if not isinstance(joint_names, str) else [joint_names]
+        if names == list(self.joint_names):
+            return self
+        if sorted(names) != sorted(self.joint_names) or len(set(names)) != len(names):
+            missing = [n for n in self.joint_names if n not in names]
+            extra = [n for n in names if n not in self.joint_names]
+            detail = "; ".join(part for part in (f"missing {', '.join(missing)}" if missing else "",
+                                                 f"not in the model: {', '.join(extra)}" if extra else "") if part)
+            raise ValueError(f"joint_names must be a permutation of the model's joints {list(self.joint_names)}, "
+                             f"got {names}" + (f" ({detail})" if detail else " (a joint listed twice)"))
+        perm = [self.joint_names.index(n) for n in names]
+        metadata = dict(self.metadata)
+        if "k_co" in metadata:
+            k_co = np.asarray(metadata["k_co"], dtype=float)
+            if k_co.ndim != 2 or k_co.shape[0] != self.n_dof:
+                raise ValueError(f"metadata k_co must have one row per joint ({self.n_dof}), got shape {k_co.shape}")
+            metadata["k_co"] = k_co[perm].tolist()
+        from dataclasses import replace
+        return replace(self, theta=self.theta[perm], theta_e=self.theta_e[perm], y0=self.y0[perm],
+                       goal=self.goal[perm], yd0=self.yd0[perm], joint_names=names, metadata=metadata)
+
     # ----------------------------------------------------------------------------------------------------------
     def to_dict(self):
         return {

@@ -33,14 +33,17 @@ class ReferenceGenerator:
     Parameters
     ----------
     dmp : Dmp
-        The movement; its joint names must be the robot's (in order).
+        The movement; its joint names must be the robot's, in order (``dmp.reordered(robot.joint_names)``
+        gives that order).  It is not reordered here: the weight sets passed to :meth:`references` are laid
+        out as ``dmp.theta``, so a silent reordering would assign them to the wrong joints.
     limits : safety.Limits
     """
 
     def __init__(self, dmp: Dmp, limits: safety.Limits):
         if tuple(dmp.joint_names) != tuple(limits.joint_names):
             raise ValueError(f"model joints {list(dmp.joint_names)} do not match the robot's "
-                             f"{list(limits.joint_names)}: the model was made for another robot")
+                             f"{list(limits.joint_names)}: the model was made for another robot (a model in "
+                             f"another joint order: Dmp.reordered)")
         self.dmp = dmp
         self.limits = limits
         self.refused = 0

@@ -93,6 +93,9 @@ class Generator(Node):
     PARAMETERS = (
         Param("model", "", "DMP model file (.yaml/.npz) from dmp-learning fit (required)"),
         Param("robot", "wam7", "robot whose limits gate the references"),
+        Param("joints", [""], "joints the robot drives, the others locked at their neutral value (a URDF's "
+              "gripper); ['']: the model's joints (all of them must be the robot's); the model is put in the "
+              "robot's joint order"),
         Param("margin", safety.MARGIN, "fraction kept inside every position, velocity and acceleration limit",
               check=_fraction, apply="set_margin"),
         Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint (URDFs have none)",
@@ -130,10 +133,11 @@ class Generator(Node):
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
             dmp = Dmp.load(model)
-            robot = load_robot(robot_name)
+            robot = load_robot(robot_name, joints=[j for j in p.joints if j] or list(dmp.joint_names))
+            dmp = dmp.reordered(robot.joint_names)           # the robot's order, whatever the model file's
             self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, acc, margin))
         except ValueError as exc:
-            raise ParameterError(f"model/robot: {exc}") from exc
+            raise ParameterError(f"model/robot/joints: {exc}") from exc
         self.robot = robot
         self.joints = list(robot.joint_names)
         self.id = uuid.uuid4().hex[:12]

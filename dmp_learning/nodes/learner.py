@@ -108,7 +108,10 @@ class LearnerNode(Node):
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
+            from ..robot.model import load_robot
             dmp = Dmp.load(model)
+            robot = load_robot(self.robot_name, joints=list(dmp.joint_names))   # others locked (a gripper)
+            dmp = dmp.reordered(robot.joint_names)       # the robot's joint order, as every generator's
             k_co = None
             if coordination == "model":
                 if "k_co" not in dmp.metadata:
@@ -118,10 +121,6 @@ class LearnerNode(Node):
             else:
                 raw["coordination"] = coordination
             cfg = LearnConfig(**raw)
-            from ..robot.model import load_robot
-            robot = load_robot(self.robot_name)
-            if list(robot.joint_names) != list(dmp.joint_names):
-                raise ValueError(f"model joints {dmp.joint_names} are not {self.robot_name}'s {robot.joint_names}")
             learner = Learner(dmp, cfg, k_co=k_co)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc

@@ -38,7 +38,6 @@ from ..robot.simulator import ComputedTorqueSim
 from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
                      stamp_msg)
 
-DEFAULT_POSE = {"wam7": [0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0]}
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages
 MAX_CATCH_UP = 1.0              # s of simulated time one control tick may catch up after a stall
 
@@ -67,6 +66,8 @@ class Sim(Node):
     NODE_NAME = "sim"
     PARAMETERS = (
         Param("robot", "wam7", "wam7, an example-robot-data name, or a URDF path"),
+        Param("joints", [""], "joints to simulate, e.g. a URDF's arm joints without its gripper (the others are "
+              "locked at their neutral value); ['']: all of the robot's (panda: its fingers locked)"),
         Param("mode", "batch", "batch (faster than real time) | realtime (a joint_trajectory_controller) | teach",
               check=one_of("batch", "realtime", "teach")),
         Param("rate", 1000.0, "control rate (Hz)", check=positive),
@@ -77,7 +78,8 @@ class Sim(Node):
         Param("noise_std", 0.0, "measurement noise on q (rad) and qd (rad/s)", check=non_negative),
         Param("seed", 0, "seed of the measurement noise"),
         Param("publish_rate", 500.0, "joint_states rate in realtime and teach modes (Hz)", check=positive),
-        Param("initial_position", [0.0], "initial joint positions; [0.0]: the robot's default"),
+        Param("initial_position", [0.0], "initial joint positions; [0.0]: the robot's default posture (WAM: q_c; "
+              "else its SRDF posture, else the middle of the joint ranges)"),
         Param("controller_name", "joint_trajectory_controller",
               "realtime mode: name of the simulated joint_trajectory_controller"),
         Param("start_tolerance", 0.05, "realtime mode: rad a first point at time 0 may lie from the current "
@@ -88,7 +90,8 @@ class Sim(Node):
               check=non_negative, apply="set_goal_tolerance"),
         Param("goal_time", 0.0, "realtime mode: s after the end to reach the goal tolerance", check=non_negative,
               apply="set_goal_time"),
-        Param("teach", "circle", "teach mode: circle | coaching (moves J3 too, Sec. III-C)",
+        Param("teach", "circle", "teach mode: circle (any arm of >= 6 DoF) | coaching (WAM only: moves J3 too, "
+              "Sec. III-C)",
               check=one_of("circle", "coaching")),
         Param("teach_duration", 20.0, "teach mode: duration of the taught loop (s)", check=positive),
         Param("teach_tail", 2.0, "teach mode: s to hold the last pose before exiting", check=non_negative),
@@ -112,16 +115,16 @@ class Sim(Node):
                                                             p.noise_std, p.seed, p.initial_position)
         controller, path_tol, goal_tol, goal_time = p.controller_name, p.path_tolerance, p.goal_tolerance, p.goal_time
         try:
-            self.robot = load_robot(robot_name)
+            self.robot = load_robot(robot_name, joints=[j for j in p.joints if j] or None)
             self.sim = ComputedTorqueSim(self.robot, kp=kp, kd=kd, rate=rate, payload=payload,
                                          viscous_friction=friction, noise_std=noise, seed=seed)
         except ValueError as exc:
-            raise ParameterError(f"robot/sim: {exc}") from exc
-        default = DEFAULT_POSE.get(robot_name, list(np.zeros(self.robot.nv)))
-        q0 = default if list(q0) == [0.0] else list(q0)
+            raise ParameterError(f"robot/joints/sim: {exc}") from exc
+        start = self.robot.q_default_source if list(q0) == [0.0] else "initial_position"
+        q0 = list(self.robot.q_default) if list(q0) == [0.0] else list(q0)
         if len(q0) != self.robot.nv:
-            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {robot_name}, "
-                                 f"got {len(q0)}")
+            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {robot_name} "
+                                 f"({', '.join(self.robot.joint_names)}), got {len(q0)}")
         self.joints = list(self.robot.joint_names)
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.robot.nv)
@@ -143,8 +146,12 @@ class Sim(Node):
             try:
                 self._start_teach()
             except ValueError as exc:
-                raise ParameterError(f"teach/teach_duration: {exc}") from exc
-        self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}")
+                raise ParameterError(f"teach/teach_duration/robot: {exc}") from exc
+            offered = f"; {self.teach_note}"
+        self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}; "
+                               f"starts at {start}")
+        if self.robot.locked:
+            self.get_logger().info(f"joints locked: {', '.join(f'{j} = {v}' for j, v in self.robot.locked.items())}")
 
     def now(self):
         return now_s(self)
@@ -379,8 +386,14 @@ class Sim(Node):
         from ..robot import teach
         from ..robot.model import inverse_dynamics
 
-        make = teach.circle_demonstration if self.teach == "circle" else teach.coaching_demonstration
-        t, q = make(self.robot, duration=self.teach_duration, rate=self.publish_rate, seed=self.teach_seed)
+        kw = dict(duration=self.teach_duration, rate=self.publish_rate, seed=self.teach_seed)
+        if self.teach == "circle":
+            t, q, circle = teach.circle_demonstration(self.robot, return_circle=True, **kw)
+        else:
+            t, q = teach.coaching_demonstration(self.robot, **kw)
+            circle = teach.circle_reference(self.robot)
+        self.teach_note = (f"teaching a {self.teach} of radius {circle.radius:.3g} m with {self.robot.ee_frame} "
+                           f"about {np.round(circle.centre, 3).tolist()}")
         qd, qdd = differentiate(q, t[1] - t[0])
         self.demo = (t, q, qd, inverse_dynamics(self.robot, q, qd, qdd))
         self._teach_t0 = None
