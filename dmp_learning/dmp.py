@@ -459,10 +459,12 @@ class Dmp:
         if sorted(names) != sorted(self.joint_names) or len(set(names)) != len(names):
             missing = [n for n in self.joint_names if n not in names]
             extra = [n for n in names if n not in self.joint_names]
+            twice = sorted({n for n in names if names.count(n) > 1})
             detail = "; ".join(part for part in (f"missing {', '.join(missing)}" if missing else "",
-                                                 f"not in the model: {', '.join(extra)}" if extra else "") if part)
+                                                 f"not in the model: {', '.join(extra)}" if extra else "",
+                                                 f"listed twice: {', '.join(twice)}" if twice else "") if part)
             raise ValueError(f"joint_names must be a permutation of the model's joints {list(self.joint_names)}, "
-                             f"got {names}" + (f" ({detail})" if detail else " (a joint listed twice)"))
+                             f"got {names} ({detail})")
         perm = [self.joint_names.index(n) for n in names]
         metadata = dict(self.metadata)
         if "k_co" in metadata:

@@ -296,8 +296,10 @@ def joint_states(bag, topic=None, joints=None, absolute=False):
         raise ValueError(f"topic {topic!r} of {bag.path} is not sensor_msgs/msg/JointState "
                          f"(it is {bag.types.get(topic, 'absent')})")
     stamps, q, qd, eff, skipped, dropped = [], [], [], [], 0, Counter()
+    first_names = None
     for _, _, log_ns, msg in bag.messages([topic]):
         names = list(msg.name)
+        first_names = names if first_names is None else first_names
         if joints is None:
             joints = names
         try:
@@ -336,7 +338,9 @@ def joint_states(bag, topic=None, joints=None, absolute=False):
         bag.warnings.append(f"{n_bad} of {total} message(s) on {topic} held NaN or infinite values ({where}) and "
                             f"were dropped, as the recorder drops them")
     if not q:
-        raise ValueError(f"topic {topic} of {bag.path} holds no usable joint states")
+        why = (f": all {skipped} message(s) lacked joints {joints} or had mismatched arrays (the first message names "
+               f"{first_names})" if skipped else "")
+        raise ValueError(f"topic {topic} of {bag.path} holds no usable joint states{why}")
     stamps = np.asarray(stamps, dtype=np.int64)
     t = stamps if absolute else (stamps - stamps[0]) * 1e-9
     stack = (lambda rows: np.array(rows) if all(r is not None for r in rows) else None)

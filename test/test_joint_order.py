@@ -1,0 +1,224 @@
+"""Issue 11 items 4-5: a model in any joint order works with any node (Dmp.reordered, the generator and
+learner nodes), and `dmp-learning fit --robot` fits exactly the robot's joints in its order."""
+import numpy as np
+import pytest
+
+from dmp_learning import safety
+from dmp_learning.dmp import Dmp, minimum_jerk
+from dmp_learning.generator import ReferenceGenerator
+from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot
+
+WAM = [f"wam_j{i}" for i in range(1, 8)]
+PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
+PERM = [3, 0, 6, 2, 5, 1, 4]
+
+
+def random_dmp(names, n_exc=4, seed=0):
+    rng = np.random.default_rng(seed)
+    d = len(names)
+    k_co = np.linalg.qr(rng.normal(size=(d, 3)))[0]
+    return Dmp(theta=rng.normal(size=(d, 12)), theta_e=rng.normal(size=(d, n_exc)), y0=rng.normal(size=d),
+               goal=rng.normal(size=d), yd0=rng.normal(size=d), tau=2.0, dt=0.01, n_steps=201,
+               joint_names=names, metadata={"k_co": k_co.tolist(), "source": "test"})
+
+
+def test_reordered_permutes_every_per_joint_array_consistently():
+    dmp = random_dmp(WAM)
+    names = [WAM[i] for i in PERM]
+    other = dmp.reordered(names)
+    assert other.joint_names == names and dmp.joint_names == WAM            # the original is untouched
+    for field in ("theta", "theta_e", "y0", "goal", "yd0"):
+        np.testing.assert_array_equal(getattr(other, field), getattr(dmp, field)[PERM])
+    np.testing.assert_array_equal(np.array(other.metadata["k_co"]), np.array(dmp.metadata["k_co"])[PERM])
+    assert other.metadata["source"] == "test"
+    # the movement is the same, its columns permuted (initial velocity and second layer included)
+    for a, b in zip(other.rollout(), dmp.rollout()):
+        np.testing.assert_allclose(a, b[:, PERM], rtol=0, atol=1e-12)
+    # and back again gives the original exactly
+    assert other.reordered(WAM) == dmp
+    assert dmp.reordered(WAM) is dmp
+
+
+@pytest.mark.parametrize("names, words", [
+    (WAM[:6], ["permutation", "missing wam_j7"]),
+    (WAM[:6] + ["gripper"], ["missing wam_j7", "not in the model: gripper"]),
+    (WAM[:6] + ["wam_j1"], ["listed twice"]),
+])
+def test_reordered_refuses_other_joints_in_one_line(names, words):
+    with pytest.raises(ValueError) as info:
+        random_dmp(WAM).reordered(names)
+    message = str(info.value)
+    assert "\n" not in message and all(w in message for w in words), message
+
+
+def wam_model():
+    """A 7-joint movement of the WAM about its working pose, slow enough for every limit."""
+    t = np.linspace(0.0, 3.0, 301)
+    q0 = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])
+    q, _, _ = minimum_jerk(q0, q0 + np.array([0.2, -0.1, 0.15, 0.2, -0.3, 0.1, 0.25]), t)
+    q = q + 0.05 * np.sin(2 * np.pi * t / 3.0)[:, None] * np.arange(1, 8) / 7
+    dmp = Dmp.fit(t, q, n_basis=15, joint_names=WAM)
+    dmp.metadata["k_co"] = np.linalg.qr(np.random.default_rng(1).normal(size=(7, 3)))[0].tolist()
+    return dmp
+
+
+# ------------------------------------------------------------------------------------------- nodes, in-process
+
+def make_node(cls, *params):
+    import rclpy
+    from rosproc import pick_domain_id
+    args = [cls.NODE_NAME, "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    rclpy.init(args=args, domain_id=pick_domain_id())
+    try:
+        return cls()
+    except Exception:
+        rclpy.try_shutdown()
+        raise
+
+
+def close(node):
+    import rclpy
+    if hasattr(node, "close"):
+        node.close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_generator_node_gives_the_same_references_for_a_shuffled_model(tmp_path):
+    from dmp_learning.nodes.generator import Generator
+
+    original = wam_model()
+    gate = ReferenceGenerator(original, safety.Limits.from_robot(load_robot("wam7")))
+    rng = np.random.default_rng(2)
+    thetas = [original.theta + 0.5 * rng.normal(size=original.theta.shape) for _ in range(3)]
+    expected = gate.references(thetas)
+    shuffled = original.reordered([WAM[i] for i in PERM])
+    path = shuffled.save(tmp_path / "shuffled.yaml")
+    assert Dmp.load(path).joint_names != WAM
+    node = make_node(Generator, f"model:={path}", "robot:=wam7")
+    try:
+        assert node.joints == WAM and node.gen.dmp.joint_names == WAM
+        got = node.gen.references(thetas)                  # weights in the robot's order, as the learner sends
+        for a, b in zip(got, expected):
+            assert not isinstance(b, safety.Refused)
+            for field in ("t", "q", "qd", "qdd"):
+                np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=0, atol=1e-12)
+        # the same references as the shuffled model's own, columns permuted back
+        q_shuffled = shuffled.rollout(np.stack([th[PERM] for th in thetas]), from_rest=True)[0]
+        np.testing.assert_allclose(np.stack([r.q for r in got]), q_shuffled[:, :, np.argsort(PERM)], atol=1e-12)
+    finally:
+        close(node)
+
+
+def test_generator_node_locks_a_urdfs_gripper_to_match_the_model(tmp_path):
+    from dmp_learning.nodes.generator import Generator
+
+    panda = load_robot("panda")
+    t = np.linspace(0.0, 2.0, 201)
+    q, _, _ = minimum_jerk(panda.q_default, panda.q_default + 0.1, t)
+    names = PANDA_ARM[::-1]
+    path = Dmp.fit(t, q[:, ::-1], n_basis=10, joint_names=names).save(tmp_path / "panda.yaml")
+    urdf = _example_robot_data_dir() / EXAMPLE_ROBOT_DATA["panda"][0]          # 9 joints with the fingers
+    node = make_node(Generator, f"model:={path}", f"robot:={urdf}")
+    try:
+        assert node.joints == PANDA_ARM and node.robot.nq == 7 and set(node.robot.locked) == {
+            "panda_finger_joint1", "panda_finger_joint2"}
+        np.testing.assert_allclose(node.gen.dmp.y0, panda.q_default, atol=1e-9)
+    finally:
+        close(node)
+
+
+def test_generator_node_refuses_a_model_of_another_robot_in_one_line(tmp_path):
+    from dmp_learning.nodes.common import ParameterError
+    from dmp_learning.nodes.generator import Generator
+
+    path = wam_model().save(tmp_path / "wam.yaml")
+    with pytest.raises(ParameterError) as info:
+        make_node(Generator, f"model:={path}", "robot:=panda")
+    message = str(info.value)
+    assert "\n" not in message and "wam_j1" in message and "panda_joint1" in message
+
+
+def test_learner_node_puts_a_shuffled_model_in_the_robots_order(tmp_path):
+    from dmp_learning.nodes.learner import LearnerNode
+
+    original = wam_model()
+    path = original.reordered([WAM[i] for i in PERM]).save(tmp_path / "shuffled.yaml")
+    node = make_node(LearnerNode, f"model:={path}", "robot:=wam7", f"output:={tmp_path / 'run'}",
+                     "coordination:=model")
+    try:
+        assert node.dmp.joint_names == WAM
+        np.testing.assert_allclose(node.dmp.theta, original.theta, atol=1e-12)
+        np.testing.assert_allclose(node.run.learner.policy.k_co, np.array(original.metadata["k_co"]), atol=1e-12)
+        assert node.config["joint_names"] == WAM
+    finally:
+        close(node)
+
+
+# ------------------------------------------------------------------------------------------- fit --robot
+
+def shuffled_panda_bag(path):
+    """2,500 joint states at 500 Hz (1 s still, a 3 s move, 1 s still) of the panda's arm, listed in a shuffled
+    order and followed by a finger joint."""
+    from dmp_learning.bags import types
+    from dmp_learning.bags.writer import BagWriter
+
+    panda = load_robot("panda")
+    t = np.arange(2500) / 500.0
+    move, _, _ = minimum_jerk(panda.q_default, panda.q_default + np.linspace(0.1, 0.4, 7), t[:1500])
+    q = np.vstack([np.repeat(move[:1], 500, axis=0), move, np.repeat(move[-1:], 500, axis=0)])
+    names = [PANDA_ARM[i] for i in PERM] + ["panda_finger_joint1"]
+    store = types.typestore()
+    with BagWriter(path, flush_period=1e9) as w:
+        for t_i, q_i in zip(t, q):
+            stamp = int(round(t_i * 1e9)) + 10**9
+            header = store.types["std_msgs/msg/Header"](stamp=types.time_msg(stamp), frame_id="")
+            msg = types.make(types.JOINT_STATE, header=header, name=names,
+                             position=np.append(q_i[PERM], 0.02), velocity=np.zeros(0), effort=np.zeros(0))
+            w.write("/joint_states", types.JOINT_STATE, msg, stamp)
+    return path, move[0], move[-1]
+
+
+@pytest.fixture(scope="module")
+def panda_bag(tmp_path_factory):
+    return shuffled_panda_bag(tmp_path_factory.mktemp("bag") / "demo")
+
+
+def test_fit_with_robot_fits_its_joints_in_its_order(tmp_path, panda_bag, capsys):
+    from dmp_learning import cli
+    bag, start, end = panda_bag
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "plain.yaml"), "--n-basis", "15"]) == 0
+    plain = Dmp.load(tmp_path / "plain.yaml")               # without --robot: the bag's order, finger included
+    assert plain.joint_names == [PANDA_ARM[i] for i in PERM] + ["panda_finger_joint1"]
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "panda.yaml"), "--n-basis", "15",
+                     "--robot", "panda"]) == 0
+    dmp = Dmp.load(tmp_path / "panda.yaml")
+    assert dmp.joint_names == PANDA_ARM and dmp.metadata["robot"] == "panda"
+    np.testing.assert_allclose(dmp.y0, start, atol=1e-3)        # the still start is trimmed: nearly the start
+    np.testing.assert_allclose(dmp.goal, end, atol=1e-3)
+    back = [plain.joint_names.index(j) for j in PANDA_ARM]       # the same fit, columns in the robot's order
+    for field in ("y0", "goal", "yd0", "theta"):
+        np.testing.assert_allclose(getattr(dmp, field), getattr(plain, field)[back], rtol=0, atol=1e-9)
+    # --joints with --robot: a subset of its joints, fitted in the robot's order
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "three.yaml"), "--n-basis", "15", "--robot", "panda",
+                     "--joints", "panda_joint6,panda_joint2,panda_joint4"]) == 0
+    three = Dmp.load(tmp_path / "three.yaml")
+    assert three.joint_names == ["panda_joint2", "panda_joint4", "panda_joint6"]
+    np.testing.assert_allclose(three.goal, end[[1, 3, 5]], atol=1e-3)
+
+
+def test_fit_with_robot_and_foreign_joints_is_one_line(tmp_path, panda_bag, capsys):
+    from dmp_learning import cli
+    bag, _, _ = panda_bag
+    capsys.readouterr()
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "x.yaml"), "--robot", "panda",
+                     "--joints", "panda_joint1,wam_j2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("dmp-learning: error: --robot/--joints: joints wam_j2")
+    assert "panda_finger_joint2" in err and not (tmp_path / "x.yaml").exists()
+    assert cli.main(["fit", str(bag), "-o", str(tmp_path / "x.yaml"), "--robot", "wam7"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "lacked joints ['wam_j1'" in err    # the bag has no WAM joints
+    assert "panda_finger_joint1" in err                                        # ... and says which it has
