@@ -6,7 +6,7 @@ import pytest
 from dmp_learning import safety
 from dmp_learning.dmp import Dmp, minimum_jerk
 from dmp_learning.generator import ReferenceGenerator
-from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot
+from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot, load_robot_for_model
 
 WAM = [f"wam_j{i}" for i in range(1, 8)]
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
@@ -139,6 +139,19 @@ def test_generator_node_refuses_a_model_of_another_robot_in_one_line(tmp_path):
         make_node(Generator, f"model:={path}", "robot:=panda")
     message = str(info.value)
     assert "\n" not in message and "wam_j1" in message and "panda_joint1" in message
+    assert "are not panda's" in message and "made for another robot" in message
+
+
+def test_robot_for_a_model_keeps_exactly_its_joints():
+    urdf = _example_robot_data_dir() / EXAMPLE_ROBOT_DATA["panda"][0]
+    robot = load_robot_for_model(urdf, PANDA_ARM[::-1])
+    assert robot.joint_names == PANDA_ARM and set(robot.locked) == {"panda_finger_joint1", "panda_finger_joint2"}
+    assert load_robot_for_model(urdf, PANDA_ARM, joints=PANDA_ARM[:6]).joint_names == PANDA_ARM[:6]
+    with pytest.raises(ValueError, match=r"model joints \['wam_j1'.* are not panda's \(panda_joint1, .*"
+                                         r"panda_finger_joint2\): the model was made for another robot"):
+        load_robot_for_model("panda", WAM)
+    with pytest.raises(ValueError, match="robot must be one of"):
+        load_robot_for_model("wam8", WAM)
 
 
 def test_learner_node_puts_a_shuffled_model_in_the_robots_order(tmp_path):

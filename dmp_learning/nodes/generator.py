@@ -44,7 +44,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .. import jtc, safety, wire
 from ..dmp import Dmp
 from ..generator import ReferenceGenerator
-from ..robot.model import load_robot
+from ..robot.model import load_robot_for_model
 from ..streaming import StateBuffer, executed_on_reference_grid
 from .common import (Param, ParameterError, PublisherWatch, declare_all, node_main, non_negative, now_s, one_of,
                      positive, stamp_msg, subscribe_joint_states)
@@ -133,7 +133,7 @@ class Generator(Node):
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
             dmp = Dmp.load(model)
-            robot = load_robot(robot_name, joints=[j for j in p.joints if j] or list(dmp.joint_names))
+            robot = load_robot_for_model(robot_name, dmp.joint_names, joints=[j for j in p.joints if j])
             dmp = dmp.reordered(robot.joint_names)           # the robot's order, whatever the model file's
             self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, acc, margin))
         except ValueError as exc:

@@ -108,9 +108,9 @@ class LearnerNode(Node):
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
-            from ..robot.model import load_robot
+            from ..robot.model import load_robot_for_model
             dmp = Dmp.load(model)
-            robot = load_robot(self.robot_name, joints=list(dmp.joint_names))   # others locked (a gripper)
+            robot = load_robot_for_model(self.robot_name, dmp.joint_names)       # others locked (a gripper)
             dmp = dmp.reordered(robot.joint_names)       # the robot's joint order, as every generator's
             k_co = None
             if coordination == "model":

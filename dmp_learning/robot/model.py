@@ -255,6 +255,32 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     return result
 
 
+def load_robot_for_model(robot, model_joints, joints=None, **kwargs):
+    """The robot a model with joints ``model_joints`` runs on: :func:`load_robot` keeping ``joints`` if given,
+    else exactly the model's joints (the URDF's other joints, e.g. a gripper's, locked).
+
+    The robot's joint order is the URDF's; put the model in it with ``dmp.reordered(robot.joint_names)``.
+    ``kwargs`` go to :func:`load_robot` (``armature``, ``ee_frame``).
+
+    Raises
+    ------
+    ValueError
+        As :func:`load_robot`; for a model that names joints the robot does not have: ``model joints [...] are
+        not <robot>'s (<its joints>): the model was made for another robot``.
+    """
+    if joints:
+        return load_robot(robot, joints=list(joints), **kwargs)
+    try:
+        return load_robot(robot, joints=list(model_joints), **kwargs)
+    except ValueError:
+        full = load_robot(robot, **kwargs)          # an unknown robot or a bad URDF raises its own message here
+        if set(model_joints) <= set(full.joint_names) | set(full.locked):
+            raise
+        raise ValueError(f"model joints {list(model_joints)} are not {full.name}'s "
+                         f"({', '.join([*full.joint_names, *full.locked])}): the model was made for another "
+                         f"robot") from None
+
+
 def frame_position(robot, q, frame):
     """Position of ``frame`` in the base (world) frame for one or a batch of configurations.
 
