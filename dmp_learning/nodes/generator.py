@@ -27,6 +27,11 @@ rollout itself is stamped to start ``start_delay`` s ahead, and the executed tra
 ``joint_states`` stamped within it (matched by joint name, other joints ignored; best-effort QoS, which
 hears reliable and best-effort publishers alike).  A rejected or aborted goal, a tolerance violation or no
 joint states fail the rollout with that reason.  A robot always starts from rest.
+
+Joints: the robot keeps exactly the model's joints (``joints: ['']``; the URDF's other joints, e.g. a
+gripper's, are locked) or those of the ``joints`` parameter, in the URDF's order; the model is reordered to it
+(``Dmp.reordered``), so a model file may list its joints in any order.  The learner does the same, so the
+weights it sends are laid out in the robot's order too.
 """
 from __future__ import annotations
 

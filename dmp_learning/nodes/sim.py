@@ -15,7 +15,13 @@ Modes (parameter ``mode``):
               controller's result codes.  The arm is simulated against the node's clock and publishes
               ``joint_states`` at ``publish_rate``.
 ``teach``     Plays the built-in kinesthetic demonstration (``teach: circle | coaching``) on ``joint_states``
-              in real time, then holds the last pose for ``teach_tail`` s and exits.
+              in real time, then holds the last pose for ``teach_tail`` s and exits.  The circle is the WAM's
+              (:mod:`dmp_learning.robot.teach`), or for any other arm of at least 6 DoF a circle of its tool
+              about the tool position of its default posture; coaching exists for the WAM only.
+
+The arm starts at ``initial_position``, by default the robot's default posture (``RobotModel.q_default``: the
+WAM's q_c, else the SRDF posture, else the middle of the joint ranges).  ``joints`` keeps only the joints
+listed (e.g. a URDF's arm without its gripper); the others are locked.
 
 All names are relative, so ``--ros-args -r __ns:=/worker1`` runs a namespaced worker.  Gains, rates and the
 model mismatch are parameters (``config/sim.yaml``).
