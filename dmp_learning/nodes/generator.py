@@ -27,6 +27,11 @@ rollout itself is stamped to start ``start_delay`` s ahead, and the executed tra
 ``joint_states`` stamped within it (matched by joint name, other joints ignored; best-effort QoS, which
 hears reliable and best-effort publishers alike).  A rejected or aborted goal, a tolerance violation or no
 joint states fail the rollout with that reason.  A robot always starts from rest.
+
+Joints: the robot keeps exactly the model's joints (``joints: ['']``; the URDF's other joints, e.g. a
+gripper's, are locked) or those of the ``joints`` parameter, in the URDF's order; the model is reordered to it
+(``Dmp.reordered``), so a model file may list its joints in any order.  The learner does the same, so the
+weights it sends are laid out in the robot's order too.
 """
 from __future__ import annotations
 
@@ -44,7 +49,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .. import jtc, safety, wire
 from ..dmp import Dmp
 from ..generator import ReferenceGenerator
-from ..robot.model import load_robot
+from ..robot.model import load_robot_for_model
 from ..streaming import StateBuffer, executed_on_reference_grid
 from .common import (Param, ParameterError, PublisherWatch, declare_all, node_main, non_negative, now_s, one_of,
                      positive, stamp_msg, subscribe_joint_states)
@@ -93,6 +98,9 @@ class Generator(Node):
     PARAMETERS = (
         Param("model", "", "DMP model file (.yaml/.npz) from dmp-learning fit (required)"),
         Param("robot", "wam7", "robot whose limits gate the references"),
+        Param("joints", [""], "joints the robot drives, the others locked at their neutral value (a URDF's "
+              "gripper); ['']: the model's joints (all of them must be the robot's); the model is put in the "
+              "robot's joint order"),
         Param("margin", safety.MARGIN, "fraction kept inside every position, velocity and acceleration limit",
               check=_fraction, apply="set_margin"),
         Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint (URDFs have none)",
@@ -130,10 +138,11 @@ class Generator(Node):
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
             dmp = Dmp.load(model)
-            robot = load_robot(robot_name)
+            robot = load_robot_for_model(robot_name, dmp.joint_names, joints=[j for j in p.joints if j])
+            dmp = dmp.reordered(robot.joint_names)           # the robot's order, whatever the model file's
             self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, acc, margin))
         except ValueError as exc:
-            raise ParameterError(f"model/robot: {exc}") from exc
+            raise ParameterError(f"model/robot/joints: {exc}") from exc
         self.robot = robot
         self.joints = list(robot.joint_names)
         self.id = uuid.uuid4().hex[:12]
