@@ -2,7 +2,8 @@
 nodes and commands do not).
 
 :func:`stop_with` ends a launch when its main node ends, and makes ``ros2 launch`` exit non-zero when that
-node failed (``ros2 launch`` otherwise returns 0 whatever its processes did).
+node failed (``ros2 launch`` otherwise returns 0 whatever its processes did).  :func:`given` and
+:func:`joint_list` pass optional arguments on only when they are set.
 """
 from __future__ import annotations
 
@@ -20,3 +21,20 @@ def stop_with(node, what):
         return [EmitEvent(event=Shutdown(reason=f"{what} finished"))]
 
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+def given(context, *names):
+    """The launch arguments among ``names`` that were set to something other than "" (performed to strings),
+    so an empty argument leaves the node's parameter file or default in force."""
+    from launch.substitutions import LaunchConfiguration
+
+    values = {name: LaunchConfiguration(name).perform(context) for name in names}
+    return {name: value for name, value in values.items() if value.strip()}
+
+
+def joint_list(context, name="joints"):
+    """``{"joints": [...]}`` from a comma-separated launch argument, or {} when it is empty (all joints for the
+    sim, the model's for the generator)."""
+    text = given(context, name).get(name, "")
+    joints = [j.strip() for j in text.strip("[]").split(",") if j.strip()]
+    return {"joints": joints} if joints else {}

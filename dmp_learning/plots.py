@@ -266,9 +266,11 @@ def analyse(path, out, demo=None):
         if dmp is None:
             missing.append(f"wrist paths: the model file {c.get('model')!r} is not there")
         else:
-            from .robot.model import load_robot
+            from .robot.model import load_robot_for_model
             try:
-                errs = wrist_paths(run, out / "wrist_paths.png", load_robot(c.get("robot", "wam7")), dmp, demo_q)
+                robot = load_robot_for_model(c.get("robot", "wam7"), dmp.joint_names)
+                dmp = dmp.reordered(robot.joint_names)       # the learner's order, that of the logged rollouts
+                errs = wrist_paths(run, out / "wrist_paths.png", robot, dmp, demo_q)
                 figures["wrist paths"] = out / "wrist_paths.png"
                 lines += ["## Tracking of the circle", "",
                           markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),

@@ -4,7 +4,7 @@ and the learner; everything stops when the learner does.
     ros2 launch dmp_learning sim_learning.launch.py model:=circle.yaml workers:=2 n_updates:=50 output:=run1
 
 Arguments (``ros2 launch dmp_learning sim_learning.launch.py --show-args``): robot (named once for every
-node), model, task, task_params, task_file, workers, n_updates, n_rollouts, output, learner_params (a
+node), joints, model, task, task_params, task_file, workers, n_updates, n_rollouts, output, learner_params (a
 parameter file for the learner; the installed config/learner.yaml by default).
 """
 from launch import LaunchDescription
@@ -13,10 +13,12 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.launching import stop_with
+from dmp_learning.launching import given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
+    "joints": ("", "comma-separated joints to move, the others locked (default: the URDF's for the sims, the "
+               "model's for the generators)"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
     "task": ("circle", "the learner's task: circle | viapoint | track | external | package.module:Name"),
     "task_params": ("", "the task's settings as YAML text of a mapping (see the README's Tasks section)"),
@@ -30,35 +32,42 @@ ARGS = {
 }
 
 
-def workers(context):
-    arg = lambda name: LaunchConfiguration(name).perform(context)
+def worker_count(context):
+    text = LaunchConfiguration("workers").perform(context)
     try:
-        n = int(arg("workers"))
+        n = int(text)
     except ValueError:
-        raise RuntimeError(f"workers: expected a whole number >= 1, got {arg('workers')!r}") from None
+        raise RuntimeError(f"workers: expected a whole number >= 1, got {text!r}") from None
     if n < 1:
         raise RuntimeError(f"workers: expected a whole number >= 1, got {n}")
+    return n
+
+
+def workers(context):
+    arg = lambda name: LaunchConfiguration(name).perform(context)
+    n = worker_count(context)
     if not arg("model"):
         raise RuntimeError("model: a DMP model file is required (make one with `dmp-learning fit`)")
-    robot, model = arg("robot"), arg("model")
+    robot, model, joints = arg("robot"), arg("model"), joint_list(context)
     actions = []
     for i in range(1, n + 1):
         actions.append(Node(package="dmp_learning", executable="sim", name="sim", namespace=f"sim{i}",
-                            parameters=[{"robot": robot, "mode": "batch", "seed": i}], output="screen"))
+                            parameters=[{"robot": robot, "mode": "batch", "seed": i, **joints}], output="screen"))
         actions.append(Node(package="dmp_learning", executable="generator", name=f"generator_{i}",
                             parameters=[{"model": model, "robot": robot, "interface": "batch",
-                                         "controller": f"/sim{i}"}], output="screen"))
+                                         "controller": f"/sim{i}", **joints}], output="screen"))
     return actions
 
 
 def learner(context):
     """The learner, with the task's settings only where given (an empty argument leaves the parameter file's)."""
-    given = {name: LaunchConfiguration(name) for name in ("model", "robot", "task", "n_updates", "n_rollouts",
-                                                           "output")}
-    given.update({name: LaunchConfiguration(name).perform(context) for name in ("task_params", "task_file")
-                  if LaunchConfiguration(name).perform(context)})
+    params = {name: LaunchConfiguration(name) for name in ("model", "robot", "task", "n_updates", "n_rollouts",
+                                                            "output")}
+    params.update(given(context, "task_params", "task_file"))
+    # the learner waits for every worker of this launch before its first update, so all of them share the run
+    params["workers"] = [f"/generator_{i}" for i in range(1, worker_count(context) + 1)]
     node = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
-                parameters=[LaunchConfiguration("learner_params"), given])
+                parameters=[LaunchConfiguration("learner_params"), params])
     return [node, stop_with(node, "the learner")]
 
 

@@ -80,16 +80,17 @@ def generator_of(i, model, env, cwd, args=(), log_name=None):
                                               "-p", f"model:={model}", "-p", f"controller:=/sim{i}", *args], env, cwd)
 
 
-def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, **teach):
-    """A DMP fitted to the built-in taught circle of ``duration`` s (the demo's pipeline, but quick)."""
+def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, robot="wam7", **teach):
+    """A DMP fitted to the built-in taught circle of ``duration`` s on ``robot`` (the demo's pipeline, but
+    quick)."""
     from dmp_learning.demonstration import fit_recording
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.teach import circle_demonstration
 
-    robot = load_robot("wam7")
-    t, q = circle_demonstration(robot, duration=duration, hold=teach.pop("hold", 0.5), seed=seed, **teach)
-    fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
-                  metadata={"robot": "wam7"}).dmp.save(path)
+    arm = load_robot(robot)
+    t, q = circle_demonstration(arm, duration=duration, hold=teach.pop("hold", 0.5), seed=seed, **teach)
+    fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(arm.joint_names),
+                  metadata={"robot": robot}).dmp.save(path)
     return path
 
 

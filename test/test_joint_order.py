@@ -160,7 +160,7 @@ def test_learner_node_puts_a_shuffled_model_in_the_robots_order(tmp_path):
     original = wam_model()
     path = original.reordered([WAM[i] for i in PERM]).save(tmp_path / "shuffled.yaml")
     node = make_node(LearnerNode, f"model:={path}", "robot:=wam7", f"output:={tmp_path / 'run'}",
-                     "coordination:=model")
+                     "coordination:=model", "task:=viapoint")     # a reach, not a circle
     try:
         assert node.dmp.joint_names == WAM
         np.testing.assert_allclose(node.dmp.theta, original.theta, atol=1e-12)

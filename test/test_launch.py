@@ -36,6 +36,23 @@ def test_sim_learning_launch_runs_a_short_job_and_leaves_its_bag(ros2_workspace,
     assert "process has died" not in log                              # every process ended cleanly
 
 
+def test_sim_learning_launch_on_another_robot_with_a_task_and_its_settings(ros2_workspace, tmp_path):
+    """The panda, named once, with the via-point task and its settings given on the launch line."""
+    model = taught_model(tmp_path / "panda.yaml", robot="panda")
+    out = tmp_path / "panda_run"
+    code, log = launch(ros2_workspace, tmp_path, "sim_learning.launch.py", f"model:={model}", "robot:=panda",
+                       "workers:=1", "n_updates:=1", "n_rollouts:=3", "task:=viapoint",
+                       "task_params:=points=[[0.45, 0.05, 0.45]], times=[2.0], tolerance=0.01", f"output:={out}")
+    assert code == 0, log
+    rolls = logged_rollouts(out)
+    assert len(rolls) == 4 + 1 and all(r.status == "ok" for r in rolls), [r.detail for r in rolls]
+    assert list(rolls[0].error_names) == ["via 1"] and "via" in rolls[0].term_names, rolls[0].term_names
+    import yaml
+    from dmp_learning.bags.reader import Bag
+    cfg = yaml.safe_load(next(m for *_, m in Bag(out / "rollouts").messages(["/run_config"])).yaml)
+    assert cfg["robot"] == "panda" and cfg["task"] == "viapoint" and cfg["task_settings"]["tolerance"] == 0.01
+
+
 def test_robot_learning_launch_drives_the_simulated_controller(ros2_workspace, tmp_path, models):
     """The file for a real arm, with ``simulate:=true`` standing in for the arm's controller."""
     out = tmp_path / "arm"

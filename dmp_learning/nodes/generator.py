@@ -40,7 +40,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray
@@ -51,8 +50,8 @@ from ..dmp import Dmp
 from ..generator import ReferenceGenerator
 from ..robot.model import load_robot_for_model
 from ..streaming import StateBuffer, executed_on_reference_grid
-from .common import (Param, ParameterError, PublisherWatch, declare_all, node_main, non_negative, now_s, one_of,
-                     positive, stamp_msg, subscribe_joint_states)
+from .common import (Param, ParameterError, PublisherWatch, declare_all, duration_msg, node_main, non_negative,
+                     now_s, one_of, positive, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
@@ -70,11 +69,6 @@ def _fraction(value):
 
 
 _fraction.form = "in [0, 0.5)"
-
-
-def _duration(seconds):
-    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
-    return Duration(sec=sec, nanosec=nanosec)
 
 
 @dataclass
@@ -335,7 +329,7 @@ class Generator(Node):
         msg.header.stamp = self.stamp(start) if start > 0 else msg.header.stamp
         msg.joint_names = self.joints
         msg.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=qd.tolist(), accelerations=qdd.tolist(),
-                                           time_from_start=_duration(t - ref.t[0]))
+                                           time_from_start=duration_msg(t - ref.t[0]))
                       for t, q, qd, qdd in zip(ref.t, ref.q, ref.qd, ref.qdd)]
         return msg
 
