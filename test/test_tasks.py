@@ -282,3 +282,30 @@ def test_task_params_as_name_value_pairs_as_rcl_lets_them_through():
     for bad in ("timeout", "=3", "a b=1"):
         with pytest.raises(ValueError, match="name=value pairs"):
             task_settings(bad)
+
+
+def test_the_readmes_example_task_runs_as_a_users_own(tmp_path, monkeypatch):
+    """The README's complete example, copied out of the README as a user would, loaded by name and scored."""
+    import re
+    from pathlib import Path
+
+    from dmp_learning.robot.model import forward_kinematics, load_robot
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class KeepHigh(Task)" in b]
+    assert len(blocks) == 1, "the README must hold the KeepHigh example once"
+    module = f"readme_tasks_{tmp_path.name.replace('-', '_')}"
+    (tmp_path / f"{module}.py").write_text(blocks[0])
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    wam = load_robot("wam7")
+    t = np.linspace(0.0, 1.0, 51)
+    q, _, qdd = minimum_jerk(wam.q_default, wam.q_default + 0.3, t)
+    dmp = Dmp.fit(t, q, n_basis=8, joint_names=list(wam.joint_names))
+    task = make_task(f"{module}:KeepHigh", TaskContext.from_dmp(dmp, wam), task_settings("height=0.9"))
+    ev = task.evaluate(Rollout(t=t, q=q, qdd_cmd=qdd, robot=wam))
+    below = np.maximum(0.9 - forward_kinematics(wam, q)[:, 2], 0.0)
+    assert below.max() > 0.01                                  # the example is exercised, not trivially zero
+    np.testing.assert_allclose(ev.terms["height"], 1e4 * below**2, rtol=1e-12)
+    np.testing.assert_allclose(ev.costs, 1e4 * below**2 + 1e-3 * np.sum(qdd**2, axis=1), rtol=1e-12)
+    assert ev.errors["max below"] == pytest.approx(below.max())
