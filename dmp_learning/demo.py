@@ -78,7 +78,8 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     if task not in TASKS:
         raise ValueError(f"--task must be one of {', '.join(TASKS)}, got {task!r}")
     from .robot.model import load_robot
-    load_robot(robot)                                  # a one-line error now rather than in every node    (out / "logs").mkdir(parents=True, exist_ok=True)
+    load_robot(robot)                                  # a one-line error now rather than in every node
+    (out / "logs").mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     if "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(pick_domain_id())
