@@ -30,6 +30,8 @@ N_WORKERS = 2
 TASKS = ("circle", "viapoint")
 #: s of the taught loop per task: the circle is the paper's (about 20 s); a via-point reach needs less
 TEACH_DURATION = {"circle": 20.0, "viapoint": 10.0}
+#: initial exploration variance of the via-point demo (the learner's default, 1, is the circle's)
+VIAPOINT_VARIANCE = 4.0
 
 
 def _interrupt(signum, frame):
@@ -123,7 +125,8 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
                 f"{name} {', '.join(f'{v:.3f}' for v in point)} m" for name, point in
                 [(f"t = {t:g} s", p) for t, p in zip(settings["times"], settings["points"])]
                 + [("goal", settings["goal"])]))
-            task_args = ["-p", f"task_file:={out / 'task.yaml'}"]
+            # the loop's weights move the tool by cm, not mm: explore more than the circle's variance of 1
+            task_args = ["-p", f"task_file:={out / 'task.yaml'}", "-p", f"variance:={VIAPOINT_VARIANCE}"]
 
         echo(f"3/3 learning the {task} task: {n_updates} updates of 10 rollouts on {N_WORKERS} workers ...")
         for _, (name, args) in workers:

@@ -363,3 +363,25 @@ def test_track_a_path_from_a_bag(tmp_path, wam, context):
     with pytest.raises(ValueError) as exc:
         make_task("track", context, {"bag": bag, "topic": "/nothing"})
     assert "topic '/nothing' is not in bag" in one_line_error(exc)
+
+
+def test_default_points_calibrate_the_acceleration_weight_to_its_share(wam, context):
+    """Chosen points come with an accel_weight that makes the acceleration term 30 % of the initial motion's
+    cost (checked here with the task built from those settings); a user's accel_weight is kept."""
+    from dmp_learning.tasks.viapoint import default_points
+
+    settings = default_points(context)
+    task = make_task("viapoint", context)
+    assert task_settings_equal(task, settings)
+    _, _, ydd = context.dmp.rollout(from_rest=True)
+    ev = task.evaluate(Rollout(t=context.times, q=context.q_initial, qdd_cmd=ydd))
+    share = ev.terms["accel"].sum() / ev.costs.sum()
+    assert share == pytest.approx(0.3, abs=0.002)            # the weight is rounded to 3 digits
+    mine = make_task("viapoint", context, {"accel_weight": 7.0})
+    got = mine.evaluate(Rollout(t=context.times, q=context.q_initial, qdd_cmd=ydd))
+    np.testing.assert_allclose(got.terms["accel"], 7.0 * np.sum(ydd**2, axis=-1), rtol=1e-12)
+
+
+def task_settings_equal(task, settings):
+    return (np.allclose(task.points, settings["points"]) and np.allclose(task.goal, settings["goal"])
+            and np.allclose(task.via_times, settings["times"]))

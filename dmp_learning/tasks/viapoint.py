@@ -42,7 +42,7 @@ import numpy as np
 
 from ..dmp import minimum_jerk
 from ..validation import finite_array, increasing_times, positive
-from .base import Evaluation, Task
+from .base import Evaluation, Rollout, Task
 from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
     robot_kinematics
 
@@ -50,6 +50,8 @@ from .common import AccelPenalty, check_settings, commanded_accelerations, load_
 WEIGHT = 1e4
 #: Default weight (s^4/rad^2) of the acceleration term (that of the circle task, ``tasks.circle.ACCEL_WEIGHT``).
 ACCEL_WEIGHT = 4.0
+#: Share of the acceleration term in the initial motion's cost when the via-point task chooses its own points.
+DEFAULT_ACCEL_SHARE = 0.3
 
 
 class PlanarArm:
@@ -187,7 +189,8 @@ class ViaPoints(Task):
         else:
             kin = robot_kinematics(context.robot, frame)
         if "points" not in params and "goal" not in params:
-            params.update(default_points(context, kin))
+            for name, value in default_points(context, kin).items():
+                params.setdefault(name, value)                  # an accel_weight given by the user stays
         elif "times" not in params and np.size(params.get("points", ())):
             raise ValueError("task 'viapoint': times must give the time (s) of each of the points")
         task = cls(context.times, kinematics=kin, robot=context.robot, **params)
@@ -274,21 +277,36 @@ class ViaPointTask(ViaPoints):
 
 
 # ---------------------------------------------------------------------------------------------- demo points
-def default_points(context, kinematics=None):
-    """The via-point task's settings when the user gives no points: ``{"points", "times", "goal"}`` (lists).
+def default_points(context, kinematics=None, accel_share=DEFAULT_ACCEL_SHARE):
+    """The via-point task's settings when the user gives no points: ``{"points", "times", "goal",
+    "accel_weight"}`` (plain lists and floats, for a YAML file).
 
     The via-point, at mid-time, is :func:`viapoints_in_workspace`'s (5-10 cm from the initial tool path, reachable
     by construction).  The goal is where the model ends: the tool at the DMP's joint goal ``g``.  PI2 learns the
     DMP's weights, not ``g`` (Eqs. 1-3), and the motion converges to ``g`` as the forcing term fades, so a goal
     elsewhere could not be learned; the goal term then keeps the learned motion arriving where it should.
+    ``accel_weight`` is set so that on the initial motion the acceleration term is ``accel_share`` of the cost
+    (as the circle task calibrates its own): with the fixed default of 4 s^4/rad^2, the accelerations of a
+    10 s loop made 80 % of the panda demo's cost, and learning smoothed the loop instead of reaching the point.
     """
     if context.q_initial is None:
         raise ValueError("task 'viapoint' needs points (or the initial motion to choose them)")
     kin = robot_kinematics(context.robot) if kinematics is None else kinematics
     chosen = viapoints_in_workspace(context.robot, context.times, context.q_initial, kinematics=kin)
     end = context.q_initial[-1] if context.dmp is None else np.asarray(context.dmp.goal, dtype=float)
-    return {"points": np.round(chosen.points, 4).tolist(), "times": [round(float(t), 4) for t in chosen.times],
-            "goal": np.round(np.asarray(kin(end), dtype=float), 4).tolist()}
+    settings = {"points": np.round(chosen.points, 4).tolist(),
+                "times": [round(float(t), 4) for t in chosen.times],
+                "goal": np.round(np.asarray(kin(end), dtype=float), 4).tolist()}
+    if context.dmp is not None:
+        share = float(accel_share)
+        if not 0.0 < share < 1.0:
+            raise ValueError(f"accel_share must be in (0, 1), got {accel_share!r}")
+        _, _, ydd = context.dmp.rollout(from_rest=True)
+        probe = ViaPoints(context.times, kinematics=kin, robot=context.robot, accel_weight=1.0, **settings)
+        ev = probe.evaluate(Rollout(t=context.times, q=context.q_initial, qdd_cmd=ydd, robot=context.robot))
+        points, accel = float(ev.terms["via"].sum() + ev.terms["goal"].sum()), float(ev.terms["accel"].sum())
+        settings["accel_weight"] = float(f"{share / (1.0 - share) * points / max(accel, 1e-300):.3g}")
+    return settings
 
 
 class WorkspacePoints(NamedTuple):
