@@ -49,7 +49,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "dmp-learning = dmp_learning.cli:main",
+            "dmp-learning = dmp_learning.tools.cli:main",
             "sim = dmp_learning.nodes.sim:main",
             "recorder = dmp_learning.nodes.recorder:main",
             "generator = dmp_learning.nodes.generator:main",

@@ -41,10 +41,10 @@ from pathlib import Path
 import numpy as np
 
 try:
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
 except ImportError:  # run from a checkout without the package installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
 
 N_DOF = 7
 DURATION = 20.0

@@ -44,7 +44,7 @@ def publish(args, env, logs, bag, tmp, procs):
     procs["recorder"] = start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
                                "-p", "start_mode:=immediate"], env, logs)
     if args.learner:
-        from dmp_learning.experiments.circle import builtin_dmp
+        from dmp_learning.tools.experiments.circle_bench import builtin_dmp
         from dmp_learning.robot.model import load_robot
         builtin_dmp(load_robot("wam7")).save(tmp / "model.yaml")
         for i in (1, 2):
@@ -134,7 +134,7 @@ def main(argv=None):
              f"| bag size (MB) | {sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.1f} |",
              f"| exit codes | {codes} |"]
     if args.learner:
-        from dmp_learning.analysis import load_run
+        from dmp_learning.tools.analysis import load_run
         try:
             run = load_run(tmp / "run")
             lines.append(f"| learner updates done meanwhile | {run.n_updates} |")

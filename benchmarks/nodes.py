@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 from dmp_learning.nodes.common import configure_dds
-from dmp_learning.processes import NodeProcess, batch_worker_commands, pick_domain_id
+from dmp_learning.runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 
 def isolated_env(tmp):

@@ -12,7 +12,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.launching import stop_with
+from dmp_learning.tools.launching import stop_with
 
 ARGS = {
     "topic": ("joint_states", "sensor_msgs/JointState topic to record (any joint order, QoS or extra joints)"),

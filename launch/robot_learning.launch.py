@@ -19,7 +19,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.launching import given, joint_list, stop_with
+from dmp_learning.tools.launching import given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),

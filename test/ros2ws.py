@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dmp_learning.processes import NodeProcess
+from dmp_learning.runtime.processes import NodeProcess
 from rosproc import pick_domain_id, ros_env
 
 REPO = Path(__file__).resolve().parents[1]

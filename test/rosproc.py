@@ -11,7 +11,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from dmp_learning.processes import NodeProcess, domains_in_use, pick_domain_id  # noqa: F401 (re-exported)
+from dmp_learning.runtime.processes import NodeProcess, domains_in_use, pick_domain_id  # noqa: F401 (re-exported)
 
 BIN = Path(sys.executable).parent
 
@@ -83,7 +83,7 @@ def generator_of(i, model, env, cwd, args=(), log_name=None):
 def taught_model(path, duration=4.0, n_basis=15, rate=50.0, seed=3, robot="wam7", **teach):
     """A DMP fitted to the built-in taught circle of ``duration`` s on ``robot`` (the demo's pipeline, but
     quick)."""
-    from dmp_learning.demonstration import fit_recording
+    from dmp_learning.core.demonstration import fit_recording
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.teach import circle_demonstration
 
@@ -99,7 +99,7 @@ def wait_for_workers(env, names, timeout=60):
     learner started next finds them all); AssertionError naming those that did not."""
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
+    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import ANNOUNCE_QOS
 
     ready = set()

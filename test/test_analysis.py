@@ -24,15 +24,15 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
     """A learning run folder written exactly as the learner node writes it, driven in-process."""
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
-    from dmp_learning.demonstration import fit_recording
-    from dmp_learning.experiments.circle import circle_task
-    from dmp_learning.generator import ReferenceGenerator
-    from dmp_learning.learning import LearnConfig, Learner
+    from dmp_learning.core.demonstration import fit_recording
+    from dmp_learning.tools.experiments.circle_bench import circle_task
+    from dmp_learning.runtime.reference import ReferenceGenerator
+    from dmp_learning.core.learning import LearnConfig, Learner
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.simulator import ComputedTorqueSim
     from dmp_learning.robot.teach import circle_demonstration
-    from dmp_learning.run import LearningRun
-    from dmp_learning.safety import Limits
+    from dmp_learning.runtime.run import LearningRun
+    from dmp_learning.runtime.safety import Limits
 
     folder.mkdir(parents=True)
     robot = load_robot("wam7")
@@ -56,7 +56,7 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
     records.write_run_config(bag, config, 1)
     gen = ReferenceGenerator(dmp, Limits.from_robot(robot))
     sim = ComputedTorqueSim(robot, rate=500.0)
-    from dmp_learning.run import Outcome
+    from dmp_learning.runtime.run import Outcome
     stamp = 10
     while not run.done:
         for job in run.start_update():
@@ -100,7 +100,7 @@ def test_analyse_writes_figures_and_report_matching_the_bag(runs, tmp_path):
     report = (tmp_path / "a" / "report.md").read_text()
     assert f"| initial cost | {run.noise_free_costs[0]:.4g} |" in report
     assert f"| final cost | {run.noise_free_costs[-1]:.4g} |" in report
-    from dmp_learning.analysis import load_run
+    from dmp_learning.tools.analysis import load_run
     data = load_run(folder)
     # r in the cost's count: the r of the policy each noise-free cost was executed with
     assert np.array_equal(data.r_policy, run.dims)

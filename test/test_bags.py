@@ -98,7 +98,7 @@ def test_rollouts_reach_the_os_at_once_and_the_disk_with_their_update(tmp_path, 
     import os
 
     from dmp_learning.bags import records
-    from dmp_learning.run import Job, Outcome, UpdateRecord
+    from dmp_learning.runtime.run import Job, Outcome, UpdateRecord
 
     synced = []
     real_fsync = os.fsync
@@ -244,7 +244,7 @@ def test_not_a_bag_and_unknown_topic(tmp_path):
 
 
 def test_nan_samples_are_dropped_as_the_recorder_drops_them(tmp_path):
-    from dmp_learning.recording import RecordingGate
+    from dmp_learning.runtime.recording import RecordingGate
     msgs = [joint_state(i, nan=i == 1234) for i in range(4000)]
     msgs[3000].velocity[1] = np.inf                   # the recorder rejects a non-finite velocity too
     path = tmp_path / "bag"

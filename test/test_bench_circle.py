@@ -1,4 +1,4 @@
-"""The benchmark's statistics, progress lines and outputs (dmp_learning.experiments: report, circle, viapoint).
+"""The benchmark's statistics, progress lines and outputs (dmp_learning.tools.experiments: report, circle, viapoint).
 
 The statistics are checked on hand-made data against values computed here independently (enumeration of the
 exact null distribution, the normal approximation written out); the benchmarks themselves only in smoke runs
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmp_learning.experiments import circle
-from dmp_learning.experiments.circle import (CircleSettings, RunResult, RunSpec, claim_rows, discontinuities,
+from dmp_learning.tools.experiments import circle_bench as circle
+from dmp_learning.tools.experiments.circle_bench import (CircleSettings, RunResult, RunSpec, claim_rows, discontinuities,
                                              drop_updates, groups_of, parse_variant, relative_changes,
                                              summary_rows)
-from dmp_learning.experiments.report import Progress, curve_stats, format_duration, holm, mann_whitney
+from dmp_learning.tools.experiments.report import Progress, curve_stats, format_duration, holm, mann_whitney
 
 CLI = str(Path(sys.executable).parent / "dmp-learning")
 
@@ -303,7 +303,7 @@ def test_bench_viapoint_kernel_list(tmp_path):
 
 
 def test_viapoint_dmp_with_more_kernels_than_samples_follows_the_demonstration():
-    from dmp_learning.experiments.viapoint import demonstration_dmp
+    from dmp_learning.tools.experiments.viapoint_bench import demonstration_dmp
     from dmp_learning.tasks.viapoint import ViaPointTask
 
     task = ViaPointTask()

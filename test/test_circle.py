@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from dmp_learning.dmp import differentiate, minimum_jerk
+from dmp_learning.core.dmp import differentiate, minimum_jerk
 from dmp_learning.robot.model import WAM7_Q_WORK, load_robot
 from dmp_learning.robot.teach import circle_demonstration, circle_reference, wrist_ik
 from dmp_learning.tasks.circle import (

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from dmp_learning import coordination as coord
-from dmp_learning.dmp import Dmp, minimum_jerk
+from dmp_learning.core import coordination as coord
+from dmp_learning.core.dmp import Dmp, minimum_jerk
 
 
 def low_rank_forcing(sigmas, n=400, seed=0):
@@ -75,7 +75,7 @@ def test_cmu_filter_and_weighting():
 
 
 def test_reassigned_weights_stay_in_retained_subspace():
-    from dmp_learning.exploration import make_policy
+    from dmp_learning.core.exploration import make_policy
     t = np.linspace(0, 1, 200)
     y, yd, ydd = minimum_jerk(np.zeros(4), np.array([1.0, 0.5, -0.5, 0.01]), t)
     dmp = Dmp.fit(t, y, n_basis=8, yd=yd, ydd=ydd)

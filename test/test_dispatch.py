@@ -1,4 +1,4 @@
-from dmp_learning.dispatch import Dispatcher
+from dmp_learning.runtime.dispatch import Dispatcher
 
 
 def test_spreads_over_workers_up_to_max_in_flight():

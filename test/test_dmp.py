@@ -3,7 +3,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import interp1d
 
-from dmp_learning.dmp import Dmp, differentiate, integrate, minimum_jerk
+from dmp_learning.core.dmp import Dmp, differentiate, integrate, minimum_jerk
 
 Y0 = np.array([0.0, 0.5, -0.3])
 GOAL = np.array([1.0, -0.5, 0.2])

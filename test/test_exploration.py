@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from dmp_learning.coordination import pca
-from dmp_learning.dmp import Dmp, minimum_jerk
-from dmp_learning.exploration import make_policy
+from dmp_learning.core.coordination import pca
+from dmp_learning.core.dmp import Dmp, minimum_jerk
+from dmp_learning.core.exploration import make_policy
 
 
 @pytest.fixture(scope="module")

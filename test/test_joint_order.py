@@ -3,9 +3,9 @@ learner nodes), and `dmp-learning fit --robot` fits exactly the robot's joints i
 import numpy as np
 import pytest
 
-from dmp_learning import safety
-from dmp_learning.dmp import Dmp, minimum_jerk
-from dmp_learning.generator import ReferenceGenerator
+from dmp_learning.runtime import safety
+from dmp_learning.core.dmp import Dmp, minimum_jerk
+from dmp_learning.runtime.reference import ReferenceGenerator
 from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot, load_robot_for_model
 
 WAM = [f"wam_j{i}" for i in range(1, 8)]
@@ -200,7 +200,7 @@ def panda_bag(tmp_path_factory):
 
 
 def test_fit_with_robot_fits_its_joints_in_its_order(tmp_path, panda_bag, capsys):
-    from dmp_learning import cli
+    from dmp_learning.tools import cli
     bag, start, end = panda_bag
     assert cli.main(["fit", str(bag), "-o", str(tmp_path / "plain.yaml"), "--n-basis", "15"]) == 0
     plain = Dmp.load(tmp_path / "plain.yaml")               # without --robot: the bag's order, finger included
@@ -223,7 +223,7 @@ def test_fit_with_robot_fits_its_joints_in_its_order(tmp_path, panda_bag, capsys
 
 
 def test_fit_with_robot_and_foreign_joints_is_one_line(tmp_path, panda_bag, capsys):
-    from dmp_learning import cli
+    from dmp_learning.tools import cli
     bag, _, _ = panda_bag
     capsys.readouterr()
     assert cli.main(["fit", str(bag), "-o", str(tmp_path / "x.yaml"), "--robot", "panda",

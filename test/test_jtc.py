@@ -1,8 +1,8 @@
-"""The joint_trajectory_controller rules the simulator's drop-in and the generator share (dmp_learning.jtc)."""
+"""The joint_trajectory_controller rules the simulator's drop-in and the generator share (dmp_learning.runtime.jtc)."""
 import numpy as np
 import pytest
 
-from dmp_learning import jtc
+from dmp_learning.runtime import jtc
 
 JOINTS = ["a", "b"]
 

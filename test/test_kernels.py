@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from dmp_learning import kernels
+from dmp_learning.core import kernels
 
 
 def test_phase_solves_canonical_system():

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from dmp_learning import coordination as coord
-from dmp_learning.dmp import Dmp, minimum_jerk
-from dmp_learning.experiments.viapoint import config_for, demonstration_dmp
-from dmp_learning.learning import LearnConfig, Learner, learn
+from dmp_learning.core import coordination as coord
+from dmp_learning.core.dmp import Dmp, minimum_jerk
+from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
+from dmp_learning.core.learning import LearnConfig, Learner, learn
 from dmp_learning.tasks.viapoint import ViaPointTask
 
 

@@ -118,9 +118,9 @@ CORE_RUN = textwrap.dedent("""
         pass
     else:
         raise SystemExit("the blocker did not block rclpy")
-    from dmp_learning import kernels, dmp, exploration, pi2, coordination, learning
+    from dmp_learning.core import kernels, dmp, exploration, pi2, coordination, learning
     from dmp_learning.tasks.viapoint import ViaPointTask
-    from dmp_learning.experiments.viapoint import config_for, demonstration_dmp
+    from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
     task = ViaPointTask()
     hist = learning.learn(learning.Learner(demonstration_dmp(task), config_for("coordinated", 100.0, 5, 5, 0)), task)
     assert hist.cost.shape == (6,)

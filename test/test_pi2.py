@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from dmp_learning import pi2
+from dmp_learning.core import pi2
 
 
 def test_cost_to_go_is_reversed_cumulative_sum():

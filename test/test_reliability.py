@@ -14,7 +14,7 @@ from rosproc import Proc, batch_worker, client_node, generator_of, wait_for_work
 
 @pytest.fixture(scope="module")
 def short_model(tmp_path_factory):
-    from dmp_learning.demonstration import fit_recording
+    from dmp_learning.core.demonstration import fit_recording
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.teach import circle_demonstration
 
@@ -44,9 +44,9 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
     """The check: with noise-free simulators a rollout depends only on its weights, so a resumed run must
     reproduce the uninterrupted run's noise-free cost at every update and its learned weights exactly
     (to rounding), and every (update, rollout) must be logged exactly once across the bag segments."""
-    from dmp_learning.analysis import load_run
+    from dmp_learning.tools.analysis import load_run
     from dmp_learning.bags.reader import Bag
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
 
     env = ros_env(tmp_path, pick_domain_id())
     workers = start_workers(tmp_path, env, short_model)
@@ -120,7 +120,7 @@ def test_generator_killed_and_restarted_executes_no_request_twice(tmp_path, shor
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
+    from dmp_learning.runtime import wire
 
     env = ros_env(tmp_path, pick_domain_id())
     (sim, gen), = start_workers(tmp_path, env, short_model)
@@ -264,10 +264,10 @@ def clearly_safe(t, q, limits):
 
 @pytest.fixture(scope="module")
 def gate(short_model):
-    from dmp_learning.dmp import Dmp
-    from dmp_learning.generator import ReferenceGenerator
+    from dmp_learning.core.dmp import Dmp
+    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.robot.model import load_robot
-    from dmp_learning.safety import Limits
+    from dmp_learning.runtime.safety import Limits
     dmp = Dmp.load(short_model)
     robot = load_robot("wam7")
     lower, upper, v_max = urdf_limits(robot.urdf, dmp.joint_names)
@@ -280,7 +280,7 @@ def judge(gen, dmp, urdf, theta):
     """The gate's verdict on ``theta`` against an independent one, from the URDF and finite differences:
     an accepted reference must be the weights' own movement and inside the limits (up to discretisation); a
     refused one must not be clearly safe (see clearly_safe).  Returns "accepted" or "refused"."""
-    from dmp_learning.safety import Refused
+    from dmp_learning.runtime.safety import Refused
     candidate = None
     if np.size(theta) == dmp.theta.size and np.all(np.isfinite(theta)):
         with np.errstate(all="ignore"):
@@ -354,8 +354,8 @@ def test_safe_weights_pass_and_unsafe_ones_are_refused(gate):
 def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_model):
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from dmp_learning import wire
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.runtime import wire
+    from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
     from test_ros_learning import announced_worker
 
@@ -374,9 +374,9 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
             worker = announced_worker(node, spin).id
             assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
             rng = np.random.default_rng(0)
-            from dmp_learning.generator import ReferenceGenerator
+            from dmp_learning.runtime.reference import ReferenceGenerator
             from dmp_learning.robot.model import load_robot
-            from dmp_learning.safety import Limits, Refused
+            from dmp_learning.runtime.safety import Limits, Refused
             same_gate = ReferenceGenerator(dmp, Limits.from_robot(load_robot("wam7")))
             expected_refused = set()
             for i in range(40):

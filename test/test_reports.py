@@ -57,7 +57,7 @@ class Reach(Task):
 
 
 def demo_dmp():
-    from dmp_learning.dmp import Dmp, minimum_jerk
+    from dmp_learning.core.dmp import Dmp, minimum_jerk
 
     t = np.linspace(0, 1.0, 51)
     y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
@@ -95,8 +95,8 @@ def write_run(folder, task_name="reach", updates=3, rollouts=4, fail=lambda u, k
     rollouts with the old definition (with / without it in the bag); ``finish=False`` stops before the first
     update record (a learner killed during update 0).
     """
-    from dmp_learning.learning import LearnConfig, Learner
-    from dmp_learning.run import DmpExecutor, LearningRun, Outcome
+    from dmp_learning.core.learning import LearnConfig, Learner
+    from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome
 
     folder.mkdir(parents=True)
     dmp, task = demo_dmp(), Reach()
@@ -143,7 +143,7 @@ def write_run(folder, task_name="reach", updates=3, rollouts=4, fail=lambda u, k
 
 
 def cli(*args, capsys):
-    from dmp_learning.cli import main
+    from dmp_learning.tools.cli import main
 
     code = main([str(a) for a in args])
     out = capsys.readouterr()
@@ -157,7 +157,7 @@ def png(path):
 
 
 def mm(value):
-    from dmp_learning.experiments.report import fmt_distance
+    from dmp_learning.tools.experiments.report import fmt_distance
     return fmt_distance("goal", value, unit=False)
 
 
@@ -183,7 +183,7 @@ def test_rollouts_carry_their_cost_terms_and_distances(good):
 
 
 def test_unscored_rollouts_log_no_terms_and_bad_terms_raise():
-    from dmp_learning.run import Job, Outcome
+    from dmp_learning.runtime.run import Job, Outcome
 
     job = Job("j", 0, 0, np.ones((1, 2)), np.zeros((1, 2)), np.ones((1, 2)), None, False)
     failed = records.rollout_message(job, Outcome("failed", "lost", costs=np.ones(5)), "standard", 1, 1)
@@ -205,7 +205,7 @@ def test_the_old_definition_is_kept_for_bags_without_definitions():
 
 @pytest.mark.parametrize("old", ["def", "nodef"])
 def test_old_bags_are_read_by_info_analyse_export_and_resume(tmp_path, capsys, old):
-    from dmp_learning.analysis import logged_outcomes
+    from dmp_learning.tools.analysis import logged_outcomes
 
     folder = tmp_path / "run"
     made = write_run(folder, old=old)
@@ -231,7 +231,7 @@ def test_old_bags_are_read_by_info_analyse_export_and_resume(tmp_path, capsys, o
 
 
 def test_resume_gets_the_logged_terms_and_distances(good):
-    from dmp_learning.analysis import logged_outcomes
+    from dmp_learning.tools.analysis import logged_outcomes
 
     folder, made = good
     _, o = logged_outcomes(folder, 2, 3)[4]
@@ -258,7 +258,7 @@ def test_export_pads_ragged_rollouts_and_keeps_names(tmp_path, capsys):
 
 # ------------------------------------------------------------------------------------------ the reports
 def test_error_line():
-    from dmp_learning.experiments.circle import error_line
+    from dmp_learning.tools.experiments.circle_bench import error_line
 
     assert error_line({"goal": 0.0123, "via 1": 0.0402}, {"goal": 0.0014, "via 1": 0.0031}) == \
         "tool distance: goal 12.3 -> 1.4 mm, via 1 40.2 -> 3.1 mm"
@@ -269,7 +269,7 @@ def test_error_line():
 
 
 def test_analyse_reports_another_task_from_its_logged_terms_and_distances(good, tmp_path, monkeypatch, capsys):
-    import dmp_learning.experiments.circle as circle
+    import dmp_learning.tools.experiments.circle_bench as circle
 
     def no_circle(*a, **k):
         raise AssertionError("analyse recomputed circle costs for a task that is not the circle")
@@ -302,7 +302,7 @@ CONFIG = {"model": "m.yaml", "robot": "wam7", "task": "reach", "strategy": "stan
 
 
 def test_write_summary_shows_distances_and_terms_before_and_after(tmp_path):
-    from dmp_learning.experiments.circle import write_summary
+    from dmp_learning.tools.experiments.circle_bench import write_summary
 
     path = write_summary(tmp_path, summary_run([250.0, 40.0, 12.5]), CONFIG, 90.0,
                          errors=({"goal": 0.0123, "via 1": 0.0402}, {"goal": 0.0014, "via 1": 0.0031}),
@@ -324,7 +324,7 @@ def test_write_summary_shows_distances_and_terms_before_and_after(tmp_path):
     ([], "none yet (no update finished)"),
 ])
 def test_write_summary_on_nan_and_empty_costs(tmp_path, costs, says):
-    from dmp_learning.experiments.circle import write_summary
+    from dmp_learning.tools.experiments.circle_bench import write_summary
 
     text = write_summary(tmp_path, summary_run(costs), CONFIG, 1.0).read_text()
     assert says in text and "nan" not in text.lower()
@@ -357,7 +357,7 @@ def axes_calls(monkeypatch):
     (np.array([[0.0, 0.0]]), None, False),
 ])
 def test_plot_curves_on_nan_and_empty_data(tmp_path, axes_calls, curve, says, log):
-    from dmp_learning.experiments.report import plot_curves
+    from dmp_learning.tools.experiments.report import plot_curves
 
     plot_curves({"x": curve}, tmp_path / "c.png", "t")
     assert png(tmp_path / "c.png") == (700, 450)
@@ -422,7 +422,7 @@ def test_run_without_an_update_or_without_rollouts(tmp_path, capsys):
 
 
 def test_rollouts_of_an_update_not_in_the_run_is_a_value_error(good):
-    from dmp_learning.analysis import load_run, rollouts_of
+    from dmp_learning.tools.analysis import load_run, rollouts_of
 
     with pytest.raises(ValueError, match=r"update 9 is not in the run \(updates 0\.\.3\)"):
         rollouts_of(load_run(good[0]), 9)

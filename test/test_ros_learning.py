@@ -68,7 +68,7 @@ def announced_worker(node, spin, timeout=20):
     """The id a generator announces on /rollout/workers (waits for it)."""
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
+    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import ANNOUNCE_QOS
 
     heard = []
@@ -81,8 +81,8 @@ def announced_worker(node, spin, timeout=20):
 def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, short_model):
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.runtime import wire
+    from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
 
     dmp = Dmp.load(short_model)
@@ -195,7 +195,7 @@ def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):
 def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface):
     """The generator drives the arm as ros2_control's controller is driven, and rebuilds what it executed
     from the joint states."""
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
 
     out, rolls, _ = arm_run(tmp_path, env, quick_model, interface)
     assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/generator" for r in rolls), \
@@ -220,7 +220,7 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
     from rcl_interfaces.srv import SetParameters
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
+    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import RESULT_QOS
 
     log = []

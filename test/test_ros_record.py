@@ -70,7 +70,7 @@ def test_teach_and_record_then_fit(tmp_path, env):
                           "-o", str(model)], capture_output=True, text=True, timeout=120, env=env)
     assert fit.returncode == 0, fit.stderr
     assert "reproduction RMS error per joint" in fit.stdout
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
     dmp = Dmp.load(model)
     assert dmp.joint_names == [f"wam_j{i}" for i in range(1, 8)] and dmp.metadata["robot"] == "wam7"
     assert np.array(dmp.metadata["k_co"]).shape == (7, 4)
@@ -239,8 +239,8 @@ def test_unknown_robot_is_a_clear_error(tmp_path, env):
 def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning import wire
-    from dmp_learning.dmp import minimum_jerk
+    from dmp_learning.runtime import wire
+    from dmp_learning.core.dmp import minimum_jerk
 
     sims = {"/nominal": Proc("nominal", ["sim", "--ros-args", "-r", "__ns:=/nominal"], env, tmp_path),
             "/mismatch": Proc("mismatch", ["sim", "--ros-args", "-r", "__ns:=/mismatch", "-p", "payload:=2.0",
@@ -286,7 +286,7 @@ def test_fit_with_coaching_adds_the_coached_joint(tmp_path):
     """Sec. III-C: the coaching demonstration moves J3, absent from the circle; K_co must then include it."""
     from dmp_learning.bags import types
     from dmp_learning.bags.writer import BagWriter
-    from dmp_learning.dmp import Dmp
+    from dmp_learning.core.dmp import Dmp
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.teach import circle_demonstration, coaching_demonstration
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import yaml
 
-from dmp_learning.dmp import Dmp, minimum_jerk
-from dmp_learning.generator import ReferenceGenerator
-from dmp_learning.learning import LearnConfig, Learner, learn
-from dmp_learning.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled
-from dmp_learning.safety import Limits, Refused
+from dmp_learning.core.dmp import Dmp, minimum_jerk
+from dmp_learning.runtime.reference import ReferenceGenerator
+from dmp_learning.core.learning import LearnConfig, Learner, learn
+from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled
+from dmp_learning.runtime.safety import Limits, Refused
 
 D = 3
 

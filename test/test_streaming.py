@@ -1,8 +1,8 @@
-"""Joint states matched by name and the executed trajectory rebuilt from them (dmp_learning.streaming)."""
+"""Joint states matched by name and the executed trajectory rebuilt from them (dmp_learning.runtime.streaming)."""
 import numpy as np
 import pytest
 
-from dmp_learning.streaming import StateBuffer, executed_on_reference_grid
+from dmp_learning.runtime.streaming import StateBuffer, executed_on_reference_grid
 
 
 def test_states_are_matched_by_name_whatever_the_order_and_extra_joints():

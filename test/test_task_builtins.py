@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from dmp_learning.dmp import minimum_jerk
-from dmp_learning.experiments.circle import builtin_dmp, circle_task
-from dmp_learning.experiments.viapoint import config_for, demonstration_dmp
-from dmp_learning.learning import Learner, learn
+from dmp_learning.core.dmp import minimum_jerk
+from dmp_learning.tools.experiments.circle_bench import builtin_dmp, circle_task
+from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
+from dmp_learning.core.learning import Learner, learn
 from dmp_learning.robot.model import WAM7_Q_WORK, forward_kinematics, frame_position, load_robot
 from dmp_learning.robot.teach import circle_demonstration, coaching_demonstration, wrist_ik
 from dmp_learning.tasks import make_task, task_settings

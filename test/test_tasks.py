@@ -6,9 +6,9 @@ import types as pytypes
 import numpy as np
 import pytest
 
-from dmp_learning.dmp import Dmp, minimum_jerk
-from dmp_learning.learning import LearnConfig, Learner, learn
-from dmp_learning.run import DmpExecutor, LearningRun, Outcome
+from dmp_learning.core.dmp import Dmp, minimum_jerk
+from dmp_learning.core.learning import LearnConfig, Learner, learn
+from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome
 from dmp_learning.tasks import BUILTIN, make_task, task_settings
 from dmp_learning.tasks.base import Evaluation, Rollout, Task, TaskContext
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from dmp_learning import wire
+from dmp_learning.runtime import wire
 
 
 def packet(n=50, joints=("a", "b", "c")):

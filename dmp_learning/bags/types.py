@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from ..resources import data_dir
+from ..core.resources import data_dir
 
 PREFIX = "dmp_learning/msg/"
 RECORDING_INFO = PREFIX + "RecordingInfo"

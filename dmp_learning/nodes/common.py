@@ -34,7 +34,7 @@ def configure_dds(environ=os.environ):
     whose shared-memory segment holds a whole trajectory (``config/fastdds_localhost.xml``)."""
     environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_DEFAULT)
     if environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "FASTRTPS_DEFAULT_PROFILES_FILE" not in environ:
-        from ..resources import config_file
+        from ..core.resources import config_file
         profile = config_file("fastdds_localhost.xml")
         if profile.is_file():
             environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)

@@ -1,6 +1,6 @@
 """``learner``: improves a demonstrated movement on the robot by trial and error (PI2 / PI2-CMA, CMU).
 
-Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.run`) and asks
+Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.runtime.run`) and asks
 the workers for them: every ``generator`` announces itself on ``rollout/workers``; the learner sends each
 rollout's DMP weights on ``rollout/request`` addressed to one worker, which executes it on its robot or
 simulator and answers on ``rollout/result`` with what was commanded and what was executed (or why it was
@@ -20,17 +20,17 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from .. import wire
+from ..runtime import wire
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from ..bags import records
 from ..bags.writer import BagWriter
-from ..checkpoint import load_checkpoint, save_checkpoint
-from ..dispatch import Dispatcher
-from ..dmp import Dmp
-from ..experiments.circle import write_summary
-from ..experiments.report import error_line, fmt_cost
-from ..learning import LearnConfig, Learner
-from ..run import LearningRun, Outcome
+from ..runtime.checkpoint import load_checkpoint, save_checkpoint
+from ..runtime.dispatch import Dispatcher
+from ..core.dmp import Dmp
+from ..tools.experiments.circle_bench import write_summary
+from ..tools.experiments.report import error_line, fmt_cost
+from ..core.learning import LearnConfig, Learner
+from ..runtime.run import LearningRun, Outcome
 from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
                      positive, positive_int)
 
@@ -57,7 +57,7 @@ def _task_spec(value):
                      f"got {value!r}")
 
 
-_D = LearnConfig      # one place holds every learner default (dmp_learning.learning.LearnConfig)
+_D = LearnConfig      # one place holds every learner default (dmp_learning.core.learning.LearnConfig)
 
 
 def _floor(value):
@@ -155,7 +155,7 @@ class LearnerNode(Node):
         self.first_noise_free = self.last_noise_free = None   # noise-free outcomes of the first and last update
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
-            from ..analysis import logged_outcomes
+            from ..tools.analysis import logged_outcomes
             try:
                 load_checkpoint(ckpt, self.run)
                 # rollouts of the interrupted update that were logged before the crash are not executed again

@@ -7,7 +7,7 @@ changed while it runs (``ros2 param set /recorder still_time 0.5``), the others 
 The subscription (:class:`~dmp_learning.nodes.common.JointStateSource`) follows the publishers' reliability,
 so it hears reliable and best-effort (sensor-data) publishers alike and loses nothing from reliable ones;
 the log names every publisher and its reliability.  It is raw: accepted messages are written to the bag
-as the CDR bytes that arrived, after :class:`dmp_learning.recording.RecordingGate` has checked them.
+as the CDR bytes that arrived, after :class:`dmp_learning.runtime.recording.RecordingGate` has checked them.
 ``~/start`` and ``~/stop`` (std_srvs/Trigger) control a ``service`` recording.  The node exits after the
 recording stops; the bag is closed cleanly then, and on SIGINT or SIGTERM.
 """
@@ -22,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from ..bags import types
 from ..bags.writer import BagWriter
-from ..recording import MODES, RecordingGate
+from ..runtime.recording import MODES, RecordingGate
 from .common import (JOINT_STATE_DEPTH, JointStateSource, Param, ParameterError, declare_all, node_main,
                      non_negative, now_s, one_of, positive, positive_int)
 

@@ -3,14 +3,14 @@
 Modes (parameter ``mode``):
 
 ``batch``     Faster than real time, for learning in simulation: subscribes to ``batch/request``
-              (std_msgs/Float64MultiArray, a whole reference in the layout of :mod:`dmp_learning.wire`),
+              (std_msgs/Float64MultiArray, a whole reference in the layout of :mod:`dmp_learning.runtime.wire`),
               simulates it in simulated time and publishes the executed trajectory on ``batch/result`` with the
               request's id.  The generator (``interface: batch``) is its only client.
 ``realtime``  A drop-in for a ros2_control arm with a joint_trajectory_controller named ``controller_name``:
               the action server ``<controller_name>/follow_joint_trajectory``
               (control_msgs/action/FollowJointTrajectory, where control_msgs is installed) and the topic
               ``<controller_name>/joint_trajectory`` (trajectory_msgs/JointTrajectory), interpolated between
-              points by their ``time_from_start`` and checked as the controller does (:mod:`dmp_learning.jtc`):
+              points by their ``time_from_start`` and checked as the controller does (:mod:`dmp_learning.runtime.jtc`):
               goals whose joints or start do not fit are rejected, path and goal tolerances abort with the
               controller's result codes.  The arm is simulated against the node's clock and publishes
               ``joint_states`` at ``publish_rate``.
@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import jtc, wire
+from ..runtime import jtc, wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
 from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
@@ -104,7 +104,7 @@ class Sim(Node):
         Param("teach_seed", 0, "teach mode: seed of the demonstration's imperfections"),
     )
     INTERFACES = (
-        "batch:    batch/request -> batch/result (std_msgs/Float64MultiArray, dmp_learning.wire layout)",
+        "batch:    batch/request -> batch/result (std_msgs/Float64MultiArray, dmp_learning.runtime.wire layout)",
         "realtime: <controller_name>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory),",
         "          <controller_name>/joint_trajectory (trajectory_msgs/JointTrajectory)",
         "all:      joint_states (sensor_msgs/JointState)",
@@ -388,7 +388,7 @@ class Sim(Node):
 
     # ----------------------------------------------------------------------------------------------- teach
     def _start_teach(self):
-        from ..dmp import differentiate
+        from ..core.dmp import differentiate
         from ..robot import teach
         from ..robot.model import inverse_dynamics
 

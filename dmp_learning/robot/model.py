@@ -48,8 +48,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..resources import config_file
-from ..validation import finite_array
+from ..core.resources import config_file
+from ..core.validation import finite_array
 
 
 #: Reflected rotor inertia of the WAM joints (kg m^2), wam7.md table 4c, "computed" column:

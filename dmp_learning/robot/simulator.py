@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..validation import choice, count, finite_array, increasing_times, positive
+from ..core.validation import choice, count, finite_array, increasing_times, positive
 from .model import RobotModel
 
 INTEGRATORS = ("semi-implicit-euler", "rk4")

@@ -57,7 +57,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..tasks.circle import Circle
-from ..validation import count, finite_array, positive
+from ..core.validation import count, finite_array, positive
 from .model import WAM7_Q_WORK, forward_kinematics, frame_position
 
 #: Radii tried for a robot other than the WAM, as fractions of the requested radius, until one fits.

@@ -50,7 +50,7 @@ with ``p`` the wrist-centre position (m) from forward kinematics and ``qdd`` in 
 Time grid
     A task is built for a fixed number of steps ``N``: the grid of the DMP being learned, i.e. the
     demonstration resampled uniformly at its rate and trimmed of its still ends exactly as
-    :func:`~dmp_learning.demonstration.fit_recording` does (optionally resampled again to ``n_steps``
+    :func:`~dmp_learning.core.demonstration.fit_recording` does (optionally resampled again to ``n_steps``
     samples).  :meth:`CircleTask.costs` requires trajectories with exactly ``N`` steps and raises
     ``ValueError`` otherwise.
 """
@@ -63,7 +63,7 @@ import numpy as np
 from scipy import optimize, signal
 
 from ..robot.model import forward_kinematics
-from ..validation import choice, finite_array, positive
+from ..core.validation import choice, finite_array, positive
 from .base import Evaluation, Task
 from .common import check_settings, commanded_accelerations, non_negative as _non_negative
 
@@ -365,7 +365,7 @@ class CircleTask(Task):
         """Build the task from a demonstrated joint trajectory.
 
         Steps: resample ``(t, q)`` uniformly at ``rate`` Hz (default: its median rate) and, if ``trim``, drop
-        the still ends exactly as :func:`~dmp_learning.demonstration.fit_recording` does (so the grid is the
+        the still ends exactly as :func:`~dmp_learning.core.demonstration.fit_recording` does (so the grid is the
         DMP's); if ``n_steps`` is given, resample the result linearly onto ``n_steps`` uniform samples over the
         same duration.  The wrist path (forward kinematics) is fitted with :func:`fit_circle`, and the target
         angles are its unwrapped angles about the circle smoothed over ``smoothing`` s.
@@ -377,7 +377,7 @@ class CircleTask(Task):
         n_steps : int, optional
             Number of steps of the task's grid (default: whatever resampling and trimming leave).
         trim, still_threshold
-            Trim the still ends with :func:`~dmp_learning.demonstration.trim_still` at this threshold (rad/s).
+            Trim the still ends with :func:`~dmp_learning.core.demonstration.trim_still` at this threshold (rad/s).
         mode : {"time", "nearest"}
         smoothing : float
             Window (s) of the Savitzky-Golay smoothing of the target angles (and of the calibration below).
@@ -395,8 +395,8 @@ class CircleTask(Task):
         -------
         CircleTask
         """
-        from ..demonstration import resample, trim_still
-        from ..dmp import differentiate
+        from ..core.demonstration import resample, trim_still
+        from ..core.dmp import differentiate
 
         t_u, q_u = resample(t, q, rate)
         if q_u.shape[1] != robot.nq:
@@ -429,7 +429,7 @@ class CircleTask(Task):
     @classmethod
     def from_params(cls, context, **params):
         """The task of the learner: the circle of the model's initial motion (``context.q_initial`` on
-        ``context.times``), as :func:`~dmp_learning.experiments.circle.circle_task` builds it.
+        ``context.times``), as :func:`~dmp_learning.tools.experiments.circle_bench.circle_task` builds it.
 
         Settings: ``mode``, ``smoothing``, ``track_weight``, ``accel_weight``, ``accel_share`` (as in
         :meth:`from_demonstration`) and ``max_residual`` (default :data:`MAX_RESIDUAL`), ``min_sweep_deg``

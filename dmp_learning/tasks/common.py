@@ -12,7 +12,7 @@ import importlib
 
 import numpy as np
 
-from ..validation import finite_array
+from ..core.validation import finite_array
 
 
 def one_line(exc):

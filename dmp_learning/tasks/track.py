@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..validation import choice, finite_array, increasing_times
+from ..core.validation import choice, finite_array, increasing_times
 from .base import Evaluation, Task
 from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
     robot_kinematics

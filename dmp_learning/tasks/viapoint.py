@@ -40,8 +40,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..dmp import minimum_jerk
-from ..validation import finite_array, increasing_times, positive
+from ..core.dmp import minimum_jerk
+from ..core.validation import finite_array, increasing_times, positive
 from .base import Evaluation, Task
 from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
     robot_kinematics

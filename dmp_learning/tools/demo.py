@@ -14,7 +14,7 @@ processes.
 5. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
 All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else one that nothing else on this machine
-uses (:func:`~dmp_learning.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
+uses (:func:`~dmp_learning.runtime.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ import signal
 import time
 from pathlib import Path
 
-from .processes import NodeProcess, batch_worker_commands, pick_domain_id
+from ..runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
@@ -58,10 +58,10 @@ def viapoint_task_file(model, robot_name, path):
     workspace (:func:`dmp_learning.tasks.viapoint.default_points`), written out so the run shows it."""
     import yaml
 
-    from .dmp import Dmp
-    from .robot.model import load_robot
-    from .tasks.base import TaskContext
-    from .tasks.viapoint import default_points
+    from ..core.dmp import Dmp
+    from ..robot.model import load_robot
+    from ..tasks.base import TaskContext
+    from ..tasks.viapoint import default_points
 
     robot = load_robot(robot_name)
     dmp = Dmp.load(model).reordered(robot.joint_names)
@@ -77,7 +77,7 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     if task not in TASKS:
         raise ValueError(f"--task must be one of {', '.join(TASKS)}, got {task!r}")
-    from .robot.model import load_robot
+    from ..robot.model import load_robot
     load_robot(robot)                                  # a one-line error now rather than in every node    (out / "logs").mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     if "ROS_DOMAIN_ID" not in env:

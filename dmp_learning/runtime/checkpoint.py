@@ -1,6 +1,6 @@
 """Checkpoints of a learning run: written atomically after every update, read back to resume (ROS-free).
 
-The file is a NumPy ``.npz`` (no pickles): the arrays of :meth:`dmp_learning.run.LearningRun.state` plus its
+The file is a NumPy ``.npz`` (no pickles): the arrays of :meth:`dmp_learning.runtime.run.LearningRun.state` plus its
 JSON metadata.  It is written to a temporary file in the same folder and renamed over the old one, so a
 crash leaves either the previous checkpoint or the new one, never half of one.
 """

@@ -6,7 +6,7 @@ needs only the model file, and sensor noise of the recording does not enter the 
 
 ``dmp-learning bench circle`` runs the seed's comparison -- fixed r = 3, 4, 5, 6, full r = 7 (all PCA
 coordination matrices of the demonstration, Sec. III-B) and automatic CMU (Algorithm 1), all with PI2-CMA --
-in-process, through the same :class:`~dmp_learning.generator.ReferenceGenerator` (safety gate), simulator
+in-process, through the same :class:`~dmp_learning.runtime.reference.ReferenceGenerator` (safety gate), simulator
 and :class:`~dmp_learning.tasks.circle.CircleTask` costs the nodes use, at the WAM's 500 Hz control rate, on
 a pool of processes.  Past the seed it also runs (``--full``, or each alone): CMU combined with dual-layer
 exploration and with relevant directions (``cmu+dual``, ``cmu+relevant``), a plant the controller does not
@@ -43,7 +43,7 @@ VARIANCE = 1.0             # initial exploration variance of the circle runs (th
 def circle_task(dmp, robot, **kw):
     """The circle task of the DMP's initial motion (noise-free rollout, from rest as the generator sends it to
     the robot), on the DMP's grid."""
-    from ..tasks.circle import CircleTask
+    from ...tasks.circle import CircleTask
 
     y, _, _ = dmp.rollout(from_rest=True)
     return CircleTask.from_demonstration(robot, dmp.times(), y, trim=False, **kw)
@@ -51,8 +51,8 @@ def circle_task(dmp, robot, **kw):
 
 def builtin_dmp(robot, rate=DEMO_RATE, n_basis=N_BASIS, seed=0):
     """The DMP of the built-in taught circle (what recording the teach-mode sim and fitting gives)."""
-    from ..demonstration import fit_recording
-    from ..robot.teach import circle_demonstration
+    from ...core.demonstration import fit_recording
+    from ...robot.teach import circle_demonstration
 
     t, q = circle_demonstration(robot, seed=seed)
     return fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
@@ -71,7 +71,7 @@ def first_drops(dims):
 def write_summary(output, run, config, elapsed, errors=None, terms=None):
     """``summary.md`` and ``learning_curve.png`` of a finished (or stopped) learning run.
 
-    ``run`` is the :class:`~dmp_learning.run.LearningRun`.  ``errors`` and ``terms`` are optional pairs
+    ``run`` is the :class:`~dmp_learning.runtime.run.LearningRun`.  ``errors`` and ``terms`` are optional pairs
     ``(first, last)`` for the noise-free rollout of the first and of the last update: the task's distances
     (name -> metres) and its cost terms (name -> immediate costs (N,) or their total); the summary shows them
     before and after learning beside the cost (mm, and each term's share).  Any part may be missing: the
@@ -156,7 +156,7 @@ def parse_variant(name):
     exploration with CMU (Algorithm 1), ``cmu+dual`` CMU with dual-layer exploration (Eq. 5), ``cmu+relevant``
     CMU with relevant directions (Eq. 4).
     """
-    from ..exploration import STRATEGIES
+    from ...core.exploration import STRATEGIES
 
     text = str(name).strip()
     coord, plus, strategy = text.partition("+")
@@ -213,7 +213,7 @@ class CircleSettings:
 
     @property
     def default_eta(self):
-        from ..learning import CMU_ETA
+        from ...core.learning import CMU_ETA
         return float(CMU_ETA if self.eta is None else self.eta)
 
 
@@ -262,7 +262,7 @@ def run_seed(base_seed, spec):
 
 def validate(s):
     """Check the settings before any run starts; ValueError naming the setting otherwise."""
-    from ..validation import count, positive
+    from ...core.validation import count, positive
 
     nq = 7                                        # the WAM's joints: the largest coordination rank
     if not s.variants:
@@ -297,7 +297,7 @@ _SETUP = {}
 def _setup(rate):
     """Robot, DMP and task of the built-in circle (built once per worker process and DMP rate)."""
     if rate not in _SETUP:
-        from ..robot.model import load_robot
+        from ...robot.model import load_robot
         robot = load_robot("wam7")
         dmp = builtin_dmp(robot, rate=rate)
         _SETUP[rate] = robot, dmp, circle_task(dmp, robot)
@@ -313,11 +313,11 @@ def run_variant(args):
     executed path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
     spec, s = args
-    from ..generator import ReferenceGenerator
-    from ..learning import LearnConfig, Learner
-    from ..robot.simulator import ComputedTorqueSim
-    from ..run import LearningRun, SimExecutor, Stalled
-    from ..safety import Limits
+    from ...runtime.reference import ReferenceGenerator
+    from ...core.learning import LearnConfig, Learner
+    from ...robot.simulator import ComputedTorqueSim
+    from ...runtime.run import LearningRun, SimExecutor, Stalled
+    from ...runtime.safety import Limits
 
     t0 = time.monotonic()
     robot, dmp, task = _setup(s.rate)
@@ -661,7 +661,7 @@ def checkpoints(updates):
 def eta_guide(s):
     """Where eta acts: CMU drops a column while sigma_1 / sigma_r of the filtered excitation exceeds eta, and that
     starts as the demonstration's forcing term, whose ratios the text gives."""
-    from ..coordination import pca
+    from ...core.coordination import pca
 
     _, dmp, _ = _setup(s.rate)
     _, sigma = pca(dmp.forcing().T, dmp.n_dof)

@@ -12,7 +12,7 @@ PACKAGE = "dmp_learning"
 
 def data_dir(name):
     """Absolute path of the package folder ``name`` (``config`` or ``msg_defs``)."""
-    local = Path(__file__).resolve().parents[1] / name
+    local = Path(__file__).resolve().parents[2] / name
     if local.is_dir():
         return local
     try:

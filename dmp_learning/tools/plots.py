@@ -123,8 +123,8 @@ def wrist_paths(run, path, robot, dmp, demo_q=None):
     Only for the circle task (Sec. IV-B): the circle is fitted to ``dmp``'s initial motion as the learner's
     task is.  Returns {path: (RMS, max distance to the circle in m)} of the paths that executed.
     """
-    from .experiments.circle import circle_task
-    from .robot.model import forward_kinematics
+    from .experiments.circle_bench import circle_task
+    from ..robot.model import forward_kinematics
 
     paths = {}
     if demo_q is not None:
@@ -227,8 +227,8 @@ def analyse(path, out, demo=None):
     A run that has not finished an update, or whose rollouts never executed, still gets a report: it says
     what is missing and why (the rollouts' statuses and reasons).
     """
-    from .bags.reader import Bag, joint_states
-    from .dmp import Dmp
+    from ..bags.reader import Bag, joint_states
+    from ..core.dmp import Dmp
 
     run = load_run(path)
     out = Path(out)
@@ -266,7 +266,7 @@ def analyse(path, out, demo=None):
         if dmp is None:
             missing.append(f"wrist paths: the model file {c.get('model')!r} is not there")
         else:
-            from .robot.model import load_robot_for_model
+            from ..robot.model import load_robot_for_model
             try:
                 robot = load_robot_for_model(c.get("robot", "wam7"), dmp.joint_names)
                 dmp = dmp.reordered(robot.joint_names)       # the learner's order, that of the logged rollouts

@@ -18,7 +18,7 @@ non-zero for a model that a dual run learned).  Exploration and learning stay in
 ``dual``       B = W_e, P = n_exc: noise only on the second layer of Eq. 5.
                Theta = Theta_r + K_co Theta_0 (the model's), Theta_e = Theta_e0 + K_co A.
 
-The optimiser (``dmp_learning.pi2``) sees only ``B`` and the samples of ``A``: it knows nothing of DMPs.
+The optimiser (``dmp_learning.core.pi2``) sees only ``B`` and the samples of ``A``: it knows nothing of DMPs.
 Exploration happens in the r-dimensional latent space, so a coordination matrix reduces the number of
 explored parameters from ``d P`` to ``r P``.  PI2's projection and time averaging are applied in that
 subspace with the mapped kernels ``B`` (pi2.md, "exploration in a subspace").
@@ -38,7 +38,7 @@ STRATEGIES = ("standard", "relevant", "dual")
 
 @dataclass
 class Policy:
-    """The linear parametrisation above, around a fitted :class:`~dmp_learning.dmp.Dmp`.
+    """The linear parametrisation above, around a fitted :class:`~dmp_learning.core.dmp.Dmp`.
 
     Build it with :func:`make_policy`.  ``k_co`` and ``theta0`` change when the coordination matrix is
     updated (:meth:`reassign`); the learned parameters ``A`` live with the optimiser.
@@ -139,7 +139,7 @@ def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
         ``M`` leading directions for ``relevant``; the number of second-layer kernels for ``dual`` (used when
         the DMP has no excitation layer yet).  Ignored by ``standard``.
     k_co : ndarray (d, r), optional
-        Coordination matrix with orthonormal columns (:mod:`dmp_learning.coordination`); identity if omitted.
+        Coordination matrix with orthonormal columns (:mod:`dmp_learning.core.coordination`); identity if omitted.
         ``Theta_0`` is the least-squares latent fit ``pinv(K_co) Theta`` of the model; what it leaves out,
         and the model's own second layer, are kept as fixed terms, so ``A = 0`` reproduces the model.
     """

@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 
-from .dmp import differentiate
+from ..core.dmp import differentiate
 
 COVER_SLACK = 0.05     # s the states may start after / end before the reference (one or two state periods)
 MAX_GAP = 0.25         # s without a joint state inside an execution that make it unusable

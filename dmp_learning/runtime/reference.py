@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import safety
-from .dmp import Dmp
+from ..core.dmp import Dmp
 
 #: rad/s: a model whose initial velocity stays below this is "at rest" (twice the fit's default still threshold).
 START_NOTE_SPEED = 0.01
@@ -139,7 +139,7 @@ class ReferenceGenerator:
         """A minimum-jerk move from ``q_now`` to ``q_start`` over ``duration`` s on the DMP's grid (at least two
         points), checked by the same gate: what a real-time robot runs before each rollout.  Raises
         :class:`safety.Refused` if unsafe; it does not count among the refused references."""
-        from .dmp import minimum_jerk
+        from ..core.dmp import minimum_jerk
 
         n = max(int(round(duration / self.dmp.dt)), 2)
         t = np.arange(n) * self.dmp.dt

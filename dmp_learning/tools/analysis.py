@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .bags import records, types
-from .bags.reader import Bag
+from ..bags import records, types
+from ..bags.reader import Bag
 from .experiments.report import fmt_cost
 
 
@@ -320,7 +320,7 @@ def logged_outcomes(folder, update, n_dof):
     with (and the cost terms and distances, ``Outcome.terms`` / ``Outcome.errors``, None when the bag predates
     them), instead of being executed again.  Unclosed bags are read up to their last complete chunk.
     """
-    from .run import Outcome
+    from ..runtime.run import Outcome
 
     found = {}
     try:

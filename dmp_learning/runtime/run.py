@@ -5,7 +5,7 @@ outcomes as they come back (executed trajectory, or refused by the safety gate, 
 trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  It is the one
 learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` drives it with an in-process
 *executor* (:class:`DmpExecutor`, :class:`SimExecutor`) for the benchmarks, experiments and
-:func:`dmp_learning.learning.learn`, so they measure the code the node runs.
+:func:`dmp_learning.core.learning.learn`, so they measure the code the node runs.
 
 Executors
     An executor is any object with ``execute(jobs) -> outcomes``: one :class:`Outcome` per :class:`Job`, in
@@ -213,7 +213,7 @@ class LearningRun:
 
     def _rollout(self, outcomes):
         """The :class:`Rollout` of one outcome, or of several stacked along a leading axis."""
-        from .tasks.base import Rollout
+        from ..tasks.base import Rollout
 
         def field_of(name):
             values = [getattr(o, name) for o in outcomes]
@@ -408,7 +408,7 @@ class DmpExecutor:
 class SimExecutor:
     """Executes jobs on an in-process robot: the generator's references (safety gate), then the simulator.
 
-    ``generator`` is a :class:`~dmp_learning.generator.ReferenceGenerator`, ``simulator`` a
+    ``generator`` is a :class:`~dmp_learning.runtime.reference.ReferenceGenerator`, ``simulator`` a
     :class:`~dmp_learning.robot.simulator.ComputedTorqueSim`.  An update's accepted references are simulated
     as one batch of shape (K, N, nv); refused ones become ``refused`` outcomes with the gate's reason.
     """

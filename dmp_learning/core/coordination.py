@@ -146,7 +146,7 @@ def cmu_step(probs, forcing, f_co, r, eta, alpha, r_min=1):
         Never go below this dimension.
 
     The caller reassigns the weights with ``Theta_new = pinv(K_new) K_co Theta`` (step 10), see
-    :meth:`dmp_learning.exploration.Policy.reassign`.
+    :meth:`dmp_learning.core.exploration.Policy.reassign`.
     """
     eta = positive(eta, "eta")
     alpha = float(alpha)

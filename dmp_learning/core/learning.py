@@ -3,9 +3,9 @@
 :class:`Learner` is an ask/tell object: ``ask`` draws exploration noise, the caller executes the rollouts
 anywhere (in-process here, on simulator workers over ROS in ``dmp_learning.nodes``) and turns each into
 per-timestep costs with a task, and ``tell`` updates the parameters (and the coordination matrix when
-``coordination == "cmu"``).  The loop around it is :class:`dmp_learning.run.LearningRun`, the same for the
+``coordination == "cmu"``).  The loop around it is :class:`dmp_learning.runtime.run.LearningRun`, the same for the
 node and in-process; :func:`learn` is a thin wrapper that drives it with a
-:class:`~dmp_learning.run.DmpExecutor` for a task that scores DMP rollouts.
+:class:`~dmp_learning.runtime.run.DmpExecutor` for a task that scores DMP rollouts.
 
 Defaults
     :class:`LearnConfig` holds every learner default, and the ``learner`` node declares its parameters from
@@ -17,7 +17,7 @@ Coordination
     ``"none"``: ``K_co = I``.  An integer ``r``: the PCA coordination matrix of the demonstration's forcing
     term (Sec. III-B; the DMP's fitted forcing ``Theta g`` stands for the demonstrated one).  ``"cmu"``: start
     from the full-rank PCA matrix (r = d) and run Algorithm 1 after every update.  An explicit matrix
-    (for example from coaching, :func:`dmp_learning.coordination.coordination_matrix`) can be passed as
+    (for example from coaching, :func:`dmp_learning.core.coordination.coordination_matrix`) can be passed as
     ``k_co``.
 """
 from __future__ import annotations
@@ -150,14 +150,14 @@ class History:
 
 
 def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
-    """Run PI2 in-process: :class:`~dmp_learning.run.LearningRun` driven by a
-    :class:`~dmp_learning.run.DmpExecutor` (each update's K explorations and the mean in one batched rollout).
+    """Run PI2 in-process: :class:`~dmp_learning.runtime.run.LearningRun` driven by a
+    :class:`~dmp_learning.runtime.run.DmpExecutor` (each update's K explorations and the mean in one batched rollout).
 
     ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
     is called for u = 0 .. n_updates with ``cost`` the noise-free cost of the policy after ``u`` updates,
     i.e. ``History.cost[u]``.  Returns a :class:`History` of ``n_updates + 1`` entries.
     """
-    from .run import DmpExecutor, LearningRun
+    from ..runtime.run import DmpExecutor, LearningRun
 
     run = LearningRun(learner, task, n_updates=n_updates, n_rollouts=n_rollouts)
     report = None if callback is None else (lambda rec: callback(rec.update, rec.noise_free_cost))

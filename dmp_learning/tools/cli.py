@@ -42,7 +42,7 @@ circle_stats.csv, circle.md and circle*.png.
 
 
 def _strategies(text):
-    from .experiments.viapoint import STRATEGIES
+    from .experiments.viapoint_bench import STRATEGIES
     names = tuple(s.strip() for s in text.split(",") if s.strip())
     bad = [s for s in names if s not in STRATEGIES]
     if bad or not names:
@@ -52,7 +52,7 @@ def _strategies(text):
 
 
 def _exploration(text):
-    from .experiments.viapoint import STRATEGIES
+    from .experiments.viapoint_bench import STRATEGIES
     out = {}
     for item in text.split(","):
         name, sep, value = item.partition("=")
@@ -68,7 +68,7 @@ def _exploration(text):
 
 
 def _circle_variants(text, allow_best=False):
-    from .experiments.circle import parse_variant
+    from .experiments.circle_bench import parse_variant
     names = tuple(v.strip() for v in text.split(",") if v.strip())
     try:
         for v in names:
@@ -86,7 +86,7 @@ def _mismatch_variants(text):
 
 
 def _variant_values(text):
-    from .experiments.circle import parse_variant
+    from .experiments.circle_bench import parse_variant
     out = {}
     for item in text.split(","):
         name, sep, value = item.rpartition("=")          # r=4=2: variant r=4, variance 2
@@ -269,7 +269,7 @@ def build_parser():
 
 
 def _cmd_viapoint(args):
-    from .experiments import viapoint
+    from .experiments import viapoint_bench as viapoint
     settings = viapoint.ViaPointSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts,
                                          seed=args.seed, exploration=args.exploration)
     if args.strategies:
@@ -288,10 +288,10 @@ def _cmd_viapoint(args):
 def _cmd_fit(args):
     from pathlib import Path
 
-    from .bags.reader import Bag, joint_states
-    from .bags.types import RECORDING_INFO
-    from .coordination import pca, reconstruction_error
-    from .demonstration import fit_recording
+    from ..bags.reader import Bag, joint_states
+    from ..bags.types import RECORDING_INFO
+    from ..core.coordination import pca, reconstruction_error
+    from ..core.demonstration import fit_recording
 
     out = Path(args.output)
     if out.suffix not in (".yaml", ".yml", ".npz"):
@@ -299,7 +299,7 @@ def _cmd_fit(args):
     bag = Bag(args.bag)
     joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
     if args.robot is not None:
-        from .robot.model import load_robot
+        from ..robot.model import load_robot
         try:
             robot = load_robot(args.robot, joints=joints)
         except ValueError as exc:
@@ -328,9 +328,9 @@ def _cmd_fit(args):
         forcing = report.dmp.forcing().T
         k_co, sigma = pca(forcing, args.coordination)
         if args.coach:
-            from .coordination import coordination_matrix
-            from .demonstration import moving_part, smoothing_window
-            from .dmp import differentiate
+            from ..core.coordination import coordination_matrix
+            from ..core.demonstration import moving_part, smoothing_window
+            from ..core.dmp import differentiate
             dt = report.dmp.dt
             window = smoothing_window(args.smoothing, dt)
             demos = [(report.q, *differentiate(report.q, dt, window))]
@@ -359,7 +359,7 @@ def _cmd_demo(args):
 
 
 def _cmd_circle(args):
-    from .experiments import circle
+    from .experiments import circle_bench as circle
     s = (circle.CircleSettings.full if args.full else circle.CircleSettings)(
         reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed, eta=args.eta, jobs=args.jobs)
     for name, value, low in (("--variance", args.variance, "positive"), ("--sim-rate", args.sim_rate, "positive"),

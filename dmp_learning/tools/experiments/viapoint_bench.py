@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dmp import Dmp
-from ..learning import LearnConfig, Learner, learn
-from ..tasks.viapoint import ViaPointTask
+from ...core.dmp import Dmp
+from ...core.learning import LearnConfig, Learner, learn
+from ...tasks.viapoint import ViaPointTask
 from .report import Progress, first_reaching, markdown_table, plot_curves, quartiles
 
 N_BASIS = 10
