@@ -286,13 +286,13 @@ def joint_states(bag, topic=None, joints=None, absolute=False):
     or log times when a header stamp is zero); with ``absolute`` the stamps themselves, as int nanoseconds.
     ``qd`` / ``effort`` are None when the messages carry none.  Messages lacking one of the requested joints
     are skipped and counted in ``bag.warnings``.  Samples holding NaN or infinite positions or velocities for a
-    requested joint are dropped as the recorder drops them (:func:`dmp_learning.runtime.recording.nonfinite`) and
+    requested joint are dropped as the recorder drops them (:func:`dmp_learning.core.validation.nonfinite`) and
     counted in ``bag.warnings``; a topic where they are more than ``1 - MIN_FINITE_SHARE`` of the samples is
     refused (ValueError).
     """
     import numpy as np
 
-    from ..runtime.recording import nonfinite
+    from ..core.validation import nonfinite
     from .types import JOINT_STATE, stamp_ns
 
     if topic is None:

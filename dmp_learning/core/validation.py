@@ -1,4 +1,7 @@
-"""Argument checks shared by the core: every failure is a ValueError naming the argument and the expected form."""
+"""Argument checks shared by every layer: every failure is a ValueError naming the argument and the expected form.
+
+:func:`nonfinite` is the one rule for NaN and infinite joint-state samples (the recorder and the bag reader).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -60,6 +63,15 @@ def choice(value, name, options):
     if value not in options:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, options))}; got {value!r}")
     return value
+
+
+def nonfinite(joints, q, qd=None):
+    """The recorder's rule for NaN and infinite values: the joints of interest whose position (or, when the
+    sample carries velocities, velocity) is not finite, as labels; a sample with any is not recorded.
+    :class:`dmp_learning.runtime.recording.RecordingGate` refuses such samples and
+    :func:`dmp_learning.bags.reader.joint_states` drops them from any recorder's bag."""
+    bad = [j for j, a in zip(joints, q) if not np.isfinite(a)]
+    return bad + [f"{j} (velocity)" for j, a in zip(joints, () if qd is None else qd) if not np.isfinite(a)]
 
 
 def _is_number(value):

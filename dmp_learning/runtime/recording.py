@@ -17,15 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.validation import nonfinite
+
 MODES = ("service", "motion", "immediate")
-
-
-def nonfinite(joints, q, qd=None):
-    """The recorder's rule for NaN and infinite values: the joints of interest whose position (or, when the
-    sample carries velocities, velocity) is not finite, as labels; a sample with any is not recorded.
-    :func:`dmp_learning.bags.reader.joint_states` drops the same samples from any recorder's bag."""
-    bad = [j for j, a in zip(joints, q) if not np.isfinite(a)]
-    return bad + [f"{j} (velocity)" for j, a in zip(joints, () if qd is None else qd) if not np.isfinite(a)]
 
 
 @dataclass
