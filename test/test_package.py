@@ -118,11 +118,18 @@ CORE_RUN = textwrap.dedent("""
         pass
     else:
         raise SystemExit("the blocker did not block rclpy")
-    from dmp_learning.core import kernels, dmp, exploration, pi2, coordination, learning
+    import importlib, pkgutil
+    import dmp_learning.core
+    core = [m.name for m in pkgutil.walk_packages(dmp_learning.core.__path__, "dmp_learning.core.")]
+    for name in core:                                  # every module of the core layer, whatever is added
+        importlib.import_module(name)
+    assert {"dmp_learning.core.dmp", "dmp_learning.core.learning", "dmp_learning.core.geometry"} <= set(core), core
+    from dmp_learning.core.learning import Learner
+    from dmp_learning.runtime.run import learn
     from dmp_learning.tasks.viapoint import ViaPointTask
     from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
     task = ViaPointTask()
-    hist = learning.learn(learning.Learner(demonstration_dmp(task), config_for("coordinated", 100.0, 5, 5, 0)), task)
+    hist = learn(Learner(demonstration_dmp(task), config_for("coordinated", 100.0, 5, 5, 0)), task)
     assert hist.cost.shape == (6,)
     print("core ok", hist.cost[-1] < hist.cost[0])
 """)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from dmp_learning.core.dmp import Dmp, minimum_jerk
-from dmp_learning.core.learning import LearnConfig, Learner, learn
-from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome
+from dmp_learning.core.learning import LearnConfig, Learner
+from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, learn
 from dmp_learning.tasks import BUILTIN, make_task, task_settings
 from dmp_learning.tasks.base import Evaluation, Rollout, Task, TaskContext
 

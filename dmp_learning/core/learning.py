@@ -4,7 +4,7 @@
 anywhere (in-process here, on simulator workers over ROS in ``dmp_learning.nodes``) and turns each into
 per-timestep costs with a task, and ``tell`` updates the parameters (and the coordination matrix when
 ``coordination == "cmu"``).  The loop around it is :class:`dmp_learning.runtime.run.LearningRun`, the same for the
-node and in-process; :func:`learn` is a thin wrapper that drives it with a
+node and in-process; :func:`dmp_learning.runtime.run.learn` drives it with a
 :class:`~dmp_learning.runtime.run.DmpExecutor` for a task that scores DMP rollouts.
 
 Defaults
@@ -139,27 +139,3 @@ class Learner:
     def to_dmp(self):
         """The learned policy as a standalone DMP."""
         return self.policy.to_dmp(self.mean)
-
-
-@dataclass
-class History:
-    """Learning curve of one run: noise-free cost and r after each update (index 0: the initial policy)."""
-
-    cost: np.ndarray
-    r: np.ndarray
-
-
-def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
-    """Run PI2 in-process: :class:`~dmp_learning.runtime.run.LearningRun` driven by a
-    :class:`~dmp_learning.runtime.run.DmpExecutor` (each update's K explorations and the mean in one batched rollout).
-
-    ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
-    is called for u = 0 .. n_updates with ``cost`` the noise-free cost of the policy after ``u`` updates,
-    i.e. ``History.cost[u]``.  Returns a :class:`History` of ``n_updates + 1`` entries.
-    """
-    from ..runtime.run import DmpExecutor, LearningRun
-
-    run = LearningRun(learner, task, n_updates=n_updates, n_rollouts=n_rollouts)
-    report = None if callback is None else (lambda rec: callback(rec.update, rec.noise_free_cost))
-    run.drive(DmpExecutor(learner.policy.dmp), report)
-    return History(cost=np.array(run.noise_free_costs, dtype=float), r=np.array(run.dims, dtype=int))

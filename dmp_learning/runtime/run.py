@@ -5,7 +5,7 @@ outcomes as they come back (executed trajectory, or refused by the safety gate, 
 trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  It is the one
 learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` drives it with an in-process
 *executor* (:class:`DmpExecutor`, :class:`SimExecutor`) for the benchmarks, experiments and
-:func:`dmp_learning.core.learning.learn`, so they measure the code the node runs.
+:func:`learn`, so they measure the code the node runs.
 
 Executors
     An executor is any object with ``execute(jobs) -> outcomes``: one :class:`Outcome` per :class:`Job`, in
@@ -436,3 +436,25 @@ class SimExecutor:
                                       effort=res.effort[k], q_cmd=refs[i].q, qd_cmd=refs[i].qd,
                                       qdd_cmd=refs[i].qdd)
         return outcomes
+
+
+@dataclass
+class History:
+    """Learning curve of one run: noise-free cost and r after each update (index 0: the initial policy)."""
+
+    cost: np.ndarray
+    r: np.ndarray
+
+
+def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
+    """Run PI2 in-process: :class:`LearningRun` driven by a :class:`DmpExecutor` (each update's K explorations and
+    the mean in one batched rollout); ``learner`` is a :class:`~dmp_learning.core.learning.Learner`.
+
+    ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
+    is called for u = 0 .. n_updates with ``cost`` the noise-free cost of the policy after ``u`` updates,
+    i.e. ``History.cost[u]``.  Returns a :class:`History` of ``n_updates + 1`` entries.
+    """
+    run = LearningRun(learner, task, n_updates=n_updates, n_rollouts=n_rollouts)
+    report = None if callback is None else (lambda rec: callback(rec.update, rec.noise_free_cost))
+    run.drive(DmpExecutor(learner.policy.dmp), report)
+    return History(cost=np.array(run.noise_free_costs, dtype=float), r=np.array(run.dims, dtype=int))

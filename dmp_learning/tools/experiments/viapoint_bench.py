@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ...core.dmp import Dmp
-from ...core.learning import LearnConfig, Learner, learn
+from ...core.learning import LearnConfig, Learner
+from ...runtime.run import learn
 from ...tasks.viapoint import ViaPointTask
 from .report import Progress, first_reaching, markdown_table, plot_curves, quartiles
 
