@@ -13,7 +13,7 @@ from dmp_learning.robot.model import (
     load_robot,
 )
 from dmp_learning.robot.teach import circle_demonstration, circle_reference, coaching_demonstration, tool_ik
-from dmp_learning.tasks.circle import fit_circle, tracking_error
+from dmp_learning.core.geometry import fit_circle, tracking_error
 
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
 #: the SRDF group state "default" of example-robot-data's panda.srdf

@@ -1,19 +1,12 @@
-"""Circle fit and the WAM circle-tracking task (dmp_learning.tasks.circle)."""
+"""Circle fit (dmp_learning.core.geometry) and the WAM circle-tracking task (dmp_learning.tasks.circle)."""
 import numpy as np
 import pytest
 
 from dmp_learning.core.dmp import differentiate, minimum_jerk
+from dmp_learning.core.geometry import Circle, fit_circle, tracking_error
 from dmp_learning.robot.model import WAM7_Q_WORK, load_robot
 from dmp_learning.robot.teach import circle_demonstration, circle_reference, wrist_ik
-from dmp_learning.tasks.circle import (
-    ACCEL_SHARE,
-    Circle,
-    CircleTask,
-    fit_circle,
-    smooth_joints,
-    tracking_error,
-    wrist_path,
-)
+from dmp_learning.tasks.circle import ACCEL_SHARE, CircleTask, smooth_joints, wrist_path
 
 
 def random_circle(rng):

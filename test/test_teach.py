@@ -9,7 +9,7 @@ from dmp_learning.robot.teach import (
     coaching_demonstration,
     wrist_ik,
 )
-from dmp_learning.tasks.circle import fit_circle, tracking_error
+from dmp_learning.core.geometry import fit_circle, tracking_error
 
 RATE = 500.0
 HOLD = 1.0

@@ -56,7 +56,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..tasks.circle import Circle
+from ..core.geometry import Circle
 from ..core.validation import count, finite_array, positive
 from .model import WAM7_Q_WORK, forward_kinematics, frame_position
 
