@@ -134,7 +134,7 @@ def main(argv=None):
              f"| bag size (MB) | {sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.1f} |",
              f"| exit codes | {codes} |"]
     if args.learner:
-        from dmp_learning.tools.analysis import load_run
+        from dmp_learning.bags.runs import load_run
         try:
             run = load_run(tmp / "run")
             lines.append(f"| learner updates done meanwhile | {run.n_updates} |")

@@ -100,7 +100,7 @@ def test_analyse_writes_figures_and_report_matching_the_bag(runs, tmp_path):
     report = (tmp_path / "a" / "report.md").read_text()
     assert f"| initial cost | {run.noise_free_costs[0]:.4g} |" in report
     assert f"| final cost | {run.noise_free_costs[-1]:.4g} |" in report
-    from dmp_learning.tools.analysis import load_run
+    from dmp_learning.bags.runs import load_run
     data = load_run(folder)
     # r in the cost's count: the r of the policy each noise-free cost was executed with
     assert np.array_equal(data.r_policy, run.dims)

@@ -44,7 +44,7 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
     """The check: with noise-free simulators a rollout depends only on its weights, so a resumed run must
     reproduce the uninterrupted run's noise-free cost at every update and its learned weights exactly
     (to rounding), and every (update, rollout) must be logged exactly once across the bag segments."""
-    from dmp_learning.tools.analysis import load_run
+    from dmp_learning.bags.runs import load_run
     from dmp_learning.bags.reader import Bag
     from dmp_learning.core.dmp import Dmp
 

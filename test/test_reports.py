@@ -205,7 +205,7 @@ def test_the_old_definition_is_kept_for_bags_without_definitions():
 
 @pytest.mark.parametrize("old", ["def", "nodef"])
 def test_old_bags_are_read_by_info_analyse_export_and_resume(tmp_path, capsys, old):
-    from dmp_learning.tools.analysis import logged_outcomes
+    from dmp_learning.runtime.checkpoint import logged_outcomes
 
     folder = tmp_path / "run"
     made = write_run(folder, old=old)
@@ -231,7 +231,7 @@ def test_old_bags_are_read_by_info_analyse_export_and_resume(tmp_path, capsys, o
 
 
 def test_resume_gets_the_logged_terms_and_distances(good):
-    from dmp_learning.tools.analysis import logged_outcomes
+    from dmp_learning.runtime.checkpoint import logged_outcomes
 
     folder, made = good
     _, o = logged_outcomes(folder, 2, 3)[4]
@@ -422,7 +422,7 @@ def test_run_without_an_update_or_without_rollouts(tmp_path, capsys):
 
 
 def test_rollouts_of_an_update_not_in_the_run_is_a_value_error(good):
-    from dmp_learning.tools.analysis import load_run, rollouts_of
+    from dmp_learning.bags.runs import load_run, rollouts_of
 
     with pytest.raises(ValueError, match=r"update 9 is not in the run \(updates 0\.\.3\)"):
         rollouts_of(load_run(good[0]), 9)

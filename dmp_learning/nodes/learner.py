@@ -24,7 +24,7 @@ from ..runtime import wire
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from ..bags import records
 from ..bags.writer import BagWriter
-from ..runtime.checkpoint import load_checkpoint, save_checkpoint
+from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
 from ..runtime.dispatch import Dispatcher
 from ..core.dmp import Dmp
 from ..tools.experiments.circle_bench import write_summary
@@ -155,7 +155,6 @@ class LearnerNode(Node):
         self.first_noise_free = self.last_noise_free = None   # noise-free outcomes of the first and last update
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
-            from ..tools.analysis import logged_outcomes
             try:
                 load_checkpoint(ckpt, self.run)
                 # rollouts of the interrupted update that were logged before the crash are not executed again

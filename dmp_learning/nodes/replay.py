@@ -20,7 +20,7 @@ from .common import Param, ParameterError, declare_all, node_main, non_negative,
 def load_samples(bag_path, topic, update, index):
     """(stamps_ns, names, q, qd, effort) to play: a JointState topic, or one rollout of a learning run."""
     if update >= 0:
-        from ..tools.analysis import load_run, rollouts_of, trajectory
+        from ..bags.runs import load_run, rollouts_of, trajectory
         run = load_run(bag_path)
         match = [r for r in rollouts_of(run, update) if int(r.index) == index]
         if not match:

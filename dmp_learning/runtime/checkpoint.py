@@ -3,6 +3,9 @@
 The file is a NumPy ``.npz`` (no pickles): the arrays of :meth:`dmp_learning.runtime.run.LearningRun.state` plus its
 JSON metadata.  It is written to a temporary file in the same folder and renamed over the old one, so a
 crash leaves either the previous checkpoint or the new one, never half of one.
+
+Resuming also reuses the rollouts of the interrupted update that are already in the run's bags
+(:func:`logged_outcomes`).
 """
 from __future__ import annotations
 
@@ -10,6 +13,11 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+from ..bags import records
+from ..bags.reader import Bag
+from ..bags.runs import run_bags
+from .run import Outcome
 
 
 def save_checkpoint(path, run):
@@ -43,3 +51,35 @@ def load_checkpoint(path, run):
                          f"{arrays['mean'].shape}, this run's {run.learner.mean.shape}")
     run.restore(arrays, meta)
     return run
+
+
+def logged_outcomes(folder, update, n_dof):
+    """Executed rollouts of ``update`` already in the run folder's bags: {index: (noise, Outcome)}.
+
+    Used when a learner resumes after a crash: those rollouts are reused, with the costs they were scored
+    with (and the cost terms and distances, ``Outcome.terms`` / ``Outcome.errors``, None when the bag predates
+    them), instead of being executed again.  Unclosed bags are read up to their last complete chunk.
+    """
+    found = {}
+    try:
+        bags = run_bags(folder)
+    except ValueError:
+        return found
+    for path in bags:
+        bag = Bag(path)
+        if records.ROLLOUTS_TOPIC not in bag.types:
+            continue
+        for *_, m in bag.messages([records.ROLLOUTS_TOPIC]):
+            if int(m.update) != int(update) or m.status != "ok":
+                continue
+            n = int(m.n_steps)
+            # qd, qdd, effort may be absent (a worker that reports positions only): None, as it sent them
+            shape = lambda a: np.asarray(a, dtype=float).reshape(n, n_dof) if np.size(a) else None
+            outcome = Outcome("ok", m.detail, m.worker, t=np.asarray(m.t, dtype=float), q=shape(m.q),
+                              qd=shape(m.qd), qdd=shape(m.qdd), effort=shape(m.effort),
+                              costs=np.asarray(m.cost, dtype=float))
+            # the terms and distances it was scored with (None in a bag written before they were logged)
+            outcome.terms = records.rollout_terms(m) or None
+            outcome.errors = records.rollout_errors(m) or None
+            found[int(m.index)] = (np.asarray(m.noise, dtype=float), outcome)
+    return found
