@@ -157,7 +157,7 @@ def png(path):
 
 
 def mm(value):
-    from dmp_learning.tools.experiments.report import fmt_distance
+    from dmp_learning.runtime.summary import fmt_distance
     return fmt_distance("goal", value, unit=False)
 
 
@@ -258,7 +258,7 @@ def test_export_pads_ragged_rollouts_and_keeps_names(tmp_path, capsys):
 
 # ------------------------------------------------------------------------------------------ the reports
 def test_error_line():
-    from dmp_learning.tools.experiments.circle_bench import error_line
+    from dmp_learning.runtime.summary import error_line
 
     assert error_line({"goal": 0.0123, "via 1": 0.0402}, {"goal": 0.0014, "via 1": 0.0031}) == \
         "tool distance: goal 12.3 -> 1.4 mm, via 1 40.2 -> 3.1 mm"
@@ -302,7 +302,7 @@ CONFIG = {"model": "m.yaml", "robot": "wam7", "task": "reach", "strategy": "stan
 
 
 def test_write_summary_shows_distances_and_terms_before_and_after(tmp_path):
-    from dmp_learning.tools.experiments.circle_bench import write_summary
+    from dmp_learning.runtime.summary import write_summary
 
     path = write_summary(tmp_path, summary_run([250.0, 40.0, 12.5]), CONFIG, 90.0,
                          errors=({"goal": 0.0123, "via 1": 0.0402}, {"goal": 0.0014, "via 1": 0.0031}),
@@ -324,7 +324,7 @@ def test_write_summary_shows_distances_and_terms_before_and_after(tmp_path):
     ([], "none yet (no update finished)"),
 ])
 def test_write_summary_on_nan_and_empty_costs(tmp_path, costs, says):
-    from dmp_learning.tools.experiments.circle_bench import write_summary
+    from dmp_learning.runtime.summary import write_summary
 
     text = write_summary(tmp_path, summary_run(costs), CONFIG, 1.0).read_text()
     assert says in text and "nan" not in text.lower()
@@ -357,7 +357,7 @@ def axes_calls(monkeypatch):
     (np.array([[0.0, 0.0]]), None, False),
 ])
 def test_plot_curves_on_nan_and_empty_data(tmp_path, axes_calls, curve, says, log):
-    from dmp_learning.tools.experiments.report import plot_curves
+    from dmp_learning.runtime.summary import plot_curves
 
     plot_curves({"x": curve}, tmp_path / "c.png", "t")
     assert png(tmp_path / "c.png") == (700, 450)

@@ -20,17 +20,16 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from ..runtime import wire
-from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from ..bags import records
 from ..bags.writer import BagWriter
+from ..core.dmp import Dmp
+from ..core.learning import LearnConfig, Learner
+from ..runtime import wire
 from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
 from ..runtime.dispatch import Dispatcher
-from ..core.dmp import Dmp
-from ..tools.experiments.circle_bench import write_summary
-from ..tools.experiments.report import error_line, fmt_cost
-from ..core.learning import LearnConfig, Learner
 from ..runtime.run import LearningRun, Outcome
+from ..runtime.summary import error_line, fmt_cost, write_summary
+from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
                      positive, positive_int)
 

@@ -13,7 +13,7 @@ import numpy as np
 from ..bags import types
 from ..bags.reader import Bag
 from ..bags.runs import changes, load_run, run_bags
-from .experiments.report import fmt_cost
+from ..runtime.summary import fmt_cost
 
 
 def info_text(path):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bags.runs import before_after, load_run, noise_free, rollout_statuses, rollouts_of, trajectory
-from .experiments.report import before_after_rows, fmt_cost, markdown_table
+from ..runtime.summary import before_after_rows, fmt_cost, markdown_table
 
 SIZE = (8.0, 5.0)
 GRID = (10.0, 7.0)

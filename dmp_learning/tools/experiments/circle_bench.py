@@ -30,9 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, markdown_table,
-                     plot_curves, plot_lines)
-from .report import before_after_rows, error_line, fmt_cost    # write_summary's before/after lines
+from ...runtime.summary import markdown_table, plot_curves
+from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, plot_lines
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate
@@ -57,60 +56,6 @@ def builtin_dmp(robot, rate=DEMO_RATE, n_basis=N_BASIS, seed=0):
     t, q = circle_demonstration(robot, seed=seed)
     return fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
                          metadata={"robot": robot.name, "source": "built-in teach demonstration"}).dmp
-
-
-def first_drops(dims):
-    """Update index at which r first fell to each lower value: {r: update}."""
-    out = {}
-    for u in range(1, len(dims)):
-        if dims[u] < dims[u - 1]:
-            out[int(dims[u])] = u
-    return out
-
-
-def write_summary(output, run, config, elapsed, errors=None, terms=None):
-    """``summary.md`` and ``learning_curve.png`` of a finished (or stopped) learning run.
-
-    ``run`` is the :class:`~dmp_learning.runtime.run.LearningRun`.  ``errors`` and ``terms`` are optional pairs
-    ``(first, last)`` for the noise-free rollout of the first and of the last update: the task's distances
-    (name -> metres) and its cost terms (name -> immediate costs (N,) or their total); the summary shows them
-    before and after learning beside the cost (mm, and each term's share).  Any part may be missing: the
-    summary says what is (no update, a noise-free policy that never executed, nothing logged).
-    """
-    output = Path(output)
-    costs = np.array(run.noise_free_costs, dtype=float)
-    finite = np.isfinite(costs)
-    plot_curves({"noise-free policy": costs[None]}, output / "learning_curve.png",
-                f"{config.get('strategy')} exploration, coordination {config.get('coordination_param')}")
-    drops = first_drops(run.dims)
-    if not costs.size:
-        cost_line = "- cost of the noise-free policy: none yet (no update finished)"
-    elif not finite.any():
-        cost_line = "- cost of the noise-free policy: never executed (no noise-free rollout was scored)"
-    else:
-        cost_line = f"- cost of the noise-free policy: {fmt_cost(costs[0])} -> {fmt_cost(costs[-1])}"
-        if not finite.all():
-            cost_line += (f" (not executed at update(s) "
-                          f"{', '.join(str(u) for u in np.flatnonzero(~finite))})")
-    lines = ["# Learning run", "",
-             f"- model: `{config.get('model')}`, robot: {config.get('robot')}, task: {config.get('task')}",
-             f"- strategy: {config.get('strategy')}, coordination: {config.get('coordination_param')}, "
-             f"variance {config.get('variance')}, CMA {config.get('cma')}",
-             f"- updates completed: {max(run.update - 1, 0)} of {run.n_updates}; wall time {elapsed / 60:.1f} min",
-             cost_line,
-             f"- coordination dimension r: {run.dims[0]} -> {run.dims[-1]}" if run.dims
-             else "- coordination dimension r: no update yet",
-             "- DoF dropped by CMU at updates: " + (", ".join(f"r={r} at {u}" for r, u in sorted(drops.items(),
-                                                                                          reverse=True)) or "none")]
-    if costs.size:
-        lines += ["", f"## Noise-free policy before learning and after {costs.size - 1} update(s)", "",
-                  "- " + error_line(*(errors or (None, None))), "",
-                  markdown_table(("", "before", "after"), before_after_rows((costs[0], costs[-1]), terms, errors))]
-    lines += ["", "Files: `rollouts/` (MCAP bag of every rollout), `learned.yaml`, `checkpoint.npz`, "
-              "`learning_curve.png`."]
-    path = output / "summary.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 # ------------------------------------------------------------------------------------------------ benchmark

@@ -21,8 +21,9 @@ import numpy as np
 from ...core.dmp import Dmp
 from ...core.learning import LearnConfig, Learner
 from ...runtime.run import learn
+from ...runtime.summary import markdown_table, plot_curves
 from ...tasks.viapoint import ViaPointTask
-from .report import Progress, first_reaching, markdown_table, plot_curves, quartiles
+from .report import Progress, first_reaching, quartiles
 
 N_BASIS = 10
 STRATEGIES = ("standard", "relevant", "dual", "coordinated")
