@@ -286,66 +286,11 @@ def _cmd_viapoint(args):
 
 
 def _cmd_fit(args):
-    from pathlib import Path
+    from .fit import fit_bag
 
-    from ..bags.reader import Bag, joint_states
-    from ..bags.types import RECORDING_INFO
-    from ..core.coordination import pca, reconstruction_error
-    from ..core.demonstration import fit_recording
-
-    out = Path(args.output)
-    if out.suffix not in (".yaml", ".yml", ".npz"):
-        raise ValueError(f"--output must end in .yaml, .yml or .npz, got {out.name!r}")
-    bag = Bag(args.bag)
-    joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
-    if args.robot is not None:
-        from ..robot.model import load_robot
-        try:
-            robot = load_robot(args.robot, joints=joints)
-        except ValueError as exc:
-            raise ValueError(f"--robot{'/--joints' if joints else ''}: {exc}") from None
-        joints = list(robot.joint_names)             # the robot's order, whatever the bag's or --joints's
-    meta = {"source": str(bag.path)}
-    info_topics = [t for t, m in bag.types.items() if m == RECORDING_INFO]
-    if info_topics:
-        info = next(msg for *_, msg in bag.messages(info_topics[:1]))
-        meta.update(robot=str(info.robot), topic=str(info.topic))
-        joints = joints or [str(j) for j in info.joint_names] or None
-    if args.robot is not None:
-        meta["robot"] = str(args.robot)
-    t, names, q, _, _ = joint_states(bag, args.topic, joints)
-    for warning in bag.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    report = fit_recording(t, q, n_basis=args.n_basis, rate=args.rate, still_threshold=args.still_threshold,
-                           smoothing=args.smoothing, joint_names=names, metadata=meta)
-    print(report.text())
-    if args.coach and not args.coordination:
-        raise ValueError("--coach needs --coordination R (the rank of the coordination matrix to compute)")
-    if args.coordination:
-        if args.coordination > len(names):
-            raise ValueError(f"--coordination must be at most the number of joints ({len(names)}), "
-                             f"got {args.coordination}")
-        forcing = report.dmp.forcing().T
-        k_co, sigma = pca(forcing, args.coordination)
-        if args.coach:
-            from ..core.coordination import coordination_matrix
-            from ..core.demonstration import moving_part, smoothing_window
-            from ..core.dmp import differentiate
-            dt = report.dmp.dt
-            window = smoothing_window(args.smoothing, dt)
-            demos = [(report.q, *differentiate(report.q, dt, window))]
-            for path in args.coach:
-                t_c, _, q_c, _, _ = joint_states(Bag(path), args.topic, names)
-                _, q_c, window_c, _ = moving_part(t_c, q_c, 1.0 / dt, args.still_threshold, args.smoothing)
-                demos.append((q_c, *differentiate(q_c, dt, window_c)))
-            k_co = coordination_matrix(report.dmp, demos, args.coordination)
-            print(f"coordination matrix from the demonstration and {len(args.coach)} coaching demonstration(s)")
-        kept = 1.0 - reconstruction_error(forcing, k_co) / max(float(np.sum(sigma**2)), 1e-300)
-        report.dmp.metadata["k_co"] = k_co.tolist()
-        print(f"coordination matrix r = {args.coordination}: keeps {100 * kept:.2f} % of the demonstration's "
-              f"forcing-term variance (singular values {', '.join(f'{s:.3g}' for s in sigma)})")
-    report.dmp.save(out)
-    print(f"wrote {out}")
+    fit_bag(args.bag, args.output, topic=args.topic, joints=args.joints, robot=args.robot, n_basis=args.n_basis,
+            rate=args.rate, still_threshold=args.still_threshold, smoothing=args.smoothing,
+            coordination=args.coordination, coach=args.coach)
     return 0
 
 

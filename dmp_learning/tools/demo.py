@@ -4,7 +4,8 @@ processes.
 1. Start two simulators in batch mode (``/sim1``, ``/sim2``) and, for teaching, a third simulator in teach
    mode (``/teacher``: a loop of the tool around a circle, :mod:`dmp_learning.robot.teach`) with a recorder
    listening to ``/teacher/joint_states`` (motion-triggered).
-2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit --robot``) on a 100 Hz grid.
+2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit --robot``,
+   :func:`~dmp_learning.tools.fit.fit_bag`) on a 100 Hz grid.
 3. The task: ``circle`` (Sec. IV-B: the circle fitted to the taught loop), or ``viapoint``: one via-point at
    mid-time and a goal at the end, chosen inside the robot's workspace from the fitted motion and written to
    ``task.yaml`` (the learner's ``task_file``).
@@ -24,6 +25,7 @@ import time
 from pathlib import Path
 
 from ..runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
+from .fit import fit_bag
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
@@ -112,9 +114,10 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         procs.stop("teacher")
 
         echo("2/3 fitting the demonstration ...")
-        from .cli import main as cli_main
-        if cli_main(["fit", str(bag), "--robot", robot, "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
-            raise RuntimeError("fitting the demonstration failed")
+        try:
+            fit_bag(bag, model, robot=robot, n_basis=30, rate=100.0, echo=echo)
+        except ValueError as exc:
+            raise RuntimeError(f"fitting the demonstration failed: {exc}") from exc
         task_args = []
         if task == "viapoint":
             settings = viapoint_task_file(model, robot, out / "task.yaml")
