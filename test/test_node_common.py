@@ -69,10 +69,10 @@ def test_start_values_are_validated_and_returned(context):
 
 
 @pytest.mark.parametrize("override, message", [
-    ("kp:=-5.0", "kp: expected a positive number, got -5.0"),
-    ("mode:=bogus", "mode: expected one of batch, realtime, got 'bogus'"),
+    ("kp:=-5.0", "kp must be a positive number, got -5.0"),
+    ("mode:=bogus", "mode must be one of 'batch', 'realtime'; got 'bogus'"),
     ("kp:=abc", "kp: expected a number with a decimal point (e.g. 1.0), got 'abc'"),
-    ("depth:=0", "depth: expected an integer > 0, got 0"),
+    ("depth:=0", "depth must be an integer >= 1, got 0"),
 ])
 def test_bad_start_value_names_the_parameter_and_form(context, override, message):
     with pytest.raises(ParameterError) as err:
@@ -84,7 +84,7 @@ def test_run_time_changes_are_checked_applied_or_refused(context):
     node = make_class()(context())
     try:
         bad, = node.set_parameters([Parameter("kp", value=-5.0)])
-        assert not bad.successful and bad.reason == "kp: expected a positive number, got -5.0"
+        assert not bad.successful and bad.reason == "kp must be a positive number, got -5.0"
         unstable, = node.set_parameters([Parameter("kp", value=9000.0)])
         assert not unstable.successful and "unstable" in unstable.reason
         assert node.get_parameter("kp").value == 900.0 == node.kp and node.applied == []

@@ -60,7 +60,7 @@ def test_param_set_is_validated_refused_or_applied(ros2_workspace, tmp_path):
         # each ros2 CLI call costs a few seconds of start-up and discovery: one invalid value and one read-only
         # parameter here; the other checks and types are covered in-process by test_node_common.py
         out = param("set", "/recorder", "motion_threshold", "-1.0").stdout
-        assert "Setting parameter failed: motion_threshold: expected a positive number, got -1.0" in out, out
+        assert "Setting parameter failed: motion_threshold must be a positive number, got -1.0" in out, out
         out = param("set", "/recorder", "topic", "/other/joint_states").stdout
         assert "Setting parameter failed" in out and "read-only" in out, out
         assert recorder.running(), recorder.log()

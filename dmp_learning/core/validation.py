@@ -38,12 +38,24 @@ def increasing_times(t, name="t"):
 
 
 def positive(value, name):
+    """A finite number > 0, as a float."""
     try:
         value = float(value)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a positive number, got {value!r}") from exc
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return value
+
+
+def non_negative(value, name):
+    """A finite number >= 0, as a float."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from exc
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
     return value
 
 

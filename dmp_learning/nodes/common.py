@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any, Callable, Optional, Union
 
+from ..core import validation
+
 DISCOVERY_DEFAULT = "LOCALHOST"
 SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
 
@@ -93,41 +95,25 @@ def node_main(node_class, args=None):
     return code
 
 
-def positive(value):
-    if not float(value) > 0:
-        raise ValueError(f"expected a positive number, got {value!r}")
-    return float(value)
+def named_check(validate, form):
+    """A parameter check from a validator of :mod:`dmp_learning.core.validation`, ``validate(value, name)``: its
+    ValueError names the parameter itself (``kp must be a positive number, got -5.0``).  ``form`` is what
+    ``--help`` and ``ros2 param describe`` show."""
+    def check(value, name="value"):
+        return validate(value, name)
+    check.form = form
+    check.named = True
+    return check
 
 
-positive.form = "> 0"
-
-
-def non_negative(value):
-    if not float(value) >= 0:
-        raise ValueError(f"expected a number >= 0, got {value!r}")
-    return float(value)
-
-
-non_negative.form = ">= 0"
-
-
-def positive_int(value):
-    """An integer > 0 (ROS integer parameters arrive as int already; a float is refused)."""
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ValueError(f"expected an integer > 0, got {value!r}")
-    return value
-
-
-positive_int.form = "integer > 0"
+positive = named_check(validation.positive, "> 0")
+non_negative = named_check(validation.non_negative, ">= 0")
+positive_int = named_check(lambda value, name: validation.count(value, name, low=1), "integer > 0")
+non_negative_int = named_check(lambda value, name: validation.count(value, name, low=0), "integer >= 0")
 
 
 def one_of(*options):
-    def check(value):
-        if value not in options:
-            raise ValueError(f"expected one of {', '.join(options)}, got {value!r}")
-        return value
-    check.form = " | ".join(options)
-    return check
+    return named_check(lambda value, name: validation.choice(value, name, options), " | ".join(options))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -138,7 +124,9 @@ class Param:
     """One node parameter.
 
     ``check(value)`` returns the value to use (possibly converted, e.g. to int) or raises ValueError/TypeError
-    with a one-line message saying what was expected.  ``apply`` names the node method (or is a callable
+    with a one-line message saying what was expected; the parameter's name is put in front of it.  A check
+    made by :func:`named_check` (:func:`positive`, :func:`one_of`, ...) is called as ``check(value, name)``
+    and names the parameter itself.  ``apply`` names the node method (or is a callable
     ``f(node, value)``) that puts a value set at run time into use; without it the parameter is read-only.
     """
     name: str
@@ -155,10 +143,11 @@ class Param:
         """The checked value; ParameterError naming the parameter and the expected form otherwise."""
         if self.check is None:
             return value
+        named = getattr(self.check, "named", False)
         try:
-            return self.check(value)
+            return self.check(value, self.name) if named else self.check(value)
         except (TypeError, ValueError) as exc:
-            raise ParameterError(f"{self.name}: {exc}") from exc
+            raise ParameterError(str(exc) if named else f"{self.name}: {exc}") from exc
 
 
 def declare_all(node, table=None):

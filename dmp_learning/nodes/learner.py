@@ -30,7 +30,7 @@ from ..runtime.dispatch import Dispatcher
 from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
-from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
+from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative_int, now_s, one_of,
                      positive, positive_int)
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
@@ -88,7 +88,7 @@ class LearnerNode(Node):
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
         Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
         Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
-        Param("n_updates", _D.n_updates, "PI2 updates", check=lambda v: int(non_negative(v))),
+        Param("n_updates", _D.n_updates, "PI2 updates", check=non_negative_int),
         Param("n_rollouts", _D.n_rollouts, "rollouts per update (plus the noise-free one)", check=positive_int),
         Param("seed", int(_D.seed), "seed of the exploration noise"),
         Param("output", "learning_run", "output folder (resumed if it holds a checkpoint)"),

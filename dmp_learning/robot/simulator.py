@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..core.validation import choice, count, finite_array, increasing_times, positive
+from ..core.validation import choice, count, finite_array, increasing_times, non_negative, positive
 from .model import RobotModel
 
 INTEGRATORS = ("semi-implicit-euler", "rk4")
@@ -196,7 +196,7 @@ class ComputedTorqueSim:
         self.dt = 1.0 / self.rate
         self.substeps = count(substeps, "substeps")
         self.integrator = choice(integrator, "integrator", INTEGRATORS)
-        self.payload = _non_negative(payload, "payload")
+        self.payload = non_negative(payload, "payload")
         self.viscous_friction = _per_joint(viscous_friction, "viscous_friction", nv)
         self.noise_std = _per_joint(noise_std, "noise_std", nv)
         self.velocity_noise_std = (self.noise_std.copy() if velocity_noise_std is None
@@ -513,13 +513,6 @@ def _per_joint(value, name, nv):
     if np.any(arr < 0):
         raise ValueError(f"{name} must be non-negative, got {value!r}")
     return np.broadcast_to(arr, (nv,)).astype(float)
-
-
-def _non_negative(value, name):
-    arr = finite_array(value, name, ndim=0)
-    if arr < 0:
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    return float(arr)
 
 
 def _resample(t_src, y, t_dst, axis=1):

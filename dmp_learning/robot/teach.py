@@ -57,7 +57,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.geometry import Circle
-from ..core.validation import count, finite_array, positive
+from ..core.validation import count, finite_array, non_negative, positive
 from .model import WAM7_Q_WORK, forward_kinematics, frame_position
 
 #: Radii tried for a robot other than the WAM, as fractions of the requested radius, until one fits.
@@ -432,18 +432,12 @@ def _settings(duration, rate, radius, hold, noise_std, ramp, speed_variation):
     duration = positive(duration, "duration")
     rate = positive(rate, "rate")
     radius = positive(radius, "radius")
-    hold = float(hold)
-    if not (np.isfinite(hold) and hold >= 0):
-        raise ValueError(f"hold must be a non-negative number, got {hold!r}")
-    noise_std = float(noise_std)
-    if not (np.isfinite(noise_std) and noise_std >= 0):
-        raise ValueError(f"noise_std must be a non-negative number, got {noise_std!r}")
+    hold = non_negative(hold, "hold")
+    noise_std = non_negative(noise_std, "noise_std")
     ramp = positive(ramp, "ramp")
     if ramp > duration / 2:
         raise ValueError(f"ramp must be at most duration / 2 = {duration / 2}, got {ramp}")
-    speed_variation = float(speed_variation)
-    if not (np.isfinite(speed_variation) and speed_variation >= 0):
-        raise ValueError(f"speed_variation must be a non-negative number, got {speed_variation!r}")
+    speed_variation = non_negative(speed_variation, "speed_variation")
     return duration, rate, radius, hold, noise_std, ramp, speed_variation
 
 

@@ -47,10 +47,10 @@ import numpy as np
 from scipy import signal
 
 from ..core.geometry import Circle, circle_shape, fit_circle, tracking_error
-from ..core.validation import choice, finite_array, positive
+from ..core.validation import choice, finite_array, non_negative, positive
 from ..robot.model import forward_kinematics
 from .base import Evaluation, Task
-from .common import check_settings, commanded_accelerations, non_negative as _non_negative
+from .common import check_settings, commanded_accelerations
 
 #: Default weight of the tracking term (m^-2): the squared wrist error counts in cm^2.
 TRACK_WEIGHT = 1e4
@@ -86,7 +86,7 @@ def check_circle(points, max_residual=MAX_RESIDUAL, min_sweep_deg=MIN_SWEEP_DEG,
     (degrees), or points on one line.  The message gives the measured values and the limits.
     """
     max_residual = positive(max_residual, "max_residual")
-    min_sweep_deg = _non_negative(min_sweep_deg, "min_sweep_deg")
+    min_sweep_deg = non_negative(min_sweep_deg, "min_sweep_deg")
     try:
         shape = circle_shape(points)
     except ValueError as exc:
@@ -148,8 +148,8 @@ class CircleTask(Task):
         if self.target_angles.size < 2:
             raise ValueError(f"target_angles must hold at least 2 steps, got {self.target_angles.size}")
         self.targets = circle.point(self.target_angles)
-        self.track_weight = _non_negative(track_weight, "track_weight")
-        self.accel_weight = _non_negative(accel_weight, "accel_weight")
+        self.track_weight = non_negative(track_weight, "track_weight")
+        self.accel_weight = non_negative(accel_weight, "accel_weight")
         self.mode = choice(mode, "mode", MODES)
         self.dt = None if dt is None else positive(dt, "dt")
 

@@ -12,7 +12,7 @@ import importlib
 
 import numpy as np
 
-from ..core.validation import finite_array
+from ..core.validation import finite_array, non_negative
 
 
 def one_line(exc):
@@ -28,16 +28,6 @@ def check_settings(task, params, accepted):
         plural = "s" if len(unknown) > 1 else ""
         raise ValueError(f"task {task!r}: unknown setting{plural} {', '.join(map(repr, unknown))} in "
                          f"task_params/task_file; accepted: {', '.join(accepted)}")
-
-
-def non_negative(value, name):
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from exc
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    return value
 
 
 def load_object(spec, what):

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.validation import choice, finite_array, increasing_times
+from ..core.validation import choice, finite_array, increasing_times, non_negative
 from .base import Evaluation, Task
-from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
-    robot_kinematics
+from .common import (AccelPenalty, check_settings, commanded_accelerations, load_object, positions,
+                     robot_kinematics)
 
 #: Default weight of the tracking term: m^-2 (errors count in cm^2) or rad^-2.
 WEIGHT = 1e4

@@ -41,10 +41,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.dmp import minimum_jerk
-from ..core.validation import finite_array, increasing_times, positive
+from ..core.validation import finite_array, increasing_times, non_negative, positive
 from .base import Evaluation, Task
-from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
-    robot_kinematics
+from .common import (AccelPenalty, check_settings, commanded_accelerations, load_object, positions,
+                     robot_kinematics)
 
 #: Default weight (m^-2) of the via-point and goal terms of :class:`ViaPoints`: errors count in cm^2.
 WEIGHT = 1e4

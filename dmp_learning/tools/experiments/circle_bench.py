@@ -207,7 +207,7 @@ def run_seed(base_seed, spec):
 
 def validate(s):
     """Check the settings before any run starts; ValueError naming the setting otherwise."""
-    from ...core.validation import count, positive
+    from ...core.validation import count, non_negative, positive
 
     nq = 7                                        # the WAM's joints: the largest coordination rank
     if not s.variants:
@@ -231,9 +231,7 @@ def validate(s):
     for eta in s.eta_sweep:
         positive(eta, "eta_sweep values")
     for name in ("payload", "friction_share"):
-        value = getattr(s, name)
-        if not (np.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        non_negative(getattr(s, name), name)
 
 
 _SETUP = {}
