@@ -134,6 +134,19 @@ def test_dual_layer_weights_start_at_zero_and_act(fitted):
     assert np.allclose(ydd1[0], dmp.rollout()[2][0])
 
 
+
+def test_with_dual_layer_adds_a_zero_layer_that_leaves_the_rollout_unchanged(fitted):
+    # the one place a second layer (Eq. 5) is added: the dual strategy, the generator and the DMP executor use it
+    _, _, dmp = fitted
+    dual = dmp.with_dual_layer(4)
+    assert (dmp.n_exc, dual.n_exc) == (0, 4) and dual.theta_e.shape == (3, 4) and not dual.theta_e.any()
+    np.testing.assert_allclose(dual.rollout()[0], dmp.rollout()[0], atol=1e-12)
+    np.testing.assert_array_equal(dual.theta, dmp.theta)
+    assert dual.with_dual_layer(4) is dual and dmp.with_dual_layer(0) is dmp
+    assert dual.with_dual_layer(2).n_exc == 2 and dual.with_dual_layer(0).n_exc == 0
+    with pytest.raises(ValueError, match="n_exc must be an integer >= 0"):
+        dmp.with_dual_layer(-1)
+
 @pytest.mark.parametrize("suffix", [".yaml", ".npz"])
 def test_save_and_load_round_trip(fitted, tmp_path, suffix):
     t, y, _ = fitted

@@ -34,7 +34,7 @@ from scipy import linalg, signal
 from scipy.interpolate import CubicSpline
 
 from . import kernels
-from .validation import count, finite_array, increasing_times, positive
+from .validation import count, finite_array, increasing_times, joint_difference, positive
 
 ALPHA_Z = 25.0
 FORMAT_VERSION = 1
@@ -440,6 +440,19 @@ class Dmp:
         y_dmp, _, _ = self.rollout()
         return np.sqrt(np.mean((y_dmp - y_ref) ** 2, axis=0))
 
+    def with_dual_layer(self, n_exc):
+        """The same movement with a second kernel layer of ``n_exc`` kernels per joint (Eq. 5), zero-weighted,
+        so its rollout is unchanged; ``self`` when it has that many already (``n_exc = 0``: no layer).
+
+        The dual exploration strategy explores that layer; a model fitted without one (``fit``'s model files)
+        gets it here.  Its kernels depend only on their number, so any model can take one.
+        """
+        n_exc = count(n_exc, "n_exc", low=0)
+        if n_exc == self.n_exc:
+            return self
+        from dataclasses import replace
+        return replace(self, theta_e=np.zeros((self.n_dof, n_exc)))
+
     def reordered(self, joint_names):
         """The same movement with its joints in the order of ``joint_names`` (e.g. a robot's).
 
@@ -457,14 +470,8 @@ class Dmp:
         if names == list(self.joint_names):
             return self
         if sorted(names) != sorted(self.joint_names) or len(set(names)) != len(names):
-            missing = [n for n in self.joint_names if n not in names]
-            extra = [n for n in names if n not in self.joint_names]
-            twice = sorted({n for n in names if names.count(n) > 1})
-            detail = "; ".join(part for part in (f"missing {', '.join(missing)}" if missing else "",
-                                                 f"not in the model: {', '.join(extra)}" if extra else "",
-                                                 f"listed twice: {', '.join(twice)}" if twice else "") if part)
             raise ValueError(f"joint_names must be a permutation of the model's joints {list(self.joint_names)}, "
-                             f"got {names} ({detail})")
+                             f"got {names} ({joint_difference(self.joint_names, names)})")
         perm = [self.joint_names.index(n) for n in names]
         metadata = dict(self.metadata)
         if "k_co" in metadata:

@@ -160,7 +160,7 @@ def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
         basis = w @ directions
     else:
         if dmp.n_exc == 0:
-            dmp = replace(dmp, theta_e=np.zeros((d, count(n_explore, "n_explore"))))
+            dmp = dmp.with_dual_layer(count(n_explore, "n_explore"))
         basis = dmp.excitation_matrix()
     theta0 = np.linalg.pinv(k_co) @ dmp.theta
     return Policy(dmp=dmp, strategy=strategy, k_co=k_co, theta0=theta0, directions=directions, basis=basis)

@@ -77,6 +77,25 @@ def choice(value, name, options):
     return value
 
 
+def joint_difference(expected, got, owner="the model"):
+    """How the joint names ``got`` differ from ``expected`` (``owner``'s), in one line; ``""`` when they are the
+    same names in the same order.
+
+    E.g. ``"missing j7; not in the model: gripper; listed twice: j1"``, or ``"the same joints in another order"``.
+    The model's file, the learner's workers and the generator's robot are all matched by it.
+    """
+    expected, got = [str(n) for n in expected], [str(n) for n in got]
+    if expected == got:
+        return ""
+    missing = [n for n in expected if n not in got]
+    extra = [n for n in got if n not in expected]
+    twice = sorted({n for n in got if got.count(n) > 1})
+    parts = ([f"missing {', '.join(missing)}"] if missing else []) + \
+            ([f"not in {owner}: {', '.join(extra)}"] if extra else []) + \
+            ([f"listed twice: {', '.join(twice)}"] if twice else [])
+    return "; ".join(parts) or "the same joints in another order"
+
+
 def nonfinite(joints, q, qd=None):
     """The recorder's rule for NaN and infinite values: the joints of interest whose position (or, when the
     sample carries velocities, velocity) is not finite, as labels; a sample with any is not recorded.

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import safety
 from ..core.dmp import Dmp
+from ..core.validation import joint_difference
 
 #: rad/s: a model whose initial velocity stays below this is "at rest" (twice the fit's default still threshold).
 START_NOTE_SPEED = 0.01
@@ -40,10 +41,11 @@ class ReferenceGenerator:
     """
 
     def __init__(self, dmp: Dmp, limits: safety.Limits):
-        if tuple(dmp.joint_names) != tuple(limits.joint_names):
+        differ = joint_difference(dmp.joint_names, limits.joint_names)
+        if differ:
             raise ValueError(f"model joints {list(dmp.joint_names)} do not match the robot's "
-                             f"{list(limits.joint_names)}: the model was made for another robot (a model in "
-                             f"another joint order: Dmp.reordered)")
+                             f"{list(limits.joint_names)} ({differ}): the model was made for another robot (a model "
+                             f"in another joint order: Dmp.reordered)")
         self.dmp = dmp
         self.limits = limits
         self.refused = 0
@@ -61,12 +63,9 @@ class ReferenceGenerator:
         Model files from ``fit`` have no such layer; its kernels depend only on their number, so a zeroed
         layer of the requested size is added (and cached) rather than refusing every dual rollout.
         """
-        from dataclasses import replace
-        if n_exc == self.dmp.n_exc:
-            return self.dmp
         cache = self.__dict__.setdefault("_dual", {})
         if n_exc not in cache:
-            cache[n_exc] = replace(self.dmp, theta_e=np.zeros((self.dmp.n_dof, n_exc)))
+            cache[n_exc] = self.dmp.with_dual_layer(n_exc)
         return cache[n_exc]
 
     def reference(self, theta, theta_e=None):

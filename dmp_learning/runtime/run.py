@@ -386,11 +386,8 @@ class DmpExecutor:
         self._layers = {}
 
     def _model(self, n_exc):
-        if n_exc == self.dmp.n_exc:
-            return self.dmp
-        if n_exc not in self._layers:               # a model without the dual layer the jobs explore
-            from dataclasses import replace
-            self._layers[n_exc] = replace(self.dmp, theta_e=np.zeros((self.dmp.n_dof, n_exc)))
+        if n_exc not in self._layers:               # e.g. a model without the dual layer the jobs explore
+            self._layers[n_exc] = self.dmp.with_dual_layer(n_exc)
         return self._layers[n_exc]
 
     def execute(self, jobs):
