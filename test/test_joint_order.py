@@ -3,10 +3,11 @@ learner nodes), and `dmp-learning fit --robot` fits exactly the robot's joints i
 import numpy as np
 import pytest
 
-from dmp_learning.runtime import safety
 from dmp_learning.core.dmp import Dmp, minimum_jerk
-from dmp_learning.runtime.reference import ReferenceGenerator
+from dmp_learning.core.validation import joint_difference
 from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot, load_robot_for_model
+from dmp_learning.runtime import safety
+from dmp_learning.runtime.reference import ReferenceGenerator
 
 WAM = [f"wam_j{i}" for i in range(1, 8)]
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
@@ -50,6 +51,25 @@ def test_reordered_refuses_other_joints_in_one_line(names, words):
     message = str(info.value)
     assert "\n" not in message and all(w in message for w in words), message
 
+
+@pytest.mark.parametrize("got, says", [
+    (WAM, ""),
+    (WAM[::-1], "the same joints in another order"),
+    (WAM[:6], "missing wam_j7"),
+    (WAM[:6] + ["gripper"], "missing wam_j7; not in the model: gripper"),
+    (WAM + ["wam_j1"], "listed twice: wam_j1"),
+])
+def test_joint_difference_says_what_differs(got, says):
+    # the one joint-name comparison: Dmp.reordered, the reference generator and the learner's workers use it
+    assert joint_difference(WAM, got) == says
+
+
+def test_reference_generator_refuses_a_model_in_another_order_saying_so():
+    limits = safety.Limits.from_robot(load_robot("wam7"))
+    shuffled = wam_model().reordered([WAM[i] for i in PERM])
+    with pytest.raises(ValueError, match=r"\(the same joints in another order\): the model was made for another"):
+        ReferenceGenerator(shuffled, limits)
+    assert ReferenceGenerator(wam_model(), limits).dmp.joint_names == WAM
 
 def wam_model():
     """A 7-joint movement of the WAM about its working pose, slow enough for every limit."""

@@ -24,6 +24,7 @@ from ..bags import records
 from ..bags.writer import BagWriter
 from ..core.dmp import Dmp
 from ..core.learning import LearnConfig, Learner
+from ..core.validation import joint_difference
 from ..runtime import wire
 from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
 from ..runtime.dispatch import Dispatcher
@@ -223,11 +224,12 @@ class LearnerNode(Node):
         name = pkt.meta.get("name", "")
         if self.explicit_workers and name not in self.explicit_workers:
             return
-        if pkt.joints != list(self.dmp.joint_names):
+        differ = joint_difference(self.dmp.joint_names, pkt.joints)
+        if differ:
             if pkt.id not in self.refused_workers:
                 self.refused_workers.add(pkt.id)
                 self.get_logger().error(f"worker {name} ({pkt.id}) drives joints {pkt.joints}, not the model's "
-                                        f"{list(self.dmp.joint_names)}: not used")
+                                        f"{list(self.dmp.joint_names)} ({differ}): not used")
             return
         self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1")
 
