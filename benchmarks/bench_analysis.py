@@ -27,10 +27,10 @@ BIN = Path(sys.executable).parent
 def write_run(folder, updates, rollouts):
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
-    from dmp_learning.tools.experiments.circle_bench import builtin_dmp
     from dmp_learning.core.learning import LearnConfig, Learner
     from dmp_learning.robot.model import load_robot
     from dmp_learning.runtime.run import LearningRun, Outcome
+    from dmp_learning.tools.experiments.circle_bench import builtin_dmp
 
     folder.mkdir(parents=True)
     robot = load_robot("wam7")

@@ -39,8 +39,8 @@ TIMEOUT = 60.0      # s to wait for the worker, and for each result, before givi
 
 
 def make_model(path):
-    from dmp_learning.tools.experiments.circle_bench import builtin_dmp
     from dmp_learning.robot.model import load_robot
+    from dmp_learning.tools.experiments.circle_bench import builtin_dmp
     robot = load_robot("wam7")
     dmp = builtin_dmp(robot, rate=500.0)
     dmp.save(path)
@@ -49,8 +49,8 @@ def make_model(path):
 
 def in_process_runner(robot, dmp):
     """A function timing one in-process rollout: (reference s, reference + simulation s)."""
-    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.robot.simulator import ComputedTorqueSim
+    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.runtime.safety import Limits
     gen = ReferenceGenerator(dmp, Limits.from_robot(robot))
     sim = ComputedTorqueSim(robot)
@@ -79,10 +79,10 @@ def round_trips(robot, dmp, env, n, tmp):
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
     from dmp_learning.nodes.generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
+    from dmp_learning.runtime import wire
     from dmp_learning.runtime.run import Job, Outcome
 
     in_process = in_process_runner(robot, dmp)

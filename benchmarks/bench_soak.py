@@ -44,8 +44,8 @@ def publish(args, env, logs, bag, tmp, procs):
     procs["recorder"] = start(["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topic:=/soak/joint_states",
                                "-p", "start_mode:=immediate"], env, logs)
     if args.learner:
-        from dmp_learning.tools.experiments.circle_bench import builtin_dmp
         from dmp_learning.robot.model import load_robot
+        from dmp_learning.tools.experiments.circle_bench import builtin_dmp
         builtin_dmp(load_robot("wam7")).save(tmp / "model.yaml")
         for i in (1, 2):
             for p in start_batch_worker(i, tmp / "model.yaml", env, logs):

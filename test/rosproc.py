@@ -99,8 +99,8 @@ def wait_for_workers(env, names, timeout=60):
     learner started next finds them all); AssertionError naming those that did not."""
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import ANNOUNCE_QOS
+    from dmp_learning.runtime import wire
 
     ready = set()
 

@@ -25,14 +25,14 @@ def make_run(folder, coordination="cmu", updates=4, seed=0):
     from dmp_learning.bags import records
     from dmp_learning.bags.writer import BagWriter
     from dmp_learning.core.demonstration import fit_recording
-    from dmp_learning.tools.experiments.circle_bench import circle_task
-    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.core.learning import LearnConfig, Learner
     from dmp_learning.robot.model import load_robot
     from dmp_learning.robot.simulator import ComputedTorqueSim
     from dmp_learning.robot.teach import circle_demonstration
+    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.runtime.run import LearningRun
     from dmp_learning.runtime.safety import Limits
+    from dmp_learning.tools.experiments.circle_bench import circle_task
 
     folder.mkdir(parents=True)
     robot = load_robot("wam7")

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from dmp_learning.core.geometry import fit_circle, tracking_error
 from dmp_learning.robot.model import (
     EXAMPLE_ROBOT_DATA,
     WAM7_Q_WORK,
@@ -13,7 +14,6 @@ from dmp_learning.robot.model import (
     load_robot,
 )
 from dmp_learning.robot.teach import circle_demonstration, circle_reference, coaching_demonstration, tool_ik
-from dmp_learning.core.geometry import fit_circle, tracking_error
 
 PANDA_ARM = [f"panda_joint{i}" for i in range(1, 8)]
 #: the SRDF group state "default" of example-robot-data's panda.srdf

@@ -303,8 +303,8 @@ def test_bench_viapoint_kernel_list(tmp_path):
 
 
 def test_viapoint_dmp_with_more_kernels_than_samples_follows_the_demonstration():
-    from dmp_learning.tools.experiments.viapoint_bench import demonstration_dmp
     from dmp_learning.tasks.viapoint import ViaPointTask
+    from dmp_learning.tools.experiments.viapoint_bench import demonstration_dmp
 
     task = ViaPointTask()
     t, y, _, _ = task.demonstration()

@@ -3,10 +3,10 @@ import pytest
 
 from dmp_learning.core import coordination as coord
 from dmp_learning.core.dmp import Dmp, minimum_jerk
-from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
 from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.runtime.run import learn
 from dmp_learning.tasks.viapoint import ViaPointTask
+from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
 
 
 @pytest.fixture(scope="module")

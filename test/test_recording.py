@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from dmp_learning.runtime import wire
 from dmp_learning.core.demonstration import fit_recording, resample, trim_still
 from dmp_learning.core.dmp import minimum_jerk
+from dmp_learning.runtime import wire
 from dmp_learning.runtime.recording import RecordingGate
 
 NAMES = ["j1", "j2"]
@@ -112,8 +112,8 @@ def demonstration_bag(path, nan_rows):
 
 
 def test_fit_drops_one_nan_sample_among_4000_with_a_warning(tmp_path, capsys):
-    from dmp_learning.tools import cli
     from dmp_learning.core.dmp import Dmp
+    from dmp_learning.tools import cli
     bag = demonstration_bag(tmp_path / "demo", nan_rows=[2000])          # mid-movement
     assert cli.main(["fit", str(bag), "-o", str(tmp_path / "demo.yaml"), "--n-basis", "20"]) == 0
     err = capsys.readouterr().err

@@ -44,8 +44,8 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
     """The check: with noise-free simulators a rollout depends only on its weights, so a resumed run must
     reproduce the uninterrupted run's noise-free cost at every update and its learned weights exactly
     (to rounding), and every (update, rollout) must be logged exactly once across the bag segments."""
-    from dmp_learning.bags.runs import load_run
     from dmp_learning.bags.reader import Bag
+    from dmp_learning.bags.runs import load_run
     from dmp_learning.core.dmp import Dmp
 
     env = ros_env(tmp_path, pick_domain_id())
@@ -265,8 +265,8 @@ def clearly_safe(t, q, limits):
 @pytest.fixture(scope="module")
 def gate(short_model):
     from dmp_learning.core.dmp import Dmp
-    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.robot.model import load_robot
+    from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.runtime.safety import Limits
     dmp = Dmp.load(short_model)
     robot = load_robot("wam7")
@@ -354,9 +354,9 @@ def test_safe_weights_pass_and_unsafe_ones_are_refused(gate):
 def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_model):
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from dmp_learning.runtime import wire
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
+    from dmp_learning.runtime import wire
     from test_ros_learning import announced_worker
 
     env = ros_env(tmp_path, pick_domain_id())
@@ -374,8 +374,8 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
             worker = announced_worker(node, spin).id
             assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin)
             rng = np.random.default_rng(0)
-            from dmp_learning.runtime.reference import ReferenceGenerator
             from dmp_learning.robot.model import load_robot
+            from dmp_learning.runtime.reference import ReferenceGenerator
             from dmp_learning.runtime.safety import Limits, Refused
             same_gate = ReferenceGenerator(dmp, Limits.from_robot(load_robot("wam7")))
             expected_refused = set()

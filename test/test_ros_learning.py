@@ -68,8 +68,8 @@ def announced_worker(node, spin, timeout=20):
     """The id a generator announces on /rollout/workers (waits for it)."""
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import ANNOUNCE_QOS
+    from dmp_learning.runtime import wire
 
     heard = []
     node.create_subscription(Float64MultiArray, "/rollout/workers", lambda m: heard.append(wire.from_msg(m)),
@@ -81,9 +81,9 @@ def announced_worker(node, spin, timeout=20):
 def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, short_model):
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import REQUEST_QOS, RESULT_QOS
+    from dmp_learning.runtime import wire
 
     dmp = Dmp.load(short_model)
     gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w"],
@@ -220,8 +220,8 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
     from rcl_interfaces.srv import SetParameters
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.nodes.generator import RESULT_QOS
+    from dmp_learning.runtime import wire
 
     log = []
 

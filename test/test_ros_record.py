@@ -239,8 +239,8 @@ def test_unknown_robot_is_a_clear_error(tmp_path, env):
 def test_batch_tracking_over_dds_and_mismatch(tmp_path, env):
     from std_msgs.msg import Float64MultiArray
 
-    from dmp_learning.runtime import wire
     from dmp_learning.core.dmp import minimum_jerk
+    from dmp_learning.runtime import wire
 
     sims = {"/nominal": Proc("nominal", ["sim", "--ros-args", "-r", "__ns:=/nominal"], env, tmp_path),
             "/mismatch": Proc("mismatch", ["sim", "--ros-args", "-r", "__ns:=/mismatch", "-p", "payload:=2.0",

@@ -6,8 +6,8 @@ import pytest
 import yaml
 
 from dmp_learning.core.dmp import Dmp, minimum_jerk
-from dmp_learning.runtime.reference import ReferenceGenerator
 from dmp_learning.core.learning import LearnConfig, Learner
+from dmp_learning.runtime.reference import ReferenceGenerator
 from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled, learn
 from dmp_learning.runtime.safety import Limits, Refused
 

@@ -4,8 +4,6 @@ import pytest
 
 from dmp_learning.core.dmp import minimum_jerk
 from dmp_learning.core.geometry import tracking_error
-from dmp_learning.tools.experiments.circle_bench import builtin_dmp, circle_task
-from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
 from dmp_learning.core.learning import Learner
 from dmp_learning.robot.model import WAM7_Q_WORK, forward_kinematics, frame_position, load_robot
 from dmp_learning.robot.teach import circle_demonstration, coaching_demonstration, wrist_ik
@@ -14,6 +12,8 @@ from dmp_learning.tasks import make_task, task_settings
 from dmp_learning.tasks.base import Rollout, TaskContext
 from dmp_learning.tasks.circle import MAX_RESIDUAL, MIN_SWEEP_DEG, CircleTask, check_circle
 from dmp_learning.tasks.viapoint import ViaPoints, ViaPointTask, viapoints_in_workspace
+from dmp_learning.tools.experiments.circle_bench import builtin_dmp, circle_task
+from dmp_learning.tools.experiments.viapoint_bench import config_for, demonstration_dmp
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from dmp_learning.core.geometry import fit_circle, tracking_error
 from dmp_learning.robot.model import WAM7_Q_WORK, forward_kinematics, load_robot
 from dmp_learning.robot.teach import (
     circle_demonstration,
@@ -9,7 +10,6 @@ from dmp_learning.robot.teach import (
     coaching_demonstration,
     wrist_ik,
 )
-from dmp_learning.core.geometry import fit_circle, tracking_error
 
 RATE = 500.0
 HOLD = 1.0

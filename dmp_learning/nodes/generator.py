@@ -45,10 +45,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..runtime import jtc, safety, wire
 from ..core.dmp import Dmp
-from ..runtime.reference import ReferenceGenerator
 from ..robot.model import load_robot_for_model
+from ..runtime import jtc, safety, wire
+from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
 from .common import (Param, ParameterError, PublisherWatch, declare_all, duration_msg, node_main, non_negative,
                      now_s, one_of, positive, stamp_msg, subscribe_joint_states)

@@ -30,9 +30,9 @@ from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoi
 from ..runtime.dispatch import Dispatcher
 from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
-from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative_int, now_s, one_of,
                      positive, positive_int)
+from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning

@@ -38,9 +38,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from ..runtime import jtc, wire
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
+from ..runtime import jtc, wire
 from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
                      stamp_msg)
 

@@ -123,8 +123,8 @@ def wrist_paths(run, path, robot, dmp, demo_q=None):
     Only for the circle task (Sec. IV-B): the circle is fitted to ``dmp``'s initial motion as the learner's
     task is.  Returns {path: (RMS, max distance to the circle in m)} of the paths that executed.
     """
-    from .experiments.circle_bench import circle_task
     from ..robot.model import forward_kinematics
+    from .experiments.circle_bench import circle_task
 
     paths = {}
     if demo_q is not None:

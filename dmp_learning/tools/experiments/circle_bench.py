@@ -256,9 +256,9 @@ def run_variant(args):
     executed path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
     spec, s = args
-    from ...runtime.reference import ReferenceGenerator
     from ...core.learning import LearnConfig, Learner
     from ...robot.simulator import ComputedTorqueSim
+    from ...runtime.reference import ReferenceGenerator
     from ...runtime.run import LearningRun, SimExecutor, Stalled
     from ...runtime.safety import Limits
 
