@@ -1,4 +1,5 @@
-"""The benchmark's statistics, progress lines and outputs (dmp_learning.tools.experiments: report, circle, viapoint).
+"""The benchmark's statistics, progress lines and outputs (dmp_learning.tools.experiments: report, circle_bench,
+viapoint_bench).
 
 The statistics are checked on hand-made data against values computed here independently (enumeration of the
 exact null distribution, the normal approximation written out); the benchmarks themselves only in smoke runs
