@@ -75,6 +75,56 @@ def imports(mods, package=PACKAGE):
     return graph
 
 
+def _defined(tree):
+    """Names a module defines at its top level (also inside top-level if / try / with blocks)."""
+    names, todo = set(), list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            for target in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                names |= {n.id for n in ast.walk(target) if isinstance(n, ast.Name)}
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):
+            todo += node.body + getattr(node, "orelse", []) + getattr(node, "finalbody", []) + \
+                [s for h in getattr(node, "handlers", []) for s in h.body]
+    return names
+
+
+def missing(mods, files, package=PACKAGE):
+    """``"file:line: ..."`` for every import of a module of the package, or of a name from one, that does not exist.
+
+    Python would find some of them anyway: an editable install of another checkout of the package serves the
+    modules this one lacks, so a forgotten old path can pass every other test."""
+    defined = {name: _defined(ast.parse(path.read_text(), str(path))) for name, path in mods.items()}
+    out, name_of = [], {p: n for n, p in mods.items()}
+    for path in files:
+        inside = path in name_of                  # relative imports only count inside the package
+        if inside:
+            name = name_of[path]
+            here = name if _is_package(name, mods) else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            wanted = []
+            if isinstance(node, ast.Import):
+                wanted = [(a.name, None) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level and not inside:
+                    continue
+                base = here.split(".")[:len(here.split(".")) - (node.level - 1)] if node.level else []
+                source = ".".join(base + ([node.module] if node.module else [])) if node.level else node.module or ""
+                wanted = [(source, a.name) for a in node.names]
+            for module, attr in wanted:
+                if not (module == package or module.startswith(package + ".")):
+                    continue
+                if module not in mods:
+                    out.append(f"{path}:{node.lineno}: {module} does not exist")
+                elif attr is not None and f"{module}.{attr}" not in mods and attr not in defined[module]:
+                    out.append(f"{path}:{node.lineno}: {module} has no {attr}")
+    return out
+
+
 def layer_of(name, package=PACKAGE):
     """Index of the module's layer in :data:`LAYERS` (1-based); 0 for the package itself; None if in none."""
     parts = name.split(".")
@@ -143,6 +193,15 @@ def test_no_import_cycles():
     assert not found, "import cycles:\n" + "\n".join("  " + "; ".join(c) for c in found)
 
 
+def test_every_import_of_the_package_exists():
+    """In the package, the tests, the benchmarks and the launch files."""
+    top = ROOT.parent
+    files = [p for d in (PACKAGE, "test", "benchmarks", "launch") for p in sorted((top / d).rglob("*.py"))]
+    mods = {n: p for n, p in modules().items()}
+    bad = missing(mods, files)
+    assert not bad, "imports of modules or names that do not exist:\n" + "\n".join(bad)
+
+
 def test_every_layer_exists_and_the_package_root_imports_nothing():
     mods = modules()
     assert {n.split(".")[1] for n in mods if "." in n} == set(LAYERS)
@@ -156,7 +215,7 @@ def test_the_checks_find_an_upward_import_a_cycle_and_a_module_outside_the_layer
         "__init__.py": "",
         "core/__init__.py": "",
         "core/a.py": "import numpy\n\ndef f():\n    from ..tools import cli      # upward, inside a function\n",
-        "core/b.py": "from . import c\n",
+        "core/b.py": "from . import c\n\nx = 1\n",
         "core/c.py": "from .b import x\n",                                      # b <-> c
         "tools/__init__.py": "",
         "tools/cli.py": "from dmp_learning.core.a import f\n",
@@ -171,6 +230,10 @@ def test_the_checks_find_an_upward_import_a_cycle_and_a_module_outside_the_layer
     assert any("core/a.py:4" in b and "dmp_learning.tools.cli" in b for b in bad), bad
     assert any("dmp_learning.stray is in no layer" in b for b in bad), bad
     assert len(bad) == 2, bad
+    (pkg / "tools" / "old.py").write_text("from dmp_learning.analysis import load_run\nfrom ..core.a import g\n")
+    assert missing(modules(pkg), sorted(pkg.rglob("*.py"))) == [
+        f"{pkg / 'tools' / 'old.py'}:1: dmp_learning.analysis does not exist",
+        f"{pkg / 'tools' / 'old.py'}:2: dmp_learning.core.a has no g"]
     assert sorted(cycles(graph)) == [["dmp_learning.core.a:4 -> dmp_learning.tools.cli",      # the upward one
                                       "dmp_learning.tools.cli:1 -> dmp_learning.core.a"],
                                      ["dmp_learning.core.b:1 -> dmp_learning.core.c",
