@@ -1,6 +1,6 @@
 """``learner``: improves a demonstrated movement on the robot by trial and error (PI2 / PI2-CMA, CMU).
 
-Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.run`) and asks
+Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.runtime.run`) and asks
 the workers for them: every ``generator`` announces itself on ``rollout/workers``; the learner sends each
 rollout's DMP weights on ``rollout/request`` addressed to one worker, which executes it on its robot or
 simulator and answers on ``rollout/result`` with what was commanded and what was executed (or why it was
@@ -20,19 +20,19 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from .. import wire
-from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 from ..bags import records
 from ..bags.writer import BagWriter
-from ..checkpoint import load_checkpoint, save_checkpoint
-from ..dispatch import Dispatcher
-from ..dmp import Dmp
-from ..experiments.circle import write_summary
-from ..experiments.report import error_line, fmt_cost
-from ..learning import LearnConfig, Learner
-from ..run import LearningRun, Outcome
-from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative, now_s, one_of,
+from ..core.dmp import Dmp
+from ..core.learning import LearnConfig, Learner
+from ..core.validation import joint_difference
+from ..runtime import wire
+from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
+from ..runtime.dispatch import Dispatcher
+from ..runtime.run import LearningRun, Outcome
+from ..runtime.summary import error_line, fmt_cost, write_summary
+from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative_int, now_s, one_of,
                      positive, positive_int)
+from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
@@ -57,7 +57,7 @@ def _task_spec(value):
                      f"got {value!r}")
 
 
-_D = LearnConfig      # one place holds every learner default (dmp_learning.learning.LearnConfig)
+_D = LearnConfig      # one place holds every learner default (dmp_learning.core.learning.LearnConfig)
 
 
 def _floor(value):
@@ -89,7 +89,7 @@ class LearnerNode(Node):
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
         Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
         Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
-        Param("n_updates", _D.n_updates, "PI2 updates", check=lambda v: int(non_negative(v))),
+        Param("n_updates", _D.n_updates, "PI2 updates", check=non_negative_int),
         Param("n_rollouts", _D.n_rollouts, "rollouts per update (plus the noise-free one)", check=positive_int),
         Param("seed", int(_D.seed), "seed of the exploration noise"),
         Param("output", "learning_run", "output folder (resumed if it holds a checkpoint)"),
@@ -155,7 +155,6 @@ class LearnerNode(Node):
         self.first_noise_free = self.last_noise_free = None   # noise-free outcomes of the first and last update
         ckpt = self.output / "checkpoint.npz"
         if ckpt.exists():
-            from ..analysis import logged_outcomes
             try:
                 load_checkpoint(ckpt, self.run)
                 # rollouts of the interrupted update that were logged before the crash are not executed again
@@ -225,11 +224,12 @@ class LearnerNode(Node):
         name = pkt.meta.get("name", "")
         if self.explicit_workers and name not in self.explicit_workers:
             return
-        if pkt.joints != list(self.dmp.joint_names):
+        differ = joint_difference(self.dmp.joint_names, pkt.joints)
+        if differ:
             if pkt.id not in self.refused_workers:
                 self.refused_workers.add(pkt.id)
                 self.get_logger().error(f"worker {name} ({pkt.id}) drives joints {pkt.joints}, not the model's "
-                                        f"{list(self.dmp.joint_names)}: not used")
+                                        f"{list(self.dmp.joint_names)} ({differ}): not used")
             return
         self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1")
 

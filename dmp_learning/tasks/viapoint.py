@@ -40,11 +40,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..dmp import minimum_jerk
-from ..validation import finite_array, increasing_times, positive
+from ..core.dmp import minimum_jerk
+from ..core.validation import finite_array, increasing_times, non_negative, positive
 from .base import Evaluation, Rollout, Task
-from .common import AccelPenalty, check_settings, commanded_accelerations, load_object, non_negative, positions, \
-    robot_kinematics
+from .common import (AccelPenalty, check_settings, commanded_accelerations, load_object, positions,
+                     robot_kinematics)
 
 #: Default weight (m^-2) of the via-point and goal terms of :class:`ViaPoints`: errors count in cm^2.
 WEIGHT = 1e4

@@ -1,4 +1,7 @@
-"""Argument checks shared by the core: every failure is a ValueError naming the argument and the expected form."""
+"""Argument checks shared by every layer: every failure is a ValueError naming the argument and the expected form.
+
+:func:`nonfinite` is the one rule for NaN and infinite joint-state samples (the recorder and the bag reader).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -35,12 +38,24 @@ def increasing_times(t, name="t"):
 
 
 def positive(value, name):
+    """A finite number > 0, as a float."""
     try:
         value = float(value)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a positive number, got {value!r}") from exc
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return value
+
+
+def non_negative(value, name):
+    """A finite number >= 0, as a float."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from exc
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
     return value
 
 
@@ -60,6 +75,34 @@ def choice(value, name, options):
     if value not in options:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, options))}; got {value!r}")
     return value
+
+
+def joint_difference(expected, got, owner="the model"):
+    """How the joint names ``got`` differ from ``expected`` (``owner``'s), in one line; ``""`` when they are the
+    same names in the same order.
+
+    E.g. ``"missing j7; not in the model: gripper; listed twice: j1"``, or ``"the same joints in another order"``.
+    The model's file, the learner's workers and the generator's robot are all matched by it.
+    """
+    expected, got = [str(n) for n in expected], [str(n) for n in got]
+    if expected == got:
+        return ""
+    missing = [n for n in expected if n not in got]
+    extra = [n for n in got if n not in expected]
+    twice = sorted({n for n in got if got.count(n) > 1})
+    parts = ([f"missing {', '.join(missing)}"] if missing else []) + \
+            ([f"not in {owner}: {', '.join(extra)}"] if extra else []) + \
+            ([f"listed twice: {', '.join(twice)}"] if twice else [])
+    return "; ".join(parts) or "the same joints in another order"
+
+
+def nonfinite(joints, q, qd=None):
+    """The recorder's rule for NaN and infinite values: the joints of interest whose position (or, when the
+    sample carries velocities, velocity) is not finite, as labels; a sample with any is not recorded.
+    :class:`dmp_learning.runtime.recording.RecordingGate` refuses such samples and
+    :func:`dmp_learning.bags.reader.joint_states` drops them from any recorder's bag."""
+    bad = [j for j, a in zip(joints, q) if not np.isfinite(a)]
+    return bad + [f"{j} (velocity)" for j, a in zip(joints, () if qd is None else qd) if not np.isfinite(a)]
 
 
 def _is_number(value):

@@ -18,10 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dmp import Dmp
-from ..learning import LearnConfig, Learner, learn
-from ..tasks.viapoint import ViaPointTask
-from .report import Progress, first_reaching, markdown_table, plot_curves, quartiles
+from ...core.dmp import Dmp
+from ...core.learning import LearnConfig, Learner
+from ...runtime.run import learn
+from ...runtime.summary import markdown_table, plot_curves
+from ...tasks.viapoint import ViaPointTask
+from .report import Progress, first_reaching, quartiles
 
 N_BASIS = 10
 STRATEGIES = ("standard", "relevant", "dual", "coordinated")

@@ -4,7 +4,8 @@ processes.
 1. Start two simulators in batch mode (``/sim1``, ``/sim2``) and, for teaching, a third simulator in teach
    mode (``/teacher``: a loop of the tool around a circle, :mod:`dmp_learning.robot.teach`) with a recorder
    listening to ``/teacher/joint_states`` (motion-triggered).
-2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit --robot``) on a 100 Hz grid.
+2. When the recorder stops by itself, fit the demonstration (``dmp-learning fit --robot``,
+   :func:`~dmp_learning.tools.fit.fit_bag`) on a 100 Hz grid.
 3. The task: ``circle`` (Sec. IV-B: the circle fitted to the taught loop), or ``viapoint``: one via-point at
    mid-time and a goal at the end, chosen inside the robot's workspace from the fitted motion and written to
    ``task.yaml`` (the learner's ``task_file``).
@@ -14,7 +15,7 @@ processes.
 5. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
 All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else one that nothing else on this machine
-uses (:func:`~dmp_learning.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
+uses (:func:`~dmp_learning.runtime.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ import signal
 import time
 from pathlib import Path
 
-from .processes import NodeProcess, batch_worker_commands, pick_domain_id
+from ..runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
+from .fit import fit_bag
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
@@ -60,10 +62,10 @@ def viapoint_task_file(model, robot_name, path):
     workspace (:func:`dmp_learning.tasks.viapoint.default_points`), written out so the run shows it."""
     import yaml
 
-    from .dmp import Dmp
-    from .robot.model import load_robot
-    from .tasks.base import TaskContext
-    from .tasks.viapoint import default_points
+    from ..core.dmp import Dmp
+    from ..robot.model import load_robot
+    from ..tasks.base import TaskContext
+    from ..tasks.viapoint import default_points
 
     robot = load_robot(robot_name)
     dmp = Dmp.load(model).reordered(robot.joint_names)
@@ -79,7 +81,7 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     if task not in TASKS:
         raise ValueError(f"--task must be one of {', '.join(TASKS)}, got {task!r}")
-    from .robot.model import load_robot
+    from ..robot.model import load_robot
     load_robot(robot)                                  # a one-line error now rather than in every node
     (out / "logs").mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
@@ -115,9 +117,10 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         procs.stop("teacher")
 
         echo("2/3 fitting the demonstration ...")
-        from .cli import main as cli_main
-        if cli_main(["fit", str(bag), "--robot", robot, "--n-basis", "30", "--rate", "100", "-o", str(model)]) != 0:
-            raise RuntimeError("fitting the demonstration failed")
+        try:
+            fit_bag(bag, model, robot=robot, n_basis=30, rate=100.0, echo=echo)
+        except ValueError as exc:
+            raise RuntimeError(f"fitting the demonstration failed: {exc}") from exc
         task_args = []
         if task == "viapoint":
             settings = viapoint_task_file(model, robot, out / "task.yaml")

@@ -5,7 +5,7 @@ outcomes as they come back (executed trajectory, or refused by the safety gate, 
 trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  It is the one
 learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` drives it with an in-process
 *executor* (:class:`DmpExecutor`, :class:`SimExecutor`) for the benchmarks, experiments and
-:func:`dmp_learning.learning.learn`, so they measure the code the node runs.
+:func:`learn`, so they measure the code the node runs.
 
 Executors
     An executor is any object with ``execute(jobs) -> outcomes``: one :class:`Outcome` per :class:`Job`, in
@@ -213,7 +213,7 @@ class LearningRun:
 
     def _rollout(self, outcomes):
         """The :class:`Rollout` of one outcome, or of several stacked along a leading axis."""
-        from .tasks.base import Rollout
+        from ..tasks.base import Rollout
 
         def field_of(name):
             values = [getattr(o, name) for o in outcomes]
@@ -386,11 +386,8 @@ class DmpExecutor:
         self._layers = {}
 
     def _model(self, n_exc):
-        if n_exc == self.dmp.n_exc:
-            return self.dmp
-        if n_exc not in self._layers:               # a model without the dual layer the jobs explore
-            from dataclasses import replace
-            self._layers[n_exc] = replace(self.dmp, theta_e=np.zeros((self.dmp.n_dof, n_exc)))
+        if n_exc not in self._layers:               # e.g. a model without the dual layer the jobs explore
+            self._layers[n_exc] = self.dmp.with_dual_layer(n_exc)
         return self._layers[n_exc]
 
     def execute(self, jobs):
@@ -408,7 +405,7 @@ class DmpExecutor:
 class SimExecutor:
     """Executes jobs on an in-process robot: the generator's references (safety gate), then the simulator.
 
-    ``generator`` is a :class:`~dmp_learning.generator.ReferenceGenerator`, ``simulator`` a
+    ``generator`` is a :class:`~dmp_learning.runtime.reference.ReferenceGenerator`, ``simulator`` a
     :class:`~dmp_learning.robot.simulator.ComputedTorqueSim`.  An update's accepted references are simulated
     as one batch of shape (K, N, nv); refused ones become ``refused`` outcomes with the gate's reason.
     """
@@ -436,3 +433,25 @@ class SimExecutor:
                                       effort=res.effort[k], q_cmd=refs[i].q, qd_cmd=refs[i].qd,
                                       qdd_cmd=refs[i].qdd)
         return outcomes
+
+
+@dataclass
+class History:
+    """Learning curve of one run: noise-free cost and r after each update (index 0: the initial policy)."""
+
+    cost: np.ndarray
+    r: np.ndarray
+
+
+def learn(learner, task, n_updates=None, n_rollouts=None, callback=None):
+    """Run PI2 in-process: :class:`LearningRun` driven by a :class:`DmpExecutor` (each update's K explorations and
+    the mean in one batched rollout); ``learner`` is a :class:`~dmp_learning.core.learning.Learner`.
+
+    ``task.costs(y, yd, ydd)`` turns rollouts (..., N, d) into immediate costs (..., N).  ``callback(u, cost)``
+    is called for u = 0 .. n_updates with ``cost`` the noise-free cost of the policy after ``u`` updates,
+    i.e. ``History.cost[u]``.  Returns a :class:`History` of ``n_updates + 1`` entries.
+    """
+    run = LearningRun(learner, task, n_updates=n_updates, n_rollouts=n_rollouts)
+    report = None if callback is None else (lambda rec: callback(rec.update, rec.noise_free_cost))
+    run.drive(DmpExecutor(learner.policy.dmp), report)
+    return History(cost=np.array(run.noise_free_costs, dtype=float), r=np.array(run.dims, dtype=int))

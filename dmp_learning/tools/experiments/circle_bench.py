@@ -6,7 +6,7 @@ needs only the model file, and sensor noise of the recording does not enter the 
 
 ``dmp-learning bench circle`` runs the seed's comparison -- fixed r = 3, 4, 5, 6, full r = 7 (all PCA
 coordination matrices of the demonstration, Sec. III-B) and automatic CMU (Algorithm 1), all with PI2-CMA --
-in-process, through the same :class:`~dmp_learning.generator.ReferenceGenerator` (safety gate), simulator
+in-process, through the same :class:`~dmp_learning.runtime.reference.ReferenceGenerator` (safety gate), simulator
 and :class:`~dmp_learning.tasks.circle.CircleTask` costs the nodes use, at the WAM's 500 Hz control rate, on
 a pool of processes.  Past the seed it also runs (``--full``, or each alone): CMU combined with dual-layer
 exploration and with relevant directions (``cmu+dual``, ``cmu+relevant``), a plant the controller does not
@@ -30,9 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, markdown_table,
-                     plot_curves, plot_lines)
-from .report import before_after_rows, error_line, fmt_cost    # write_summary's before/after lines
+from ...runtime.summary import markdown_table, plot_curves
+from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, plot_lines
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate
@@ -43,7 +42,7 @@ VARIANCE = 1.0             # initial exploration variance of the circle runs (th
 def circle_task(dmp, robot, **kw):
     """The circle task of the DMP's initial motion (noise-free rollout, from rest as the generator sends it to
     the robot), on the DMP's grid."""
-    from ..tasks.circle import CircleTask
+    from ...tasks.circle import CircleTask
 
     y, _, _ = dmp.rollout(from_rest=True)
     return CircleTask.from_demonstration(robot, dmp.times(), y, trim=False, **kw)
@@ -51,66 +50,12 @@ def circle_task(dmp, robot, **kw):
 
 def builtin_dmp(robot, rate=DEMO_RATE, n_basis=N_BASIS, seed=0):
     """The DMP of the built-in taught circle (what recording the teach-mode sim and fitting gives)."""
-    from ..demonstration import fit_recording
-    from ..robot.teach import circle_demonstration
+    from ...core.demonstration import fit_recording
+    from ...robot.teach import circle_demonstration
 
     t, q = circle_demonstration(robot, seed=seed)
     return fit_recording(t, q, n_basis=n_basis, rate=rate, joint_names=list(robot.joint_names),
                          metadata={"robot": robot.name, "source": "built-in teach demonstration"}).dmp
-
-
-def first_drops(dims):
-    """Update index at which r first fell to each lower value: {r: update}."""
-    out = {}
-    for u in range(1, len(dims)):
-        if dims[u] < dims[u - 1]:
-            out[int(dims[u])] = u
-    return out
-
-
-def write_summary(output, run, config, elapsed, errors=None, terms=None):
-    """``summary.md`` and ``learning_curve.png`` of a finished (or stopped) learning run.
-
-    ``run`` is the :class:`~dmp_learning.run.LearningRun`.  ``errors`` and ``terms`` are optional pairs
-    ``(first, last)`` for the noise-free rollout of the first and of the last update: the task's distances
-    (name -> metres) and its cost terms (name -> immediate costs (N,) or their total); the summary shows them
-    before and after learning beside the cost (mm, and each term's share).  Any part may be missing: the
-    summary says what is (no update, a noise-free policy that never executed, nothing logged).
-    """
-    output = Path(output)
-    costs = np.array(run.noise_free_costs, dtype=float)
-    finite = np.isfinite(costs)
-    plot_curves({"noise-free policy": costs[None]}, output / "learning_curve.png",
-                f"{config.get('strategy')} exploration, coordination {config.get('coordination_param')}")
-    drops = first_drops(run.dims)
-    if not costs.size:
-        cost_line = "- cost of the noise-free policy: none yet (no update finished)"
-    elif not finite.any():
-        cost_line = "- cost of the noise-free policy: never executed (no noise-free rollout was scored)"
-    else:
-        cost_line = f"- cost of the noise-free policy: {fmt_cost(costs[0])} -> {fmt_cost(costs[-1])}"
-        if not finite.all():
-            cost_line += (f" (not executed at update(s) "
-                          f"{', '.join(str(u) for u in np.flatnonzero(~finite))})")
-    lines = ["# Learning run", "",
-             f"- model: `{config.get('model')}`, robot: {config.get('robot')}, task: {config.get('task')}",
-             f"- strategy: {config.get('strategy')}, coordination: {config.get('coordination_param')}, "
-             f"variance {config.get('variance')}, CMA {config.get('cma')}",
-             f"- updates completed: {max(run.update - 1, 0)} of {run.n_updates}; wall time {elapsed / 60:.1f} min",
-             cost_line,
-             f"- coordination dimension r: {run.dims[0]} -> {run.dims[-1]}" if run.dims
-             else "- coordination dimension r: no update yet",
-             "- DoF dropped by CMU at updates: " + (", ".join(f"r={r} at {u}" for r, u in sorted(drops.items(),
-                                                                                          reverse=True)) or "none")]
-    if costs.size:
-        lines += ["", f"## Noise-free policy before learning and after {costs.size - 1} update(s)", "",
-                  "- " + error_line(*(errors or (None, None))), "",
-                  markdown_table(("", "before", "after"), before_after_rows((costs[0], costs[-1]), terms, errors))]
-    lines += ["", "Files: `rollouts/` (MCAP bag of every rollout), `learned.yaml`, `checkpoint.npz`, "
-              "`learning_curve.png`."]
-    path = output / "summary.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 # ------------------------------------------------------------------------------------------------ benchmark
@@ -156,7 +101,7 @@ def parse_variant(name):
     exploration with CMU (Algorithm 1), ``cmu+dual`` CMU with dual-layer exploration (Eq. 5), ``cmu+relevant``
     CMU with relevant directions (Eq. 4).
     """
-    from ..exploration import STRATEGIES
+    from ...core.exploration import STRATEGIES
 
     text = str(name).strip()
     coord, plus, strategy = text.partition("+")
@@ -213,7 +158,7 @@ class CircleSettings:
 
     @property
     def default_eta(self):
-        from ..learning import CMU_ETA
+        from ...core.learning import CMU_ETA
         return float(CMU_ETA if self.eta is None else self.eta)
 
 
@@ -262,7 +207,7 @@ def run_seed(base_seed, spec):
 
 def validate(s):
     """Check the settings before any run starts; ValueError naming the setting otherwise."""
-    from ..validation import count, positive
+    from ...core.validation import count, non_negative, positive
 
     nq = 7                                        # the WAM's joints: the largest coordination rank
     if not s.variants:
@@ -286,9 +231,7 @@ def validate(s):
     for eta in s.eta_sweep:
         positive(eta, "eta_sweep values")
     for name in ("payload", "friction_share"):
-        value = getattr(s, name)
-        if not (np.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        non_negative(getattr(s, name), name)
 
 
 _SETUP = {}
@@ -297,7 +240,7 @@ _SETUP = {}
 def _setup(rate):
     """Robot, DMP and task of the built-in circle (built once per worker process and DMP rate)."""
     if rate not in _SETUP:
-        from ..robot.model import load_robot
+        from ...robot.model import load_robot
         robot = load_robot("wam7")
         dmp = builtin_dmp(robot, rate=rate)
         _SETUP[rate] = robot, dmp, circle_task(dmp, robot)
@@ -313,11 +256,11 @@ def run_variant(args):
     executed path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
     spec, s = args
-    from ..generator import ReferenceGenerator
-    from ..learning import LearnConfig, Learner
-    from ..robot.simulator import ComputedTorqueSim
-    from ..run import LearningRun, SimExecutor, Stalled
-    from ..safety import Limits
+    from ...core.learning import LearnConfig, Learner
+    from ...robot.simulator import ComputedTorqueSim
+    from ...runtime.reference import ReferenceGenerator
+    from ...runtime.run import LearningRun, SimExecutor, Stalled
+    from ...runtime.safety import Limits
 
     t0 = time.monotonic()
     robot, dmp, task = _setup(s.rate)
@@ -661,7 +604,7 @@ def checkpoints(updates):
 def eta_guide(s):
     """Where eta acts: CMU drops a column while sigma_1 / sigma_r of the filtered excitation exceeds eta, and that
     starts as the demonstration's forcing term, whose ratios the text gives."""
-    from ..coordination import pca
+    from ...core.coordination import pca
 
     _, dmp, _ = _setup(s.rate)
     _, sigma = pca(dmp.forcing().T, dmp.n_dof)
