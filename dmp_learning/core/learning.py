@@ -27,9 +27,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import coordination as coord
-from .exploration import STRATEGIES, make_policy
+from .exploration import make_policy, strategy_class
 from .pi2 import DECAY, ELITENESS, Pi2
-from .validation import choice, count, positive
+from .validation import count, positive
 
 CMU_ETA = 20.0
 CMU_ALPHA = 0.5
@@ -55,7 +55,7 @@ class LearnConfig:
     seed: object = 0             # int or sequence of ints, as numpy.random.default_rng takes
 
     def __post_init__(self):
-        choice(self.strategy, "strategy", STRATEGIES)
+        strategy_class(self.strategy)            # a name of exploration.REGISTRY
         if not (self.coordination in ("none", "cmu") or _is_int(self.coordination)):
             raise ValueError(f"coordination must be 'none', 'cmu' or an integer r, got {self.coordination!r}")
         self.variance = positive(self.variance, "variance")
