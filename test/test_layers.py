@@ -12,7 +12,8 @@ mapped to its layer, lowest first:
 6. ``nodes``: the ROS nodes
 7. ``tools``: the command line, plots, analysis, the demo and the benchmarks' code
 
-A module may import its own layer and lower ones.  ``dmp_learning/__init__.py`` is below them all and imports
+A module may import its own layer and lower ones, and a private module (``_name.py``, as in ``core/dmp/``) only
+from inside its own package.  ``dmp_learning/__init__.py`` is below them all and imports
 none of them.
 """
 from __future__ import annotations
@@ -150,6 +151,19 @@ def upward(graph, mods):
     return out
 
 
+def private(graph):
+    """``"a:line -> p._m"`` for every import of a private module ``p._m`` from outside its package ``p``: a
+    package of private modules (``core/dmp/``) is used through the names its ``__init__`` re-exports."""
+    out = []
+    for name, edges in sorted(graph.items()):
+        for target, line in sorted(edges.items()):
+            owner, _, last = target.rpartition(".")
+            if last.startswith("_") and not last.startswith("__") and not (name == owner
+                                                                           or name.startswith(owner + ".")):
+                out.append(f"{name}:{line} -> {target} (private to {owner}: import it from {owner})")
+    return out
+
+
 def cycles(graph):
     """The import cycles: each strongly connected component of more than one module, with its edges."""
     index, low, stack, on_stack, found = {}, {}, [], set(), []
@@ -191,6 +205,29 @@ def test_no_module_imports_a_higher_layer():
 def test_no_import_cycles():
     found = cycles(imports(modules()))
     assert not found, "import cycles:\n" + "\n".join("  " + "; ".join(c) for c in found)
+
+
+def test_no_module_imports_another_package_s_private_module():
+    bad = private(imports(modules()))
+    assert not bad, "imports of private modules from outside their package:\n" + "\n".join(bad)
+
+
+def test_the_private_check_finds_an_import_from_outside_only(tmp_path):
+    pkg = tmp_path / PACKAGE
+    files = {
+        "__init__.py": "",
+        "core/__init__.py": "",
+        "core/dmp/__init__.py": "from ._dmp import Dmp\n",
+        "core/dmp/_dmp.py": "from ._fit import fit\n",
+        "core/dmp/_fit.py": "def fit():\n    pass\n",
+        "core/use.py": "from .dmp import Dmp\n\n\ndef f():\n    from .dmp._fit import fit\n",
+    }
+    for rel, text in files.items():
+        (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / rel).write_text(text)
+    assert private(imports(modules(pkg))) == [
+        "dmp_learning.core.use:5 -> dmp_learning.core.dmp._fit (private to dmp_learning.core.dmp: import it from "
+        "dmp_learning.core.dmp)"]
 
 
 def test_every_import_of_the_package_exists():

@@ -134,6 +134,9 @@ class GridCache:
     def __init__(self):
         self._grids = {}
 
+    def __len__(self):
+        return len(self._grids)
+
     def kernels(self, tau, build):
         return self._entry(tau, build)["kernels"]
 
