@@ -114,64 +114,96 @@ class LearnerNode(Node):
     def __init__(self):
         super().__init__("learner")
         p = declare_all(self)
-        model, self.robot_name, coordination = p.model, p.robot, p.coordination
-        raw = dict(strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
-                   cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
-                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed)
-        self.output = Path(p.output)
-        workers, self.worker_timeout, self.no_worker_timeout = p.workers, p.worker_timeout, p.no_worker_timeout
-        timeout, in_flight, attempts = p.rollout_timeout, p.max_in_flight, p.max_attempts
+        self.robot_name, self.output = p.robot, Path(p.output)
+        self.worker_timeout, self.no_worker_timeout = p.worker_timeout, p.no_worker_timeout
+        self.dmp, robot = self._load_model(p.model)
+        learner = self._make_learner(p)
+        self.cfg = learner.config
+        self.task, settings = self._make_task(p, robot)
+        self.external = bool(getattr(self.task, "asynchronous", False))
+        self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
+        self._resume()
+        self._open_bag(p, settings)
+        self._create_interfaces()
+        self._track_workers(p)
+        self._start_clock()
+        self.create_timer(0.02, self.tick)
+        what = f"resuming at update {self.run.update}" if self.resumed else "starting"
+        self.get_logger().info(f"{what}: {self.cfg.strategy} exploration, coordination {p.coordination} "
+                               f"(r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
+                               f"-> {self.output}")
+
+    # ------------------------------------------------------------------------------------------- start-up
+    def _load_model(self, model):
+        """The model file's DMP in the robot's joint order, and the robot (its other joints, a gripper's, locked)."""
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
             from ..robot.model import load_robot_for_model
             dmp = Dmp.load(model)
-            robot = load_robot_for_model(self.robot_name, dmp.joint_names)       # others locked (a gripper)
-            dmp = dmp.reordered(robot.joint_names)       # the robot's joint order, as every generator's
-            k_co = None
-            if coordination == "model":
-                if "k_co" not in dmp.metadata:
-                    raise ValueError(f"coordination=model but {model} holds no k_co (use fit --coordination R)")
-                k_co = np.array(dmp.metadata["k_co"], dtype=float)
-                raw["coordination"] = k_co.shape[1]
-            else:
-                raw["coordination"] = coordination
-            cfg = LearnConfig(**raw)
-            learner = Learner(dmp, cfg, k_co=k_co)
+            robot = load_robot_for_model(self.robot_name, dmp.joint_names)
+            return dmp.reordered(robot.joint_names), robot      # the robot's joint order, as every generator's
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
-        self.dmp, self.cfg = dmp, cfg
+
+    def _make_learner(self, p):
+        """PI2 on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the model."""
+        raw = dict(strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
+                   cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
+                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
+        k_co = None
+        try:
+            if p.coordination == "model":
+                if "k_co" not in self.dmp.metadata:
+                    raise ValueError(f"coordination=model but {p.model} holds no k_co (use fit --coordination R)")
+                k_co = np.array(self.dmp.metadata["k_co"], dtype=float)
+                raw["coordination"] = k_co.shape[1]
+            return Learner(self.dmp, LearnConfig(**raw), k_co=k_co)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+
+    def _make_task(self, p, robot):
+        """The task named by ``task``, with its settings (``task_file``, then ``task_params`` over it)."""
         try:
             from ..tasks import make_task, task_settings
             from ..tasks.base import TaskContext
             settings = task_settings(p.task_params, p.task_file)
-            self.task = make_task(p.task, TaskContext.from_dmp(dmp, robot), settings)
+            return make_task(p.task, TaskContext.from_dmp(self.dmp, robot), settings), settings
         except ValueError as exc:
             raise ParameterError(f"task: {exc}") from exc
-        self.external = bool(getattr(self.task, "asynchronous", False))
-        self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
+
+    def _resume(self):
+        """Create ``output``; if it holds a checkpoint, continue the run from it."""
         self.output.mkdir(parents=True, exist_ok=True)
         self.resumed, self.reusable = False, {}
         self.first_noise_free = self.last_noise_free = None   # noise-free outcomes of the first and last update
         ckpt = self.output / "checkpoint.npz"
-        if ckpt.exists():
-            try:
-                load_checkpoint(ckpt, self.run)
-                # rollouts of the interrupted update that were logged before the crash are not executed again
-                self.reusable = logged_outcomes(self.output, self.run.update, dmp.n_dof)
-                first = logged_outcomes(self.output, 0, dmp.n_dof).get(cfg.n_rollouts)
-                self.first_noise_free = None if first is None else first[1]
-            except ValueError as exc:
-                raise ParameterError(f"output: {exc}") from exc
-            self.resumed = True
+        if not ckpt.exists():
+            return
+        try:
+            load_checkpoint(ckpt, self.run)
+            # rollouts of the interrupted update that were logged before the crash are not executed again
+            self.reusable = logged_outcomes(self.output, self.run.update, self.dmp.n_dof)
+            first = logged_outcomes(self.output, 0, self.dmp.n_dof).get(self.cfg.n_rollouts)
+            self.first_noise_free = None if first is None else first[1]
+        except ValueError as exc:
+            raise ParameterError(f"output: {exc}") from exc
+        self.resumed = True
+
+    def _open_bag(self, p, settings):
+        """Open a new rollouts bag in ``output`` and write the run's configuration into it first."""
         self.bag = BagWriter(self._new_bag_path())
-        self.config = {"model": str(model), "robot": self.robot_name, "task": p.task,
+        self.config = {"model": str(p.model), "robot": self.robot_name, "task": p.task,
                        "task_settings": settings,
-                       **cfg.to_dict(), "coordination_param": str(coordination),
-                       "workers": list(workers), "rollout_timeout": timeout, "max_attempts": attempts,
+                       **self.cfg.to_dict(), "coordination_param": str(p.coordination),
+                       "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
+                       "max_attempts": p.max_attempts,
                        "resumed_at_update": self.run.update if self.resumed else None,
-                       "joint_names": list(dmp.joint_names), "dt": dmp.dt, "n_steps": dmp.n_steps}
+                       "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
+
+    def _create_interfaces(self):
+        """The workers' topics, and for an external task its rollout and cost topics."""
         self.requests = self.create_publisher(Float64MultiArray, "rollout/request", REQUEST_QOS)
         self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
                                                 raw=True)
@@ -182,12 +214,19 @@ class LearnerNode(Node):
             from trajectory_msgs.msg import JointTrajectory
             self.task_rollouts = self.create_publisher(JointTrajectory, self.task.rollout_topic, RESULT_QOS)
             self.create_subscription(Float64MultiArray, self.task.cost_topic, self.on_cost, RESULT_QOS)
+
+    def _track_workers(self, p):
+        """What the learner knows of the workers, and the dispatcher that hands them rollouts."""
         self.explicit_workers = {w.rstrip("/") if w.startswith("/") else "/" + w.rstrip("/")
-                                 for w in workers if w != "auto"}
+                                 for w in p.workers if w != "auto"}
         self.heard = {}                                   # worker id -> (last heard, node name, ready)
         self.ready_names, self.listed_wait_over = set(), False
         self.refused_workers = set()
-        self.dispatcher = Dispatcher(timeout=timeout, max_attempts=attempts, max_in_flight=in_flight)
+        self.dispatcher = Dispatcher(timeout=p.rollout_timeout, max_attempts=p.max_attempts,
+                                     max_in_flight=p.max_in_flight)
+
+    def _start_clock(self):
+        """The run's progress so far: nothing done, and no worker seen yet."""
         self.done, self.exit_code = False, 0
         self.started = self.now()
         self.no_worker_since, self.warned = self.started, False
@@ -196,10 +235,6 @@ class LearnerNode(Node):
         self.rollouts_done = 0
         self.reused = 0
         self._last_discovery = 0.0
-        self.create_timer(0.02, self.tick)
-        what = f"resuming at update {self.run.update}" if self.resumed else "starting"
-        self.get_logger().info(f"{what}: {cfg.strategy} exploration, coordination {coordination} "
-                               f"(r = {learner.r}), {cfg.n_updates} updates x {cfg.n_rollouts} rollouts -> {self.output}")
 
     def _new_bag_path(self):
         base = self.output / "rollouts"
