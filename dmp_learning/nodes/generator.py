@@ -124,61 +124,79 @@ class Generator(Node):
     def __init__(self):
         super().__init__("generator")
         p = declare_all(self)
-        model, robot_name, margin, acc = p.model, p.robot, p.margin, p.acceleration_limit
-        self.interface, controller, states_topic = p.interface, p.controller, p.joint_states
+        self.interface = p.interface
         self.approach_time, self.start_delay, self.settle_time = p.approach_time, p.start_delay, p.settle_time
         self.path_tolerance = p.path_tolerance
-        if not model:
+        dmp = self._make_generator(p)
+        self.joints = list(self.robot.joint_names)
+        self._connect_learner()
+        if self.interface == "batch":
+            self._connect_sim(p.controller)
+        else:
+            self._connect_controller(p.controller, p.joint_states)
+        self.create_timer(ANNOUNCE_PERIOD, self.announce)
+        self.done, self.exit_code = False, 0
+        note = f"; {self.gen.start_note}" if getattr(self.gen, "start_note", None) else ""
+        self.get_logger().info(f"worker {self.id} for {p.robot}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
+                               f"{dmp.duration:.1f} s, margin {p.margin:g}, {self.interface} -> {self.target}{note}")
+
+    # ------------------------------------------------------------------------------------------- start-up
+    def _make_generator(self, p):
+        """The robot and the safety-gated reference generator of the model (put in the robot's joint order);
+        returns the reordered model."""
+        if not p.model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
         try:
-            dmp = Dmp.load(model)
-            robot = load_robot_for_model(robot_name, dmp.joint_names, joints=[j for j in p.joints if j])
+            dmp = Dmp.load(p.model)
+            robot = load_robot_for_model(p.robot, dmp.joint_names, joints=[j for j in p.joints if j])
             dmp = dmp.reordered(robot.joint_names)           # the robot's order, whatever the model file's
-            self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, acc, margin))
+            self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, p.acceleration_limit, p.margin))
         except ValueError as exc:
             raise ParameterError(f"model/robot/joints: {exc}") from exc
         self.robot = robot
-        self.joints = list(robot.joint_names)
+        return dmp
+
+    def _connect_learner(self):
+        """This process's worker id and the learner's topics (rollout/request, rollout/result, rollout/workers)."""
         self.id = uuid.uuid4().hex[:12]
         self.seen = set()                                  # request ids this process has taken
         self.outbox = deque()                              # results waiting for the learner's subscription
         self.results = self.create_publisher(Float64MultiArray, "rollout/result", RESULT_QOS)
         self.announcer = self.create_publisher(Float64MultiArray, "rollout/workers", ANNOUNCE_QOS)
         self.create_subscription(Float64MultiArray, "rollout/request", self.on_request, REQUEST_QOS, raw=True)
-        if self.interface == "batch":
-            prefix = controller.rstrip("/")
-            self.target = f"{prefix}/batch/request" if prefix else "batch/request"
-            self.to_sim = self.create_publisher(Float64MultiArray, self.target, QoSProfile(depth=5))
-            self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
-                                                     else "batch/result", self.on_sim_result, QoSProfile(depth=5),
-                                                     raw=True)
-            self.in_sim = {}                               # request id -> reference sent to the sim
+
+    def _connect_sim(self, controller):
+        """interface batch: the sim's batch/request and batch/result in the namespace ``controller``."""
+        prefix = controller.rstrip("/")
+        self.target = f"{prefix}/batch/request" if prefix else "batch/request"
+        self.to_sim = self.create_publisher(Float64MultiArray, self.target, QoSProfile(depth=5))
+        self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
+                                                 else "batch/result", self.on_sim_result, QoSProfile(depth=5),
+                                                 raw=True)
+        self.in_sim = {}                               # request id -> reference sent to the sim
+
+    def _connect_controller(self, controller, states_topic):
+        """interface action or topic: the controller named ``controller`` and the robot's joint states."""
+        name = controller.rstrip("/") or "joint_trajectory_controller"
+        self.states = StateBuffer(self.joints)
+        self.states_topic = states_topic
+        subscribe_joint_states(self, states_topic, self.on_state)
+        self.state_watch = PublisherWatch(self, states_topic)
+        self.queue, self.current = deque(), None
+        if self.interface == "action":
+            try:
+                from control_msgs.action import FollowJointTrajectory
+            except ImportError as exc:
+                raise ParameterError("interface: action needs control_msgs (apt: ros-jazzy-control-msgs); "
+                                     "use interface:=topic without it") from exc
+            from rclpy.action import ActionClient
+            self.action_type = FollowJointTrajectory
+            self.target = f"{name}/follow_joint_trajectory"
+            self.client = ActionClient(self, FollowJointTrajectory, self.target)
         else:
-            name = controller.rstrip("/") or "joint_trajectory_controller"
-            self.states = StateBuffer(self.joints)
-            self.states_topic = states_topic
-            subscribe_joint_states(self, states_topic, self.on_state)
-            self.state_watch = PublisherWatch(self, states_topic)
-            self.queue, self.current = deque(), None
-            if self.interface == "action":
-                try:
-                    from control_msgs.action import FollowJointTrajectory
-                except ImportError as exc:
-                    raise ParameterError("interface: action needs control_msgs (apt: ros-jazzy-control-msgs); "
-                                         "use interface:=topic without it") from exc
-                from rclpy.action import ActionClient
-                self.action_type = FollowJointTrajectory
-                self.target = f"{name}/follow_joint_trajectory"
-                self.client = ActionClient(self, FollowJointTrajectory, self.target)
-            else:
-                self.target = f"{name}/joint_trajectory"
-                self.traj_pub = self.create_publisher(JointTrajectory, self.target, QoSProfile(depth=10))
-            self.create_timer(0.01, self.on_robot_tick)
-        self.create_timer(ANNOUNCE_PERIOD, self.announce)
-        self.done, self.exit_code = False, 0
-        note = f"; {self.gen.start_note}" if getattr(self.gen, "start_note", None) else ""
-        self.get_logger().info(f"worker {self.id} for {robot_name}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
-                               f"{dmp.duration:.1f} s, margin {margin:g}, {self.interface} -> {self.target}{note}")
+            self.target = f"{name}/joint_trajectory"
+            self.traj_pub = self.create_publisher(JointTrajectory, self.target, QoSProfile(depth=10))
+        self.create_timer(0.01, self.on_robot_tick)
 
     def now(self):
         return now_s(self)
