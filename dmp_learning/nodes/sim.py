@@ -113,31 +113,46 @@ class Sim(Node):
     def __init__(self):
         super().__init__("sim")
         p = declare_all(self)
-        robot_name, self.mode, self.publish_rate = p.robot, p.mode, p.publish_rate
+        self.mode, self.publish_rate = p.mode, p.publish_rate
         self.teach, self.teach_duration, self.teach_tail, self.teach_seed = (p.teach, p.teach_duration,
                                                                              p.teach_tail, p.teach_seed)
         self.start_tolerance = p.start_tolerance
-        rate, kp, kd, payload, friction, noise, seed, q0 = (p.rate, p.kp, p.kd, p.payload, p.viscous_friction,
-                                                            p.noise_std, p.seed, p.initial_position)
-        controller, path_tol, goal_tol, goal_time = p.controller_name, p.path_tolerance, p.goal_tolerance, p.goal_time
+        self._make_simulator(p)
+        start = self._set_initial_state(p)
+        self.done, self.exit_code = False, 0
+        self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
+        offered = self._start_mode(p)
+        self.get_logger().info(f"{p.robot} simulator in {self.mode} mode, {p.rate:g} Hz control{offered}; "
+                               f"starts at {start}")
+        if self.robot.locked:
+            self.get_logger().info(f"joints locked: {', '.join(f'{j} = {v}' for j, v in self.robot.locked.items())}")
+
+    # ------------------------------------------------------------------------------------------- start-up
+    def _make_simulator(self, p):
+        """The robot (only the joints of ``joints``) and its computed-torque simulator with the model mismatch."""
         try:
-            self.robot = load_robot(robot_name, joints=[j for j in p.joints if j] or None)
-            self.sim = ComputedTorqueSim(self.robot, kp=kp, kd=kd, rate=rate, payload=payload,
-                                         viscous_friction=friction, noise_std=noise, seed=seed)
+            self.robot = load_robot(p.robot, joints=[j for j in p.joints if j] or None)
+            self.sim = ComputedTorqueSim(self.robot, kp=p.kp, kd=p.kd, rate=p.rate, payload=p.payload,
+                                         viscous_friction=p.viscous_friction, noise_std=p.noise_std, seed=p.seed)
         except ValueError as exc:
             raise ParameterError(f"robot/joints/sim: {exc}") from exc
+
+    def _set_initial_state(self, p):
+        """The arm at rest at ``initial_position`` (or the robot's default posture); returns where that is from."""
+        q0 = p.initial_position
         start = self.robot.q_default_source if list(q0) == [0.0] else "initial_position"
         q0 = list(self.robot.q_default) if list(q0) == [0.0] else list(q0)
         if len(q0) != self.robot.nv:
-            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {robot_name} "
+            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {p.robot} "
                                  f"({', '.join(self.robot.joint_names)}), got {len(q0)}")
         self.joints = list(self.robot.joint_names)
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(self.robot.nv)
         self.q_meas = self.q.copy()
-        self.done, self.exit_code = False, 0
-        self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
-        offered = ""
+        return start
+
+    def _start_mode(self, p):
+        """The interfaces and timers of ``mode``; returns what it offers, for the start-up line."""
         if self.mode == "batch":
             reliable = QoSProfile(depth=5)             # reliable, volatile: a restarted sim gets no old request
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
@@ -145,19 +160,15 @@ class Sim(Node):
             self.outbox = deque()                           # results waiting for their reader to be matched
             self.create_timer(0.05, self.flush)
             self.create_timer(1.0, self.publish_state)
-        elif self.mode == "realtime":
-            offered = self._start_controller(controller, jtc.Tolerances.uniform(self.robot.nv, path_tol, goal_tol,
-                                                                               goal_time))
-        else:
-            try:
-                self._start_teach()
-            except ValueError as exc:
-                raise ParameterError(f"teach/teach_duration/robot: {exc}") from exc
-            offered = f"; {self.teach_note}"
-        self.get_logger().info(f"{robot_name} simulator in {self.mode} mode, {rate:g} Hz control{offered}; "
-                               f"starts at {start}")
-        if self.robot.locked:
-            self.get_logger().info(f"joints locked: {', '.join(f'{j} = {v}' for j, v in self.robot.locked.items())}")
+            return ""
+        if self.mode == "realtime":
+            return self._start_controller(p.controller_name, jtc.Tolerances.uniform(
+                self.robot.nv, p.path_tolerance, p.goal_tolerance, p.goal_time))
+        try:
+            self._start_teach()
+        except ValueError as exc:
+            raise ParameterError(f"teach/teach_duration/robot: {exc}") from exc
+        return f"; {self.teach_note}"
 
     def now(self):
         return now_s(self)
