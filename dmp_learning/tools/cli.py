@@ -9,37 +9,8 @@ import sys
 
 import numpy as np
 
-EPILOG_BENCH = """examples:
-  dmp-learning bench viapoint                          # the seed's settings, 10 reps, into output/viapoint
-  dmp-learning bench viapoint --reps 3 --updates 50 --strategies standard,dual
-  dmp-learning bench viapoint --exploration standard=100,dual=1000
-  dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
-  dmp-learning bench viapoint --n-basis 10,20,30       # Fig. 4 with 10, 20 and 30 kernels per joint
-"""
 
-
-EPILOG_FIT = """examples:
-  dmp-learning fit demo_bag -o demo.yaml
-  dmp-learning fit demo_bag --n-basis 30 --coordination 4 -o demo.yaml
-  dmp-learning fit robot.mcap --topic /wam/joint_states --joints j1,j2,j3,j4,j5,j6,j7 -o demo.npz
-  dmp-learning fit panda_bag --robot panda -o demo.yaml      # the panda's 7 joints in its order, fingers ignored
-  dmp-learning fit arm_bag --robot arm.urdf --joints j1,j2,j3,j4,j5,j6 -o demo.yaml   # URDF without its gripper
-"""
-
-
-EPILOG_CIRCLE = """examples:
-  dmp-learning bench circle --full                          # everything of issue 13 (see below), 10 reps
-  dmp-learning bench circle                                 # the paper's Fig. 5: r=3..7 and cmu, 10 reps, 500 Hz
-  dmp-learning bench circle --variants r=4,cmu,cmu+dual --reps 3 --updates 50
-  dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80
-  dmp-learning bench circle --variants r=7,cmu,cmu+dual,cmu+relevant --mismatch
-
---full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
-The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
-Progress: one line per finished run with the elapsed time and an ETA on stderr.  Files in --out: circle.csv,
-circle_stats.csv, circle.md and circle*.png.
-"""
-
+# ------------------------------------------------------------------------------------------- argument types
 
 def _strategies(text):
     from .experiments.viapoint_bench import STRATEGIES
@@ -136,11 +107,34 @@ def _positive_int(text):
 def build_parser():
     parser = argparse.ArgumentParser(prog="dmp-learning", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    for add in (_add_bench, _add_fit, _add_demo, _add_info, _add_export, _add_analyse, _add_compare):
+        add(sub)
+    return parser
 
+
+# ------------------------------------------------------------------------------------------------------ bench
+
+def _add_bench(sub):
+    """``bench viapoint`` and ``bench circle``: the paper's experiments."""
     bench = sub.add_parser("bench", help="run one of the seed paper's experiments")
-    bench_sub = bench.add_subparsers(dest="experiment", required=True)
-    via = bench_sub.add_parser("viapoint", help="10-DoF via-point task, exploration strategies (Fig. 4)",
-                               epilog=EPILOG_BENCH, formatter_class=argparse.RawDescriptionHelpFormatter)
+    experiments = bench.add_subparsers(dest="experiment", required=True)
+    _add_viapoint(experiments)
+    _add_circle(experiments)
+
+
+EPILOG_VIAPOINT = """examples:
+  dmp-learning bench viapoint                          # the seed's settings, 10 reps, into output/viapoint
+  dmp-learning bench viapoint --reps 3 --updates 50 --strategies standard,dual
+  dmp-learning bench viapoint --exploration standard=100,dual=1000
+  dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
+  dmp-learning bench viapoint --n-basis 10,20,30       # Fig. 4 with 10, 20 and 30 kernels per joint
+"""
+
+
+def _add_viapoint(sub):
+    """``bench viapoint``: the 10-DoF via-point task of Fig. 4."""
+    via = sub.add_parser("viapoint", help="10-DoF via-point task, exploration strategies (Fig. 4)",
+                         epilog=EPILOG_VIAPOINT, formatter_class=argparse.RawDescriptionHelpFormatter)
     via.add_argument("--strategies", type=_strategies, default=None,
                      help="comma-separated: standard,relevant,dual,coordinated (default: all)")
     via.add_argument("--reps", type=_positive_int, default=10, help="repetitions per strategy (default 10)")
@@ -158,48 +152,42 @@ def build_parser():
     via.add_argument("--out", default="output/viapoint", help="output folder (default output/viapoint)")
     via.set_defaults(func=_cmd_viapoint)
 
-    fit = sub.add_parser("fit", help="fit a DMP to a demonstration recorded in a bag",
-                         epilog=EPILOG_FIT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3) or .mcap file with sensor_msgs/JointState")
-    fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
-    fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
-    fit.add_argument("--joints", default=None,
-                     help="comma-separated joints to fit (default: the recording's, else all in the messages; "
-                          "with --robot: a subset of its joints, fitted in the robot's order)")
-    fit.add_argument("--robot", default=None,
-                     help="wam7, an example-robot-data name or a URDF path: fit exactly this robot's joints "
-                          "(those of --joints if given) in its order, whatever the bag's order and extra joints")
-    fit.add_argument("--n-basis", type=_positive_int, default=30, help="kernels per joint (default 30)")
-    fit.add_argument("--rate", type=float, default=None, help="resampling rate in Hz (default: the recording's)")
-    fit.add_argument("--still-threshold", type=float, default=0.005,
-                     help="rad/s below which the start and end are trimmed as still (default 0.005)")
-    fit.add_argument("--smoothing", type=float, default=0.5,
-                     help="s of the Savitzky-Golay window used to differentiate the recording (default 0.5)")
-    fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
-                     help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
-    fit.add_argument("--coach", action="append", default=[], metavar="BAG",
-                     help="coaching demonstration (Sec. III-C): K_co is computed from the demonstration plus "
-                          "this one (repeatable; needs --coordination)")
-    fit.set_defaults(func=_cmd_fit)
 
-    demo = sub.add_parser("demo", help="the main job on a simulated arm: record, fit, learn (separate nodes)",
-                          epilog="examples:\n  dmp-learning demo                                   # the WAM circle\n"
-                                 "  dmp-learning demo --robot panda --task viapoint\n"
-                                 "  dmp-learning demo --robot ur5 --task viapoint --updates 60",
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    demo.add_argument("--robot", default="wam7",
-                      help="wam7, an example-robot-data name (panda, ur5, ...) or a URDF path (default wam7)")
-    demo.add_argument("--task", default="circle", choices=("circle", "viapoint"),
-                      help="circle (Sec. IV-B) or viapoint (a via-point and a goal in the robot's workspace)")
-    demo.add_argument("--out", default=None, help="output folder (default output/demo_<date>_<time>)")
-    demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 130, about 5 min)")
-    demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
-    demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
-    demo.add_argument("--seed", type=int, default=0)
-    demo.set_defaults(func=_cmd_demo)
+def _cmd_viapoint(args):
+    from .experiments import viapoint_bench as viapoint
+    settings = viapoint.ViaPointSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts,
+                                         seed=args.seed, exploration=args.exploration)
+    if args.strategies:
+        settings.strategies = args.strategies
+    if args.n_basis:
+        settings.n_basis = args.n_basis if len(args.n_basis) > 1 else args.n_basis[0]
+    viapoint.main(settings, args.out, do_sweep=args.sweep)
+    if isinstance(settings.n_basis, tuple):
+        pictures = ", ".join(f"viapoint_k{n}.png" for n in settings.n_basis)
+    else:
+        pictures = "viapoint.png"
+    print(f"\nwrote {args.out}/viapoint.csv, {pictures}, viapoint.md")
+    return 0
 
-    circ = bench_sub.add_parser("circle", help="WAM circle task: fixed r against CMU (Fig. 5), and past the paper",
-                                epilog=EPILOG_CIRCLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+
+EPILOG_CIRCLE = """examples:
+  dmp-learning bench circle --full                          # everything of issue 13 (see below), 10 reps
+  dmp-learning bench circle                                 # the paper's Fig. 5: r=3..7 and cmu, 10 reps, 500 Hz
+  dmp-learning bench circle --variants r=4,cmu,cmu+dual --reps 3 --updates 50
+  dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80
+  dmp-learning bench circle --variants r=7,cmu,cmu+dual,cmu+relevant --mismatch
+
+--full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
+The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
+Progress: one line per finished run with the elapsed time and an ETA on stderr.  Files in --out: circle.csv,
+circle_stats.csv, circle.md and circle*.png.
+"""
+
+
+def _add_circle(sub):
+    """``bench circle``: the WAM circle task of Fig. 5, and variants past the paper."""
+    circ = sub.add_parser("circle", help="WAM circle task: fixed r against CMU (Fig. 5), and past the paper",
+                          epilog=EPILOG_CIRCLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     circ.add_argument("--full", action="store_true",
                       help="all variants incl. cmu+dual and cmu+relevant, --mismatch and --eta-sweep (see below)")
     circ.add_argument("--reps", type=_positive_int, default=10, help="repetitions per variant (default 10)")
@@ -230,77 +218,6 @@ def build_parser():
     circ.add_argument("--seed", type=int, default=0)
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
     circ.set_defaults(func=_cmd_circle)
-
-    info = sub.add_parser("info", help="what a bag or run folder holds: topics, counts, robot, learning summary",
-                          epilog="examples:\n  dmp-learning info output/demo_20261214_170124\n"
-                                 "  dmp-learning info output/demo_20261214_170124/demonstration",
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    info.add_argument("bag", help="a bag folder, an .mcap file, or a learning run's output folder")
-    info.set_defaults(func=_cmd_info)
-
-    exp = sub.add_parser("export", help="one topic's data as plain arrays (CSV or npz)",
-                         epilog="examples:\n  dmp-learning export demo_bag --topic /joint_states --format csv -o q.csv\n"
-                                "  dmp-learning export run/rollouts --topic /updates --format npz -o updates.npz",
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    exp.add_argument("bag")
-    exp.add_argument("--topic", required=True)
-    exp.add_argument("--format", choices=("csv", "npz"), default="csv")
-    exp.add_argument("-o", "--output", required=True)
-    exp.set_defaults(func=_cmd_export)
-
-    ana = sub.add_parser("analyse", help="figures and a Markdown report of one learning run",
-                         epilog="examples:\n  dmp-learning analyse output/demo_20261214_170124 --out report/\n"
-                                "  dmp-learning analyse run1/rollouts --demo circle_demo --out report/",
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    ana.add_argument("bag", help="a learning run's output folder or its rollouts bag")
-    ana.add_argument("--demo", default=None, help="demonstration bag (default: <run>/demonstration if present)")
-    ana.add_argument("--out", default=None, help="output folder (default <run>/analysis)")
-    ana.set_defaults(func=_cmd_analyse)
-
-    cmp_ = sub.add_parser("compare", help="learning curves of several runs on one plot, with a table",
-                          epilog="examples:\n  dmp-learning compare runA runB --labels cmu,r=4 --out cmp/\n"
-                                 "  dmp-learning compare a1 a2 b1 b2 --labels cmu,cmu,r4,r4   # repetitions",
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    cmp_.add_argument("bags", nargs="+")
-    cmp_.add_argument("--labels", default=None, help="comma-separated, one per run; equal labels = repetitions")
-    cmp_.add_argument("--out", default="output/compare")
-    cmp_.set_defaults(func=_cmd_compare)
-    return parser
-
-
-def _cmd_viapoint(args):
-    from .experiments import viapoint_bench as viapoint
-    settings = viapoint.ViaPointSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts,
-                                         seed=args.seed, exploration=args.exploration)
-    if args.strategies:
-        settings.strategies = args.strategies
-    if args.n_basis:
-        settings.n_basis = args.n_basis if len(args.n_basis) > 1 else args.n_basis[0]
-    viapoint.main(settings, args.out, do_sweep=args.sweep)
-    if isinstance(settings.n_basis, tuple):
-        pictures = ", ".join(f"viapoint_k{n}.png" for n in settings.n_basis)
-    else:
-        pictures = "viapoint.png"
-    print(f"\nwrote {args.out}/viapoint.csv, {pictures}, viapoint.md")
-    return 0
-
-
-def _cmd_fit(args):
-    from .fit import fit_bag
-
-    fit_bag(args.bag, args.output, topic=args.topic, joints=args.joints, robot=args.robot, n_basis=args.n_basis,
-            rate=args.rate, still_threshold=args.still_threshold, smoothing=args.smoothing,
-            coordination=args.coordination, coach=args.coach)
-    return 0
-
-
-def _cmd_demo(args):
-    import time
-
-    from . import demo
-    out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
-    return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
-                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task)
 
 
 def _cmd_circle(args):
@@ -337,10 +254,110 @@ def _cmd_circle(args):
     return 0
 
 
+# ---------------------------------------------------------------------------------------------------- fit, demo
+
+EPILOG_FIT = """examples:
+  dmp-learning fit demo_bag -o demo.yaml
+  dmp-learning fit demo_bag --n-basis 30 --coordination 4 -o demo.yaml
+  dmp-learning fit robot.mcap --topic /wam/joint_states --joints j1,j2,j3,j4,j5,j6,j7 -o demo.npz
+  dmp-learning fit panda_bag --robot panda -o demo.yaml      # the panda's 7 joints in its order, fingers ignored
+  dmp-learning fit arm_bag --robot arm.urdf --joints j1,j2,j3,j4,j5,j6 -o demo.yaml   # URDF without its gripper
+"""
+
+
+def _add_fit(sub):
+    """``fit``: a DMP from a demonstration in a bag."""
+    fit = sub.add_parser("fit", help="fit a DMP to a demonstration recorded in a bag",
+                         epilog=EPILOG_FIT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3) or .mcap file with sensor_msgs/JointState")
+    fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
+    fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
+    fit.add_argument("--joints", default=None,
+                     help="comma-separated joints to fit (default: the recording's, else all in the messages; "
+                          "with --robot: a subset of its joints, fitted in the robot's order)")
+    fit.add_argument("--robot", default=None,
+                     help="wam7, an example-robot-data name or a URDF path: fit exactly this robot's joints "
+                          "(those of --joints if given) in its order, whatever the bag's order and extra joints")
+    fit.add_argument("--n-basis", type=_positive_int, default=30, help="kernels per joint (default 30)")
+    fit.add_argument("--rate", type=float, default=None, help="resampling rate in Hz (default: the recording's)")
+    fit.add_argument("--still-threshold", type=float, default=0.005,
+                     help="rad/s below which the start and end are trimmed as still (default 0.005)")
+    fit.add_argument("--smoothing", type=float, default=0.5,
+                     help="s of the Savitzky-Golay window used to differentiate the recording (default 0.5)")
+    fit.add_argument("--coordination", type=_positive_int, default=None, metavar="R",
+                     help="also store a PCA coordination matrix of rank R (Sec. III-B) in the model")
+    fit.add_argument("--coach", action="append", default=[], metavar="BAG",
+                     help="coaching demonstration (Sec. III-C): K_co is computed from the demonstration plus "
+                          "this one (repeatable; needs --coordination)")
+    fit.set_defaults(func=_cmd_fit)
+
+
+def _cmd_fit(args):
+    from .fit import fit_bag
+
+    fit_bag(args.bag, args.output, topic=args.topic, joints=args.joints, robot=args.robot, n_basis=args.n_basis,
+            rate=args.rate, still_threshold=args.still_threshold, smoothing=args.smoothing,
+            coordination=args.coordination, coach=args.coach)
+    return 0
+
+
+def _add_demo(sub):
+    """``demo``: record, fit and learn on a simulated arm."""
+    demo = sub.add_parser("demo", help="the main job on a simulated arm: record, fit, learn (separate nodes)",
+                          epilog="examples:\n  dmp-learning demo                                   # the WAM circle\n"
+                                 "  dmp-learning demo --robot panda --task viapoint\n"
+                                 "  dmp-learning demo --robot ur5 --task viapoint --updates 60",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    demo.add_argument("--robot", default="wam7",
+                      help="wam7, an example-robot-data name (panda, ur5, ...) or a URDF path (default wam7)")
+    demo.add_argument("--task", default="circle", choices=("circle", "viapoint"),
+                      help="circle (Sec. IV-B) or viapoint (a via-point and a goal in the robot's workspace)")
+    demo.add_argument("--out", default=None, help="output folder (default output/demo_<date>_<time>)")
+    demo.add_argument("--updates", type=_positive_int, default=None, help="PI2 updates (default 130, about 5 min)")
+    demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
+    demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args):
+    import time
+
+    from . import demo
+    out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
+    return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
+                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task)
+
+
+# ------------------------------------------------------------------------------------------- bags and runs
+
+def _add_info(sub):
+    """``info``: what a bag or a run folder holds."""
+    info = sub.add_parser("info", help="what a bag or run folder holds: topics, counts, robot, learning summary",
+                          epilog="examples:\n  dmp-learning info output/demo_20261214_170124\n"
+                                 "  dmp-learning info output/demo_20261214_170124/demonstration",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    info.add_argument("bag", help="a bag folder, an .mcap file, or a learning run's output folder")
+    info.set_defaults(func=_cmd_info)
+
+
 def _cmd_info(args):
     from .analysis import info_text
     print(info_text(args.bag))
     return 0
+
+
+def _add_export(sub):
+    """``export``: one topic's data as plain arrays."""
+    exp = sub.add_parser("export", help="one topic's data as plain arrays (CSV or npz)",
+                         epilog="examples:\n  dmp-learning export demo_bag --topic /joint_states --format csv -o q.csv\n"
+                                "  dmp-learning export run/rollouts --topic /updates --format npz -o updates.npz",
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    exp.add_argument("bag")
+    exp.add_argument("--topic", required=True)
+    exp.add_argument("--format", choices=("csv", "npz"), default="csv")
+    exp.add_argument("-o", "--output", required=True)
+    exp.set_defaults(func=_cmd_export)
 
 
 def _cmd_export(args):
@@ -352,6 +369,18 @@ def _cmd_export(args):
     return 0
 
 
+def _add_analyse(sub):
+    """``analyse``: figures and a report of one learning run."""
+    ana = sub.add_parser("analyse", help="figures and a Markdown report of one learning run",
+                         epilog="examples:\n  dmp-learning analyse output/demo_20261214_170124 --out report/\n"
+                                "  dmp-learning analyse run1/rollouts --demo circle_demo --out report/",
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    ana.add_argument("bag", help="a learning run's output folder or its rollouts bag")
+    ana.add_argument("--demo", default=None, help="demonstration bag (default: <run>/demonstration if present)")
+    ana.add_argument("--out", default=None, help="output folder (default <run>/analysis)")
+    ana.set_defaults(func=_cmd_analyse)
+
+
 def _cmd_analyse(args):
     from pathlib import Path
 
@@ -361,6 +390,18 @@ def _cmd_analyse(args):
     print(text)
     print(f"wrote {len(figures)} figures and report.md to {out}")
     return 0
+
+
+def _add_compare(sub):
+    """``compare``: the learning curves of several runs."""
+    cmp_ = sub.add_parser("compare", help="learning curves of several runs on one plot, with a table",
+                          epilog="examples:\n  dmp-learning compare runA runB --labels cmu,r=4 --out cmp/\n"
+                                 "  dmp-learning compare a1 a2 b1 b2 --labels cmu,cmu,r4,r4   # repetitions",
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    cmp_.add_argument("bags", nargs="+")
+    cmp_.add_argument("--labels", default=None, help="comma-separated, one per run; equal labels = repetitions")
+    cmp_.add_argument("--out", default="output/compare")
+    cmp_.set_defaults(func=_cmd_compare)
 
 
 def _cmd_compare(args):
