@@ -1,6 +1,17 @@
-"""``dmp-learning``: the package's command line (benchmarks now; fitting and bag analysis as they land).
+"""``dmp-learning``: fit a DMP to a demonstration, learn on a simulated arm, run the paper's benchmarks, read runs.
 
-Errors in the user's input end the command with a one-line message on stderr and exit code 2.
+Commands:
+
+``fit``       a DMP from a joint-state recording in a bag, written to a model file (.yaml or .npz)
+``demo``      the whole job on a simulated arm: record a demonstration, fit it, learn (separate nodes)
+``bench``     the paper's experiments: ``viapoint`` (Fig. 4) and ``circle`` (Fig. 5)
+``info``      what a bag or a run folder holds
+``export``    one topic's data as plain arrays (CSV or npz)
+``analyse``   figures and a Markdown report of one learning run
+``compare``   the learning curves of several runs on one plot, with a table
+
+``dmp-learning <command> --help`` gives each command's options and examples.  Errors in the user's input end
+the command with a one-line message on stderr and exit code 2.
 """
 from __future__ import annotations
 
