@@ -9,15 +9,15 @@
     strategy: standard        # standard | relevant | dual (Sec. II)
     n_explore: 5              # relevant directions M, or second-layer kernels, per DoF
     coordination: cmu         # none | cmu (Algorithm 1) | model (K_co stored by fit --coordination) | r
-    variance: 1.0             # initial exploration variance (the seed gives none for this task)
-    eliteness: 10.0           # h in P = exp(-h S_hat) (the seed's 1/lambda)
-    cma: true                 # PI2-CMA covariance adaptation, as the seed uses for this task
+    variance: 1.0             # initial exploration variance (the paper gives none for this task)
+    eliteness: 10.0           # h in P = exp(-h S_hat) (the paper's 1/lambda)
+    cma: true                 # PI2-CMA covariance adaptation, as the paper uses for this task
     decay: 0.995              # exploration decay gamma_e
     floor: -1.0               # minimum exploration variance; < 0: 1 % of variance
     eta: 20.0                 # CMU: drop the last column when sigma_1 / sigma_r > eta
     alpha: 0.5                # CMU: filter weight of the new excitation
     r_min: 1
-    n_updates: 200            # the seed's Fig. 5
+    n_updates: 200            # the paper's Fig. 5
     n_rollouts: 10
     seed: 0
     output: learning_run      # resumed if it holds a checkpoint.npz

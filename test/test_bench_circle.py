@@ -271,7 +271,7 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
     assert float(row[5]) == float(next(r for r in rows if r[:3] == ["r=7", "", "nominal"] and r[4] == "2")[5])
 
     md = (tmp_path / "circle.md").read_text()
-    for section in ("## All runs", "## The seed's claims", "## CMU's discontinuities", "## Mismatched plant",
+    for section in ("## All runs", "## The paper's claims", "## CMU's discontinuities", "## Mismatched plant",
                     "## CMU threshold eta"):
         assert section in md
     summary = md.split("## All runs")[1].split("\n## ")[0]

@@ -1,6 +1,6 @@
 """Built-in kinesthetic-style demonstrations for the circle experiment (Secs. III-C and IV-B), ROS-free.
 
-The seed's circle experiment starts from a person guiding the wrist of a real WAM around a circle ("very
+The paper's circle experiment starts from a person guiding the wrist of a real WAM around a circle ("very
 inaccurate").  Without the robot, :func:`circle_demonstration` synthesises what such a recording looks like
 and :func:`coaching_demonstration` the coaching demonstration of Sec. III-C, in which the teacher also
 swings the upper-arm roll J3.

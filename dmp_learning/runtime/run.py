@@ -16,7 +16,7 @@ Executors
 What is scored
     The task's tracking term is computed on the *executed* trajectory (what the robot did), its acceleration
     penalty on the *commanded* DMP accelerations the outcome carries (``qd_cmd``, ``qdd_cmd``, as the generator
-    sent them; the learner never rolls a DMP out again to score it): the seed penalises the policy's
+    sent them; the learner never rolls a DMP out again to score it): the paper penalises the policy's
     accelerations, and a measured plant acceleration also holds the controller's reaction to sensor noise,
     which no policy can remove (with 1e-4 rad of noise it dominated the cost).  An ``ok`` outcome without the
     commanded arrays cannot be scored and becomes a failed one.

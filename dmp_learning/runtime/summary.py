@@ -67,11 +67,11 @@ def write_summary(output, run, config, elapsed, errors=None, terms=None):
 
 
 def plot_curves(curves, path, title, ylabel="cost of the noise-free policy"):
-    """Mean and spread of learning curves per label on a log axis (as the seed's Figs. 4 and 5).
+    """Mean and spread of learning curves per label on a log axis (as the paper's Figs. 4 and 5).
 
     ``curves`` maps a label to an array (reps, updates + 1).  The band is mean +- one standard deviation
     over the repetitions, its lower edge clipped at the smallest cost observed (a log axis cannot show
-    zero or negative values; the seed notes the same asymmetry).  NaN (a noise-free rollout that did not
+    zero or negative values; the paper notes the same asymmetry).  NaN (a noise-free rollout that did not
     execute) is left out of an update's mean and spread; an update where no repetition has a cost leaves a gap.
     The axis is linear when some cost is zero or negative, and a figure with no finite cost at all says so in
     its middle instead of a curve.

@@ -1,6 +1,6 @@
 """The WAM circle-tracking task of Sec. IV-B: fit a circle to a demonstrated wrist path, cost rollouts against it.
 
-The seed teaches a 7-DoF WAM to move its wrist around a circle by hand ("very inaccurate"), fits "the best
+The paper teaches a 7-DoF WAM to move its wrist around a circle by hand ("very inaccurate"), fits "the best
 circle" to that motion and learns with PI2 on "a point-to-point deviation from that circle, plus an
 acceleration-penalizing term".  This module supplies the task; the circle and its fit are
 :mod:`dmp_learning.core.geometry` (:func:`~dmp_learning.core.geometry.fit_circle`).  It is ROS-free.

@@ -127,14 +127,14 @@ def build_parser():
 
 def _add_bench(sub):
     """``bench viapoint`` and ``bench circle``: the paper's experiments."""
-    bench = sub.add_parser("bench", help="run one of the seed paper's experiments")
+    bench = sub.add_parser("bench", help="run one of the paper's experiments")
     experiments = bench.add_subparsers(dest="experiment", required=True)
     _add_viapoint(experiments)
     _add_circle(experiments)
 
 
 EPILOG_VIAPOINT = """examples:
-  dmp-learning bench viapoint                          # the seed's settings, 10 reps, into output/viapoint
+  dmp-learning bench viapoint                          # the paper's settings, 10 reps, into output/viapoint
   dmp-learning bench viapoint --reps 3 --updates 50 --strategies standard,dual
   dmp-learning bench viapoint --exploration standard=100,dual=1000
   dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
@@ -157,7 +157,7 @@ def _add_viapoint(sub):
                           "writes one table with a kernels column and a picture per count")
     via.add_argument("--exploration", type=_exploration, default=None,
                      help="initial exploration variance per strategy, e.g. standard=1e2,dual=1e3 "
-                          "(default: the seed's 1e4 / 1e5 / 1e4 / 1e4)")
+                          "(default: the paper's 1e4 / 1e5 / 1e4 / 1e4)")
     via.add_argument("--sweep", action="store_true",
                      help="first find each strategy's best initial exploration on a 1e0..1e5 grid")
     via.add_argument("--out", default="output/viapoint", help="output folder (default output/viapoint)")

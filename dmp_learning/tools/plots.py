@@ -88,7 +88,7 @@ def learning_curve(run, path, label=None):
 
 
 def exploration_samples(run, path, updates, joint=1, n_samples=5):
-    """Joint position variation of exploration rollouts against the initial motion (as the seed's Fig. 3)."""
+    """Joint position variation of exploration rollouts against the initial motion (as the paper's Fig. 3)."""
     base = noise_free(run, int(run.update[0]))["record"]
     if not _executed(base):
         raise MissingData(f"the initial policy's noise-free rollout (update {int(run.update[0])}) did not execute")

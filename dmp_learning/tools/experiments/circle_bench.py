@@ -1,19 +1,19 @@
 """The WAM circle-tracking experiment (Sec. IV-B, Fig. 5): the task, run summaries, and the benchmark.
 
-The task is built from the *initial motion* the DMP reproduces (its noise-free rollout), as in the seed
+The task is built from the *initial motion* the DMP reproduces (its noise-free rollout), as in the paper
 ("from this initial motion ... the best circle fitting the initial trajectory was computed"): the learner
 needs only the model file, and sensor noise of the recording does not enter the target.
 
-``dmp-learning bench circle`` runs the seed's comparison -- fixed r = 3, 4, 5, 6, full r = 7 (all PCA
+``dmp-learning bench circle`` runs the paper's comparison -- fixed r = 3, 4, 5, 6, full r = 7 (all PCA
 coordination matrices of the demonstration, Sec. III-B) and automatic CMU (Algorithm 1), all with PI2-CMA --
 in-process, through the same :class:`~dmp_learning.runtime.reference.ReferenceGenerator` (safety gate), simulator
 and :class:`~dmp_learning.tasks.circle.CircleTask` costs the nodes use, at the WAM's 500 Hz control rate, on
-a pool of processes.  Past the seed it also runs (``--full``, or each alone): CMU combined with dual-layer
+a pool of processes.  Beyond the paper it also runs (``--full``, or each alone): CMU combined with dual-layer
 exploration and with relevant directions (``cmu+dual``, ``cmu+relevant``), a plant the controller does not
 know (``--mismatch``: a payload at the wrist and viscous friction) and a sweep of CMU's threshold eta
 (``--eta-sweep``).  :func:`write_results` turns the runs into ``circle.csv`` (every run's curves),
 ``circle_stats.csv`` (median and quartiles per update), pictures and ``circle.md``: every cost beside the
-wrist's RMS distance from the circle targets in mm, two-sided Mann-Whitney U tests of the seed's claims, and
+wrist's RMS distance from the circle targets in mm, two-sided Mann-Whitney U tests of the paper's claims, and
 CMU's cost jumps after each DoF drop against its other update-to-update changes.
 """
 from __future__ import annotations
@@ -36,7 +36,7 @@ from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate
 N_BASIS = 30
-VARIANCE = 1.0             # initial exploration variance of the circle runs (the seed gives none)
+VARIANCE = 1.0             # initial exploration variance of the circle runs (the paper gives none)
 
 
 def circle_task(dmp, robot, **kw):
@@ -59,7 +59,7 @@ def builtin_dmp(robot, rate=DEMO_RATE, n_basis=N_BASIS, seed=0):
 
 
 # ------------------------------------------------------------------------------------------------ benchmark
-#: The combinations the seed leaves for future work: CMU with the other two exploration strategies (Sec. II).
+#: The combinations the paper leaves for future work: CMU with the other two exploration strategies (Sec. II).
 COMBINATIONS = ("cmu+dual", "cmu+relevant")
 ALL_VARIANTS = VARIANTS + COMBINATIONS
 #: Control rate (Hz) of the benchmark: the WAM's own control loop runs at 500 Hz.
@@ -73,7 +73,7 @@ MISMATCH_PAYLOAD = 1.5
 FRICTION_SHARE = 0.01
 #: Variants run on the mismatched plant: full r = 7 with standard exploration, and the best CMU combination.
 MISMATCH_VARIANTS = ("r=7", "best")
-#: Relevant directions / second-layer kernels per DoF of the combinations (the seed's value for Sec. IV-A).
+#: Relevant directions / second-layer kernels per DoF of the combinations (the paper's value for Sec. IV-A).
 N_EXPLORE = 5
 ALPHA = 0.05
 
@@ -124,7 +124,7 @@ def uses_cmu(variant):
 
 @dataclass
 class CircleSettings:
-    """Settings of ``dmp-learning bench circle``; the defaults are the seed's Fig. 5 protocol at 500 Hz."""
+    """Settings of ``dmp-learning bench circle``; the defaults are the paper's Fig. 5 protocol at 500 Hz."""
 
     variants: tuple = VARIANTS
     reps: int = 10
@@ -433,7 +433,7 @@ def discontinuities(runs):
                            np.array(recovery, dtype=float), mann_whitney(at, elsewhere))
 
 
-#: The seed's claims about Fig. 5 (Sec. IV-B): (claim, variant A, variant B, expected relation of A's costs to B's)
+#: The paper's claims about Fig. 5 (Sec. IV-B): (claim, variant A, variant B, expected relation of A's costs to B's)
 CLAIMS = (("r=4 beats r=7", "r=4", "r=7", "less"),
           ("r=3 hurts (r=3 vs r=4)", "r=3", "r=4", "greater"),
           ("CMU as good as r=4", "cmu", "r=4", "equal"))
@@ -506,7 +506,7 @@ def claim_rows(groups, default_eta):
     return rows
 
 
-CLAIM_HEADER = ("claim (seed, Sec. IV-B)", "test (final costs unless said)", "A: median", "A: final mm", "B: median",
+CLAIM_HEADER = ("claim (paper, Sec. IV-B)", "test (final costs unless said)", "A: median", "A: final mm", "B: median",
                 "B: final mm", "U", "p (two-sided)", "p (Holm)", "verdict at alpha = 0.05 on p")
 
 
@@ -729,7 +729,7 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
                 + (f"\n\nBest fixed-r final median cost: {level:.4g} ({level_variant})." if level_variant else "")]
     claims = claim_rows(groups, eta0)
     if claims:
-        sections.append("## The seed's claims (two-sided Mann-Whitney U tests on the final costs)\n\n"
+        sections.append("## The paper's claims (two-sided Mann-Whitney U tests on the final costs)\n\n"
                         + markdown_table(CLAIM_HEADER, claims))
     disc = discontinuity_rows(groups, eta0)
     if disc:

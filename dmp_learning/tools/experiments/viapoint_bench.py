@@ -1,11 +1,11 @@
-"""Reproduction of the seed's Fig. 4: PI2 with four exploration strategies on the 10-DoF via-point task.
+"""Reproduction of the paper's Fig. 4: PI2 with four exploration strategies on the 10-DoF via-point task.
 
 Settings follow Sec. IV-A: eliteness h = 10, 100 updates of 10 rollouts, exploration decay 0.995, 5
 exploration parameters per DoF for ``relevant`` and ``dual``, 10 repetitions, and ``coordinated`` = the
-standard strategy on a PCA coordination matrix of r = 5.  The seed does not give the main DMP's number of
+standard strategy on a PCA coordination matrix of r = 5.  The paper does not give the main DMP's number of
 kernels for this task; we use ``N_BASIS = 10`` per DoF (0.5 s at 50 Hz has 26 samples, so 10 kernels still
 leave the fit over-determined and follow the minimum-jerk start to about 3e-4 rad).  Covariance adaptation
-is off, as the seed uses it only for the circle task; :func:`config_for` passes these settings explicitly (the
+is off, as the paper uses it only for the circle task; :func:`config_for` passes these settings explicitly (the
 :class:`LearnConfig` defaults are the learner node's, for the circle task).
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ from .report import Progress, first_reaching, quartiles
 
 N_BASIS = 10
 STRATEGIES = ("standard", "relevant", "dual", "coordinated")
-SEED_EXPLORATION = {"standard": 1e4, "dual": 1e5, "relevant": 1e4, "coordinated": 1e4}
+PAPER_EXPLORATION = {"standard": 1e4, "dual": 1e5, "relevant": 1e4, "coordinated": 1e4}
 SWEEP_GRID = (1e0, 1e1, 1e2, 1e3, 1e4, 1e5)
 
 
@@ -38,11 +38,11 @@ class ViaPointSettings:
     updates: int = 100
     rollouts: int = 10
     seed: int = 0
-    exploration: dict = None      # strategy -> initial variance; missing entries take the seed's values
+    exploration: dict = None      # strategy -> initial variance; missing entries take the paper's values
     n_basis: int = N_BASIS        # or a sequence of counts, each run in turn (see main)
 
     def variance(self, strategy):
-        return (self.exploration or {}).get(strategy, SEED_EXPLORATION[strategy])
+        return (self.exploration or {}).get(strategy, PAPER_EXPLORATION[strategy])
 
 
 def config_for(strategy, variance, updates, rollouts, seed):
