@@ -1,29 +1,50 @@
-"""PI2 with optional covariance adaptation (PI2-CMA), as used by Colome & Torras (Appendix; refs [15]-[17], [22]).
+"""PI2 and PI2-CMA, the updater the paper learns with, with its rules written out below.
 
-The updater is ignorant of DMPs: it sees parameter samples ``eps`` (K x r x P, noise added to the mean ``A``),
-the per-timestep immediate costs of the rollouts (K x N), and the basis ``B`` (N x P) that maps parameters to
-the policy's output at each timestep (the kernel activations).  The rules, written out in
-``shared/reference/pi2.md``:
+Sources:
 
-1. cost-to-go ``S_i^k = sum_{j >= i} r_j^k``;
-2. per-timestep min-max normalisation and ``P_i^k = exp(-h S_hat_i^k) / sum_k exp(-h S_hat_i^k)``, with the
-   *eliteness* ``h = 10``.  The seed writes ``exp(-S_hat / lambda)`` with lambda = 10, which read literally
-   gives almost uniform weights (``exp(-0.1)`` for the worst rollout); the standard PI2 code multiplies by
-   ``h = 10``.  This module uses the standard form: ``eliteness`` is ``h = 1 / lambda``.  A timestep where
-   every rollout has the same cost-to-go gives ``1/K`` to each;
-3. per-timestep projected noise ``delta_i = sum_k P_i^k g_i g_i^T eps_k / (g_i^T g_i)`` (R = I: no control
-   cost term; the costs of the tasks here carry their own acceleration penalty instead);
-4. time averaging weighted by the remaining steps and the kernel activation,
-   ``[delta]_j = sum_i (N - i) psi_ij [delta_i]_j / sum_i (N - i) psi_ij``, with ``psi_ij = |B_ij|``, the
-   magnitude of kernel j's contribution at step i (the normalised kernel times x for the standard strategy);
-5. PI2-CMA: ``Sigma_new = sum_k P^k eps_k eps_k^T`` with the probabilities of the *total* cost (step 0),
-   as in PI2-CMAES, for each latent DoF (row) separately; then the decay ``Sigma <- gamma_e Sigma``
-   (applied to the fixed covariance when adaptation is off) and a floor on the diagonal,
-   ``Sigma_jj >= floor``, which keeps the matrix positive definite and exploration alive (Sec. II).
+- E. Theodorou, J. Buchli, S. Schaal, "A generalized path integral control approach to reinforcement
+  learning", Journal of Machine Learning Research 11, 2010: PI2 (rules 1-4).
+- F. Stulp, O. Sigaud, "Path integral policy improvement with covariance matrix adaptation", ICML 2012:
+  PI2-CMA (rule 5).
+- A. Colomé, C. Torras, "Dimensionality Reduction and Motion Coordination in Learning Trajectories with
+  Dynamic Movement Primitives", the paper this package implements: its Appendix gives rules 1-2, Sec. IV
+  the eliteness, the decay and the floor (rules 6-7).
 
-Exploration noise is drawn once per rollout and held constant over it.  No importance sampling (reuse of
-earlier rollouts) is done.  All randomness comes from one ``numpy.random.Generator``: the same seed gives
-bit-identical results.
+The updater knows nothing of DMPs.  It sees K noise samples ``eps_k`` (r x P, one row per latent DoF, added
+to the mean ``A``, also r x P), the immediate costs ``r_i^k`` of the rollouts at N timesteps (K x N), and
+the basis ``B`` (N x P): its row ``b_i`` maps parameters to the policy's output at step i (the kernel
+activations).  Each row of ``A`` has its own covariance ``Sigma`` (P x P), at first ``variance * I``.
+One update, for every row alike (the probabilities are shared):
+
+1. Cost-to-go: ``S_i^k = sum_{j >= i} r_j^k``.
+2. Probabilities per timestep.  The costs-to-go are scaled to [0, 1] over the rollouts,
+   ``S_hat_i^k = (S_i^k - min_k S_i^k) / (max_k S_i^k - min_k S_i^k)``, and
+   ``P_i^k = exp(-h S_hat_i^k) / sum_l exp(-h S_hat_i^l)``, with the eliteness ``h = 10``.  At a timestep
+   where every rollout has the same cost-to-go, each gets ``1/K``.  The paper writes
+   ``exp(-S_hat / lambda)`` with lambda = 10.  Read literally, that gives almost uniform weights
+   (``exp(-0.1)`` for the worst rollout).  Standard PI2 code multiplies by ``h = 10``, and so does this
+   module: ``eliteness`` is ``h = 1 / lambda``.
+3. Projected noise per timestep: ``delta_i = sum_k P_i^k b_i b_i^T eps_k / (b_i^T b_i)``.  This is PI2's
+   ``M_i eps_k`` with R = I.  There is no control-cost term: the tasks here carry their own acceleration
+   penalty.
+4. Time average, weighted by the steps left and by each kernel's activation (i = 0..N-1):
+   ``[delta]_j = sum_i (N - i) psi_ij [delta_i]_j / sum_i (N - i) psi_ij``, with ``psi_ij = |B_ij|``
+   (for the standard strategy, the normalised kernel j times the phase x at step i).  Then
+   ``A <- A + delta``.
+5. Covariance adaptation (PI2-CMA, ``cma=True``): ``Sigma <- sum_k P_0^k eps_k eps_k^T``.  It uses the
+   probabilities of the total cost (step 0), as PI2-CMAES does.
+6. Decay: ``Sigma <- gamma_e Sigma`` after every update, with or without adaptation (gamma_e = 0.995,
+   Sec. IV-A).
+7. Floor: every diagonal entry of ``Sigma`` is raised to at least ``floor`` (default: 1 % of the initial
+   variance).  The paper adds "a minimal value to the diagonal" so that exploration does not die out
+   (Sec. IV); a lower bound does the same and keeps ``Sigma`` positive definite.
+
+When CMU changes the coordination matrix (Eq. 11), :meth:`Pi2.remap` maps ``A`` to ``mix A`` and gives new
+row j the covariance ``sum_l mix_jl^2 Sigma_l``, then applies the floor again.
+
+Each ``eps_k`` is ``L z`` with ``L L^T = Sigma`` and ``z`` standard normal, drawn once per rollout and held
+constant over it.  Earlier rollouts are not reused (no importance sampling).  All randomness comes from one
+``numpy.random.Generator``: the same seed gives bit-identical results.
 """
 from __future__ import annotations
 
@@ -38,13 +59,13 @@ DECAY = 0.995
 
 
 def cost_to_go(costs):
-    """``S_i^k = sum_{j >= i} r_j^k`` for immediate costs of shape (K, N)."""
+    """Rule 1: ``S_i^k = sum_{j >= i} r_j^k`` for immediate costs of shape (K, N)."""
     costs = np.asarray(costs, dtype=float)
     return np.flip(np.cumsum(np.flip(costs, axis=-1), axis=-1), axis=-1)
 
 
 def probabilities(costs_to_go, eliteness=ELITENESS):
-    """Rollout probabilities per timestep (seed's Appendix), shape (K, N); each column sums to one.
+    """Rollout probabilities per timestep (rule 2; the paper's Appendix), shape (K, N); each column sums to one.
 
     Parameters
     ----------
@@ -66,7 +87,7 @@ def probabilities(costs_to_go, eliteness=ELITENESS):
 def parameter_update(eps, probs, basis):
     """Time-averaged, activation-weighted PI2 update ``delta`` (r x P) from samples ``eps`` (K x r x P).
 
-    Implements steps 3-4 of the module docstring without forming the N x P x P projection matrices: the
+    Implements rules 3-4 of the module docstring without forming the N x P x P projection matrices: the
     projection of ``eps_k`` on ``b_i`` is the scalar ``(b_i . eps_k) / |b_i|^2`` times ``b_i``.
     """
     basis = np.asarray(basis, dtype=float)
@@ -83,7 +104,7 @@ def parameter_update(eps, probs, basis):
 
 
 def covariance_update(eps, weights):
-    """PI2-CMA covariance ``sum_k w_k eps_k eps_k^T`` per row, shape (r, P, P)."""
+    """Rule 5: the PI2-CMA covariance ``sum_k w_k eps_k eps_k^T`` per row, shape (r, P, P)."""
     return np.einsum("k,krp,krq->rpq", weights, eps, eps)
 
 
@@ -96,7 +117,7 @@ class Pi2:
     mean : ndarray (r, P)
         Initial parameters (zero: the demonstration).
     variance : float
-        Initial exploration variance ``sigma^2`` of every parameter (the seed's "exploration").
+        Initial exploration variance ``sigma^2`` of every parameter (the paper's "exploration").
     eliteness : float
         ``h`` (see module docstring), default 10.
     cma : bool
