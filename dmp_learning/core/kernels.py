@@ -3,7 +3,7 @@
 Conventions used throughout the package
 ---------------------------------------
 * ``tau`` is the movement's time constant in seconds (by default its duration).  The phase obeys
-  ``tau * dx/dt = -alpha_x * x`` (the seed's x' = -alpha_x x / tau), so ``x(t) = exp(-alpha_x t / tau)``.
+  ``tau * dx/dt = -alpha_x * x`` (the paper's x' = -alpha_x x / tau), so ``x(t) = exp(-alpha_x t / tau)``.
 * Kernel centres are placed uniformly **in time** over ``[0, tau]`` and mapped to phase,
   ``c_i = exp(-alpha_x t_i / tau)``.  The phase decays exponentially, so equally spaced centres in x would crowd
   the end of the movement; equally spaced in time gives every part of the motion the same resolution.

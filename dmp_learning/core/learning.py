@@ -10,7 +10,7 @@ node and in-process; :func:`dmp_learning.runtime.run.learn` drives it with a
 Defaults
     :class:`LearnConfig` holds every learner default, and the ``learner`` node declares its parameters from
     it: they are those a ROS user of the node expects, the WAM circle task of Sec. IV-B (PI2-CMA with CMU,
-    variance 1.0, 200 updates of 10 rollouts).  The via-point benchmark passes the seed's settings for its
+    variance 1.0, 200 updates of 10 rollouts).  The via-point benchmark passes the paper's settings for its
     task explicitly (no CMA, variance per strategy, 100 updates).
 
 Coordination
@@ -42,15 +42,15 @@ class LearnConfig:
     strategy: str = "standard"
     n_explore: int = 5            # relevant directions M, or second-layer kernels, per DoF
     coordination: object = "cmu"  # "none", an int r, or "cmu" (Algorithm 1)
-    variance: float = 1.0         # initial exploration variance (the seed gives none for the circle task)
+    variance: float = 1.0         # initial exploration variance (the paper gives none for the circle task)
     eliteness: float = ELITENESS
-    cma: bool = True              # PI2-CMA, as the seed uses for the circle task
+    cma: bool = True              # PI2-CMA, as the paper uses for the circle task
     decay: float = DECAY
     floor: float = None           # minimum exploration variance; None: 1 % of the initial one
     eta: float = CMU_ETA          # CMU threshold on sigma_1 / sigma_r
     alpha: float = CMU_ALPHA      # CMU filter weight
     r_min: int = 1                # CMU never goes below this dimension
-    n_updates: int = 200          # the seed's Fig. 5
+    n_updates: int = 200          # the paper's Fig. 5
     n_rollouts: int = 10
     seed: object = 0             # int or sequence of ints, as numpy.random.default_rng takes
 
