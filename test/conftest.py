@@ -1,9 +1,23 @@
-"""Session fixtures shared by test files: the package built with colcon into a temporary workspace."""
+"""Fixtures shared by test files: the package built with colcon into a temporary workspace; an isolated DDS
+environment; a short taught model."""
 import shutil
 
 import pytest
 
 from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
+from rosproc import pick_domain_id, ros_env, taught_model
+
+
+@pytest.fixture
+def env(tmp_path):
+    """The environment for a test's processes: a DDS domain of its own, loopback discovery, ROS_HOME in tmp."""
+    return ros_env(tmp_path, pick_domain_id())
+
+
+@pytest.fixture(scope="module")
+def short_model(tmp_path_factory):
+    """A 4 s taught circle fitted at 50 Hz with 15 kernels: the pipeline of the demo, but quick."""
+    return taught_model(tmp_path_factory.mktemp("model") / "short.yaml")
 
 
 @pytest.fixture(scope="session")

@@ -5,20 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rosproc import Proc, batch_worker, pick_domain_id, ros_env, taught_model, wait_for_workers
+from rosproc import Proc, batch_worker, wait_for_workers
 
 SCORER = Path(__file__).with_name("external_scorer.py")
 TARGET = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 0.0, 0.0])
-
-
-@pytest.fixture(scope="module")
-def short_model(tmp_path_factory):
-    return taught_model(tmp_path_factory.mktemp("model") / "short.yaml")
-
-
-@pytest.fixture
-def env(tmp_path):
-    return ros_env(tmp_path, pick_domain_id())
 
 
 def scorer(env, cwd, *options):

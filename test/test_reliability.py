@@ -9,20 +9,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rosproc import Proc, batch_worker, client_node, generator_of, wait_for_workers, pick_domain_id, ros_env, wait_for
+from rosproc import (Proc, batch_worker, client_node, generator_of, pick_domain_id, ros_env, taught_model, wait_for,
+                     wait_for_workers)
 
 
 @pytest.fixture(scope="module")
 def short_model(tmp_path_factory):
-    from dmp_learning.core.demonstration import fit_recording
-    from dmp_learning.robot.model import load_robot
-    from dmp_learning.robot.teach import circle_demonstration
-
-    robot = load_robot("wam7")
-    t, q = circle_demonstration(robot, duration=4.0, hold=0.5, seed=4)
-    path = tmp_path_factory.mktemp("model") / "short.yaml"
-    fit_recording(t, q, n_basis=15, rate=50.0, joint_names=list(robot.joint_names)).dmp.save(path)
-    return path
+    return taught_model(tmp_path_factory.mktemp("model") / "short.yaml", seed=4)
 
 
 def start_workers(tmp_path, env, model, n_workers=1):

@@ -3,19 +3,7 @@ over real DDS."""
 import numpy as np
 import pytest
 
-from rosproc import (Proc, batch_worker, client_node, pick_domain_id, ros_env, taught_model, wait_for,
-                     wait_for_workers)
-
-
-@pytest.fixture(scope="module")
-def short_model(tmp_path_factory):
-    """A 4 s taught circle fitted at 50 Hz with 15 kernels: the pipeline of the demo, but quick."""
-    return taught_model(tmp_path_factory.mktemp("model") / "short.yaml")
-
-
-@pytest.fixture
-def env(tmp_path):
-    return ros_env(tmp_path, pick_domain_id())
+from rosproc import Proc, batch_worker, client_node, taught_model, wait_for, wait_for_workers
 
 
 def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):

@@ -6,14 +6,8 @@ import sys
 import time
 
 import numpy as np
-import pytest
 
-from rosproc import BIN, Proc, client_node, pick_domain_id, ros_env, wait_for
-
-
-@pytest.fixture
-def env(tmp_path):
-    return ros_env(tmp_path, pick_domain_id())
+from rosproc import BIN, Proc, client_node, wait_for
 
 
 def test_teach_and_record_then_fit(tmp_path, env):
