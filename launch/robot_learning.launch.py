@@ -23,7 +23,8 @@ from dmp_learning.tools.launching import given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
-    "joints": ("", "comma-separated joints the generator drives (default: the model's); the others are locked"),
+    "joints": ("", "comma-separated joints the generator (and a simulated arm) drive (default: the model's); the "
+               "others are locked"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
     "controller": ("joint_trajectory_controller", "name of the arm's joint_trajectory_controller"),
     "interface": ("action", "action (FollowJointTrajectory) | topic (JointTrajectory, without control_msgs)"),

@@ -17,8 +17,8 @@ from dmp_learning.tools.launching import given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
-    "joints": ("", "comma-separated joints to move, the others locked (default: the URDF's for the sims, the "
-               "model's for the generators)"),
+    "joints": ("", "comma-separated joints to move, the others locked (default: the model's, for the sims and "
+               "the generators alike)"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
     "task": ("circle", "the learner's task: circle | viapoint | track | external | package.module:Name"),
     "task_params": ("", "the task's settings as YAML text of a mapping (see the README's Tasks section)"),

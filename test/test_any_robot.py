@@ -317,3 +317,15 @@ def test_sim_teaches_the_panda_and_refuses_coaching_in_one_line(tmp_path):
     with pytest.raises(ParameterError, match="WAM only") as info:
         make_sim(tmp_path, "robot:=panda", "mode:=teach", "teach:=coaching")
     assert "\n" not in str(info.value)
+
+
+def test_a_wam_with_locked_joints_keeps_each_joints_own_rotor_inertia():
+    """The published reflected inertias go to the joints by name: with J3, J5 and J7 locked, J4 keeps J4's
+    value (not J3's, which it would get by position)."""
+    from dmp_learning.robot.model import WAM7_ARMATURE
+
+    full = load_robot("wam7")
+    assert np.array_equal(full.model.armature, WAM7_ARMATURE)
+    part = load_robot("wam7", joints=["wam_j1", "wam_j2", "wam_j4", "wam_j6"])
+    assert part.joint_names == ["wam_j1", "wam_j2", "wam_j4", "wam_j6"]
+    assert np.array_equal(part.model.armature, WAM7_ARMATURE[[0, 1, 3, 5]])

@@ -37,10 +37,14 @@ def test_sim_learning_launch_runs_a_short_job_and_leaves_its_bag(ros2_workspace,
 
 
 def test_sim_learning_launch_on_another_robot_with_a_task_and_its_settings(ros2_workspace, tmp_path):
-    """The panda, named once, with the via-point task and its settings given on the launch line."""
+    """The panda given as its URDF file, gripper fingers included (9 joints for a 7-joint model), named once,
+    with the via-point task and its settings on the launch line: sims and generators take the model's joints."""
+    from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir
+
+    urdf = _example_robot_data_dir() / EXAMPLE_ROBOT_DATA["panda"][0]
     model = taught_model(tmp_path / "panda.yaml", robot="panda")
     out = tmp_path / "panda_run"
-    code, log = launch(ros2_workspace, tmp_path, "sim_learning.launch.py", f"model:={model}", "robot:=panda",
+    code, log = launch(ros2_workspace, tmp_path, "sim_learning.launch.py", f"model:={model}", f"robot:={urdf}",
                        "workers:=1", "n_updates:=1", "n_rollouts:=3", "task:=viapoint",
                        "task_params:=points=[[0.45, 0.05, 0.45]], times=[2.0], tolerance=0.01", f"output:={out}")
     assert code == 0, log
@@ -50,7 +54,7 @@ def test_sim_learning_launch_on_another_robot_with_a_task_and_its_settings(ros2_
     import yaml
     from dmp_learning.bags.reader import Bag
     cfg = yaml.safe_load(next(m for *_, m in Bag(out / "rollouts").messages(["/run_config"])).yaml)
-    assert cfg["robot"] == "panda" and cfg["task"] == "viapoint" and cfg["task_settings"]["tolerance"] == 0.01
+    assert cfg["robot"] == str(urdf) and cfg["task"] == "viapoint" and cfg["task_settings"]["tolerance"] == 0.01
 
 
 def test_robot_learning_launch_drives_the_simulated_controller(ros2_workspace, tmp_path, models):

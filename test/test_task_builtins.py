@@ -387,3 +387,14 @@ def test_default_points_calibrate_the_acceleration_weight_to_its_share(wam, cont
 def task_settings_equal(task, settings):
     return (np.allclose(task.points, settings["points"]) and np.allclose(task.goal, settings["goal"])
             and np.allclose(task.via_times, settings["times"]))
+
+
+def test_joint_weights_of_the_wrong_length_stop_the_task_at_start(wam, context):
+    """A bad joint_weights is a one-line error when the task is built, naming the joints in their order, rather
+    than a failure of every rollout."""
+    for spec in ("viapoint",):
+        with pytest.raises(ValueError) as exc:
+            make_task(spec, context, {"joint_weights": [1.0, 2.0, 3.0]})
+        text = str(exc.value)
+        assert "\n" not in text and "joint_weights must hold one weight per joint (7" in text
+        assert ", ".join(wam.joint_names) in text

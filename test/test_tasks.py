@@ -250,6 +250,18 @@ def test_rollouts_of_other_shapes_or_that_fail_are_scored_one_by_one():
                for o in outs)
 
 
+def test_a_bug_in_a_users_task_fails_its_rollouts_not_the_run():
+    """Any exception from a task of one's own (here an IndexError) fails the rollout with its type and text;
+    the learner, which scores from its result callback, keeps running."""
+    class Buggy(Reach):
+        def evaluate(self, rollout):
+            return super().evaluate(rollout) if np.ndim(rollout.q) == 2 and rollout.q[0, 1] > 1e9 else [][0]
+
+    _, outs = run_one_update(Buggy())
+    assert all(o.status == "failed" and o.costs is None for o in outs)
+    assert outs[0].detail == "cannot score: the task raised IndexError: list index out of range", outs[0].detail
+
+
 def test_plain_objects_without_evaluate_still_score_with_costs():
     class Plain:
         def costs(self, y, yd, ydd):

@@ -132,6 +132,7 @@ class LearnerNode(Node):
         self.get_logger().info(f"{what}: {self.cfg.strategy} exploration, coordination {p.coordination} "
                                f"(r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
                                f"-> {self.output}")
+        self.get_logger().info(f"task {self.task.describe()}")
 
     # ------------------------------------------------------------------------------------------- start-up
     def _load_model(self, model):
@@ -194,7 +195,7 @@ class LearnerNode(Node):
         """Open a new rollouts bag in ``output`` and write the run's configuration into it first."""
         self.bag = BagWriter(self._new_bag_path())
         self.config = {"model": str(p.model), "robot": self.robot_name, "task": p.task,
-                       "task_settings": settings,
+                       "task_settings": settings, "task_description": self.task.describe(),
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),
                        "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
                        "max_attempts": p.max_attempts,

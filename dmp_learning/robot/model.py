@@ -212,7 +212,7 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
         ``ee_frame``, or ``joints`` that are not the robot's (the message lists the robot's joints).
     """
     is_name = isinstance(robot, str) and (robot == "wam7" or robot in EXAMPLE_ROBOT_DATA)
-    srdf, locked_by_default = None, ()
+    srdf, locked_by_default, bundled_wam = None, (), False
     if not is_name and (isinstance(robot, os.PathLike) or (isinstance(robot, str) and _looks_like_path(robot))):
         path = Path(robot).expanduser()
         full = _build_model(path)
@@ -223,6 +223,7 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
         path = _wam7_urdf()
         full = _build_model(path)
         name, default_ee = "wam7", _WAM7_EE_FRAME
+        bundled_wam = True
     elif robot in EXAMPLE_ROBOT_DATA:
         relative, default_ee, locked_by_default = EXAMPLE_ROBOT_DATA[robot]
         root = _example_robot_data_dir()
@@ -242,8 +243,8 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
         default_ee = _last_body_frame(full, max(full.getJointId(j) for j in keep))
     model, locked = _reduced(full, [j for j in all_joints if j not in keep])
 
-    _set_armature(model, armature, name)
     joint_names = [model.names[j] for j in range(1, model.njoints)]
+    _set_armature(model, armature, joint_names if bundled_wam else None)
     q_lower, q_upper = _position_limits(model)
     q_default, source = _default_posture(name, full, model, srdf)
     result = RobotModel(model=model, data=model.createData(), joint_names=joint_names,
@@ -539,10 +540,13 @@ def _last_body_frame(model, last_joint=None):
     return model.frames[len(model.frames) - 1].name
 
 
-def _set_armature(model, armature, name):
+def _set_armature(model, armature, wam_joints=None):
+    """``armature=True``: the WAM's published values for the bundled WAM's joints that are kept (looked up by
+    name, so a WAM with some joints locked gets each joint's own value), no change for other robots."""
     if armature is True:
-        if name == "wam7":
-            model.armature = WAM7_ARMATURE.copy()
+        if wam_joints is not None:
+            table = {f"wam_j{i + 1}": value for i, value in enumerate(WAM7_ARMATURE)}
+            model.armature = np.array([table[j] for j in wam_joints])
         return
     if armature is False or armature is None:
         model.armature = np.zeros(model.nv)

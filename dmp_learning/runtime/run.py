@@ -209,6 +209,11 @@ class LearningRun:
             except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
                 o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
                 continue
+            except Exception as exc:              # noqa: BLE001 -- a bug in a user's task fails the rollout,
+                text = " ".join(str(exc).split())  # not the run
+                o.status, o.costs = "failed", None
+                o.detail = f"cannot score: the task raised {type(exc).__name__}: {text}"
+                continue
             self._accept(o, c)
 
     def _rollout(self, outcomes):
@@ -242,7 +247,7 @@ class LearningRun:
             try:                                  # one vectorised call for the whole update
                 ev = task.evaluate(self._rollout(ready))
                 costs = np.asarray(ev.costs, dtype=float)
-            except ValueError:
+            except Exception:                     # noqa: BLE001 -- a user's task may raise anything
                 ev = None                         # find out which one is wrong, one by one
             if ev is not None and costs.ndim == 2 and costs.shape[0] == len(ready):
                 for k, o in enumerate(ready):
@@ -256,6 +261,11 @@ class LearningRun:
                 c = np.asarray(ev.costs, dtype=float)
             except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
                 o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
+                continue
+            except Exception as exc:              # noqa: BLE001 -- a bug in a user's task fails the rollout,
+                text = " ".join(str(exc).split())  # not the run
+                o.status, o.costs = "failed", None
+                o.detail = f"cannot score: the task raised {type(exc).__name__}: {text}"
                 continue
             self._accept(o, c)
             if o.costs is not None:

@@ -44,7 +44,7 @@ Example (a task of one's own: keep the tool high, penalise the commanded acceler
             return Evaluation.of(terms, errors={"max below": low.max(axis=-1)})
 
 With it in ``my_tasks.py`` on ``PYTHONPATH``: ``ros2 run dmp_learning learner --ros-args -p
-task:=my_tasks:KeepHigh -p task_params:="{height: 0.6}"``.
+task:=my_tasks:KeepHigh -p task_params:=height=0.6``.
 """
 from __future__ import annotations
 

@@ -48,6 +48,28 @@ def load_object(spec, what):
     return obj
 
 
+def tool_kinematics(task, kinematics, frame, robot):
+    """The tool's kinematics from a task's settings: ``kinematics`` (``"package.module:function"`` or a callable
+    q -> positions) or ``frame`` (a frame of ``robot``; default its end-effector frame), not both."""
+    if kinematics is None:
+        return robot_kinematics(robot, frame)
+    if frame is not None:
+        raise ValueError(f"task {task!r}: give frame or kinematics, not both")
+    kin = load_object(kinematics, "kinematics") if isinstance(kinematics, str) else kinematics
+    if not callable(kin):
+        raise ValueError(f"task {task!r}: kinematics must name a callable q -> positions, got {type(kin).__name__}")
+    return kin
+
+
+def check_joint_weights(task, params, context):
+    """At start, not at the first rollout: ``joint_weights`` must give one weight per joint of the model, in the
+    robot's joint order (the learner puts the model in that order)."""
+    weights, names = params.get("joint_weights"), list(context.joint_names or [])
+    if weights is not None and names and np.size(weights) != len(names):
+        raise ValueError(f"task {task!r}: joint_weights must hold one weight per joint ({len(names)}, in this order: "
+                         f"{', '.join(names)}), got {np.size(weights)}")
+
+
 class AccelPenalty:
     """``weight * sum_j w_j qdd_j^2 [/ sum_j w_j]`` per timestep (see the module docstring)."""
 

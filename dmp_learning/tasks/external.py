@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Task
+from .common import check_settings
 
 DEFAULT_TIMEOUT = 60.0
 
@@ -43,6 +44,7 @@ class ExternalTask(Task):
     """
 
     name = "external"
+    SETTINGS = ("timeout", "rollout_topic", "cost_topic")
     asynchronous = True            # the learner publishes rollouts and waits; evaluate() is never called
 
     def __init__(self, n_steps, timeout=DEFAULT_TIMEOUT, rollout_topic="task/rollout", cost_topic="task/cost"):
@@ -62,11 +64,7 @@ class ExternalTask(Task):
 
     @classmethod
     def from_params(cls, context, **params):
-        accepted = {"timeout", "rollout_topic", "cost_topic"}
-        unknown = sorted(set(params) - accepted)
-        if unknown:
-            raise ValueError(f"task setting {unknown[0]!r} is not one of the external task's: "
-                             f"{', '.join(sorted(accepted))}")
+        check_settings(cls.name, params, cls.SETTINGS)
         return cls(len(context.times), **params)
 
     def costs_from_answer(self, values):

@@ -31,8 +31,8 @@ import numpy as np
 
 from ..core.validation import choice, finite_array, increasing_times, non_negative
 from .base import Evaluation, Task
-from .common import (AccelPenalty, check_settings, commanded_accelerations, load_object, positions,
-                     robot_kinematics)
+from .common import (AccelPenalty, check_joint_weights, check_settings, commanded_accelerations, positions,
+                     robot_kinematics, tool_kinematics)
 
 #: Default weight of the tracking term: m^-2 (errors count in cm^2) or rad^-2.
 WEIGHT = 1e4
@@ -137,15 +137,7 @@ class TrackTask(Task):
         kin, frame = params.pop("kinematics", None), params.pop("frame", None)
         kw = {}
         if space == "tool":
-            if kin is not None and frame is not None:
-                raise ValueError("task 'track': give frame or kinematics, not both")
-            if kin is not None:
-                kin = load_object(kin, "kinematics") if isinstance(kin, str) else kin
-                if not callable(kin):
-                    raise ValueError(f"task 'track': kinematics must name a callable q -> positions, got "
-                                     f"{type(kin).__name__}")
-            else:
-                kin = robot_kinematics(context.robot, frame)
+            kin = tool_kinematics(cls.name, kin, frame, context.robot)
             kw["kinematics"] = kin
             if context.q_initial is not None:
                 got = np.shape(kin(np.asarray(context.q_initial)[0]))
@@ -157,6 +149,7 @@ class TrackTask(Task):
                 raise ValueError("task 'track': frame and kinematics are for a tool path, not a joint-space one")
             kw["joints"] = [names.index(c) for c in columns]
             kw["joint_names"] = columns
+        check_joint_weights(cls.name, params, context)
         return cls(context.times, targets, space=space, robot=context.robot, source=source, **kw, **params)
 
     # ----------------------------------------------------------------------------------------------------------

@@ -43,8 +43,8 @@ import numpy as np
 from ..core.dmp import minimum_jerk
 from ..core.validation import finite_array, increasing_times, non_negative, positive
 from .base import Evaluation, Rollout, Task
-from .common import (AccelPenalty, check_settings, commanded_accelerations, load_object, positions,
-                     robot_kinematics)
+from .common import (AccelPenalty, check_joint_weights, check_settings, commanded_accelerations, positions,
+                     robot_kinematics, tool_kinematics)
 
 #: Default weight (m^-2) of the via-point and goal terms of :class:`ViaPoints`: errors count in cm^2.
 WEIGHT = 1e4
@@ -177,22 +177,13 @@ class ViaPoints(Task):
         check_settings(cls.name, params, cls.SETTINGS)
         if context.times is None:
             raise ValueError("task 'viapoint' needs the model's time grid (TaskContext.from_dmp)")
-        kin = params.pop("kinematics", None)
-        frame = params.pop("frame", None)
-        if kin is not None:
-            if frame is not None:
-                raise ValueError("task 'viapoint': give frame or kinematics, not both")
-            kin = load_object(kin, "kinematics") if isinstance(kin, str) else kin
-            if not callable(kin):
-                raise ValueError(f"task 'viapoint': kinematics must name a callable q -> positions, got "
-                                 f"{type(kin).__name__}")
-        else:
-            kin = robot_kinematics(context.robot, frame)
+        kin = tool_kinematics(cls.name, params.pop("kinematics", None), params.pop("frame", None), context.robot)
         if "points" not in params and "goal" not in params:
             for name, value in default_points(context, kin).items():
                 params.setdefault(name, value)                  # an accel_weight given by the user stays
         elif "times" not in params and np.size(params.get("points", ())):
             raise ValueError("task 'viapoint': times must give the time (s) of each of the points")
+        check_joint_weights(cls.name, params, context)
         task = cls(context.times, kinematics=kin, robot=context.robot, **params)
         if context.q_initial is not None:
             got = np.shape(kin(np.asarray(context.q_initial)[0]))
@@ -292,7 +283,8 @@ def default_points(context, kinematics=None, accel_share=DEFAULT_ACCEL_SHARE):
     if context.q_initial is None:
         raise ValueError("task 'viapoint' needs points (or the initial motion to choose them)")
     kin = robot_kinematics(context.robot) if kinematics is None else kinematics
-    chosen = viapoints_in_workspace(context.robot, context.times, context.q_initial, kinematics=kin)
+    chosen = viapoints_in_workspace(context.robot, context.times, context.q_initial, kinematics=kin,
+                                    with_goal=False)         # the goal is the model's end, below
     end = context.q_initial[-1] if context.dmp is None else np.asarray(context.dmp.goal, dtype=float)
     settings = {"points": np.round(chosen.points, 4).tolist(),
                 "times": [round(float(t), 4) for t in chosen.times],
@@ -321,7 +313,7 @@ class WorkspacePoints(NamedTuple):
 
 
 def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=0.10, step=0.3, margin=0.05,
-                           seed=0, kinematics=None, tries=200):
+                           seed=0, kinematics=None, tries=200, with_goal=True):
     """One via-point at mid-time and a goal that ``robot`` can reach, away from its initial tool path.
 
     The via-point is the tool position (``kinematics``, default the end-effector frame) of the initial motion's
@@ -329,7 +321,8 @@ def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=
     ``numpy.random.default_rng(seed)``, kept ``margin`` rad inside the joint limits), so it is reachable by
     construction; a draw is kept when it moves the tool between ``min_offset`` and ``max_offset`` m from where
     the initial motion has it at that time (the draw is tried at full size, then halved three times).  The goal
-    is chosen likewise from the last configuration.  Deterministic: the same arguments give the same points.
+    is chosen likewise from the last configuration (``with_goal=False``: none is searched, and ``goal`` and
+    ``q_goal`` are None).  Deterministic: the same arguments give the same points.
 
     Returns
     -------
@@ -360,6 +353,6 @@ def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=
                          f"{step:g} rad of its configuration in {tries} tries")
 
     p_via, q_via = perturbed(q_initial[i_mid], "via-point")
-    p_goal, q_goal = perturbed(q_initial[-1], "goal")
+    p_goal, q_goal = perturbed(q_initial[-1], "goal") if with_goal else (None, None)
     return WorkspacePoints(points=p_via[None], times=np.array([times[i_mid]]), goal=p_goal, q_via=q_via,
                            q_goal=q_goal)

@@ -431,6 +431,9 @@ def main(argv=None):
     except ValueError as exc:
         print(f"dmp-learning: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:                      # a step of a job that failed (the demo's processes)
+        print(f"dmp-learning: {args.command} failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("dmp-learning: interrupted", file=sys.stderr)
         return 130

@@ -107,11 +107,17 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
                                "-p", "motion_threshold:=0.01", "-p", "still_time:=1.5", "-p", "rate:=500.0",
                                "-p", "no_data_timeout:=60.0", "-p", f"robot:={robot}")
         teach_s = TEACH_DURATION[task]
-        procs.start("teacher", "sim", "--ros-args", "-r", "__ns:=/teacher", "-p", "mode:=teach",
-                    "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}", "-p", f"robot:={robot}",
-                    "-p", f"teach_duration:={teach_s}")
+        teacher = procs.start("teacher", "sim", "--ros-args", "-r", "__ns:=/teacher", "-p", "mode:=teach",
+                              "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}", "-p", f"robot:={robot}",
+                              "-p", f"teach_duration:={teach_s}")
         echo(f"1/3 recording a taught loop of the {robot}'s tool (about {teach_s + 5:.0f} s) ...")
-        if recorder.wait(timeout=120) != 0:
+        deadline = time.monotonic() + 120.0
+        while recorder.poll() is None and time.monotonic() < deadline:
+            if teacher.poll() not in (None, 0):          # e.g. an arm the taught circle cannot be drawn on
+                lines = (out / "logs" / "teacher.log").read_text().strip().splitlines() or ["(no output)"]
+                raise RuntimeError(f"the teaching sim failed: {lines[-1]}")
+            time.sleep(0.2)
+        if recorder.wait(timeout=1.0) != 0:
             raise RuntimeError(f"the recorder failed (see {out / 'logs' / 'recorder.log'})")
         procs.stop("recorder")
         procs.stop("teacher")

@@ -32,9 +32,17 @@ def given(context, *names):
     return {name: value for name, value in values.items() if value.strip()}
 
 
-def joint_list(context, name="joints"):
-    """``{"joints": [...]}`` from a comma-separated launch argument, or {} when it is empty (all joints for the
-    sim, the model's for the generator)."""
+def joint_list(context, name="joints", model="model"):
+    """``{"joints": [...]}`` for the sims and generators of a launch: the comma-separated launch argument
+    ``name``, or, when it is empty, the joints of the model file (so that a sim of a URDF with a gripper
+    simulates exactly the model's joints, as its generator drives them); {} without either."""
     text = given(context, name).get(name, "")
     joints = [j.strip() for j in text.strip("[]").split(",") if j.strip()]
+    path = given(context, model).get(model, "")
+    if not joints and path:
+        from ..core.dmp import Dmp
+        try:
+            joints = list(Dmp.load(path).joint_names)
+        except (OSError, ValueError):
+            joints = []                         # the nodes themselves say what is wrong with the model
     return {"joints": joints} if joints else {}
