@@ -206,15 +206,19 @@ class LearningRun:
         for o in ready:
             try:
                 c = np.asarray(self.task.costs(o.q, o.qd_cmd, o.qdd_cmd), dtype=float)
-            except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
-                o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
-                continue
             except Exception as exc:              # noqa: BLE001 -- a bug in a user's task fails the rollout,
-                text = " ".join(str(exc).split())  # not the run
-                o.status, o.costs = "failed", None
-                o.detail = f"cannot score: the task raised {type(exc).__name__}: {text}"
+                self._unscorable(o, exc)          # not the run
                 continue
             self._accept(o, c)
+
+    @staticmethod
+    def _unscorable(outcome, exc):
+        """Fail an outcome the task could not score: its ValueError (wrong size, NaN from a diverged
+        simulation, ...) as it is, any other exception with its type."""
+        text = " ".join(str(exc).split())
+        outcome.status, outcome.costs = "failed", None
+        outcome.detail = (f"cannot score: {text}" if isinstance(exc, ValueError)
+                          else f"cannot score: the task raised {type(exc).__name__}: {text}")
 
     def _rollout(self, outcomes):
         """The :class:`Rollout` of one outcome, or of several stacked along a leading axis."""
@@ -259,13 +263,8 @@ class LearningRun:
             try:
                 ev = task.evaluate(self._rollout([o]))
                 c = np.asarray(ev.costs, dtype=float)
-            except ValueError as exc:             # wrong size, NaN from a diverged simulation, ...
-                o.status, o.detail, o.costs = "failed", f"cannot score: {exc}", None
-                continue
             except Exception as exc:              # noqa: BLE001 -- a bug in a user's task fails the rollout,
-                text = " ".join(str(exc).split())  # not the run
-                o.status, o.costs = "failed", None
-                o.detail = f"cannot score: the task raised {type(exc).__name__}: {text}"
+                self._unscorable(o, exc)          # not the run
                 continue
             self._accept(o, c)
             if o.costs is not None:
