@@ -10,6 +10,9 @@ What is measured, in one run on one machine:
 * a batch of K = 10 such trajectories (different amplitudes, periods and phases), run as one batch
   (``run`` with arrays of shape (K, N, 7)) and, for comparison, as K single runs one after the other --
   wall times and the cost per robot and control step;
+* the same batch with the simulator's default exact cancellation (a perfect model without noise needs no
+  ``aba`` where no torque saturates: ``qdd = a_cmd``), which the in-process benchmarks get; the target below
+  is about the general path, so the other rows call ``aba`` at every step (``exact_cancellation=False``);
 * Pinocchio's raw costs on the same model, called from Python: ``pinocchio.rnea`` and ``pinocchio.aba``
   (default, LOCAL convention) per call in a tight loop, ``aba`` in the WORLD convention (the one
   ``abaInParallel`` uses), and ``rneaInParallel`` + ``abaInParallel`` on (7, K) blocks per robot.
@@ -131,7 +134,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     robot = load_robot("wam7")
-    sim = ComputedTorqueSim(robot, rate=args.rate)
+    # The target is about the general plant path: one aba per step.  The perfect-model plant without noise
+    # skips it where nothing saturates (exact cancellation); that is timed separately ("batch_cancel").
+    sim = ComputedTorqueSim(robot, rate=args.rate, exact_cancellation=False)
+    sim_cancel = ComputedTorqueSim(robot, rate=args.rate)
     n_traj = args.batch
     steps = int(round(args.duration * args.rate)) + 1
     t, q, qd, qdd = reference(args.duration, args.ref_rate)
@@ -143,7 +149,7 @@ def main(argv=None):
 
     raw = raw_call_loops(robot, steps, n_traj)
     runs = {"single": lambda: sim.run(t, q, qd, qdd), "batch": lambda: sim.run(tb, qb, qdb, qddb),
-            "sequential": one_by_one}
+            "sequential": one_by_one, "batch_cancel": lambda: sim_cancel.run(tb, qb, qdb, qddb)}
     result, batch_result = sim.run(t, q, qd, qdd), sim.run(tb, qb, qdb, qddb)  # warm-up and checks
     for loop, _ in raw.values():
         loop()
@@ -158,7 +164,7 @@ def main(argv=None):
         for name, (_, evaluations) in raw.items():
             samples[name].append(tuple((b + a) / 2 / evaluations for b, a in zip(before[name], after[name])))
         samples["single"].append(tuple(x / steps for x in timed_runs["single"]))
-        for name in ("batch", "sequential"):
+        for name in ("batch", "sequential", "batch_cancel"):
             samples[name].append(tuple(x / (steps * n_traj) for x in timed_runs[name]))
         ratios.append(tuple(samples["batch"][-1][c] / (samples["rnea"][-1][c] + samples["aba"][-1][c])
                             for c in (0, 1)))
@@ -189,6 +195,8 @@ def main(argv=None):
          f"{seq_robot_step * steps * n_traj:.3f} s (the batch is {seq_robot_step / per_robot_step:.2f}x faster)"),
         (f"K = {n_traj}: batch cost per control step", us(per_robot_step * n_traj)),
         (f"K = {n_traj}: batch cost per robot and step", us(per_robot_step)),
+        (f"K = {n_traj}: the same with exact cancellation (perfect model, no noise: no aba where nothing "
+         f"saturates)", us(med("batch_cancel"))),
         ("pinocchio rnea per call", us(rnea_cost)),
         ("pinocchio aba per call (LOCAL, default)", us(aba_cost)),
         ("pinocchio aba per call (WORLD)", us(med("aba_world"))),

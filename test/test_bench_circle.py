@@ -287,6 +287,31 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
         assert f"({picture})" in md
 
 
+def test_runs_stepped_together_give_what_each_gives_alone():
+    # Two runs in one simulator batch (the default of two per process) against each run on its own: the
+    # curves are identical, so the benchmark's results do not depend on how its runs are grouped.
+    s = CircleSettings(updates=2, rollouts=3)
+    specs = (RunSpec("r=4", 0), RunSpec("cmu", 1, s.default_eta))
+    together = circle.run_runs((specs, s))
+    alone = [circle.run_runs(((spec,), s))[0] for spec in specs]
+    assert [r.spec for r in together] == list(specs)
+    for a, b in zip(alone, together):
+        for field in ("costs", "dims", "rms_mm"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert together[0].costs[-1] != together[1].costs[-1]
+    with pytest.raises(ValueError, match="share the plant"):
+        circle.run_runs(((RunSpec("r=4", 0), RunSpec("r=4", 0, None, True)), s))
+
+
+def test_runs_are_grouped_in_twos_that_share_the_plant():
+    specs = [RunSpec("r=4", 0), RunSpec("r=5", 0), RunSpec("cmu", 0, 20.0), RunSpec("r=7", 0, None, True),
+             RunSpec("r=7", 1, None, True)]
+    assert circle.batches(specs, 2) == [tuple(specs[:2]), (specs[2],), tuple(specs[3:])]
+    assert circle.batches(specs, 1) == [(spec,) for spec in specs]
+    with pytest.raises(ValueError, match="together"):
+        circle.validate(CircleSettings(together=0))
+
+
 def test_bench_viapoint_kernel_list(tmp_path):
     proc = run_cli("bench", "viapoint", "--reps", "1", "--updates", "2", "--rollouts", "4", "--n-basis", "10,30",
                    "--strategies", "standard,relevant", "--out", str(tmp_path))

@@ -8,7 +8,7 @@ import yaml
 from dmp_learning.core.dmp import Dmp, minimum_jerk
 from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.runtime.reference import ReferenceGenerator
-from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled, learn
+from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled, drive_together, learn
 from dmp_learning.runtime.safety import Limits, Refused
 
 D = 3
@@ -111,6 +111,48 @@ def test_an_update_in_which_nothing_executed_is_stalled_and_says_why():
     with pytest.raises(Stalled, match="update 1: no rollout executed.*k0 failed: simulation diverged") as err:
         run.drive(Refuser())
     assert err.value.record.stalled and run.update == 2
+
+
+def test_runs_driven_together_learn_what_each_learns_alone_in_one_executor_call_per_step():
+    dmp = demo_dmp()
+
+    def runs():
+        return [LearningRun(Learner(dmp, config(n_updates=3, n_rollouts=4, seed=seed)), ReachTask(), run_id=f"s{seed}")
+                for seed in (1, 2)]
+
+    alone = [run.drive(DmpExecutor(dmp)) for run in runs()]
+
+    class Counting(DmpExecutor):
+        calls = []
+
+        def execute(self, jobs):
+            self.calls.append(len(jobs))
+            return super().execute(jobs)
+
+    together, seen = runs(), [[], []]
+    stalled = drive_together(together, Counting(dmp), [seen[0].append, seen[1].append])
+    assert stalled == {}
+    assert Counting.calls == [10, 10, 10, 2]              # both runs' jobs of each step in one call
+    for a, b, records in zip(alone, together, seen):
+        assert a.noise_free_costs == b.noise_free_costs
+        np.testing.assert_array_equal(a.learner.mean, b.learner.mean)
+        assert [r.update for r in records] == [0, 1, 2, 3]
+    assert alone[0].noise_free_costs[-1] != alone[1].noise_free_costs[-1]
+
+
+def test_a_run_that_stalls_stops_while_the_one_beside_it_goes_on():
+    dmp = demo_dmp()
+    runs = [LearningRun(Learner(dmp, config(n_updates=3, n_rollouts=3, seed=s)), ReachTask(), run_id=f"s{s}")
+            for s in (1, 2)]
+
+    class RefusesFirstRun(DmpExecutor):
+        def execute(self, jobs):
+            return [Outcome("refused", "joint limit") if j.id.startswith("s1-") else o
+                    for j, o in zip(jobs, super().execute(jobs))]
+
+    stalled = drive_together(runs, RefusesFirstRun(dmp))
+    assert list(stalled) == [0] and "update 0: no rollout executed" in str(stalled[0])
+    assert runs[0].update == 1 and runs[1].done and len(runs[1].noise_free_costs) == 4
 
 
 def test_a_partly_executed_update_still_learns_and_lists_what_failed():

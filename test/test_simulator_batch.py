@@ -216,3 +216,63 @@ def test_result_arrays_are_separate(wam, output, rollouts):
     for i, first in enumerate(names):
         for second in names[i + 1:]:
             assert not np.shares_memory(getattr(result, first), getattr(result, second)), (first, second)
+
+
+def test_rollouts_with_their_own_noise_streams_equal_their_own_runs(wam):
+    # Two learning runs stepped as one batch: each rollout draws from the stream it is given, so the batch
+    # equals each run's rollouts simulated alone by a simulator seeded with that run's seed.
+    t, q, qd, qdd, q0 = three_rollouts(duration=0.5, ref_rate=500.0)
+    seeds = [3, 11, 3]
+    rngs = [np.random.default_rng(seeds[0]), np.random.default_rng(seeds[1])]
+    batch = ComputedTorqueSim(wam, noise_std=1e-3, seed=99).run(t, q, qd, qdd, q0=q0,
+                                                                  rngs=[rngs[0], rngs[1], rngs[0]])
+    alone = {s: ComputedTorqueSim(wam, noise_std=1e-3, seed=s) for s in set(seeds)}
+    singles = [alone[s].run(t, q[k], qd[k], qdd[k], q0=q0[k]) for k, s in enumerate(seeds)]
+    for k, single in enumerate(singles):
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(batch, name)[k], getattr(single, name), err_msg=name)
+    with pytest.raises(ValueError, match=r"rngs must hold one numpy Generator per rollout \(3\), got 2"):
+        ComputedTorqueSim(wam).run(t, q, qd, qdd, rngs=rngs)
+
+
+def count_aba_calls(monkeypatch):
+    calls = []
+    original = pin.abaInParallel
+
+    def counted(*args):
+        calls.append(args[2].shape[1])
+        return original(*args)
+
+    monkeypatch.setattr(pin, "abaInParallel", counted)
+    return calls
+
+
+def test_exact_cancellation_skips_the_plant_only_where_it_changes_nothing(wam, monkeypatch):
+    # The perfect-model, noise-free plant: qdd = a_cmd where no torque saturates.  Against always calling aba:
+    # equal to rounding, and aba still runs at every step with a saturated joint (rollout 1 starts 0.5 rad off).
+    t, q, qd, qdd, q0 = three_rollouts(duration=0.5, ref_rate=500.0)
+    calls = count_aba_calls(monkeypatch)
+    full = ComputedTorqueSim(wam, kp=KP, kd=KD, exact_cancellation=False).run(t, q, qd, qdd, q0=q0, output="control")
+    n = full.t.size
+    assert len(calls) == n
+    calls.clear()
+    fast = ComputedTorqueSim(wam, kp=KP, kd=KD).run(t, q, qd, qdd, q0=q0, output="control")
+    # a saturated torque is exactly +-tau_max: the steps at which some joint of some rollout is held there
+    steps_with_saturation = int(np.count_nonzero((np.abs(full.effort) == wam.tau_max).any(axis=(0, 2))))
+    assert 0 < len(calls) == steps_with_saturation < n
+    assert all(c == 3 for c in calls)                      # the whole batch, when one of its rollouts saturates
+    for name in FIELDS:
+        np.testing.assert_allclose(getattr(fast, name), getattr(full, name), rtol=1e-9, atol=1e-10, err_msg=name)
+    for name in COUNTS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(full, name), err_msg=name)
+
+
+@pytest.mark.parametrize("kwargs", [{"payload": 1.5}, {"viscous_friction": FRICTION}, {"noise_std": 1e-3},
+                                    {"substeps": 2}, {"integrator": "rk4"}],
+                         ids=["payload", "friction", "noise", "substeps", "rk4"])
+def test_any_other_plant_always_runs_aba(wam, monkeypatch, kwargs):
+    t, q, qd, qdd, q0 = three_rollouts(duration=0.2, ref_rate=500.0)
+    calls = count_aba_calls(monkeypatch)
+    result = ComputedTorqueSim(wam, kp=KP, kd=KD, **kwargs).run(t, q[:1], qd[:1], qdd[:1], output="control")
+    per_step = 4 if kwargs.get("integrator") == "rk4" else kwargs.get("substeps", 1)
+    assert len(calls) == (result.t.size - 1) * per_step + 1

@@ -53,6 +53,15 @@ Batches
     the rollouts that left their range), so a rollout's result does not depend on the rest of the batch.  A
     single trajectory is a batch of one.  ``abaInParallel`` runs ``aba`` in Pinocchio's WORLD convention, which
     differs from ``pinocchio.aba``'s default (LOCAL) by rounding only (1e-13 relative).
+Exact cancellation
+    When the plant is the controller's model (no payload, friction or other ``plant``), the measurements carry
+    no noise and the integrator is one semi-implicit Euler step per control period, ``aba`` is evaluated at the
+    very state ``rnea`` was: ``aba(q, qd, rnea(q, qd, a_cmd)) = M^-1 (M a_cmd + h - h) = a_cmd``.  At every
+    control step at which no joint of the batch saturates, the simulator then takes ``qdd = a_cmd`` instead of
+    calling ``aba`` (the two differ by rounding, about 1e-13 relative); a step with a saturated joint, or any
+    other plant, calls ``aba``.  This is the perfect-model case of computed torque, not an approximation: the
+    mismatched plant (payload, friction) always runs ``aba``.  ``exact_cancellation=False`` turns it off (the
+    speed benchmark times both).
 Speed
     For the WAM at 1 kHz about 11 us per control step for one trajectory and about 4.5 us per rollout and step
     for a batch of 10 (one core), against about 4 us for one ``pinocchio.rnea`` + one ``pinocchio.aba`` call
@@ -167,6 +176,9 @@ class ComputedTorqueSim:
     num_threads : int
         Threads for Pinocchio's batched ``rnea``/``aba`` (OpenMP; default 1).  The results do not depend on it;
         more threads pay only for large batches on idle cores.
+    exact_cancellation : bool
+        Skip the plant's ``aba`` at the control steps where computed torque cancels the plant's dynamics exactly
+        (see "Exact cancellation" in the module docstring); default True.  False always calls ``aba``.
 
     Raises
     ------
@@ -177,7 +189,7 @@ class ComputedTorqueSim:
 
     def __init__(self, robot: RobotModel, kp=900.0, kd=60.0, rate=1000.0, payload=0.0, viscous_friction=0.0,
                  noise_std=0.0, seed=0, integrator="semi-implicit-euler", substeps=1, velocity_noise_std=None,
-                 payload_frame=None, plant: RobotModel | None = None, num_threads=1):
+                 payload_frame=None, plant: RobotModel | None = None, num_threads=1, exact_cancellation=True):
         if not isinstance(robot, RobotModel):
             raise ValueError(f"robot must be a RobotModel (see load_robot), got {type(robot).__name__}")
         plant = robot if plant is None else plant
@@ -213,6 +225,11 @@ class ComputedTorqueSim:
             self._plant_model.inertias[frame.parentJoint] = self._plant_model.inertias[frame.parentJoint] + point_mass
         self._plant_data = self._plant_model.createData()
         self.num_threads = count(num_threads, "num_threads")
+        if not isinstance(exact_cancellation, bool):
+            raise ValueError(f"exact_cancellation must be true or false, got {exact_cancellation!r}")
+        # The plant is the controller's model exactly: no payload, no friction, no other plant model.
+        self.exact_cancellation = exact_cancellation and plant is robot and self.payload == 0 \
+            and not np.any(self.viscous_friction > 0)
         # Batched rnea / aba: one Data per thread; the pools copy the models, so the payload is added first.
         self._ctrl_pool = pin.ModelPool(self._ctrl_model, self.num_threads)
         self._plant_pool = pin.ModelPool(self._plant_model, self.num_threads)
@@ -223,7 +240,7 @@ class ComputedTorqueSim:
 
     # ------------------------------------------------------------------------------------------------ public
 
-    def run(self, t_ref, q_ref, qd_ref, qdd_ref, q0=None, qd0=None, output="reference"):
+    def run(self, t_ref, q_ref, qd_ref, qdd_ref, q0=None, qd0=None, output="reference", rngs=None):
         """Simulate tracking of a reference trajectory (or a batch of them).
 
         Parameters
@@ -238,6 +255,10 @@ class ComputedTorqueSim:
         output : {"reference", "control"}
             Report at the reference times (control-rate results linearly interpolated, or copied where the
             times coincide with control samples) or at the control times.
+        rngs : sequence of numpy.random.Generator, optional
+            One noise stream per rollout of the batch (default: the simulator's own for all).  Rollouts that
+            belong to different learning runs stepped together keep the noise each run draws alone, so a
+            run's results do not depend on which runs share its batch.
 
         Returns
         -------
@@ -282,16 +303,21 @@ class ComputedTorqueSim:
         del ff_ref
 
         # Noise: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout 1, ...
-        # (exactly what K successive single runs draw), before the rollouts are stepped together.
+        # (exactly what K successive single runs draw; with ``rngs``, each from its own stream), before the
+        # rollouts are stepped together.
         shape = (n_ctrl, n_traj, nv)
         noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
         noise_q = np.empty(shape) if noisy_q else None
         noise_v = np.empty(shape) if noisy_v else None
-        for k in range(n_traj):
+        if rngs is None:
+            rngs = [self.rng] * n_traj
+        elif len(rngs) != n_traj:
+            raise ValueError(f"rngs must hold one numpy Generator per rollout ({n_traj}), got {len(rngs)}")
+        for k, rng in enumerate(rngs):
             if noisy_q:
-                noise_q[:, k] = self.rng.standard_normal((n_ctrl, nv)) * self.noise_std
+                noise_q[:, k] = rng.standard_normal((n_ctrl, nv)) * self.noise_std
             if noisy_v:
-                noise_v[:, k] = self.rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
+                noise_v[:, k] = rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
 
         out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
         hits = np.zeros(shape, dtype=bool)
@@ -390,6 +416,9 @@ class ComputedTorqueSim:
         h = self.dt / sub
         rk4 = self.integrator == "rk4"
         fast = sub == 1 and not rk4
+        # qdd = a_cmd wherever nothing saturates (see "Exact cancellation"): the plant state is what rnea saw
+        cancel = fast and self.exact_cancellation and noise_q is None and noise_v is None
+        clipped = np.empty((n_traj, nv), dtype=bool) if cancel else None
 
         # Every constant is spread to the (K, nv) block shape once: a numpy ufunc on equal shapes costs about half
         # of one that broadcasts a (nv,) operand, and the values (so the results) are the same.
@@ -439,12 +468,14 @@ class ComputedTorqueSim:
                 tau_t = tau_p_t
             else:
                 tau_t = eff.T
-            if k == n - 1:
+            if cancel and not np.count_nonzero(np.not_equal(eff, TAU[k], out=clipped)):
+                np.copyto(A[k], a_cmd)
+            elif k == n - 1 or fast:
                 aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
+            if k == n - 1:
                 break
             qn, vn = Q[k + 1], V[k + 1]
             if fast:  # semi-implicit Euler, one substep: qd' = qd + h qdd ;  q' = q + h qd'
-                aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
                 np.multiply(A[k], step, out=vn)
                 np.add(v, vn, out=vn)
                 np.multiply(vn, step, out=qn)

@@ -3,9 +3,9 @@
 :class:`LearningRun` hands out the jobs of an update (K explorations plus the noise-free policy), takes their
 outcomes as they come back (executed trajectory, or refused by the safety gate, or failed), turns executed
 trajectories into per-timestep costs with the task, and finishes the update with PI2 (and CMU).  It is the one
-learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` drives it with an in-process
-*executor* (:class:`DmpExecutor`, :class:`SimExecutor`) for the benchmarks, experiments and
-:func:`learn`, so they measure the code the node runs.
+learning loop: the learner node drives it over ROS, and :meth:`LearningRun.drive` (or :func:`drive_together`
+for several runs in lockstep) drives it with an in-process *executor* (:class:`DmpExecutor`,
+:class:`SimExecutor`) for the benchmarks, experiments and :func:`learn`, so they measure the code the node runs.
 
 Executors
     An executor is any object with ``execute(jobs) -> outcomes``: one :class:`Outcome` per :class:`Job`, in
@@ -342,17 +342,9 @@ class LearningRun:
         ``callback(record)`` gets every :class:`UpdateRecord`.  Raises :class:`Stalled` (after the callback)
         when no rollout of an update executed.
         """
-        while not self.done:
-            jobs = self.start_update()
-            outcomes = list(executor.execute(jobs))
-            if len(outcomes) != len(jobs):
-                raise ValueError(f"executor returned {len(outcomes)} outcomes for {len(jobs)} jobs")
-            self.record_many(zip([j.id for j in jobs], outcomes))
-            rec = self.finish_update()
-            if callback is not None:
-                callback(rec)
-            if rec.stalled:
-                raise Stalled(rec)
+        stalled = drive_together([self], executor, [callback])
+        if stalled:
+            raise stalled[0]
         return self
 
     # ------------------------------------------------------------------------------------------------ resume
@@ -424,7 +416,8 @@ class SimExecutor:
         self.simulator = simulator
         self.worker = worker
 
-    def execute(self, jobs):
+    def execute(self, jobs, rngs=None):
+        """One outcome per job; ``rngs`` (optional) gives each job's rollout its simulator noise stream."""
         from .safety import Refused
 
         refs = self.generator.references([j.theta for j in jobs], [j.theta_e for j in jobs])
@@ -435,13 +428,49 @@ class SimExecutor:
                 groups.setdefault((r.t.size, r.t[-1]), []).append(i)
         for idx in groups.values():
             ref = refs[idx[0]]
+            streams = {} if rngs is None else {"rngs": [rngs[i] for i in idx]}
             res = self.simulator.run(ref.t, np.stack([refs[i].q for i in idx]), np.stack([refs[i].qd for i in idx]),
-                                     np.stack([refs[i].qdd for i in idx]))
+                                     np.stack([refs[i].qdd for i in idx]), **streams)
             for k, i in enumerate(idx):
                 outcomes[i] = Outcome("ok", worker=self.worker, t=res.t, q=res.q[k], qd=res.qd[k], qdd=res.qdd[k],
                                       effort=res.effort[k], q_cmd=refs[i].q, qd_cmd=refs[i].qd,
                                       qdd_cmd=refs[i].qdd)
         return outcomes
+
+
+def drive_together(runs, executor, callbacks=None, rngs=None):
+    """Drive independent :class:`LearningRun`\ s in lockstep: each step, the jobs of every run still going go to
+    ``executor.execute`` in one call, so an in-process simulator steps them as one batch (fewer, larger
+    Pinocchio calls per control step).  Each run is scored and updated on its own outcomes only.
+
+    ``callbacks[i](record)`` gets run i's update records; ``rngs[i]`` (for a :class:`SimExecutor`) is the noise
+    stream of run i's rollouts, so every run draws what it would draw alone.  A run that stalls stops there (the
+    others go on); returns ``{i: Stalled}`` for those.
+    """
+    runs = list(runs)
+    callbacks = list(callbacks) if callbacks is not None else [None] * len(runs)
+    stalled = {}
+    active = [i for i, run in enumerate(runs) if not run.done]
+    while active:
+        jobs = {i: runs[i].start_update() for i in active}
+        flat = [j for i in active for j in jobs[i]]
+        owner = [i for i in active for _ in jobs[i]]
+        if rngs is None:
+            outcomes = list(executor.execute(flat))
+        else:
+            outcomes = list(executor.execute(flat, rngs=[rngs[i] for i in owner]))
+        if len(outcomes) != len(flat):
+            raise ValueError(f"executor returned {len(outcomes)} outcomes for {len(flat)} jobs")
+        for i in active:
+            mine = [(j.id, o) for j, o, k in zip(flat, outcomes, owner) if k == i]
+            runs[i].record_many(mine)
+            rec = runs[i].finish_update()
+            if callbacks[i] is not None:
+                callbacks[i](rec)
+            if rec.stalled:
+                stalled[i] = Stalled(rec)
+        active = [i for i in active if i not in stalled and not runs[i].done]
+    return stalled
 
 
 @dataclass

@@ -226,6 +226,9 @@ def _add_circle(sub):
     circ.add_argument("--friction-share", type=float, default=None, metavar="S",
                       help="viscous friction of the mismatched plant, per joint S * tau_max N m s/rad (default 0.01)")
     circ.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: cores)")
+    circ.add_argument("--together", type=_positive_int, default=None, metavar="N",
+                      help="runs each process steps in lockstep, their rollouts one simulator batch (default 2); "
+                           "the results do not depend on it")
     circ.add_argument("--seed", type=int, default=0)
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
     circ.set_defaults(func=_cmd_circle)
@@ -256,6 +259,8 @@ def _cmd_circle(args):
         s.mismatch = True
     if args.mismatch_variants:
         s.mismatch_variants = args.mismatch_variants
+    if args.together is not None:
+        s.together = args.together
     if args.payload is not None:
         s.payload = args.payload
     if args.friction_share is not None:

@@ -73,6 +73,11 @@ MISMATCH_PAYLOAD = 1.5
 FRICTION_SHARE = 0.01
 #: Variants run on the mismatched plant: full r = 7 with standard exploration, and the best CMU combination.
 MISMATCH_VARIANTS = ("r=7", "best")
+#: Runs stepped together in one process (:func:`run_runs`): their rollouts form one simulator batch, so each
+#: control step costs fewer Python operations per rollout.  Two runs (22 rollouts) were the fastest here on
+#: 2026-12-17: 5.4-5.7 us per rollout and control step against 6.8-7.0 us for one run (11) and 6.1 us for
+#: four (44, whose arrays no longer fit the cache), two processes at once on the 2-core Xeon.
+TOGETHER = 2
 #: Relevant directions / second-layer kernels per DoF of the combinations (the paper's value for Sec. IV-A).
 N_EXPLORE = 5
 ALPHA = 0.05
@@ -137,6 +142,7 @@ class CircleSettings:
     rate: float = DEMO_RATE
     eta: float = None             # CMU threshold of the CMU variants; None: learning.CMU_ETA
     jobs: int = None
+    together: int = TOGETHER      # runs stepped in lockstep in one process (one simulator batch)
     n_explore: int = N_EXPLORE
     mismatch: bool = False        # also run MISMATCH_VARIANTS on the mismatched plant
     mismatch_variants: tuple = MISMATCH_VARIANTS
@@ -219,6 +225,7 @@ def validate(s):
         if coordination != "cmu" and coordination > nq:
             raise ValueError(f"variant {v} asks for rank {coordination}, but the WAM has {nq} joints (r=1..{nq})")
     count(s.reps, "reps")
+    count(s.together, "together")
     count(s.updates, "updates")
     count(s.rollouts, "rollouts", low=2)
     count(s.n_explore, "n_explore")
@@ -247,50 +254,73 @@ def _setup(rate):
     return _SETUP[rate]
 
 
-def run_variant(args):
-    """One run, in-process: ``args = (RunSpec, CircleSettings)`` -> :class:`RunResult`.
+def run_runs(args):
+    """Runs in-process, stepped together: ``args = (specs, CircleSettings)`` -> one :class:`RunResult` per spec.
 
-    The learner, the generator (safety gate), the batch simulator and the task are the nodes' own classes;
-    :meth:`LearningRun.drive` is the node's loop.  Every update's noise-free outcome gives the cost and the
-    wrist's RMS distance (mm) from the task's time-indexed targets (:meth:`CircleTask.tracking_error` of the
-    executed path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
+    The learner, the generator (safety gate), the batch simulator and the task are the nodes' own classes; the
+    runs go through :func:`~dmp_learning.runtime.run.drive_together`, the lockstep form of the node's loop, so
+    each control step simulates the rollouts of all of them in one batch.  Each run keeps its own simulator
+    noise stream (``default_rng(rep)``), so its results do not depend on the runs beside it.  The specs must
+    share the plant (``mismatch``).  Every update's noise-free outcome gives the cost and the wrist's RMS
+    distance (mm) from the task's time-indexed targets (:meth:`CircleTask.tracking_error` of the executed
+    path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
-    spec, s = args
+    specs, s = args
     from ...core.learning import LearnConfig, Learner
     from ...robot.simulator import ComputedTorqueSim
     from ...runtime.reference import ReferenceGenerator
-    from ...runtime.run import LearningRun, SimExecutor, Stalled
+    from ...runtime.run import LearningRun, SimExecutor, drive_together
     from ...runtime.safety import Limits
 
     t0 = time.monotonic()
+    specs = tuple(specs)
+    if len({spec.mismatch for spec in specs}) != 1:
+        raise ValueError("runs stepped together must share the plant (all mismatch or none)")
     robot, dmp, task = _setup(s.rate)
-    strategy, coordination = parse_variant(spec.variant)
-    cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
-                      variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates, n_rollouts=s.rollouts,
-                      seed=run_seed(s.seed, spec), eta=s.default_eta if spec.eta is None else spec.eta)
-    run = LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}")
-    plant = dict(payload=s.payload, viscous_friction=mismatch_friction(robot, s.friction_share)) if spec.mismatch else {}
-    sim = ComputedTorqueSim(robot, rate=s.sim_rate, seed=spec.rep, **plant)
-    mm, unexecuted = [], [0]
+    runs, rngs, mm, unexecuted = [], [], [], []
+    for spec in specs:
+        strategy, coordination = parse_variant(spec.variant)
+        cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
+                          variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates,
+                          n_rollouts=s.rollouts, seed=run_seed(s.seed, spec),
+                          eta=s.default_eta if spec.eta is None else spec.eta)
+        runs.append(LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}"))
+        rngs.append(np.random.default_rng(spec.rep))
+        mm.append([])
+        unexecuted.append(0)
+    plant = (dict(payload=s.payload, viscous_friction=mismatch_friction(robot, s.friction_share))
+             if specs[0].mismatch else {})
+    sim = ComputedTorqueSim(robot, rate=s.sim_rate, **plant)
 
-    def record(rec):
-        nf = rec.outcomes[-1]
-        mm.append(1e3 * float(task.tracking_error(nf.q).rms) if nf.status == "ok" else float("nan"))
-        unexecuted[0] += sum(o.status != "ok" for o in rec.outcomes)
+    def recorder(i):
+        def record(rec):
+            nf = rec.outcomes[-1]
+            mm[i].append(1e3 * float(task.tracking_error(nf.q).rms) if nf.status == "ok" else float("nan"))
+            unexecuted[i] += sum(o.status != "ok" for o in rec.outcomes)
+        return record
 
-    stalled = ""
-    try:
-        run.drive(SimExecutor(ReferenceGenerator(dmp, Limits.from_robot(robot)), sim), callback=record)
-    except Stalled as exc:
-        stalled = str(exc)
+    stalled = drive_together(runs, SimExecutor(ReferenceGenerator(dmp, Limits.from_robot(robot)), sim),
+                             [recorder(i) for i in range(len(runs))], rngs=rngs)
     n = s.updates + 1
 
     def pad(values):
         values = np.asarray(values, dtype=float)
         return np.concatenate([values, np.full(n - values.size, np.nan)])
 
-    return RunResult(spec, pad(run.noise_free_costs), pad(run.dims), pad(mm), time.monotonic() - t0,
-                     unexecuted[0], stalled)
+    seconds = (time.monotonic() - t0) / len(specs)
+    return [RunResult(spec, pad(run.noise_free_costs), pad(run.dims), pad(mm[i]), seconds, unexecuted[i],
+                      str(stalled[i]) if i in stalled else "") for i, (spec, run) in enumerate(zip(specs, runs))]
+
+
+def batches(specs, together):
+    """``specs`` in consecutive groups of at most ``together`` that share the plant, for :func:`run_runs`."""
+    out = []
+    for spec in specs:
+        if out and len(out[-1]) < together and out[-1][-1].mismatch == spec.mismatch:
+            out[-1].append(spec)
+        else:
+            out.append([spec])
+    return [tuple(group) for group in out]
 
 
 # ---------------------------------------------------------------------------------------- what is run, in order
@@ -347,27 +377,34 @@ def execute(s, progress_stream=None, echo=print):
     pending_best = s.mismatch and "best" in s.mismatch_variants
     later = s.reps if pending_best else 0     # the best variant's runs (an estimate until it is known)
     total = len(queued) + later
-    jobs = s.jobs or min(total, os.cpu_count() or 1)
+    jobs = s.jobs or min(-(-total // s.together), os.cpu_count() or 1)
     echo(f"circle: {total} runs ({len(nominal)} nominal, {len(_unique(nominal + sweep_specs(s))) - len(nominal)} "
          f"more for the eta sweep, {len(mismatch_specs(s)) + later} on the mismatched plant) of {s.updates} "
-         f"updates x {s.rollouts} rollouts at {s.sim_rate:g} Hz on {jobs} processes")
+         f"updates x {s.rollouts} rollouts at {s.sim_rate:g} Hz on {jobs} processes, {s.together} run(s) at a "
+         f"time in each")
     prog = Progress(total, "circle", stream=progress_stream, unit="runs")
     results = {}
     pool = ProcessPoolExecutor(max_workers=jobs)
+
+    def submit(specs):
+        return {pool.submit(run_runs, (group, s)): group for group in batches(specs, s.together)}
+
     try:
-        futures = {pool.submit(run_variant, (spec, s)): spec for spec in queued}
+        futures = submit(queued)
         while futures:
             done, _ = wait(futures, return_when=FIRST_COMPLETED)
             for f in done:
-                spec = futures.pop(f)
-                results[spec] = f.result()
-                prog.step(note=_note(spec, s.default_eta))
+                futures.pop(f)
+                for res in f.result():
+                    results[res.spec] = res
+                    prog.step(note=_note(res.spec, s.default_eta))
             if pending_best and all(spec in results for spec in nominal):
                 pending_best = False
                 best = best_combination(results, s)
-                extra = [sp for sp in mismatch_specs(s, best) if sp not in results and sp not in futures.values()]
-                prog.total = prog.done + len(futures) + len(extra)
-                futures.update({pool.submit(run_variant, (spec, s)): spec for spec in extra})
+                running = {spec for group in futures.values() for spec in group}
+                extra = [sp for sp in mismatch_specs(s, best) if sp not in results and sp not in running]
+                prog.total = prog.done + len(running) + len(extra)
+                futures.update(submit(extra))
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
