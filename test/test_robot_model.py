@@ -4,6 +4,7 @@ Published values are written as strings so that each comparison uses the precisi
 the tolerance is half a unit of the last printed digit (``_published``).  Positions in wam7.md are in the
 shoulder frame 0; the URDF base frame is the base plate, 0.346 m lower.
 """
+import dataclasses
 import os
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from dmp_learning.robot import model as model_module
 from dmp_learning.robot.model import (EXAMPLE_ROBOT_DATA, RobotModel, available_robots, forward_kinematics,
                                       frame_position, load_robot)
 
@@ -258,3 +260,128 @@ def test_model_modules_do_not_import_rclpy():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ),
                             cwd=Path(__file__).resolve().parents[1], check=True)
     assert result.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------------ frame_position without pinocchio
+
+AXES = {"X": "1 0 0", "Y": "0 1 0", "Z": "0 0 1", "U": "0.48 -0.6 0.64"}
+
+
+def _pinocchio_positions(robot, q, fid):
+    """The reference: pinocchio's forwardKinematics + updateFramePlacement, one configuration at a time."""
+    model, data = robot.model, robot.model.createData()
+    out = []
+    for qi in np.reshape(q, (-1, model.nq)):
+        pin.forwardKinematics(model, data, qi)
+        out.append(pin.updateFramePlacement(model, data, fid).translation.copy())
+    return np.array(out).reshape(np.shape(q)[:-1] + (3,))
+
+
+def _random_q(model, rng, size, scale=1.0):
+    """Uniform within the position limits; an unbounded revolute joint (nq = 2) gets scale x (cos, sin) of a
+    uniform angle."""
+    q = np.empty(size + (model.nq,))
+    for joint in model.joints[1:]:
+        k = joint.idx_q
+        if joint.nq == 2:
+            angle = rng.uniform(-np.pi, np.pi, size)
+            q[..., k], q[..., k + 1] = scale * np.cos(angle), scale * np.sin(angle)
+        else:
+            assert joint.nq == 1
+            q[..., k] = rng.uniform(model.lowerPositionLimit[k], model.upperPositionLimit[k], size)
+    return q
+
+
+@pytest.fixture
+def numpy_only(monkeypatch):
+    """Every batch, even one configuration, through the numpy path (not pinocchio's loop for small batches)."""
+    monkeypatch.setattr(model_module, "_VECTORISED_FROM", 1)
+
+
+def _assert_matches_pinocchio(robot, q):
+    # data=None: the numpy path must not need robot.data (pinocchio's loop would fail on it)
+    without_data = dataclasses.replace(robot, data=None)
+    for frame in robot.model.frames:
+        fid = robot.frame_id(frame.name)
+        expected = _pinocchio_positions(robot, q, fid)
+        for batch in (q, q[0], q[0, 0]):                     # (K, N, nq), (N, nq), (nq,)
+            got = frame_position(without_data, batch, frame.name)
+            assert got.shape == batch.shape[:-1] + (3,) and got.flags.writeable
+            np.testing.assert_allclose(got, expected[(0,) * (q.ndim - batch.ndim)], rtol=0, atol=1e-12,
+                                       err_msg=f"{robot.name} frame {frame.name}")
+
+
+ROBOTS = [(name, None) for name in ("wam7", *EXAMPLE_ROBOT_DATA)] + [
+    ("wam7", ["wam_j1", "wam_j2", "wam_j4", "wam_j6"]),
+    ("panda", ["panda_joint1", "panda_joint3", "panda_joint5", "panda_joint7", "panda_finger_joint1"]),
+    ("ur5", ["shoulder_pan_joint", "elbow_joint", "wrist_2_joint"]),
+]
+
+
+@pytest.mark.parametrize("name, joints", ROBOTS)
+def test_frame_position_is_pinocchios_for_every_frame(numpy_only, name, joints):
+    if name not in available_robots():
+        pytest.skip(f"{name} is not installed")
+    robot = load_robot(name, joints=joints)
+    if joints is not None:
+        assert robot.joint_names == joints and robot.locked
+    _assert_matches_pinocchio(robot, _random_q(robot.model, np.random.default_rng(4), (2, 25)))
+
+
+def test_frame_position_every_revolute_and_prismatic_joint_type(numpy_only, tmp_path):
+    # a chain of all twelve joint types (URDF revolute, continuous, prismatic about x, y, z and an unaligned
+    # axis), each at a random placement
+    rng = np.random.default_rng(5)
+    chain = []
+    for i, (kind, axis) in enumerate((k, a) for k in ("revolute", "continuous", "prismatic") for a in AXES):
+        xyz, rpy = (" ".join(f"{v:.4f}" for v in rng.uniform(-r, r, 3)) for r in (0.2, 1.5))
+        limit = "" if kind == "continuous" else '<limit lower="-1.5" upper="2.0" effort="1" velocity="1"/>'
+        chain.append(f'<link name="l{i + 1}"/><joint name="j{i + 1}" type="{kind}"><parent link="l{i}"/>'
+                     f'<child link="l{i + 1}"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{AXES[axis]}"/>{limit}'
+                     f'</joint>')
+    path = tmp_path / "every_joint.urdf"
+    path.write_text(f'<robot name="every_joint"><link name="l0"/>{"".join(chain)}</robot>')
+    robot = load_robot(path)
+    kinds = [robot.model.joints[j].shortname().removeprefix("JointModel") for j in range(1, robot.model.njoints)]
+    assert kinds == ["RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned",
+                     "PX", "PY", "PZ", "PrismaticUnaligned"]
+    _assert_matches_pinocchio(robot, _random_q(robot.model, rng, (2, 25)))
+    # (cos, sin) of an unbounded joint that is not on the unit circle: used as given, as pinocchio does
+    _assert_matches_pinocchio(robot, _random_q(robot.model, rng, (1, 5), scale=0.7))
+
+
+FLOATING_URDF = """<robot name="floating">
+  <link name="world"/><link name="arm"/><link name="body"/><link name="hand"/>
+  <joint name="pan" type="revolute"><parent link="world"/><child link="arm"/><origin xyz="0.1 0 0.2" rpy="0 0.3 0"/>
+    <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="float" type="floating"><parent link="world"/><child link="body"/><origin xyz="0 0.5 0"/></joint>
+  <joint name="wrist" type="revolute"><parent link="body"/><child link="hand"/><origin xyz="0.2 0 0.1"/>
+    <axis xyz="1 0 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+def test_frame_position_behind_an_unsupported_joint_is_pinocchios(tmp_path):
+    # a free-flyer (nq = 7: position, quaternion) is not computed with numpy: pinocchio's loop gives the hand's
+    # position (and writes robot.data); the arm's branch has no free-flyer and goes through numpy
+    path = tmp_path / "floating.urdf"
+    path.write_text(FLOATING_URDF)
+    robot = load_robot(path)
+    model = robot.model
+    assert [model.joints[j].shortname() for j in range(1, model.njoints)] == [
+        "JointModelFreeFlyer", "JointModelRX", "JointModelRZ"]
+    rng = np.random.default_rng(6)
+    n = 2 * model_module._VECTORISED_FROM                   # enough for the numpy path
+    q = np.empty((n, model.nq))
+    q[:, :3] = rng.uniform(-1, 1, (n, 3))
+    quaternion = rng.normal(size=(n, 4))
+    q[:, 3:7] = quaternion / np.linalg.norm(quaternion, axis=1, keepdims=True)
+    q[:, 7:] = rng.uniform(-2, 2, (n, 2))
+    hand = frame_position(robot, q, "hand")
+    np.testing.assert_allclose(hand, _pinocchio_positions(robot, q, robot.frame_id("hand")), rtol=0, atol=1e-12)
+    check = model.createData()
+    pin.forwardKinematics(model, check, q[-1])
+    wrist = model.getJointId("wrist")                       # the loop ran: robot.data holds the last q's placements
+    np.testing.assert_allclose(robot.data.oMi[wrist].translation, check.oMi[wrist].translation, atol=1e-12)
+    arm = frame_position(dataclasses.replace(robot, data=None), q, "arm")
+    np.testing.assert_allclose(arm, _pinocchio_positions(robot, q, robot.frame_id("arm")), rtol=0, atol=1e-12)
