@@ -285,6 +285,12 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
     for picture in ("circle.png", "circle_mm.png", "circle_mismatch.png", "circle_eta.png", "circle_eta_r.png"):
         assert (tmp_path / picture).stat().st_size > 1000
         assert f"({picture})" in md
+    # the paper's runs (here r=7 alone) were also written on their own as soon as they were in, with their time
+    assert "the paper's protocol (1 runs) took" in proc.stdout and "the paper's protocol (1 runs) was done" in md
+    fig5 = (tmp_path / "fig5" / "circle.md").read_text()
+    assert "| r=7 | nominal |" in fig5 and not any(l.startswith("| cmu") for l in fig5.splitlines())
+    _, fig5_rows = read_csv(tmp_path / "fig5" / "circle.csv")
+    assert fig5_rows == [r for r in rows if r[:3] == ["r=7", "", "nominal"]]
 
 
 def test_runs_stepped_together_give_what_each_gives_alone():

@@ -24,7 +24,7 @@ import time
 import warnings
 import zlib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -325,7 +325,14 @@ def batches(specs, together):
 
 # ---------------------------------------------------------------------------------------- what is run, in order
 def nominal_specs(s):
-    return [RunSpec(v, rep, s.default_eta if uses_cmu(v) else None) for rep in range(s.reps) for v in s.variants]
+    """The nominal runs: the paper's variants (Fig. 5) first, then the others (the combinations)."""
+    order = [v for v in s.variants if v in VARIANTS] + [v for v in s.variants if v not in VARIANTS]
+    return [RunSpec(v, rep, s.default_eta if uses_cmu(v) else None) for v in order for rep in range(s.reps)]
+
+
+def paper_specs(s):
+    """The nominal runs of the paper's own variants (r = 3 .. 7, cmu), the Fig. 5 protocol."""
+    return [spec for spec in nominal_specs(s) if spec.variant in VARIANTS]
 
 
 def sweep_specs(s):
@@ -361,23 +368,39 @@ def _unique(specs):
     return list(dict.fromkeys(specs))
 
 
+def execute_plan(s):
+    """Every run :func:`execute` will make (the ``best`` variant's runs as placeholders until it is known)."""
+    queued = _unique(nominal_specs(s) + sweep_specs(s) + mismatch_specs(s))
+    if s.mismatch and "best" in s.mismatch_variants:
+        queued += [RunSpec("best", rep, None, True) for rep in range(s.reps)]
+    return queued
+
+
+def jobs_of(s):
+    """Processes of a benchmark: ``s.jobs``, or one per core but no more than there are groups of runs."""
+    return s.jobs or min(-(-len(execute_plan(s)) // s.together), os.cpu_count() or 1)
+
+
 def _note(spec, default_eta):
     return f"{group_label(spec.group, default_eta)} rep {spec.rep}"
 
 
-def execute(s, progress_stream=None, echo=print):
-    """Run every run of the settings on ``s.jobs`` processes; returns ({RunSpec: RunResult}, processes).
+def execute(s, progress_stream=None, echo=print, on_paper_done=None):
+    """Run every run of the settings on ``s.jobs`` processes; returns ({RunSpec: RunResult}, processes, the wall
+    time in s until the paper's runs were all in (NaN if none ran)).
 
-    The nominal runs are queued first, then the eta sweep and the mismatched plant's runs; ``best`` in the
-    mismatch variants is resolved as soon as the nominal runs are in.  One progress line per finished run.
+    The paper's runs (:func:`paper_specs`) are queued first, then the other nominal runs, the eta sweep and the
+    mismatched plant's runs; ``best`` in the mismatch variants is resolved as soon as the nominal runs are in.
+    One progress line per finished run.  ``on_paper_done(results, seconds)`` is called once the paper's runs
+    are in, with those results only.
     """
     validate(s)
     nominal = nominal_specs(s)
     queued = _unique(nominal + sweep_specs(s) + mismatch_specs(s))
     pending_best = s.mismatch and "best" in s.mismatch_variants
-    later = s.reps if pending_best else 0     # the best variant's runs (an estimate until it is known)
-    total = len(queued) + later
-    jobs = s.jobs or min(-(-total // s.together), os.cpu_count() or 1)
+    total = len(execute_plan(s))
+    later = total - len(queued)               # the best variant's runs (an estimate until it is known)
+    jobs = jobs_of(s)
     echo(f"circle: {total} runs ({len(nominal)} nominal, {len(_unique(nominal + sweep_specs(s))) - len(nominal)} "
          f"more for the eta sweep, {len(mismatch_specs(s)) + later} on the mismatched plant) of {s.updates} "
          f"updates x {s.rollouts} rollouts at {s.sim_rate:g} Hz on {jobs} processes, {s.together} run(s) at a "
@@ -389,6 +412,7 @@ def execute(s, progress_stream=None, echo=print):
     def submit(specs):
         return {pool.submit(run_runs, (group, s)): group for group in batches(specs, s.together)}
 
+    paper, paper_seconds = paper_specs(s), float("nan")
     try:
         futures = submit(queued)
         while futures:
@@ -398,6 +422,11 @@ def execute(s, progress_stream=None, echo=print):
                 for res in f.result():
                     results[res.spec] = res
                     prog.step(note=_note(res.spec, s.default_eta))
+            if paper and np.isnan(paper_seconds) and all(spec in results for spec in paper):
+                paper_seconds = time.monotonic() - prog.start
+                echo(f"circle: the paper's protocol ({len(paper)} runs) took {paper_seconds / 60:.1f} min")
+                if on_paper_done is not None:
+                    on_paper_done({spec: results[spec] for spec in paper}, paper_seconds)
             if pending_best and all(spec in results for spec in nominal):
                 pending_best = False
                 best = best_combination(results, s)
@@ -411,7 +440,7 @@ def execute(s, progress_stream=None, echo=print):
     finally:
         prog.close()
     pool.shutdown()
-    return results, jobs
+    return results, jobs, paper_seconds
 
 
 # --------------------------------------------------------------------------------------------- the statistics
@@ -714,8 +743,10 @@ def _curves(groups, keys, default_eta, field="costs"):
             stack(groups[g], field) for g in keys if g in groups}
 
 
-def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
-    """CSV files, pictures and ``circle.md`` of a finished benchmark; returns the Markdown text."""
+def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, paper_seconds=float("nan")):
+    """CSV files, pictures and ``circle.md`` of a finished benchmark; returns the Markdown text.
+
+    ``paper_seconds``: the wall time until the paper's runs were in, when the benchmark ran more than them."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     eta0 = s.default_eta
@@ -757,7 +788,9 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
     head = (f"WAM circle task: {len(results)} runs of {s.updates} updates x {s.rollouts} rollouts (+ the noise-free "
             f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
             f"{s.rate:g} Hz; {elapsed / 60:.1f} min on {jobs} processes, {np.nanmean(times):.0f} s per run "
-            f"(mean)" + (f"; {unexecuted} rollouts refused or failed" if unexecuted else "")
+            f"(mean)" + (f"; the paper's protocol ({len([sp for sp in results if sp in set(paper_specs(s))])} runs) "
+                         f"was done after {paper_seconds / 60:.1f} min" if np.isfinite(paper_seconds) else "")
+            + (f"; {unexecuted} rollouts refused or failed" if unexecuted else "")
             + (f"; stalled: {', '.join(stalled)}" if stalled else ""))
     mm_note = ("mm: RMS distance of the noise-free rollout's executed wrist path from the task's time-indexed "
                "circle targets (CircleTask.tracking_error), median [quartiles] over the reps.")
@@ -792,8 +825,20 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print):
 
 
 def bench(settings, out, echo=print, progress_stream=None):
-    """Run the benchmark of ``settings`` and write its files into ``out``; returns {RunSpec: RunResult}."""
+    """Run the benchmark of ``settings`` and write its files into ``out``; returns {RunSpec: RunResult}.
+
+    When the settings hold more than the paper's runs, the paper's runs alone are written into ``out/fig5``
+    as soon as they are in (their own tables, pictures and wall time), and everything into ``out`` at the end.
+    """
     t0 = time.monotonic()
-    results, jobs = execute(settings, progress_stream, echo)
-    write_results(results, settings, out, time.monotonic() - t0, jobs, echo)
+    paper_only = replace(settings, variants=tuple(v for v in settings.variants if v in VARIANTS), eta_sweep=(),
+                         mismatch=False)
+    extra = len(paper_specs(settings)) < len(execute_plan(settings))
+
+    def paper_done(results, seconds):
+        if extra:
+            write_results(results, paper_only, Path(out) / "fig5", seconds, jobs_of(settings), lambda *_: None)
+
+    results, jobs, paper_seconds = execute(settings, progress_stream, echo, on_paper_done=paper_done)
+    write_results(results, settings, out, time.monotonic() - t0, jobs, echo, paper_seconds=paper_seconds)
     return results
