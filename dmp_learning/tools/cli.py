@@ -191,7 +191,8 @@ EPILOG_CIRCLE = """examples:
 --full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
 The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
 Progress: one line per finished run with the elapsed time and an ETA on stderr.  Files in --out: circle.csv,
-circle_stats.csv, circle.md and circle*.png.
+circle_stats.csv, circle.md and circle*.png; with more than the paper's runs, also fig5/ (the paper's runs alone,
+written as soon as they are in).
 """
 
 

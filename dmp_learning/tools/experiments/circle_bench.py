@@ -74,9 +74,8 @@ FRICTION_SHARE = 0.01
 #: Variants run on the mismatched plant: full r = 7 with standard exploration, and the best CMU combination.
 MISMATCH_VARIANTS = ("r=7", "best")
 #: Runs stepped together in one process (:func:`run_runs`): their rollouts form one simulator batch, so each
-#: control step costs fewer Python operations per rollout.  Two runs (22 rollouts) were the fastest here on
-#: 2026-12-17: 5.4-5.7 us per rollout and control step against 6.8-7.0 us for one run (11) and 6.1 us for
-#: four (44, whose arrays no longer fit the cache), two processes at once on the 2-core Xeon.
+#: control step costs fewer Python operations per rollout.  Measured on 2026-12-17 (2-core Xeon), 10-update
+#: runs: two together took 0.77x the time of the two alone; four together 2 % less than two pairs.
 TOGETHER = 2
 #: Relevant directions / second-layer kernels per DoF of the combinations (the paper's value for Sec. IV-A).
 N_EXPLORE = 5
