@@ -26,6 +26,7 @@
     # dynamic (ros2 param set /learner NAME VALUE while it runs):
     worker_timeout: 3.0       # s without an announcement before a worker counts as gone (its rollouts run elsewhere)
     rollout_timeout: 30.0     # s before a rollout is retried on another worker (robot: > approach + duration)
-    max_in_flight: 2          # rollouts sent to one worker at a time (1 for a robot)
+    max_in_flight: 2          # rollouts sent to one worker at a time (1 for a robot); a batch worker simulates
+                              # those it holds as one batch (sim_learning.launch.py gives each its share of an update)
     max_attempts: 3
     no_worker_timeout: 60.0   # s without any worker before stopping (data saved)

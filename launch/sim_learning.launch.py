@@ -65,7 +65,13 @@ def learner(context):
                                                             "output")}
     params.update(given(context, "task_params", "task_file"))
     # the learner waits for every worker of this launch before its first update, so all of them share the run
-    params["workers"] = [f"/generator_{i}" for i in range(1, worker_count(context) + 1)]
+    n = worker_count(context)
+    params["workers"] = [f"/generator_{i}" for i in range(1, n + 1)]
+    # each worker gets its share of an update at once, which its sim simulates as one batch
+    text = LaunchConfiguration("n_rollouts").perform(context)
+    if not text.isdigit() or int(text) < 1:
+        raise RuntimeError(f"n_rollouts: expected a whole number >= 1, got {text!r}")
+    params["max_in_flight"] = -(-(int(text) + 1) // n)
     node = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
                 parameters=[LaunchConfiguration("learner_params"), params])
     return [node, stop_with(node, "the learner")]

@@ -33,6 +33,10 @@ def test_sim_learning_launch_runs_a_short_job_and_leaves_its_bag(ros2_workspace,
     assert len(rolls) == 2 * 11 + 1 and all(r.status == "ok" for r in rolls)
     assert {r.worker for r in rolls} == {"/generator_1", "/generator_2"}
     assert (out / "learned.yaml").is_file() and (out / "summary.md").is_file()
+    import yaml
+    from dmp_learning.bags.reader import Bag
+    cfg = yaml.safe_load(next(m for *_, m in Bag(out / "rollouts").messages(["/run_config"])).yaml)
+    assert cfg["max_in_flight"] == 6                 # each worker holds its share of an update: one sim batch
     assert "process has died" not in log                              # every process ended cleanly
 
 

@@ -124,7 +124,8 @@ def test_generator_killed_and_restarted_executes_no_request_twice(tmp_path, shor
     try:
         with client_node(env, "spy") as (node, spin):
             node.create_subscription(Float64MultiArray, "/sim1/batch/request",
-                                     lambda m: seen.append(wire.from_msg(m).id), QoSProfile(depth=100))
+                                     lambda m: seen.extend(wire.batch_ids(wire.from_msg(m))),
+                                     QoSProfile(depth=100))
             assert wait_for(lambda: "update 1/4" in lrn.log(), 90, spin), lrn.log()
             gen.popen.send_signal(signal.SIGKILL)
             gen.popen.wait()
@@ -359,8 +360,8 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
     executed, replies = [], []
     try:
         with client_node(env, "fuzzer") as (node, spin):
-            node.create_subscription(Float64MultiArray, "/w/batch/request", lambda m: executed.append(wire.from_msg(m).id),
-                                     RESULT_QOS)
+            node.create_subscription(Float64MultiArray, "/w/batch/request",
+                                     lambda m: executed.extend(wire.batch_ids(wire.from_msg(m))), RESULT_QOS)
             node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: replies.append(wire.from_msg(m)),
                                      RESULT_QOS)
             pub = node.create_publisher(Float64MultiArray, "/rollout/request", REQUEST_QOS)

@@ -12,7 +12,8 @@ def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
                                "-p", "workers:=[/generator_1,/generator_2]",     # starts once both are ready
                                "-p", "n_updates:=3", "-p", "seed:=2", "-p", "variance:=4.0",
-                               "-p", "coordination:=cmu"], env, tmp_path)
+                               "-p", "coordination:=cmu",
+                               "-p", "max_in_flight:=6"], env, tmp_path)    # each worker's share in one batch
     try:
         assert learner.wait(timeout=120) == 0, learner.log()
     finally:

@@ -16,7 +16,9 @@ Learner side (relative names, shared by the learner and every generator):
 Robot side, by ``interface``:
 
 ``batch``   the simulator ``sim`` in batch mode, faster than real time: ``<controller>/batch/request`` and
-            ``<controller>/batch/result`` (``controller`` is the sim's namespace).
+            ``<controller>/batch/result`` (``controller`` is the sim's namespace).  The references of the
+            requests that arrive together (none newer than ``BATCH_QUIET`` s) go to the sim as one request,
+            which it simulates as one batch; the learner's ``max_in_flight`` sets how many a worker holds.
 ``action``  a ros2_control joint_trajectory_controller (or ``sim`` in realtime mode): the whole reference as a
             ``control_msgs/action/FollowJointTrajectory`` goal to ``<controller>/follow_joint_trajectory``.
 ``topic``   the same controller through ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory),
@@ -35,6 +37,7 @@ weights it sends are laid out in the robot's order too.
 """
 from __future__ import annotations
 
+import time
 import uuid
 from collections import deque
 from dataclasses import dataclass
@@ -54,6 +57,7 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, duratio
                      now_s, one_of, positive, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
+BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
 # reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
 # an update accepted and refused at once) is held until the reader has it, never overwritten
@@ -173,7 +177,9 @@ class Generator(Node):
         self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
                                                  else "batch/result", self.on_sim_result, QoSProfile(depth=5),
                                                  raw=True)
-        self.in_sim = {}                               # request id -> reference sent to the sim
+        self.in_sim = {}                               # request id -> reference sent to the sim (or about to be)
+        self.to_batch, self.last_request = [], 0.0     # ids not yet sent; monotonic time of the newest
+        self.create_timer(BATCH_QUIET, self.send_batch)
 
     def _connect_controller(self, controller, states_topic):
         """interface action or topic: the controller named ``controller`` and the robot's joint states."""
@@ -272,8 +278,8 @@ class Generator(Node):
                 self.answer(pkt.id, "lost", f"no simulator on {self.target}")
                 return
             self.in_sim[pkt.id] = ref
-            self.to_sim.publish(wire.encode(wire.pack("trajectory_request", pkt.id, {"t": ref.t, "q": ref.q,
-                                                      "qd": ref.qd, "qdd": ref.qdd}, self.joints)))
+            self.to_batch.append(pkt.id)
+            self.last_request = time.monotonic()
         else:
             self.queue.append(RobotRollout(pkt.id, ref))
 
@@ -283,6 +289,22 @@ class Generator(Node):
         self.answer(rid, "ok", groups=groups, **meta)
 
     # ------------------------------------------------------------------------------------------ batch sim
+    def send_batch(self):
+        """Send the waiting references once no request has come for ``BATCH_QUIET`` s: those of one time grid
+        as one request (one batch in the sim)."""
+        if not self.to_batch or time.monotonic() - self.last_request < BATCH_QUIET:
+            return
+        grids = {}
+        for rid in self.to_batch:
+            if rid in self.in_sim:                         # not given up meanwhile
+                ref = self.in_sim[rid]
+                grids.setdefault((ref.t.size, float(ref.t[-1])), []).append(rid)
+        self.to_batch = []
+        for ids in grids.values():
+            items = [(rid, self.in_sim[rid].t, {"q": self.in_sim[rid].q, "qd": self.in_sim[rid].qd,
+                                                "qdd": self.in_sim[rid].qdd}) for rid in ids]
+            self.to_sim.publish(wire.encode(wire.pack_batch("trajectory_request", items, self.joints)))
+
     def on_sim_result(self, msg):
         try:
             pkt = wire.decode(msg)
@@ -300,7 +322,7 @@ class Generator(Node):
         except ValueError as exc:
             self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
             return
-        meta = {k: pkt.meta[k] for k in ("compute_ms", "saturated", "limit_hits") if k in pkt.meta}
+        meta = {k: pkt.meta[k] for k in ("compute_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
         self.send_executed(pkt.id, ref, *executed, **meta)
 
     # -------------------------------------------------------------------------------------- robot (JTC)

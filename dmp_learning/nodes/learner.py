@@ -99,7 +99,8 @@ class LearnerNode(Node):
               apply=lambda node, v: setattr(node, "worker_timeout", v)),
         Param("rollout_timeout", 30.0, "s before a rollout is retried on another worker", check=positive,
               apply=lambda node, v: setattr(node.dispatcher, "timeout", v)),
-        Param("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a robot)", check=positive_int,
+        Param("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a robot; a batch worker "
+              "simulates those it holds as one batch)", check=positive_int,
               apply=lambda node, v: setattr(node.dispatcher, "max_in_flight", v)),
         Param("max_attempts", 3, "tries per rollout before it counts as failed", check=positive_int,
               apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
@@ -198,7 +199,7 @@ class LearnerNode(Node):
                        "task_settings": settings, "task_description": self.task.describe(),
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),
                        "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
-                       "max_attempts": p.max_attempts,
+                       "max_attempts": p.max_attempts, "max_in_flight": p.max_in_flight,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)

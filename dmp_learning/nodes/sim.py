@@ -200,28 +200,33 @@ class Sim(Node):
 
     # ----------------------------------------------------------------------------------------------- batch
     def on_batch(self, msg):
-        rid = "unknown"
+        """A trajectory request: one reference, or K of them stacked row-wise with their request ids in ``ids``
+        (:func:`dmp_learning.runtime.wire.split_batch`), simulated as one batch; one result per request id."""
+        ids = ["unknown"]
         try:
             pkt = wire.decode(msg)
-            rid = pkt.id
+            ids = wire.batch_ids(pkt)
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
             if pkt.joints and pkt.joints != self.joints:
                 raise ValueError(f"joints {pkt.joints} are not this robot's {self.joints}")
+            t, q, qd, qdd = wire.split_batch(pkt, ("q", "qd", "qdd"))
             start = time.perf_counter()                   # compute time of the simulation itself, not node timing
-            res = self.sim.run(pkt.group("t"), pkt.group("q"), pkt.group("qd"), pkt.group("qdd"))
+            res = self.sim.run(t, q, qd, qdd)
             compute_ms = 1e3 * (time.perf_counter() - start)
         except (ValueError, KeyError) as exc:
-            self.get_logger().error(f"rejected batch request {rid}: {exc}")
-            self.outbox.append(wire.encode(wire.pack("trajectory_result", rid, {}, self.joints, status="error",
-                                                     detail=str(exc))))
+            self.get_logger().error(f"rejected batch request {','.join(ids)}: {exc}")
+            for rid in ids:
+                self.outbox.append(wire.encode(wire.pack("trajectory_result", rid, {}, self.joints, status="error",
+                                                         detail=str(exc))))
             self.flush()
             return
-        self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
-        groups = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "effort": res.effort}
-        self.outbox.append(wire.encode(wire.pack(
-            "trajectory_result", pkt.id, groups, self.joints, status="ok", saturated=int(res.saturated),
-            limit_hits=int(res.limit_hits), compute_ms=f"{compute_ms:.3f}")))
+        self.q, self.qd = res.q_true[-1, -1].copy(), res.qd_true[-1, -1].copy()
+        for k, rid in enumerate(ids):
+            groups = {"t": res.t, "q": res.q[k], "qd": res.qd[k], "qdd": res.qdd[k], "effort": res.effort[k]}
+            self.outbox.append(wire.encode(wire.pack(
+                "trajectory_result", rid, groups, self.joints, status="ok", saturated=int(res.saturated[k]),
+                limit_hits=int(res.limit_hits[k]), compute_ms=f"{compute_ms / len(ids):.3f}", batch=len(ids))))
         self.flush()
 
     def flush(self):

@@ -65,7 +65,8 @@ Exact cancellation
 Speed
     For the WAM at 1 kHz about 11 us per control step for one trajectory and about 4.5 us per rollout and step
     for a batch of 10 (one core), against about 4 us for one ``pinocchio.rnea`` + one ``pinocchio.aba`` call
-    from Python; see ``benchmarks/bench_sim.py``.
+    from Python; see ``benchmarks/bench_sim.py``.  With exact cancellation about 3 us per rollout and step for a
+    batch of 22 at 500 Hz (2026-12-17, 2-core Xeon), against about 5.5 us calling ``aba`` at every step.
 """
 from __future__ import annotations
 

@@ -10,9 +10,13 @@ point).  The two dimensions of the ``layout`` carry the metadata as ``key=value`
 ``effort``, ``theta``, ... (one column per joint each).  Values must not contain spaces; ``detail`` text is
 percent-encoded.  Kinds used by the package:
 
-``trajectory_request``  generator -> simulator: columns t,q,qd,qdd (the reference to execute)
-``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured);
-                        a batch-mode sim adds ``compute_ms``, its wall time in the simulation itself
+``trajectory_request``  generator -> simulator: columns t,q,qd,qdd (the reference to execute); several
+                        references of one time grid travel as one request, stacked row-wise, with their
+                        request ids in ``ids=<id1>,<id2>,...`` (:func:`pack_batch`), and are simulated as
+                        one batch
+``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured), one
+                        per request id; a batch-mode sim adds ``compute_ms``, its share of the wall time of
+                        the simulation itself, and ``batch``, the number of references simulated with it
 ``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major)
 ``rollout_result``      generator -> learner: the trajectory_result, or status=refused with a detail
 """
@@ -79,6 +83,37 @@ def pack(kind, request_id, groups, joints, **meta):
     c = data.shape[1] if data.ndim == 2 else 0
     return {"dim0": (" ".join(words), n, n * c), "dim1": (f"columns={','.join(names)} joints={','.join(joints)}", c, c),
             "data": data.reshape(-1)}
+
+
+def pack_batch(kind, items, joints, names=("q", "qd", "qdd")):
+    """One packet of K references ``items = [(request_id, t, {name: (N, d)})]`` that share the time grid ``t``:
+    the groups stacked row-wise (K N rows, ``t`` repeated) and the ids in ``ids``; :func:`split_batch` undoes
+    it.  A single item is an ordinary packet."""
+    if len(items) == 1:
+        rid, t, arrays = items[0]
+        return pack(kind, rid, {"t": t, **{n: arrays[n] for n in names}}, joints)
+    t = np.concatenate([np.asarray(it[1], dtype=float) for it in items])
+    groups = {"t": t, **{n: np.concatenate([np.asarray(it[2][n], dtype=float) for it in items]) for n in names}}
+    return pack(kind, items[0][0], groups, joints, ids=",".join(it[0] for it in items))
+
+
+def batch_ids(pkt):
+    """The request ids a packet carries: its ``ids`` (a batch), else its own id."""
+    return [x for x in pkt.meta["ids"].split(",") if x] if "ids" in pkt.meta else [pkt.id]
+
+
+def split_batch(pkt, names):
+    """``(t, *arrays)`` of a packet of K >= 1 references (:func:`pack_batch`): ``t`` (N,) and each named group
+    (K, N, d); ValueError if the rows do not split into K references of one time grid."""
+    k = len(batch_ids(pkt))
+    rows = pkt.data.shape[0]
+    if rows % k:
+        raise ValueError(f"a batch of {k} references (ids) needs a multiple of {k} rows, got {rows}")
+    n = rows // k
+    t = pkt.group("t").reshape(k, n)
+    if not np.array_equal(t, np.broadcast_to(t[0], t.shape)):
+        raise ValueError(f"the {k} references of a batch must share one time grid")
+    return (t[0].copy(), *(pkt.group(name).reshape(k, n, -1) for name in names))
 
 
 def unpack(dim0_label, dim0_size, dim1_label, dim1_size, data):

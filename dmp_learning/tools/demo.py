@@ -29,6 +29,7 @@ from .fit import fit_bag
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
+N_ROLLOUTS = 10            # the learner's default n_rollouts
 TASKS = ("circle", "viapoint")
 #: s of the taught loop per task: the circle is the paper's (about 20 s); a via-point reach needs less
 TEACH_DURATION = {"circle": 20.0, "viapoint": 10.0}
@@ -137,14 +138,15 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
             # the loop's weights move the tool by cm, not mm: explore more than the circle's variance of 1
             task_args = ["-p", f"task_file:={out / 'task.yaml'}", "-p", f"variance:={VIAPOINT_VARIANCE}"]
 
-        echo(f"3/3 learning the {task} task: {n_updates} updates of 10 rollouts on {N_WORKERS} workers ...")
+        echo(f"3/3 learning the {task} task: {n_updates} updates of {N_ROLLOUTS} rollouts on {N_WORKERS} workers ...")
         for _, (name, args) in workers:
             procs.start(name, *args)
         learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={model}",
                               "-p", f"output:={out}", "-p", f"n_updates:={n_updates}",
                               "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",
                               "-p", f"seed:={seed}", "-p", f"robot:={robot}", "-p", f"task:={task}",
-                              *task_args)
+                              # each worker takes its share of an update at once: one batch in its sim
+                              "-p", f"max_in_flight:={-(-(N_ROLLOUTS + 1) // N_WORKERS)}", *task_args)
         log = out / "logs" / "learner.log"
         shown = 0
         while learner.poll() is None:
