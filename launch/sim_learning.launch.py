@@ -4,8 +4,10 @@ and the learner; everything stops when the learner does.
     ros2 launch dmp_learning sim_learning.launch.py model:=circle.yaml workers:=2 n_updates:=50 output:=run1
 
 Arguments (``ros2 launch dmp_learning sim_learning.launch.py --show-args``): robot (named once for every
-node), joints, model, task, task_params, task_file, workers, n_updates, n_rollouts, output, learner_params (a
-parameter file for the learner; the installed config/learner.yaml by default).
+node), joints, model, task, task_params, task_file, workers, n_updates, n_rollouts, output, max_in_flight (the
+rollouts each worker holds, one batch in its sim; by default its share of an update, which overrides the
+parameter file's), learner_params (a parameter file for the learner; the installed config/learner.yaml by
+default).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -27,6 +29,8 @@ ARGS = {
     "n_updates": ("200", "PI2 updates"),
     "n_rollouts": ("10", "rollouts per update"),
     "output": ("learning_run", "the learner's output folder (resumed if it holds a checkpoint)"),
+    "max_in_flight": ("", "rollouts each worker holds at once, simulated as one batch (default: its share of an "
+                      "update, ceil((n_rollouts + 1) / workers))"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
 }
@@ -68,10 +72,13 @@ def learner(context):
     n = worker_count(context)
     params["workers"] = [f"/generator_{i}" for i in range(1, n + 1)]
     # each worker gets its share of an update at once, which its sim simulates as one batch
-    text = LaunchConfiguration("n_rollouts").perform(context)
-    if not text.isdigit() or int(text) < 1:
-        raise RuntimeError(f"n_rollouts: expected a whole number >= 1, got {text!r}")
-    params["max_in_flight"] = -(-(int(text) + 1) // n)
+    value = {}
+    for name in ("n_rollouts", "max_in_flight"):
+        text = LaunchConfiguration(name).perform(context)
+        if (text or name == "n_rollouts") and (not text.isdigit() or int(text) < 1):
+            raise RuntimeError(f"{name}: expected a whole number >= 1, got {text!r}")
+        value[name] = int(text) if text else None
+    params["max_in_flight"] = value["max_in_flight"] or -(-(value["n_rollouts"] + 1) // n)
     node = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
                 parameters=[LaunchConfiguration("learner_params"), params])
     return [node, stop_with(node, "the learner")]

@@ -138,6 +138,27 @@ def test_discontinuities_are_the_cost_changes_right_after_each_drop():
     assert d.test.p < 0.05
 
 
+def test_drops_are_also_compared_with_the_control_runs_at_the_same_updates():
+    # Every run falls 20 % per update at first and 1 % later; CMU drops at updates 1 and 2 and falls only 10 %
+    # there.  Against its own later updates the drops look like improvements; against r=7 at the same updates
+    # they are the discontinuity they are.
+    def curve(first):
+        steps = np.array(first + [-0.01] * 8)
+        return 10 * np.concatenate([[1.0], np.cumprod(1 + steps)])
+    cmu = [result("cmu", k, curve([-0.1, -0.1]) * (1 + 0.01 * k), [7, 6, 5] + [5] * 8, eta=20.0) for k in range(3)]
+    r7 = [result("r=7", k, curve([-0.2, -0.2]) * (1 + 0.01 * k), [7] * 11) for k in range(3)]
+    d = discontinuities(cmu, r7)
+    assert np.allclose(d.at_drops, -0.1) and d.at_drops.size == 6
+    assert np.allclose(d.control, -0.2) and d.control.size == 6 * 3      # 3 control runs at each drop's update
+    assert d.control_test.p == pytest.approx(mann_whitney(d.at_drops, d.control).p)
+    assert np.median(d.at_drops) < np.median(d.elsewhere)              # the confounded comparison: "better"
+    groups = groups_of({r.spec: r for r in cmu + r7})
+    row = {r[0]: r for r in claim_rows(groups, 20.0)}["CMU's discontinuities"]
+    assert "r=7's at the same updates" in row[1] and row[2] == "-10.0 %" and row[4] == "-20.0 %"
+    assert row[-1] == "confirmed"
+    assert discontinuities(cmu).control_test is None
+
+
 def synthetic_groups():
     rng = np.random.default_rng(1)
     out = {}
@@ -169,7 +190,7 @@ def test_claim_rows_test_the_papers_claims_on_the_final_costs():
     assert rows["CMU's discontinuities"][-1] == "confirmed"
     # the mm columns: the final distance's median and quartiles
     assert beats[3].startswith("1 [1, 1]")
-    # Holm over the four tests: the discontinuity test's p is the smallest (30 drops against 170 other updates);
+    # Holm over the four tests: the discontinuity test's p is the smallest (30 drops against r=7's 300 changes);
     # the three separated pairs share p = 2 / C(20, 10), ranks 2-4: 3 p, max(3 p, 2 p), max(3 p, p)
     assert float(rows["CMU's discontinuities"][7]) < 1e-6
     for claim in ("r=4 beats r=7", "r=3 hurts (r=3 vs r=4)", "CMU as good as r=4"):
@@ -291,6 +312,17 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
     assert "| r=7 | nominal |" in fig5 and not any(l.startswith("| cmu") for l in fig5.splitlines())
     _, fig5_rows = read_csv(tmp_path / "fig5" / "circle.csv")
     assert fig5_rows == [r for r in rows if r[:3] == ["r=7", "", "nominal"]]
+
+    # the report rebuilt from circle.csv alone: the same tables (only the head's run times are not in the file)
+    again = run_cli("bench", "circle", "--report-from", str(tmp_path / "circle.csv"), "--out", str(tmp_path / "re"))
+    assert again.returncode == 0, again.stderr
+    assert read_csv(tmp_path / "re" / "circle.csv") == read_csv(tmp_path / "circle.csv")
+    assert read_csv(tmp_path / "re" / "circle_stats.csv") == read_csv(tmp_path / "circle_stats.csv")
+    rebuilt = (tmp_path / "re" / "circle.md").read_text()
+    assert "report rebuilt from" in rebuilt.splitlines()[0]
+    assert rebuilt.split("\n", 1)[1] == md.split("\n", 1)[1]
+    bad = run_cli("bench", "circle", "--report-from", str(tmp_path / "circle.md"), "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "not a circle.csv" in bad.stderr.strip().splitlines()[-1]
 
 
 def test_runs_stepped_together_give_what_each_gives_alone():

@@ -112,13 +112,15 @@ def test_batch_agrees_with_a_per_step_reference_loop(wam, substeps):
     {"integrator": "rk4"},
     {"integrator": "rk4", "substeps": 2, "viscous_friction": FRICTION},
     {"payload": 1.5, "viscous_friction": FRICTION, "velocity_noise_std": 1e-2},
-], ids=["euler", "euler-3-substeps", "rk4", "rk4-2-substeps-friction", "euler-mismatch-velocity-noise"])
+    {"noise_std": 0.0},
+], ids=["euler", "euler-3-substeps", "rk4", "rk4-2-substeps-friction", "euler-mismatch-velocity-noise",
+        "euler-noise-free-exact-cancellation"])
 @pytest.mark.parametrize("output", ["reference", "control"])
 def test_batch_equals_successive_single_runs_bit_for_bit(wam, kwargs, output):
     # Rollout k of a batch gets the noise of the k-th of K successive single runs (same seed) and nothing else
     # of the batch leaks into it (limits and saturation of its neighbours included), so the results are equal.
     t, q, qd, qdd, q0 = three_rollouts(duration=0.5, ref_rate=500.0)
-    kwargs = {"noise_std": 1e-3, "seed": 4, **kwargs}
+    kwargs = {"noise_std": 1e-3, "seed": 4, **kwargs}     # noise-free: the saturating neighbour calls aba alone
     batch = ComputedTorqueSim(wam, kp=KP, kd=KD, **kwargs).run(t, q, qd, qdd, q0=q0, output=output)
     one_by_one = ComputedTorqueSim(wam, kp=KP, kd=KD, **kwargs)
     singles = [one_by_one.run(t, q[k], qd[k], qdd[k], q0=q0[k], output=output) for k in range(3)]

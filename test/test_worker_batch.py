@@ -1,7 +1,7 @@
 """A batch worker simulates the rollouts it holds as one batch: the generator sends the references of requests
 that arrive together as one sim request, the sim runs them in one call and answers each id.  The nodes are
-built in-process and their callbacks called directly, so what is batched does not depend on timing; the
-learner-generator-sim run over DDS with several rollouts per worker is in test_ros_learning."""
+built in-process and their callbacks called directly, so what is batched does not depend on timing.  Runs over
+DDS with several rollouts per worker (test_ros_learning, test_launch) check that every rollout executes."""
 import numpy as np
 import pytest
 
@@ -64,11 +64,15 @@ def test_generator_sends_the_references_of_requests_that_came_together_as_one_si
     gen.last_request -= 1.0
     gen.send_batch()
     assert len(sent) == 1                              # nothing waits any more
-    # a single request is an ordinary packet, as before batching
-    _, more = requests(dmp, gen.id, 4)
+    # a single request is an ordinary packet, as before batching; one given up while it waited (its sim went
+    # away: announce() answers it lost and forgets it) is not sent
+    _, more = requests(dmp, gen.id, 5)
     gen.on_request(more[3])
+    gen.on_request(more[4])
+    del gen.in_sim["r4"]
     gen.last_request -= 1.0
     gen.send_batch()
+    assert len(sent) == 2
     single = wire.decode(sent[1])
     assert single.id == "r3" and "ids" not in single.meta and single.group("q").shape == q[0].shape
 
@@ -123,3 +127,9 @@ def test_batch_packets_round_trip_and_bad_ones_say_why():
                                               ids="c,d")))
     with pytest.raises(ValueError, match="a batch of 2 references .* multiple of 2 rows, got 5"):
         wire.split_batch(short, ("q",))
+    for ids in ("", "a,,b", "a,a"):
+        bad = wire.decode(wire.encode(wire.pack("trajectory_request", "x", {"t": t}, ["j1", "j2"], ids=ids)))
+        with pytest.raises(ValueError, match="ids must be distinct, non-empty request ids"):
+            wire.batch_ids(bad)
+    with pytest.raises(ValueError, match="must not contain a comma"):
+        wire.pack_batch("trajectory_request", [("a,b", t, arrays[0]), ("c", t, arrays[1])], ["j1", "j2"])

@@ -16,9 +16,10 @@ Learner side (relative names, shared by the learner and every generator):
 Robot side, by ``interface``:
 
 ``batch``   the simulator ``sim`` in batch mode, faster than real time: ``<controller>/batch/request`` and
-            ``<controller>/batch/result`` (``controller`` is the sim's namespace).  The references of the
-            requests that arrive together (none newer than ``BATCH_QUIET`` s) go to the sim as one request,
-            which it simulates as one batch; the learner's ``max_in_flight`` sets how many a worker holds.
+            ``<controller>/batch/result`` (``controller`` is the sim's namespace).  The references of
+            requests that arrive together (sent once ``BATCH_QUIET`` s pass without a new request) go to the
+            sim as one request, which it simulates as one batch; the learner's ``max_in_flight`` sets how
+            many a worker holds.
 ``action``  a ros2_control joint_trajectory_controller (or ``sim`` in realtime mode): the whole reference as a
             ``control_msgs/action/FollowJointTrajectory`` goal to ``<controller>/follow_joint_trajectory``.
 ``topic``   the same controller through ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory),
@@ -64,6 +65,8 @@ RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered 
 REQUEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
 RESULT_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
 ANNOUNCE_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# the sim's batch topics: reliable, volatile and keep-all (a batch's results arrive together, several MB each)
+SIM_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
 
 
 def _fraction(value):
@@ -173,13 +176,13 @@ class Generator(Node):
         """interface batch: the sim's batch/request and batch/result in the namespace ``controller``."""
         prefix = controller.rstrip("/")
         self.target = f"{prefix}/batch/request" if prefix else "batch/request"
-        self.to_sim = self.create_publisher(Float64MultiArray, self.target, QoSProfile(depth=5))
+        self.to_sim = self.create_publisher(Float64MultiArray, self.target, SIM_QOS)
         self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
-                                                 else "batch/result", self.on_sim_result, QoSProfile(depth=5),
-                                                 raw=True)
+                                                 else "batch/result", self.on_sim_result, SIM_QOS, raw=True)
         self.in_sim = {}                               # request id -> reference sent to the sim (or about to be)
         self.to_batch, self.last_request = [], 0.0     # ids not yet sent; monotonic time of the newest
-        self.create_timer(BATCH_QUIET, self.send_batch)
+        # one shot, restarted by every request: fires once BATCH_QUIET s pass without a new one
+        self.batch_timer = self.create_timer(BATCH_QUIET, self.send_batch, autostart=False)
 
     def _connect_controller(self, controller, states_topic):
         """interface action or topic: the controller named ``controller`` and the robot's joint states."""
@@ -280,6 +283,7 @@ class Generator(Node):
             self.in_sim[pkt.id] = ref
             self.to_batch.append(pkt.id)
             self.last_request = time.monotonic()
+            self.batch_timer.reset()
         else:
             self.queue.append(RobotRollout(pkt.id, ref))
 
@@ -294,13 +298,16 @@ class Generator(Node):
         as one request (one batch in the sim)."""
         if not self.to_batch or time.monotonic() - self.last_request < BATCH_QUIET:
             return
-        grids = {}
+        self.batch_timer.cancel()
+        groups = {}
         for rid in self.to_batch:
             if rid in self.in_sim:                         # not given up meanwhile
                 ref = self.in_sim[rid]
-                grids.setdefault((ref.t.size, float(ref.t[-1])), []).append(rid)
+                # an id with a comma cannot share the ids list: it goes alone
+                key = (ref.t.size, float(ref.t[-1])) if "," not in rid else rid
+                groups.setdefault(key, []).append(rid)
         self.to_batch = []
-        for ids in grids.values():
+        for ids in groups.values():
             items = [(rid, self.in_sim[rid].t, {"q": self.in_sim[rid].q, "qd": self.in_sim[rid].qd,
                                                 "qdd": self.in_sim[rid].qdd}) for rid in ids]
             self.to_sim.publish(wire.encode(wire.pack_batch("trajectory_request", items, self.joints)))

@@ -33,7 +33,7 @@ from collections import deque
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -154,7 +154,9 @@ class Sim(Node):
     def _start_mode(self, p):
         """The interfaces and timers of ``mode``; returns what it offers, for the start-up line."""
         if self.mode == "batch":
-            reliable = QoSProfile(depth=5)             # reliable, volatile: a restarted sim gets no old request
+            # reliable, volatile (a restarted sim gets no old request) and keep-all: a batch answers all its ids at
+            # once, each result several MB, and none may be overwritten before its reader has it
+            reliable = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
             self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable, raw=True)
             self.outbox = deque()                           # results waiting for their reader to be matched
@@ -205,6 +207,7 @@ class Sim(Node):
         ids = ["unknown"]
         try:
             pkt = wire.decode(msg)
+            ids = [pkt.id]
             ids = wire.batch_ids(pkt)
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")

@@ -57,11 +57,11 @@ Exact cancellation
     When the plant is the controller's model (no payload, friction or other ``plant``), the measurements carry
     no noise and the integrator is one semi-implicit Euler step per control period, ``aba`` is evaluated at the
     very state ``rnea`` was: ``aba(q, qd, rnea(q, qd, a_cmd)) = M^-1 (M a_cmd + h - h) = a_cmd``.  At every
-    control step at which no joint of the batch saturates, the simulator then takes ``qdd = a_cmd`` instead of
-    calling ``aba`` (the two differ by rounding, about 1e-13 relative); a step with a saturated joint, or any
-    other plant, calls ``aba``.  This is the perfect-model case of computed torque, not an approximation: the
-    mismatched plant (payload, friction) always runs ``aba``.  ``exact_cancellation=False`` turns it off (the
-    speed benchmark times both).
+    control step the simulator then takes ``qdd = a_cmd`` for every rollout none of whose joints saturates (the
+    two differ by rounding, about 1e-13 relative), and calls ``aba`` only when some rollout saturates, for
+    those; any other plant always calls ``aba``.  Each rollout's result is therefore the same in any batch.
+    This is the perfect-model case of computed torque, not an approximation: the mismatched plant (payload,
+    friction) always runs ``aba``.  ``exact_cancellation=False`` turns it off (the speed benchmark times both).
 Speed
     For the WAM at 1 kHz about 11 us per control step for one trajectory and about 4.5 us per rollout and step
     for a batch of 10 (one core), against about 4 us for one ``pinocchio.rnea`` + one ``pinocchio.aba`` call
@@ -418,7 +418,7 @@ class ComputedTorqueSim:
         rk4 = self.integrator == "rk4"
         fast = sub == 1 and not rk4
         # qdd = a_cmd wherever nothing saturates (see "Exact cancellation"): the plant state is what rnea saw
-        cancel = fast and self.exact_cancellation and noise_q is None and noise_v is None
+        cancel = fast and self.exact_cancellation and noise_q is None and noise_v is None and not has_friction
         clipped = np.empty((n_traj, nv), dtype=bool) if cancel else None
 
         # Every constant is spread to the (K, nv) block shape once: a numpy ufunc on equal shapes costs about half
@@ -473,6 +473,9 @@ class ComputedTorqueSim:
                 np.copyto(A[k], a_cmd)
             elif k == n - 1 or fast:
                 aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
+                if cancel:       # the rollouts that did not saturate take a_cmd, as each would alone
+                    free = ~clipped.any(axis=1)
+                    A[k][free] = a_cmd[free]
             if k == n - 1:
                 break
             qn, vn = Q[k + 1], V[k + 1]

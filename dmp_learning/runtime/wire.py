@@ -89,6 +89,8 @@ def pack_batch(kind, items, joints, names=("q", "qd", "qdd")):
     """One packet of K references ``items = [(request_id, t, {name: (N, d)})]`` that share the time grid ``t``:
     the groups stacked row-wise (K N rows, ``t`` repeated) and the ids in ``ids``; :func:`split_batch` undoes
     it.  A single item is an ordinary packet."""
+    if len(items) > 1 and any("," in it[0] for it in items):
+        raise ValueError("a request id in a batch must not contain a comma: send it alone")
     if len(items) == 1:
         rid, t, arrays = items[0]
         return pack(kind, rid, {"t": t, **{n: arrays[n] for n in names}}, joints)
@@ -98,8 +100,14 @@ def pack_batch(kind, items, joints, names=("q", "qd", "qdd")):
 
 
 def batch_ids(pkt):
-    """The request ids a packet carries: its ``ids`` (a batch), else its own id."""
-    return [x for x in pkt.meta["ids"].split(",") if x] if "ids" in pkt.meta else [pkt.id]
+    """The request ids a packet carries: its ``ids`` (a batch), else its own id; ValueError for an empty or
+    repeated id."""
+    if "ids" not in pkt.meta:
+        return [pkt.id]
+    ids = pkt.meta["ids"].split(",")
+    if not all(ids) or len(set(ids)) != len(ids):
+        raise ValueError(f"ids must be distinct, non-empty request ids separated by commas, got {pkt.meta['ids']!r}")
+    return ids
 
 
 def split_batch(pkt, names):

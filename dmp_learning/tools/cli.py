@@ -231,6 +231,9 @@ def _add_circle(sub):
                       help="runs each process steps in lockstep, their rollouts one simulator batch (default 2); "
                            "the results do not depend on it")
     circ.add_argument("--seed", type=int, default=0)
+    circ.add_argument("--report-from", default=None, metavar="CSV",
+                      help="run nothing: rebuild circle.md, the statistics and the pictures from a finished run's "
+                           "circle.csv (give --eta, --variance, --rollouts if they were not the defaults)")
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
     circ.set_defaults(func=_cmd_circle)
 
@@ -266,7 +269,10 @@ def _cmd_circle(args):
         s.payload = args.payload
     if args.friction_share is not None:
         s.friction_share = args.friction_share
-    circle.bench(s, args.out)
+    if args.report_from:
+        circle.report(args.report_from, s, args.out)
+    else:
+        circle.bench(s, args.out)
     print(f"\nwrote {args.out}/circle.csv, circle_stats.csv, circle.md and the circle*.png pictures")
     return 0
 

@@ -29,7 +29,7 @@ from .fit import fit_bag
 
 DEFAULT_UPDATES = 130
 N_WORKERS = 2
-N_ROLLOUTS = 10            # the learner's default n_rollouts
+N_ROLLOUTS = 10
 TASKS = ("circle", "viapoint")
 #: s of the taught loop per task: the circle is the paper's (about 20 s); a via-point reach needs less
 TEACH_DURATION = {"circle": 20.0, "viapoint": 10.0}
@@ -146,6 +146,7 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
                               "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",
                               "-p", f"seed:={seed}", "-p", f"robot:={robot}", "-p", f"task:={task}",
                               # each worker takes its share of an update at once: one batch in its sim
+                              "-p", f"n_rollouts:={N_ROLLOUTS}",
                               "-p", f"max_in_flight:={-(-(N_ROLLOUTS + 1) // N_WORKERS)}", *task_args)
         log = out / "logs" / "learner.log"
         shown = 0

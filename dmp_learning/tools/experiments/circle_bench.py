@@ -479,10 +479,16 @@ class Discontinuities(NamedTuple):
     same_update: np.ndarray    # at the drops' update indices, in the reps that did not drop there
     recovery: np.ndarray       # updates after each drop until the cost is back at its pre-drop value (NaN: never)
     test: object               # UTest of at_drops against elsewhere
+    control: np.ndarray = np.zeros(0)   # the change at each drop's update in every control run (no drop there)
+    control_test: object = None          # UTest of at_drops against control
 
 
-def discontinuities(runs):
-    at, elsewhere, same, recovery = [], [], [], []
+def discontinuities(runs, control=()):
+    """:class:`Discontinuities` of CMU runs; ``control`` (runs without CMU, e.g. fixed r = 7, where CMU starts)
+    gives, for each drop at update u, the control runs' changes at the same u: most drops come in the first
+    updates, where every variant's cost falls fastest, so the other updates of the same runs are no fair
+    comparison on their own."""
+    at, elsewhere, same, recovery, ctrl = [], [], [], [], []
     drops = [set(drop_updates(r.dims)) for r in runs]
     changes = [relative_changes(r.costs) for r in runs]
     for r, ds, ch in zip(runs, drops, changes):
@@ -493,9 +499,18 @@ def discontinuities(runs):
             recovery.append(float(after[0]) if after.size else np.nan)
     for u in sorted(set().union(*drops)) if drops else ():
         same += [ch[u - 1] for ds, ch in zip(drops, changes) if u not in ds]
-    at, elsewhere = np.array(at, dtype=float), np.array(elsewhere, dtype=float)
+    control_changes = [relative_changes(r.costs) for r in control]
+    for ds in drops:
+        for u in sorted(ds):
+            ctrl += [ch[u - 1] for ch in control_changes]
+    at, elsewhere, ctrl = (np.array(x, dtype=float) for x in (at, elsewhere, ctrl))
     return Discontinuities(int(at.size), at, elsewhere, np.array(same, dtype=float),
-                           np.array(recovery, dtype=float), mann_whitney(at, elsewhere))
+                           np.array(recovery, dtype=float), mann_whitney(at, elsewhere), ctrl,
+                           mann_whitney(at, ctrl) if ctrl.size else None)
+
+
+#: The runs CMU's cost changes at a drop are compared with: fixed full rank, CMU's starting point.
+CONTROL = "r=7"
 
 
 #: The paper's claims about Fig. 5 (Sec. IV-B): (claim, variant A, variant B, expected relation of A's costs to B's)
@@ -560,12 +575,17 @@ def claim_rows(groups, default_eta):
         ps.append(t.p)
     g = ("cmu", default_eta, False)
     if g in groups:
-        d = discontinuities(groups[g])
-        ma, mb = _med(d.at_drops), _med(d.elsewhere)
-        rows.append(["CMU's discontinuities", "cost change after a drop vs at other updates",
-                     _pct(ma), "-", _pct(mb), "-", _num(d.test.u, "g"), format_p(d.test.p), None,
-                     verdict("greater", ma, mb, d.test.p)])
-        ps.append(d.test.p)
+        control = groups.get((CONTROL, None, False), [])
+        d = discontinuities(groups[g], control)
+        if d.control_test is not None:
+            ma, mb, t = _med(d.at_drops), _med(d.control), d.control_test
+            test = f"cost change after a drop vs {CONTROL}'s at the same updates"
+        else:
+            ma, mb, t = _med(d.at_drops), _med(d.elsewhere), d.test
+            test = "cost change after a drop vs at other updates"
+        rows.append(["CMU's discontinuities", test, _pct(ma), "-", _pct(mb), "-", _num(t.u, "g"), format_p(t.p),
+                     None, verdict("greater", ma, mb, t.p)])
+        ps.append(t.p)
     for row, p in zip(rows, holm(ps)):
         row[8] = format_p(p)
     return rows
@@ -623,16 +643,18 @@ SUMMARY_HEADER = ("run", "plant", "reps", "initial cost", "initial mm", "final c
 
 def discontinuity_rows(groups, default_eta):
     rows = []
+    control = groups.get((CONTROL, None, False), [])
     for g, runs in groups.items():
         if not uses_cmu(g[0]):
             continue
-        d = discontinuities(runs)
+        d = discontinuities(runs, [r for r in control] if not g[2] else [])
         big = np.nanpercentile(np.abs(d.elsewhere), 95) if np.isfinite(d.elsewhere).any() else np.nan
         above = int(np.sum(d.at_drops > big)) if np.isfinite(big) else 0
         rows.append((group_label(g, default_eta), str(d.n_drops), _pct(_med(d.at_drops)),
                      _pct(_med(np.abs(d.elsewhere))), _pct(_med(d.elsewhere)), _pct(_med(d.same_update)),
                      f"{above}/{d.n_drops}", f"{_med(d.recovery):g}" if d.n_drops else "-",
-                     f"{int(np.sum(~np.isfinite(d.recovery)))}", format_p(d.test.p)))
+                     f"{int(np.sum(~np.isfinite(d.recovery)))}", format_p(d.test.p), _pct(_med(d.control)),
+                     format_p(d.control_test.p) if d.control_test is not None else "-"))
     return rows
 
 
@@ -640,7 +662,9 @@ DISCONTINUITY_HEADER = ("run", "drops (all reps)", "median cost change in the up
                         "median abs. change at other updates", "median change at other updates",
                         "median change at the drops' updates in reps without a drop there",
                         "drops above the 95th pct of abs. other changes", "median updates to recover",
-                        "drops never recovered", "U-test p (after a drop vs other updates)")
+                        "drops never recovered", "U-test p (after a drop vs other updates)",
+                        f"median change at the drops' updates in {CONTROL} (no CMU)",
+                        f"U-test p (after a drop vs {CONTROL} at the same updates)")
 
 
 def mismatch_rows(groups, default_eta):
@@ -714,6 +738,49 @@ def write_runs_csv(results, path):
     return path
 
 
+def read_runs_csv(path):
+    """The runs of a ``circle.csv`` (:func:`write_runs_csv`) as {RunSpec: RunResult}, in the file's order (run
+    times and refused rollouts are not in the file: NaN and 0)."""
+    curves = {}
+    try:
+        fh = open(path, newline="")
+    except OSError as exc:
+        raise ValueError(f"report-from: cannot read {path}: {exc.strerror}") from None
+    with fh:
+        for row in csv.DictReader(fh):
+            try:
+                spec = RunSpec(row["variant"], int(row["rep"]), float(row["eta"]) if row["eta"] else None,
+                               row["plant"] == "mismatch")
+                values = (float(row["cost"]), float(row["r"]) if row["r"] else np.nan, float(row["rms_mm"]))
+                curves.setdefault(spec, {})[int(row["update"])] = values
+            except (KeyError, ValueError) as exc:
+                raise ValueError(f"{path}: not a circle.csv of dmp-learning bench circle (columns variant, eta, "
+                                 f"plant, rep, update, cost, r, rms_mm): {exc}") from None
+    out = {}
+    for spec, by_update in curves.items():
+        arr = np.full((max(by_update) + 1, 3), np.nan)
+        for u, values in by_update.items():
+            arr[u] = values
+        out[spec] = RunResult(spec, arr[:, 0], arr[:, 1], arr[:, 2])
+    return out
+
+
+def settings_of(results, base):
+    """``base`` (CircleSettings) with the variants, eta sweep, mismatched plant, reps and updates the results
+    hold, so that :func:`write_results` reports what was run."""
+    eta0 = base.default_eta
+    nominal = [spec for spec in results if not spec.mismatch]
+    variants = tuple(dict.fromkeys(spec.variant for spec in nominal
+                                   if spec.eta is None or np.isclose(spec.eta, eta0)))
+    sweep = tuple(sorted({spec.eta for spec in nominal if spec.variant == "cmu" and spec.eta is not None}))
+    mism = tuple(dict.fromkeys(spec.variant for spec in results if spec.mismatch))
+    swept = any(not np.isclose(eta, eta0) for eta in sweep)      # plain cmu at another eta than the default
+    return replace(base, variants=variants, eta_sweep=sweep if swept else (), mismatch=bool(mism),
+                   mismatch_variants=mism or base.mismatch_variants,
+                   reps=max(spec.rep for spec in results) + 1,
+                   updates=max(r.costs.size for r in results.values()) - 1)
+
+
 STATS_COLUMNS = ["variant", "eta", "plant", "update", "n", "cost_median", "cost_q1", "cost_q3", "cost_iqr",
                  "rms_mm_median", "rms_mm_q1", "rms_mm_q3", "r_median", "r_min", "r_max"]
 
@@ -742,10 +809,12 @@ def _curves(groups, keys, default_eta, field="costs"):
             stack(groups[g], field) for g in keys if g in groups}
 
 
-def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, paper_seconds=float("nan")):
+def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, paper_seconds=float("nan"),
+                  source=None):
     """CSV files, pictures and ``circle.md`` of a finished benchmark; returns the Markdown text.
 
-    ``paper_seconds``: the wall time until the paper's runs were in, when the benchmark ran more than them."""
+    ``paper_seconds``: the wall time until the paper's runs were in, when the benchmark ran more than them;
+    ``source``: the ``circle.csv`` the results were read back from (:func:`read_runs_csv`), if they were."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     eta0 = s.default_eta
@@ -784,11 +853,14 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
     times = np.array([r.seconds for r in results.values()], dtype=float)
     unexecuted = sum(r.unexecuted for r in results.values())
     stalled = [f"{group_label(spec.group, eta0)} rep {spec.rep}" for spec, r in results.items() if r.stalled]
+    timing = (f"{elapsed / 60:.1f} min on {jobs} processes, {np.nanmean(times):.0f} s of a process per run (mean; "
+              f"{s.together} runs at a time share a process)" if source is None else
+              f"report rebuilt from {source} (which holds no run times or refused rollouts)")
     head = (f"WAM circle task: {len(results)} runs of {s.updates} updates x {s.rollouts} rollouts (+ the noise-free "
             f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
-            f"{s.rate:g} Hz; {elapsed / 60:.1f} min on {jobs} processes, {np.nanmean(times):.0f} s per run "
-            f"(mean)" + (f"; the paper's protocol ({len([sp for sp in results if sp in set(paper_specs(s))])} runs) "
-                         f"was done after {paper_seconds / 60:.1f} min" if np.isfinite(paper_seconds) else "")
+            f"{s.rate:g} Hz; {timing}"
+            + (f"; the paper's protocol ({len([sp for sp in results if sp in set(paper_specs(s))])} runs) "
+               f"was done after {paper_seconds / 60:.1f} min" if np.isfinite(paper_seconds) else "")
             + (f"; {unexecuted} rollouts refused or failed" if unexecuted else "")
             + (f"; stalled: {', '.join(stalled)}" if stalled else ""))
     mm_note = ("mm: RMS distance of the noise-free rollout's executed wrist path from the task's time-indexed "
@@ -840,4 +912,14 @@ def bench(settings, out, echo=print, progress_stream=None):
 
     results, jobs, paper_seconds = execute(settings, progress_stream, echo, on_paper_done=paper_done)
     write_results(results, settings, out, time.monotonic() - t0, jobs, echo, paper_seconds=paper_seconds)
+    return results
+
+
+def report(csv_path, base, out, echo=print):
+    """Rebuild the tables and pictures of a finished benchmark from its ``circle.csv`` into ``out`` (e.g. after
+    the analysis changed); ``base`` gives what the file does not hold (rollouts, variance, rates, CMU's eta)."""
+    results = read_runs_csv(csv_path)
+    if not results:
+        raise ValueError(f"{csv_path}: no runs in it")
+    write_results(results, settings_of(results, base), out, echo=echo, source=str(csv_path))
     return results
