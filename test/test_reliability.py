@@ -76,18 +76,34 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
 
 
 def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
-    """After update 0 (run on both workers), worker 1 (its sim and its generator) dies with SIGKILL, maybe
+    """Once both workers have executed rollouts, worker 1 (its sim and its generator) dies with SIGKILL, maybe
     mid-rollout (it falls silent, and the learner sends what it had elsewhere), worker 2 is stopped, and a
     third worker joins late: the run completes on it, every rollout executed.  Stopping worker 2 makes the
-    late worker needed, so the test does not depend on how fast the machine is."""
+    late worker needed, and the kill waits until workers 1 and 2 have each executed a rollout, so the test does
+    not depend on how fast the machine is or on which worker the learner heard of first."""
+    UPDATES = 8
+    from std_msgs.msg import Float64MultiArray
+
+    from dmp_learning.nodes.generator import ANNOUNCE_QOS, RESULT_QOS
+    from dmp_learning.runtime import wire
+
     env = ros_env(tmp_path, pick_domain_id())
     workers = start_workers(tmp_path, env, short_model, n_workers=2)
     wait_for_workers(env, ["/generator_1", "/generator_2"])
     late = None
     out = tmp_path / "faults"
-    lrn = learner(tmp_path, env, short_model, out, "learner", updates=5, rollout_timeout=5.0)
+    lrn = None
     try:
-        assert wait_for(lambda: "update 0/5" in lrn.log(), 60), lrn.log()
+        with client_node(env, "spy") as (node, spin):
+            ids, done = {}, []
+            node.create_subscription(Float64MultiArray, "/rollout/workers", lambda m: ids.setdefault(
+                wire.from_msg(m).meta["name"], wire.from_msg(m).id), ANNOUNCE_QOS)
+            node.create_subscription(Float64MultiArray, "/rollout/result",
+                                     lambda m: done.append(wire.from_msg(m).meta), RESULT_QOS)
+            assert wait_for(lambda: {"/generator_1", "/generator_2"} <= set(ids), 20, spin)
+            lrn = learner(tmp_path, env, short_model, out, "learner", updates=UPDATES, rollout_timeout=5.0)
+            executed = lambda name: any(r.get("status") == "ok" and r.get("worker") == ids[name] for r in done)
+            assert wait_for(lambda: executed("/generator_1") and executed("/generator_2"), 60, spin), lrn.log()
         for proc in workers[0]:                             # a worker dies, maybe mid-rollout
             proc.popen.send_signal(signal.SIGKILL)
             proc.popen.wait()
@@ -95,7 +111,7 @@ def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
         late = batch_worker(3, short_model, env, tmp_path)  # and a worker joins late
         assert lrn.wait(timeout=150) == 0, lrn.log()
     finally:
-        codes = [lrn.stop()] + [p.stop() for p in late or []]
+        codes = [lrn.stop() if lrn else None] + [p.stop() for p in late or []]
         for proc in workers[0] + workers[1]:
             proc.stop()
     assert codes == [0] * 3 and sim2_code == [0, 0], codes
@@ -103,7 +119,7 @@ def test_worker_killed_mid_run_and_late_worker(tmp_path, short_model):
     used = Counter(m.worker for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
     assert {"/generator_1", "/generator_2", "/generator_3"} <= set(used), used
     statuses = Counter(m.status for *_, m in Bag(out / "rollouts").messages(["/rollouts"]))
-    assert statuses == {"ok": 5 * 11 + 1}
+    assert statuses == {"ok": UPDATES * 11 + 1}
 
 
 def test_generator_killed_and_restarted_executes_no_request_twice(tmp_path, short_model):
