@@ -296,8 +296,8 @@ class Generator(Node):
     def send_batch(self):
         """Send the waiting references once no request has come for ``BATCH_QUIET`` s: those of one time grid
         as one request (one batch in the sim)."""
-        if not self.to_batch or time.monotonic() - self.last_request < BATCH_QUIET:
-            return
+        if self.to_batch and time.monotonic() - self.last_request < BATCH_QUIET:
+            return                                         # fired early (the node clock is not wall time)
         self.batch_timer.cancel()
         groups = {}
         for rid in self.to_batch:
