@@ -207,7 +207,7 @@ class Sim(Node):
         ids = ["unknown"]
         try:
             pkt = wire.decode(msg)
-            ids = [pkt.id]
+            ids = [pkt.id]                                # answered with the error if its ids list is bad
             ids = wire.batch_ids(pkt)
             if pkt.kind != "trajectory_request":
                 raise ValueError(f"expected kind=trajectory_request, got {pkt.kind}")
