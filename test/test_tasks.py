@@ -296,17 +296,17 @@ def test_task_params_as_name_value_pairs_as_rcl_lets_them_through():
             task_settings(bad)
 
 
-def test_the_readmes_example_task_runs_as_a_users_own(tmp_path, monkeypatch):
-    """The README's complete example, copied out of the README as a user would, loaded by name and scored."""
+def test_the_task_guides_example_task_runs_as_a_users_own(tmp_path, monkeypatch):
+    """The complete example of docs/tasks.md, copied out of the page as a user would, loaded by name and scored."""
     import re
     from pathlib import Path
 
     from dmp_learning.robot.model import forward_kinematics, load_robot
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    blocks = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class KeepHigh(Task)" in b]
-    assert len(blocks) == 1, "the README must hold the KeepHigh example once"
-    module = f"readme_tasks_{tmp_path.name.replace('-', '_')}"
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "tasks.md").read_text()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", guide, re.S) if "class KeepHigh(Task)" in b]
+    assert len(blocks) == 1, "docs/tasks.md must hold the KeepHigh example once"
+    module = f"guide_tasks_{tmp_path.name.replace('-', '_')}"
     (tmp_path / f"{module}.py").write_text(blocks[0])
     monkeypatch.syspath_prepend(str(tmp_path))
 
