@@ -17,7 +17,7 @@ What is measured, in one run on one machine:
   (default, LOCAL convention) per call in a tight loop, ``aba`` in the WORLD convention (the one
   ``abaInParallel`` uses), and ``rneaInParallel`` + ``abaInParallel`` on (7, K) blocks per robot.
 
-The target (issue 13) is a ratio within this run: the batch's cost per robot and step at most 1.5x one
+The target is a ratio within this run: the batch's cost per robot and step at most 1.5x one
 ``pinocchio.rnea`` + one ``pinocchio.aba`` call.  The machine may be shared, so every repetition times the raw
 Pinocchio loops just before and just after the simulator runs and forms its ratio from those; the table gives
 the median ratio and each repetition's.  Times are medians over repetitions (``time.perf_counter``; the ratio

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Speed of the built-in demonstrations (dmp_learning.robot.teach), a target the test suite no longer times.
+"""Speed of the built-in demonstrations (dmp_learning.robot.teach): a target, so timed here, not in the tests.
 
 ``circle_demonstration(load_robot("wam7"))`` with its defaults (a 20 s loop between 1 s holds, 500 Hz: 11,001
 samples, solved by wrist IK sample by sample) should take under 1.5 s, so that the tests and the teach-mode

@@ -23,7 +23,7 @@ ARGS = {
                "the generators alike)"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
     "task": ("circle", "the learner's task: circle | viapoint | track | external | package.module:Name"),
-    "task_params": ("", "the task's settings as YAML text of a mapping (see the README's Tasks section)"),
+    "task_params": ("", "the task's settings as name=value pairs or YAML text of a mapping (see docs/tasks.md)"),
     "task_file": ("", "a YAML file of the task's settings"),
     "workers": ("2", "number of simulated arms (sim + generator pairs)"),
     "n_updates": ("200", "PI2 updates"),

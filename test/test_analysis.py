@@ -1,4 +1,4 @@
-"""Issue 5: info, analyse, compare, export on bags made with the nodes' own writers, and replay over DDS."""
+"""Offline commands: info, analyse, compare, export on bags made by the nodes' own writers; replay over DDS."""
 import struct
 import subprocess
 import time

@@ -1,4 +1,4 @@
-"""Issue 11 item 3, "any robot": default postures, joints locked by name, the taught circle on any arm of
+"""Any robot: default postures, joints locked by name, the taught circle on any arm of
 6+ DoF (dmp_learning.robot.model / .teach), and the sim node using them."""
 import numpy as np
 import pytest
@@ -50,7 +50,7 @@ def test_every_default_posture_is_inside_the_limits():
         robot = load_robot(name)
         assert robot.q_default.shape == (robot.nq,)
         assert np.all(robot.q_default >= robot.q_lower) and np.all(robot.q_default <= robot.q_upper), name
-    # zeros, the old default of every robot but the WAM, are outside the panda's joint 4 range
+    # all zeros is not a safe default posture: it is outside the panda's joint 4 range
     panda = load_robot("panda")
     assert not panda.q_lower[3] <= 0.0 <= panda.q_upper[3]
 

@@ -207,7 +207,7 @@ def test_rollout_rejects_bad_theta(fitted):
 
 
 def test_equality_compares_every_field(fitted, tmp_path):
-    """``==`` is meaningful (it used to raise on the numpy fields): values, arrays and metadata."""
+    """``==`` compares every field, numpy arrays included: values, arrays and metadata."""
     from dataclasses import replace
     t, y, _ = fitted
     dmp = Dmp.fit(t, y, n_basis=12, n_exc=3, joint_names=["a", "b", "c"], metadata={"robot": "test", "k": [1, 2]})

@@ -1,4 +1,4 @@
-"""Issue 11 items 4-5: a model in any joint order works with any node (Dmp.reordered, the generator and
+"""Joint order: a model in any joint order works with any node (Dmp.reordered, the generator and
 learner nodes), and `dmp-learning fit --robot` fits exactly the robot's joints in its order."""
 import numpy as np
 import pytest

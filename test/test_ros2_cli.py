@@ -1,4 +1,4 @@
-"""Issue 10, item 5, through the real ros2 CLI on a colcon-built workspace: every node answers --help without
+"""Parameters through the real ros2 CLI on a colcon-built workspace: every node answers --help without
 starting; `ros2 param set` of an invalid value or of a read-only parameter is refused while the node keeps
 running and `ros2 param get` still shows the value in use; a valid run-time value is applied.
 

@@ -1,4 +1,4 @@
-"""Issue 3 over real DDS: sim (teach and batch modes) and recorder as separate processes."""
+"""Recording over real DDS: sim (teach and batch modes) and recorder as separate processes."""
 import os
 import signal
 import subprocess
@@ -159,7 +159,7 @@ while True:                        # a driver streams until it is stopped; posit
 
 
 def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
-    """Issue 12: a driver in another process streams joint states with qos_profile_sensor_data (best-effort).
+    """A driver in another process streams joint states with qos_profile_sensor_data (best-effort).
     The recorder starts on the first one it hears (what came before DDS matched is gone: best-effort keeps
     no history) and stops on the stamp of the 300th (duration); all 300 must be there, in sequence."""
     n = 300

@@ -109,8 +109,8 @@ def rollouts_of(run, update):
     """The Rollout records of one update.
 
     Read through the index (only that update's chunks: its rollouts share the Update record's log time);
-    after a resumed crash some of them sit in the previous session's bag under another time, and those bags
-    are then scanned.
+    after a resumed crash some of them sit in the interrupted run's bag segment under another time, and those
+    bags are then scanned.
     """
     where = np.flatnonzero(run.update == update)
     if not where.size:

@@ -63,10 +63,8 @@ Exact cancellation
     This is the perfect-model case of computed torque, not an approximation: the mismatched plant (payload,
     friction) always runs ``aba``.  ``exact_cancellation=False`` turns it off (the speed benchmark times both).
 Speed
-    For the WAM at 1 kHz about 11 us per control step for one trajectory and about 4.5 us per rollout and step
-    for a batch of 10 (one core), against about 4 us for one ``pinocchio.rnea`` + one ``pinocchio.aba`` call
-    from Python; see ``benchmarks/bench_sim.py``.  With exact cancellation about 3 us per rollout and step for a
-    batch of 22 at 500 Hz (2026-12-17, 2-core Xeon), against about 5.5 us calling ``aba`` at every step.
+    ``benchmarks/bench_sim.py`` times a batch per rollout and step against one ``pinocchio.rnea`` + one
+    ``pinocchio.aba`` call, with and without exact cancellation; its figures are in docs/results.md.
 """
 from __future__ import annotations
 

@@ -167,7 +167,7 @@ class ViaPoints(Task):
 
     @classmethod
     def from_params(cls, context, **params):
-        """The task of the learner on ``context``'s grid, from the settings (see the class and README).
+        """The task of the learner on ``context``'s grid, from the settings (see the class and docs/tasks.md).
 
         ``points``/``times``/``tolerance``, ``goal``/``goal_tolerance``, ``weight``, ``accel_weight``,
         ``joint_weights``, ``frame`` (a frame of the robot for the tool, default its end-effector frame) and

@@ -182,7 +182,7 @@ def _cmd_viapoint(args):
 
 
 EPILOG_CIRCLE = """examples:
-  dmp-learning bench circle --full                          # everything of issue 13 (see below), 10 reps
+  dmp-learning bench circle --full                          # all variants, --mismatch, --eta-sweep, 10 reps
   dmp-learning bench circle                                 # the paper's Fig. 5: r=3..7 and cmu, 10 reps, 500 Hz
   dmp-learning bench circle --variants r=4,cmu,cmu+dual --reps 3 --updates 50
   dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80

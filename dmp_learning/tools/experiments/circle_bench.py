@@ -74,8 +74,7 @@ FRICTION_SHARE = 0.01
 #: Variants run on the mismatched plant: full r = 7 with standard exploration, and the best CMU combination.
 MISMATCH_VARIANTS = ("r=7", "best")
 #: Runs stepped together in one process (:func:`run_runs`): their rollouts form one simulator batch, so each
-#: control step costs fewer Python operations per rollout.  Measured on 2026-12-17 (2-core Xeon), 10-update
-#: runs: two together took 0.77x the time of the two alone; four together 2 % less than two pairs.
+#: control step costs fewer Python operations per rollout; two are most of the gain (docs/results.md).
 TOGETHER = 2
 #: Relevant directions / second-layer kernels per DoF of the combinations (the paper's value for Sec. IV-A).
 N_EXPLORE = 5
@@ -151,7 +150,7 @@ class CircleSettings:
 
     @classmethod
     def full(cls, **kw):
-        """Everything issue 13 asks of the circle benchmark: the paper's variants and the CMU combinations,
+        """The whole circle benchmark: the paper's variants and the CMU combinations,
         the mismatched plant and the eta sweep, with 10 repetitions each."""
         kw.setdefault("variants", ALL_VARIANTS)
         kw.setdefault("mismatch", True)
