@@ -9,6 +9,7 @@ Commands:
 ``export``    one topic's data as plain arrays (CSV or npz)
 ``analyse``   figures and a Markdown report of one learning run
 ``compare``   the learning curves of several runs on one plot, with a table
+``play``      a model on the arm, to a new start, goal and duration (``--dry-run``: plan only)
 
 ``dmp-learning <command> --help`` gives each command's options and examples.  Errors in the user's input end
 the command with a one-line message on stderr and exit code 2.
@@ -118,7 +119,8 @@ def _positive_int(text):
 def build_parser():
     parser = argparse.ArgumentParser(prog="dmp-learning", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_bench, _add_fit, _add_demo, _add_info, _add_export, _add_analyse, _add_compare):
+    for add in (_add_bench, _add_fit, _add_demo, _add_info, _add_export, _add_analyse, _add_compare,
+                _add_play):
         add(sub)
     return parser
 
@@ -432,6 +434,63 @@ def _cmd_compare(args):
     labels = [l.strip() for l in args.labels.split(",")] if args.labels else None
     print(compare(args.bags, labels, args.out))
     print(f"wrote {args.out}/compare.png and compare.md")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------- play
+
+EPILOG_PLAY = """examples:
+  dmp-learning play output/demo/learned.yaml --dry-run
+  dmp-learning play learned.yaml --dry-run --goal wam_j1=0.3,wam_j4=1.9 --tau 25
+  dmp-learning play learned.yaml --dry-run --goal-xyz 0.45,0.1,0.6 --out plan/
+
+The plan is the model's movement (its learned weights, both layers) from the start to the goal over --tau s,
+from rest, checked by the same safety gate as learning; a refused plan prints the gate's reason (for speed:
+by which factor it is too fast and the least --tau that passes) and moves nothing.
+"""
+
+
+def _add_play(sub):
+    """``play``: a model planned to a new start, goal and duration."""
+    play = sub.add_parser("play", help="a model on the arm, to a new start, goal and duration",
+                          epilog=EPILOG_PLAY, formatter_class=argparse.RawDescriptionHelpFormatter)
+    play.add_argument("model", help="a model file written by fit or the learner (.yaml or .npz)")
+    play.add_argument("--robot", default=None,
+                      help="wam7, an example-robot-data name or a URDF path (default: the model's robot, else wam7)")
+    play.add_argument("--goal", default=None,
+                      help="joint goal: name=rad[,name=rad...] (other joints keep the model's goal) or one value "
+                           "per joint in the model's order")
+    play.add_argument("--goal-xyz", default=None,
+                      help="tool goal x,y,z in m (base frame), solved by IK from the model's goal inside the limits")
+    play.add_argument("--frame", default=None, help="the frame --goal-xyz places (default: the robot's tool frame)")
+    play.add_argument("--start", default=None,
+                      help="start, as --goal (default: the model's start for --dry-run, the measured state on the arm)")
+    play.add_argument("--tau", "--duration", dest="tau", type=float, default=None,
+                      help="duration in s (default: the model's); the movement is replayed at that speed")
+    play.add_argument("--dry-run", action="store_true",
+                      help="move nothing: write the plan as a bag and a plot and print what the gate says")
+    play.add_argument("--out", default=None, help="folder for --dry-run's plan bag and plot (default output/play_<time>)")
+    play.set_defaults(func=_cmd_play)
+
+
+def _cmd_play(args):
+    import time
+    from pathlib import Path
+
+    from . import play
+    dmp, arm = play.load_model(args.model, args.robot)
+    request = play.Request(goal=args.goal, goal_xyz=args.goal_xyz, frame=args.frame, start=args.start,
+                           tau=args.tau)
+    plan = play.make_plan(dmp, arm, request)
+    print(play.describe(plan))
+    if not args.dry_run:
+        raise ValueError("play: only --dry-run is available in this build; execution on the arm needs a "
+                         "controller client (use --dry-run)")
+    out = Path(args.out or time.strftime("output/play_%Y%m%d_%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    bag = play.write_plan_bag(plan, out / "plan")
+    figure = play.plot_plan(plan, out / "plan.png")
+    print(f"wrote {bag} (/plan, /plan/joint_states) and {figure}")
     return 0
 
 

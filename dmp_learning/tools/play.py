@@ -1,0 +1,153 @@
+"""``dmp-learning play``: a model (fitted or learned) planned to a new start, goal and duration, then written
+as a bag and a plot (``--dry-run``) or executed on the arm.
+
+The plan is :func:`dmp_learning.runtime.play.plan`: the model's weights unchanged (both layers), rolled out
+from rest, through the same safety gate as learning.  A refused plan prints the gate's reason and moves
+nothing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.dmp import Dmp
+from ..runtime import play, safety
+
+
+@dataclass
+class Request:
+    """What the user asked for: the raw texts of ``--goal``, ``--goal-xyz``, ``--start`` and the duration."""
+
+    goal: str = None
+    goal_xyz: str = None
+    frame: str = None
+    start: str = None
+    tau: float = None
+
+
+def load_model(path, robot=None, joints=None):
+    """``(dmp, robot)``: the model in its robot's joint order, and that robot (``robot`` or the model's own
+    ``metadata["robot"]``, else the WAM).  A model for another robot fails with both joint lists."""
+    from ..robot.model import load_robot_for_model
+
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"MODEL: {str(path)!r} does not exist (a .yaml or .npz written by fit or the learner)")
+    dmp = Dmp.load(path)
+    name = robot or dmp.metadata.get("robot") or "wam7"
+    arm = load_robot_for_model(name, dmp.joint_names, joints=joints)
+    return dmp.reordered(arm.joint_names), arm
+
+
+def tool_goal(arm, dmp, text, frame=None):
+    """Joint goal placing ``frame`` (default the robot's tool frame) at ``text`` = ``x,y,z`` (m, base frame),
+    by position IK from the model's own goal, inside the gate's position limits."""
+    from ..robot.teach import tool_ik
+
+    try:
+        xyz = np.array([float(v) for v in str(text).split(",")])
+    except ValueError:
+        xyz = np.zeros(0)
+    if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+        raise play.PlanError(f"--goal-xyz: expected x,y,z in m, got {text!r}")
+    try:
+        q = tool_ik(arm, xyz[None, :], dmp.goal, frame=frame, stride=1)[0]
+    except ValueError as exc:
+        raise play.PlanError(f"--goal-xyz: no joint goal reaches ({text}) m: {exc}") from None
+    return q
+
+
+def make_plan(dmp, arm, request, limits=None, q_now=None):
+    """The checked :class:`~dmp_learning.runtime.play.Plan` of ``request``; ``q_now`` (the measured state)
+    is the start when ``--start`` is not given, else the model's own start."""
+    limits = safety.Limits.from_robot(arm) if limits is None else limits
+    names = list(dmp.joint_names)
+    if request.goal and request.goal_xyz:
+        raise play.PlanError("--goal and --goal-xyz contradict each other: give one of them")
+    goal = None
+    if request.goal:
+        goal = play.with_values(dmp.goal, play.joint_values(request.goal, names, "--goal"), names)
+    elif request.goal_xyz:
+        goal = tool_goal(arm, dmp, request.goal_xyz, request.frame)
+    start = None
+    if request.start:
+        start = play.with_values(dmp.y0, play.joint_values(request.start, names, "--start"), names)
+    elif q_now is not None:
+        start = np.asarray(q_now, dtype=float)
+    for what, value in (("--goal", goal), ("--start", start)):
+        if value is not None:
+            _inside(value, limits, what)
+    if request.tau is not None and not request.tau > 0:
+        raise play.PlanError(f"--tau: expected a positive duration in s, got {request.tau!r}")
+    return play.plan(dmp, limits, start=start, goal=goal, tau=request.tau)
+
+
+def _inside(q, limits, what):
+    """PlanError naming the first joint of ``q`` outside the gate's position bounds (margin included)."""
+    low, high = limits.position_bounds
+    bad = np.flatnonzero((q < low) | (q > high))
+    if bad.size:
+        j = int(bad[0])
+        raise play.PlanError(f"{what}: {limits.joint_names[j]} = {q[j]:.4g} rad is outside the gate's limits "
+                             f"[{low[j]:.4g}, {high[j]:.4g}] rad (margin {limits.margin:g} included)")
+
+
+def describe(p):
+    """One line about a plan: duration, samples, start and goal, peak speed."""
+    j = int(np.argmax(np.max(np.abs(p.qd), axis=0)))
+    return (f"plan: {p.duration:.3f} s, {p.t.size} samples, from ({', '.join(f'{v:.3f}' for v in p.start)}) "
+            f"to ({', '.join(f'{v:.3f}' for v in p.goal)}) rad; fastest joint {p.joint_names[j]} at "
+            f"{np.max(np.abs(p.qd[:, j])):.3g} rad/s; passed the safety gate")
+
+
+def write_plan_bag(p, path, stamp_ns=0):
+    """The plan as a bag: one ``trajectory_msgs/JointTrajectory`` on ``/plan`` (what the controller gets) and
+    its samples as ``sensor_msgs/JointState`` on ``/plan/joint_states`` (stamped at ``stamp_ns`` + t)."""
+    from ..bags import types
+    from ..bags.writer import BagWriter
+
+    names = list(p.joint_names)
+    points = [types.make("trajectory_msgs/msg/JointTrajectoryPoint", positions=np.ascontiguousarray(p.q[i]), velocities=np.ascontiguousarray(p.qd[i]),
+                         accelerations=np.ascontiguousarray(p.qdd[i]), effort=np.zeros(0),
+                         time_from_start=_duration(p.t[i]))
+              for i in range(p.t.size)]
+    header = types.make("std_msgs/msg/Header", stamp=types.time_msg(stamp_ns), frame_id="")
+    traj = types.make("trajectory_msgs/msg/JointTrajectory", header=header, joint_names=names, points=points)
+    with BagWriter(path) as bag:
+        bag.write("/plan", "trajectory_msgs/msg/JointTrajectory", traj, stamp_ns)
+        for i in range(p.t.size):
+            ns = stamp_ns + int(round(p.t[i] * 1e9))
+            msg = types.make("sensor_msgs/msg/JointState",
+                             header=types.make("std_msgs/msg/Header", stamp=types.time_msg(ns), frame_id=""),
+                             name=names, position=np.ascontiguousarray(p.q[i]),
+                             velocity=np.ascontiguousarray(p.qd[i]), effort=np.zeros(0))
+            bag.write("/plan/joint_states", "sensor_msgs/msg/JointState", msg, ns)
+    return Path(path)
+
+
+def _duration(seconds):
+    from ..bags import types
+
+    ns = int(round(seconds * 1e9))
+    return types.make("builtin_interfaces/msg/Duration", sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def plot_plan(p, path, executed=None):
+    """Positions and velocities of the plan per joint (and the executed ``(t, q)`` if given)."""
+    from .plots import _plt, _save
+
+    plt = _plt()
+    fig, (ax_q, ax_v) = plt.subplots(2, 1, figsize=(10.0, 7.0), sharex=True)
+    for j, name in enumerate(p.joint_names):
+        line, = ax_q.plot(p.t, p.q[:, j], label=name)
+        ax_v.plot(p.t, p.qd[:, j], color=line.get_color())
+        if executed is not None:
+            ax_q.plot(executed[0], executed[1][:, j], ":", color=line.get_color())
+    ax_q.set_ylabel("position (rad)")
+    ax_v.set_ylabel("velocity (rad/s)")
+    ax_v.set_xlabel("time (s)")
+    ax_q.set_title(f"plan: {p.duration:.2f} s" + (" (dotted: executed)" if executed is not None else ""))
+    ax_q.legend(fontsize=7, ncol=2)
+    return _save(fig, path)
