@@ -13,6 +13,10 @@ Defaults
     variance 1.0, 200 updates of 10 rollouts).  The via-point benchmark passes the paper's settings for its
     task explicitly (no CMA, variance per strategy, 100 updates).
 
+Optimiser
+    PI2 (PI2-CMA with ``cma``), the paper's, unless ``LearnConfig.optimizer`` names another updater of
+    :mod:`dmp_learning.core.updaters` (``pibb``, ``cmaes``); strategies and coordination work with each.
+
 Coordination
     ``"none"``: ``K_co = I``.  An integer ``r``: the PCA coordination matrix of the demonstration's forcing
     term (Sec. III-B; the DMP's fitted forcing ``Theta g`` stands for the demonstrated one).  ``"cmu"``: start
@@ -28,8 +32,9 @@ import numpy as np
 
 from . import coordination as coord
 from .exploration import make_policy, strategy_class
-from .pi2 import DECAY, ELITENESS, Pi2
-from .validation import count, positive
+from .pi2 import DECAY, ELITENESS
+from .updaters import OPTIMIZERS, make_updater
+from .validation import choice, count, positive
 
 CMU_ETA = 20.0
 CMU_ALPHA = 0.5
@@ -53,9 +58,11 @@ class LearnConfig:
     n_updates: int = 200          # the paper's Fig. 5
     n_rollouts: int = 10
     seed: object = 0             # int or sequence of ints, as numpy.random.default_rng takes
+    optimizer: str = "pi2"        # pi2 (with cma: PI2-CMA) | pibb | cmaes (dmp_learning.core.updaters)
 
     def __post_init__(self):
         strategy_class(self.strategy)            # a name of exploration.REGISTRY
+        self.optimizer = choice(self.optimizer, "optimizer", OPTIMIZERS)
         if not (self.coordination in ("none", "cmu") or _is_int(self.coordination)):
             raise ValueError(f"coordination must be 'none', 'cmu' or an integer r, got {self.coordination!r}")
         self.variance = positive(self.variance, "variance")
@@ -101,8 +108,8 @@ class Learner:
             k_co, _ = coord.pca(demo_forcing, r)
         self.policy = make_policy(dmp, cfg.strategy, cfg.n_explore, k_co)
         self.f_co = demo_forcing
-        self.updater = Pi2(self.policy.zero_parameters(), cfg.variance, eliteness=cfg.eliteness, cma=cfg.cma,
-                           decay=cfg.decay, floor=cfg.floor, rng=np.random.default_rng(cfg.seed))
+        self.updater = make_updater(cfg.optimizer, self.policy.zero_parameters(), cfg.variance, cfg.eliteness,
+                                    cfg.cma, cfg.decay, cfg.floor, np.random.default_rng(cfg.seed))
         self.last_cmu = None
 
     @property
@@ -120,7 +127,7 @@ class Learner:
     def tell(self, eps, costs):
         """Update from the noise ``eps`` of the last :meth:`ask` and the rollouts' immediate costs (K x N).
 
-        Returns the PI2 probabilities (K x N).
+        Returns the updater's per-timestep rollout probabilities (K x N).
         """
         executed = self.mean + eps
         probs = self.updater.update(eps, costs, self.policy.basis)
