@@ -270,4 +270,4 @@ def test_learn_config_defaults_are_the_learner_nodes():
                 expected = -1.0
             assert value == expected, f"{key}: learner.yaml says {value!r}, LearnConfig {expected!r}"
             compared += 1
-    assert compared == 14
+    assert compared == 15

@@ -1,4 +1,4 @@
-"""``learner``: improves a demonstrated movement on the robot by trial and error (PI2 / PI2-CMA, CMU).
+"""``learner``: improves a demonstrated movement on the robot by trial and error (PI2 / PI2-CMA, PIBB or CMA-ES; CMU).
 
 Each update draws ``n_rollouts`` explorations plus the noise-free policy (:mod:`dmp_learning.runtime.run`) and asks
 the workers for them: every ``generator`` announces itself on ``rollout/workers``; the learner sends each
@@ -24,6 +24,7 @@ from ..bags import records
 from ..bags.writer import BagWriter
 from ..core.dmp import Dmp
 from ..core.learning import LearnConfig, Learner
+from ..core.updaters import OPTIMIZERS
 from ..core.validation import joint_difference
 from ..runtime import wire
 from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
@@ -79,17 +80,20 @@ class LearnerNode(Node):
               check=one_of("standard", "relevant", "dual")),
         Param("n_explore", _D.n_explore, "M relevant directions, or second-layer kernels, per DoF",
               check=positive_int),
+        Param("optimizer", _D.optimizer, "pi2 (the paper's; with cma: PI2-CMA) | pibb (reward-weighted averaging of "
+              "whole rollouts) | cmaes (CMA-ES, own step size: ignores eliteness, cma, decay)",
+              check=one_of(*OPTIMIZERS)),
         Param("variance", float(_D.variance), "initial exploration variance", check=positive),
-        Param("eliteness", float(_D.eliteness), "PI2 eliteness h", check=positive),
-        Param("cma", bool(_D.cma), "covariance adaptation (PI2-CMA)"),
-        Param("decay", float(_D.decay), "exploration decay gamma_e, in (0, 1]", check=positive),
+        Param("eliteness", float(_D.eliteness), "PI2 / PIBB eliteness h", check=positive),
+        Param("cma", bool(_D.cma), "covariance adaptation (PI2-CMA; PIBB's too)"),
+        Param("decay", float(_D.decay), "exploration decay gamma_e, in (0, 1] (PI2, PIBB)", check=positive),
         Param("floor", -1.0 if _D.floor is None else float(_D.floor), "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
               "model) | r (PCA, Eqs. 8-9)", check=_coordination),
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
         Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
         Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
-        Param("n_updates", _D.n_updates, "PI2 updates", check=non_negative_int),
+        Param("n_updates", _D.n_updates, "updates of the optimiser", check=non_negative_int),
         Param("n_rollouts", _D.n_rollouts, "rollouts per update (plus the noise-free one)", check=positive_int),
         Param("seed", int(_D.seed), "seed of the exploration noise"),
         Param("output", "learning_run", "output folder (resumed if it holds a checkpoint)"),
@@ -130,8 +134,8 @@ class LearnerNode(Node):
         self._start_clock()
         self.create_timer(0.02, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
-        self.get_logger().info(f"{what}: {self.cfg.strategy} exploration, coordination {p.coordination} "
-                               f"(r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
+        self.get_logger().info(f"{what}: {self.cfg.optimizer}, {self.cfg.strategy} exploration, coordination "
+                               f"{p.coordination} (r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
                                f"-> {self.output}")
         self.get_logger().info(f"task {self.task.describe()}")
 
@@ -149,8 +153,9 @@ class LearnerNode(Node):
             raise ParameterError(str(exc)) from exc
 
     def _make_learner(self, p):
-        """PI2 on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the model."""
-        raw = dict(strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
+        """The optimiser on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the
+        model."""
+        raw = dict(optimizer=p.optimizer, strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
                    cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
                    n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
         k_co = None

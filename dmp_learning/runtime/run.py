@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PENALTY = 10.0
+UPDATER_PREFIX = "updater_"     # checkpoint arrays of the updater beyond its mean and covariance
 COMMANDED = ("q_cmd", "qd_cmd", "qdd_cmd")
 
 
@@ -349,7 +350,12 @@ class LearningRun:
 
     # ------------------------------------------------------------------------------------------------ resume
     def state(self):
-        """Arrays and JSON text that :meth:`restore` turns back into this run after its last update."""
+        """Arrays and JSON text that :meth:`restore` turns back into this run after its last update.
+
+        The updater's ``mean`` and ``covariance`` are stored under those names; any further array of its
+        :meth:`state` (CMA-ES's ``C`` and evolution paths) as ``updater_<name>``, and its other values (a step
+        size) in the JSON under ``updater``, beside the optimiser's name.
+        """
         if self._jobs:
             raise RuntimeError("checkpoints are taken between updates")
         up = self.learner.updater.state()
@@ -357,17 +363,35 @@ class LearningRun:
                   "theta0": self.learner.policy.theta0, "f_co": self.learner.f_co,
                   "noise_free_costs": np.array(self.noise_free_costs, dtype=float),
                   "dims": np.array(self.dims, dtype=int)}
+        extra = {}
+        for key, value in up.items():
+            if key in ("mean", "covariance", "n_updates", "rng"):
+                continue
+            if isinstance(value, np.ndarray):
+                arrays[UPDATER_PREFIX + key] = value
+            else:
+                extra[key] = value
         meta = {"update": self.update, "n_updates_done": up["n_updates"], "rng": up["rng"],
-                "run_id": self.run_id}
+                "run_id": self.run_id, "optimizer": self._optimizer(), "updater": extra}
         return arrays, json.dumps(meta)
+
+    def _optimizer(self):
+        return getattr(self.learner.config, "optimizer", "pi2")
 
     def restore(self, arrays, meta_json):
         meta = json.loads(meta_json)
+        saved = meta.get("optimizer", "pi2")          # checkpoints written before there was a choice: PI2's
+        if saved != self._optimizer():
+            raise ValueError(f"optimizer: the checkpoint was written by a {saved!r} run, this run uses "
+                             f"{self._optimizer()!r}")
+        state = {"mean": arrays["mean"], "covariance": arrays["covariance"], "n_updates": meta["n_updates_done"],
+                 "rng": meta["rng"], **meta.get("updater", {})}
+        state.update({key[len(UPDATER_PREFIX):]: np.array(value) for key, value in arrays.items()
+                      if key.startswith(UPDATER_PREFIX)})
         self.learner.policy.k_co = np.array(arrays["k_co"])
         self.learner.policy.theta0 = np.array(arrays["theta0"])
         self.learner.f_co = np.array(arrays["f_co"])
-        self.learner.updater.restore({"mean": arrays["mean"], "covariance": arrays["covariance"],
-                                      "n_updates": meta["n_updates_done"], "rng": meta["rng"]})
+        self.learner.updater.restore(state)
         self.update = int(meta["update"])
         self.run_id = meta.get("run_id", self.run_id)
         self.noise_free_costs = [float(c) for c in arrays["noise_free_costs"]]

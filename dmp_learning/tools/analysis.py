@@ -41,7 +41,8 @@ def info_text(path):
         return "\n".join(lines)
     c = run.config
     lines += ["learning run:",
-              f"  robot {c.get('robot')}, task {c.get('task')}, strategy {c.get('strategy')}, coordination "
+              f"  robot {c.get('robot')}, task {c.get('task')}, optimizer {c.get('optimizer', 'pi2')}, strategy "
+              f"{c.get('strategy')}, coordination "
               f"{c.get('coordination_param', c.get('coordination'))}, variance {c.get('variance')}, CMA {c.get('cma')}"]
     if not run.update.size:
         lines.append(f"  no update finished yet: no update record, {run.logged_rollouts} rollout(s) logged")
