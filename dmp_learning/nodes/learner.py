@@ -135,8 +135,8 @@ class LearnerNode(Node):
         self.create_timer(0.02, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
         self.get_logger().info(f"{what}: {self.cfg.optimizer}, {self.cfg.strategy} exploration, coordination "
-                               f"{p.coordination} (r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
-                               f"-> {self.output}")
+                               f"{p.coordination} (r = {learner.r}), {self.cfg.n_updates} updates x "
+                               f"{self.cfg.n_rollouts} rollouts -> {self.output}")
         self.get_logger().info(f"task {self.task.describe()}")
 
     # ------------------------------------------------------------------------------------------- start-up
@@ -155,9 +155,9 @@ class LearnerNode(Node):
     def _make_learner(self, p):
         """The optimiser on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the
         model."""
-        raw = dict(optimizer=p.optimizer, strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
-                   cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
-                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
+        raw = dict(optimizer=p.optimizer, strategy=p.strategy, n_explore=p.n_explore, variance=p.variance,
+                   eliteness=p.eliteness, cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha,
+                   r_min=p.r_min, n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
         k_co = None
         try:
             if p.coordination == "model":

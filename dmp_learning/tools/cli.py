@@ -50,6 +50,23 @@ def _exploration(text):
     return out
 
 
+def _optimizers(text):
+    from .experiments.optimizers import OPTIMIZERS
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [s for s in names if s not in OPTIMIZERS]
+    if bad or not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of distinct optimizers of "
+                                         f"{','.join(OPTIMIZERS)}, got {text!r}")
+    return names
+
+
+def _optimizer(text):
+    names = _optimizers(text)
+    if len(names) != 1:
+        raise argparse.ArgumentTypeError(f"expected one optimizer, got {text!r}")
+    return names[0]
+
+
 def _circle_variants(text, allow_best=False):
     from .experiments.circle_bench import parse_variant
     names = tuple(v.strip() for v in text.split(",") if v.strip())
@@ -141,6 +158,7 @@ EPILOG_VIAPOINT = """examples:
   dmp-learning bench viapoint --exploration standard=100,dual=1000
   dmp-learning bench viapoint --sweep                  # best exploration per strategy, then compare
   dmp-learning bench viapoint --n-basis 10,20,30       # Fig. 4 with 10, 20 and 30 kernels per joint
+  dmp-learning bench viapoint --optimizers pi2,pi2-cma,pibb,cmaes --sweep   # optimisers, each at its best
 """
 
 
@@ -162,12 +180,19 @@ def _add_viapoint(sub):
                           "(default: the paper's 1e4 / 1e5 / 1e4 / 1e4)")
     via.add_argument("--sweep", action="store_true",
                      help="first find each strategy's best initial exploration on a 1e0..1e5 grid")
+    via.add_argument("--optimizers", type=_optimizers, default=None, metavar="NAME[,NAME...]",
+                     help="compare optimisers (pi2, pi2-cma, pibb, pibb-cma, cmaes) at every strategy, each pair at "
+                          "its best exploration with --sweep; writes viapoint_optimisers.{md,csv,png}")
+    via.add_argument("--jobs", type=_positive_int, default=None,
+                     help="processes for --optimizers (default: cores); the results do not depend on it")
     via.add_argument("--out", default="output/viapoint", help="output folder (default output/viapoint)")
     via.set_defaults(func=_cmd_viapoint)
 
 
 def _cmd_viapoint(args):
     from .experiments import viapoint_bench as viapoint
+    if args.optimizers:
+        return _cmd_viapoint_optimizers(args)
     settings = viapoint.ViaPointSettings(reps=args.reps, updates=args.updates, rollouts=args.rollouts,
                                          seed=args.seed, exploration=args.exploration)
     if args.strategies:
@@ -183,12 +208,31 @@ def _cmd_viapoint(args):
     return 0
 
 
+def _cmd_viapoint_optimizers(args):
+    from .experiments import optimizers
+    if args.n_basis and len(args.n_basis) > 1:
+        raise ValueError("--optimizers takes one --n-basis count")
+    s = optimizers.OptimizerSettings(optimizers=args.optimizers, reps=args.reps, updates=args.updates,
+                                     rollouts=args.rollouts, seed=args.seed, sweep=args.sweep,
+                                     exploration=dict(args.exploration or {}))
+    if args.strategies:
+        s.strategies = args.strategies
+    if args.n_basis:
+        s.n_basis = args.n_basis[0]
+    import os
+    optimizers.main(s, args.out, jobs=args.jobs or os.cpu_count() or 1)
+    print(f"\nwrote {args.out}/viapoint_optimisers.csv, viapoint_optimisers.md, viapoint_optimisers.png"
+          + (", viapoint_optimisers_sweep.csv" if args.sweep else ""))
+    return 0
+
+
 EPILOG_CIRCLE = """examples:
   dmp-learning bench circle --full                          # all variants, --mismatch, --eta-sweep, 10 reps
   dmp-learning bench circle                                 # the paper's Fig. 5: r=3..7 and cmu, 10 reps, 500 Hz
   dmp-learning bench circle --variants r=4,cmu,cmu+dual --reps 3 --updates 50
   dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80
   dmp-learning bench circle --variants r=7,cmu,cmu+dual,cmu+relevant --mismatch
+  dmp-learning bench circle --optimizer cmaes --variance 0.3     # Fig. 5 with CMA-ES instead of PI2-CMA
 
 --full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
 The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
@@ -209,6 +253,8 @@ def _add_circle(sub):
     circ.add_argument("--rollouts", type=_positive_int, default=10, help="rollouts per update (default 10)")
     circ.add_argument("--variants", type=_circle_variants, default=None,
                       help="comma-separated: r=3,r=4,r=5,r=6,r=7,cmu (default) and cmu+dual, cmu+relevant")
+    circ.add_argument("--optimizer", type=_optimizer, default=None,
+                      help="pi2-cma (the paper's, default), pi2, pibb, pibb-cma or cmaes")
     circ.add_argument("--variance", type=float, default=None, help="initial exploration variance (default 1)")
     circ.add_argument("--variances", type=_variant_values, default=None, metavar="VARIANT=V,...",
                       help="initial exploration variance per variant, e.g. cmu+dual=3 (others: --variance)")
@@ -251,6 +297,8 @@ def _cmd_circle(args):
             raise ValueError(f"{name} must be a {low} number, got {value}")
     if args.variance is not None:
         s.variance = args.variance
+    if args.optimizer:
+        s.optimizer = args.optimizer
     if args.sim_rate is not None:
         s.sim_rate = args.sim_rate
     if args.variants:

@@ -79,6 +79,8 @@ TOGETHER = 2
 #: Relevant directions / second-layer kernels per DoF of the combinations (the paper's value for Sec. IV-A).
 N_EXPLORE = 5
 ALPHA = 0.05
+#: The paper's optimiser for this task; ``--optimizer`` names another of optimizers.OPTIMIZERS.
+OPTIMIZER = "pi2-cma"
 
 
 def mismatch_friction(robot, share=FRICTION_SHARE):
@@ -147,6 +149,7 @@ class CircleSettings:
     payload: float = MISMATCH_PAYLOAD
     friction_share: float = FRICTION_SHARE
     eta_sweep: tuple = ()         # CMU thresholds to run "cmu" with (empty: no sweep)
+    optimizer: str = OPTIMIZER    # a name of optimizers.OPTIMIZERS
 
     @classmethod
     def full(cls, **kw):
@@ -209,6 +212,12 @@ def run_seed(base_seed, spec):
     return [int(base_seed), int(spec.rep), zlib.crc32(spec.variant.encode())]
 
 
+def optimizer_seed(seed, optimizer):
+    """The paper's optimiser keeps the run's seed; any other gets a stream of its own, so runs of two
+    optimisers are independent samples."""
+    return list(seed) + ([] if optimizer == OPTIMIZER else [zlib.crc32(optimizer.encode())])
+
+
 def validate(s):
     """Check the settings before any run starts; ValueError naming the setting otherwise."""
     from ...core.validation import count, non_negative, positive
@@ -222,6 +231,8 @@ def validate(s):
         _, coordination = parse_variant(v)
         if coordination != "cmu" and coordination > nq:
             raise ValueError(f"variant {v} asks for rank {coordination}, but the WAM has {nq} joints (r=1..{nq})")
+    from .optimizers import check_optimizer
+    check_optimizer(s.optimizer)
     count(s.reps, "reps")
     count(s.together, "together")
     count(s.updates, "updates")
@@ -252,6 +263,20 @@ def _setup(rate):
     return _SETUP[rate]
 
 
+def learn_config(spec, s):
+    """The learner's settings of one run: its variant's strategy and coordination, the settings' optimiser
+    (PI2-CMA unless ``s.optimizer`` says otherwise) and the run's own seed."""
+    from ...core.learning import LearnConfig
+    from .optimizers import optimizer_config
+
+    strategy, coordination = parse_variant(spec.variant)
+    cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
+                      variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates,
+                      n_rollouts=s.rollouts, seed=optimizer_seed(run_seed(s.seed, spec), s.optimizer),
+                      eta=s.default_eta if spec.eta is None else spec.eta)
+    return optimizer_config(cfg, s.optimizer)
+
+
 def run_runs(args):
     """Runs in-process, stepped together: ``args = (specs, CircleSettings)`` -> one :class:`RunResult` per spec.
 
@@ -264,7 +289,7 @@ def run_runs(args):
     path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
     specs, s = args
-    from ...core.learning import LearnConfig, Learner
+    from ...core.learning import Learner
     from ...robot.simulator import ComputedTorqueSim
     from ...runtime.reference import ReferenceGenerator
     from ...runtime.run import LearningRun, SimExecutor, drive_together
@@ -277,12 +302,7 @@ def run_runs(args):
     robot, dmp, task = _setup(s.rate)
     runs, rngs, mm, unexecuted = [], [], [], []
     for spec in specs:
-        strategy, coordination = parse_variant(spec.variant)
-        cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
-                          variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates,
-                          n_rollouts=s.rollouts, seed=run_seed(s.seed, spec),
-                          eta=s.default_eta if spec.eta is None else spec.eta)
-        runs.append(LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}"))
+        runs.append(LearningRun(Learner(dmp, learn_config(spec, s)), task, run_id=f"{spec.variant}-{spec.rep}"))
         rngs.append(np.random.default_rng(spec.rep))
         mm.append([])
         unexecuted.append(0)
@@ -830,7 +850,7 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
         return name
 
     reps = max((len(r) for r in groups.values()), default=0)
-    rates = f"{reps} reps, PI2-CMA, {s.sim_rate:g} Hz"
+    rates = f"{reps} reps, {s.optimizer}, {s.sim_rate:g} Hz"
     picture("circle.png", _curves(groups, nominal, eta0), f"WAM circle task ({rates})")
     picture("circle_mm.png", _curves(groups, nominal, eta0, "rms_mm"), f"WAM circle task ({rates})",
             ylabel="RMS wrist distance from the targets (mm)")
@@ -856,7 +876,7 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
               f"{s.together} runs at a time share a process)" if source is None else
               f"report rebuilt from {source} (which holds no run times or refused rollouts)")
     head = (f"WAM circle task: {len(results)} runs of {s.updates} updates x {s.rollouts} rollouts (+ the noise-free "
-            f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
+            f"one), variance {s.variance:g}, {s.optimizer}, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
             f"{s.rate:g} Hz; {timing}"
             + (f"; the paper's protocol ({len([sp for sp in results if sp in set(paper_specs(s))])} runs) "
                f"was done after {paper_seconds / 60:.1f} min" if np.isfinite(paper_seconds) else "")

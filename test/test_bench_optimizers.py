@@ -1,0 +1,207 @@
+"""The optimiser comparison on the via-point task (dmp_learning.tools.experiments.optimizers) and the circle
+benchmark's optimiser option: statistics on hand-made curves, seed streams, and smoke runs of the command.
+
+The full comparison (4 optimisers x 4 strategies, a sweep and 10 repetitions) is a benchmark: never run here.
+"""
+import csv
+import itertools
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmp_learning.tools.experiments import optimizers as opt
+from dmp_learning.tools.experiments import viapoint_bench as viapoint
+
+CLI = str(Path(sys.executable).parent / "dmp-learning")
+
+
+def run_cli(*args):
+    return subprocess.run([CLI, *args], capture_output=True, text=True, timeout=600)
+
+
+def read_csv(path):
+    with open(path) as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
+
+
+def test_names_map_to_the_learners_optimizer_and_cma():
+    from dmp_learning.core.learning import LearnConfig
+
+    want = {"pi2": ("pi2", False), "pi2-cma": ("pi2", True), "pibb": ("pibb", False), "pibb-cma": ("pibb", True),
+            "cmaes": ("cmaes", False)}
+    for name, (optimizer, cma) in want.items():
+        cfg = opt.optimizer_config(LearnConfig(cma=not cma), name)
+        assert (cfg.optimizer, cfg.cma) == (optimizer, cma)
+    with pytest.raises(ValueError, match="optimizer must be one of pi2, pi2-cma, pibb, pibb-cma, cmaes; got 'es'"):
+        opt.check_optimizer("es")
+
+
+def test_updates_to_the_level_count_a_run_that_never_gets_there_as_one_past_the_end():
+    curves = np.array([[5.0, 3.0, 1.0, 0.5], [5.0, 5.0, 5.0, 5.0], [2.0, 9.0, 9.0, 9.0]])
+    values, reached = opt.reach_updates(curves, 2.0)
+    assert values.tolist() == [2.0, 4.0, 0.0] and reached.tolist() == [True, False, True]
+    assert opt._median_reach(np.array([2.0, 4.0, 4.0]), 3) == ">3"
+    assert opt._median_reach(np.array([2.0, 4.0, 1.0]), 3) == "2"
+
+
+def settings(**kw):
+    base = dict(optimizers=("pi2", "pibb", "cmaes"), strategies=("standard",), reps=5, updates=3, sweep=False)
+    base.update(kw)
+    return opt.OptimizerSettings(**base)
+
+
+def test_pairwise_tests_use_holm_for_the_verdict():
+    """Three optimisers at one strategy, 5 runs each.  pi2's finals all lie below pibb's and cmaes's: exact
+    two-sided p = 2 / C(10, 5) = 1/126 for each of those two pairs; pibb and cmaes interleave.  Holm over the
+    three: the two smallest become 3/126 and 2/126 -> max(3/126, 2/126) = 3/126 each, both below 0.05; a
+    family of 8 such pairs would not be (8/126 > 0.05)."""
+    s = settings()
+    finals = {"pi2": [1.0, 2.0, 3.0, 4.0, 5.0], "pibb": [6.0, 8.0, 10.0, 12.0, 14.0],
+              "cmaes": [7.0, 9.0, 11.0, 13.0, 15.0]}
+    curves = {(o, "standard"): np.column_stack([np.full(5, 20.0), np.full(5, 20.0), np.full(5, 20.0), f])
+              for o, f in finals.items()}
+    lv = opt.levels(curves, s.strategies)
+    assert lv["standard"] == pytest.approx(1.1 * 3.0)
+    rows = opt.pair_tests(curves, s, lv)["final cost"]
+    by_pair = {r[1]: r for r in rows}
+    assert set(by_pair) == {"pi2 vs pibb", "pi2 vs cmaes", "pibb vs cmaes"}
+    assert float(by_pair["pi2 vs pibb"][6]) == pytest.approx(1 / 126, rel=1e-2)
+    assert float(by_pair["pi2 vs pibb"][7]) == pytest.approx(3 / 126, rel=1e-2)
+    assert float(by_pair["pi2 vs cmaes"][7]) == pytest.approx(3 / 126, rel=1e-2)
+    assert by_pair["pi2 vs pibb"][-1] == "A lower" and by_pair["pi2 vs cmaes"][-1] == "A lower"
+    assert by_pair["pibb vs cmaes"][-1] == "no significant difference"
+    # raw p below alpha, Holm's not: two strategies where pibb's finals overlap pi2's by two pairs (U = 2,
+    # exact p = 2 (1 + 1 + 2) / 252 = 8/252) beside two fully separated ones (2/252).  Holm over the four:
+    # 4 x 2/252 = 8/252 for the separated ones, then 2 x 8/252 = 16/252 > 0.05 for the overlapping ones.
+    many = settings(optimizers=("pi2", "pibb"), strategies=viapoint.STRATEGIES)
+    wide = {(o, st): curves[o, "standard"] for o in ("pi2", "pibb") for st in viapoint.STRATEGIES}
+    for st in ("dual", "coordinated"):
+        wide["pibb", st] = np.column_stack([np.full(5, 20.0)] * 3 + [[3.5, 6.0, 7.0, 8.0, 9.0]])
+    rows = {r[0]: r for r in opt.pair_tests(wide, many, opt.levels(wide, many.strategies))["final cost"]}
+    for st in ("standard", "relevant"):
+        assert float(rows[st][6]) == pytest.approx(2 / 252, rel=1e-2)
+        assert float(rows[st][7]) == pytest.approx(8 / 252, rel=1e-2) and rows[st][-1] == "A lower"
+    for st in ("dual", "coordinated"):
+        assert float(rows[st][6]) == pytest.approx(8 / 252, rel=1e-2) and float(rows[st][6]) < 0.05
+        assert float(rows[st][7]) == pytest.approx(16 / 252, rel=1e-2)
+        assert rows[st][-1] == "no significant difference"
+
+
+def test_pi2_runs_are_the_via_point_benchmarks_and_other_optimizers_draw_their_own_seeds():
+    s = settings(reps=2, updates=4)
+    pi2 = opt.run_group("pi2", "dual", 1e4, s, "compare")
+    bench = viapoint.run_curves(viapoint.ViaPointSettings(strategies=("dual",), reps=2, updates=4),
+                                variances={"dual": 1e4})["dual"]
+    assert np.array_equal(pi2, bench)
+    assert opt.stream_of("pi2", "sweep") == "sweep" and opt.stream_of("cmaes", "sweep") == "sweep-cmaes"
+    seeds = {viapoint.run_seed(0, "dual", 0, opt.stream_of(o, stream))[-1]
+             for o in ("pi2", "pi2-cma", "pibb", "cmaes") for stream in ("sweep", "compare")}
+    assert len(seeds) == 8                                   # every optimiser and stream its own noise
+    sweep = opt.run_group("pi2", "dual", 1e4, s, "sweep")
+    assert not np.array_equal(sweep, pi2)                    # the comparison measures on fresh seeds
+
+
+def test_groups_give_the_same_curves_on_one_or_two_processes():
+    s = settings(reps=2, updates=3)
+    groups = [("pibb", "standard", 100.0, "sweep"), ("cmaes", "relevant", 1000.0, "compare")]
+    one, cpu = opt.run_groups(groups, s, jobs=1)
+    two, _ = opt.run_groups(groups, s, jobs=2)
+    assert set(one) == set(two) == set(groups) and set(cpu) == {"pibb", "cmaes"}
+    for key in groups:
+        assert one[key].shape == (2, 4) and np.array_equal(one[key], two[key])
+
+
+def test_a_best_variance_at_the_end_of_the_grid_is_searched_beyond_it(tmp_path, monkeypatch):
+    """Curves made up so that pibb's best variance is 1 (two half decades below the grid) and cmaes's 1e6 (its
+    top): the sweep goes on below the grid for pibb until the value past its best is worse, stops at the
+    top for cmaes after EXTEND half decades above, and each is compared at its best."""
+    target = {"pibb": 1.0, "cmaes": 1e9}
+    calls = []
+
+    def fake(groups, s, progress=None, jobs=1):
+        calls.append(list(groups))
+        out = {}
+        for o, st, v, stream in groups:
+            final = 1.0 + abs(np.log10(v) - np.log10(target[o]))
+            out[o, st, v, stream] = np.column_stack([np.full(s.reps, 5.0), np.full(s.reps, final)])
+        return out, {o: 1.0 for o, *_ in groups}
+
+    monkeypatch.setattr(opt, "run_groups", fake)
+    s = settings(optimizers=("pibb", "cmaes"), reps=3, updates=1, sweep=True)
+    curves, variances, text = opt.main(s, tmp_path, echo=lambda *_: None)
+    assert variances["pibb", "standard"] == pytest.approx(1.0)
+    assert variances["cmaes", "standard"] == pytest.approx(1e6 * opt.STEP**opt.EXTEND)
+    assert len(calls) == 1 + opt.EXTEND + 1                         # the grid, EXTEND extensions, the comparison
+    # pibb needs 3.16, 1 and 0.316 (worse than 1) below the grid; cmaes runs on alone after that
+    assert [len(c) for c in calls[1:4]] == [2, 2, 2] and [len(c) for c in calls[4:-1]] == [1] * (opt.EXTEND - 3)
+    assert sorted(v for o, _, v, _ in itertools.chain(*calls[1:-1]) if o == "pibb") == pytest.approx(
+        [10 ** -0.5, 1.0, 10 ** 0.5])
+    assert "Still best at the end of the values tried: cmaes standard" in text
+    assert "pibb standard 1: 1" in text
+
+
+def test_bench_viapoint_optimizers_smoke(tmp_path):
+    proc = run_cli("bench", "viapoint", "--optimizers", "pi2,cmaes", "--strategies", "standard,dual", "--reps", "2",
+                   "--updates", "2", "--rollouts", "4", "--sweep", "--jobs", "1", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    header, rows = read_csv(tmp_path / "viapoint_optimisers.csv")
+    assert header == ["optimizer", "strategy", "rep", "update", "cost"]
+    assert len(rows) == 2 * 2 * 2 * 3
+    assert {(r[0], r[1]) for r in rows} == {(o, s) for o in ("pi2", "cmaes") for s in ("standard", "dual")}
+    header, rows = read_csv(tmp_path / "viapoint_optimisers_sweep.csv")
+    assert header == ["optimizer", "strategy", "exploration", "rep", "update", "cost"]
+    assert len(rows) >= 2 * 2 * len(opt.GRID) * 2 * 3 and len(rows) % (2 * 3) == 0    # more if the grid was extended
+    md = (tmp_path / "viapoint_optimisers.md").read_text()
+    for section in ("## Sweep", "## Comparison on fresh seeds", "## Tests between optimisers: final cost",
+                    "## Tests between optimisers: updates to level"):
+        assert section in md
+    comparison = md.split("## Comparison")[1].split("\n## ")[0]
+    assert sum(l.startswith(("| pi2 | ", "| cmaes | ")) for l in comparison.splitlines()) == 4
+    # the comparison ran each pair at the variance its sweep found best (the sweep table's last column)
+    sweep_rows = [l for l in md.split("## Sweep")[1].split("\n## ")[0].splitlines() if l.startswith("| pi2 | dual")]
+    cells = [c.strip() for c in sweep_rows[0].strip("|").split("|")]
+    best, finals = cells[-1], [float(c) for c in cells[2:-1]]
+    assert finals[[f"{v:.3g}" for v in opt.GRID].index(best)] == min(finals)     # the lowest median final
+    assert any(l.startswith(f"| pi2 | dual | {best} |") for l in comparison.splitlines())
+    assert (tmp_path / "viapoint_optimisers.png").stat().st_size > 5000
+    assert "runs in" in md.splitlines()[2] and "s CPU" in md.splitlines()[2]
+
+
+def test_bad_optimizer_arguments_exit_2_with_one_line(tmp_path):
+    for args in (("viapoint", "--optimizers", "pi2,adam"), ("viapoint", "--optimizers", "pi2,pi2"),
+                 ("circle", "--optimizer", "pi2,cmaes"), ("circle", "--optimizer", "bfgs")):
+        proc = run_cli("bench", *args, "--out", str(tmp_path))
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert "optimizer" in proc.stderr.strip().splitlines()[-1]
+
+
+def test_circle_runs_of_another_optimizer_draw_their_own_seeds():
+    from dmp_learning.tools.experiments import circle_bench as circle
+
+    spec = circle.RunSpec("cmu", 3)
+    base = circle.run_seed(0, spec)
+    assert circle.optimizer_seed(base, "pi2-cma") == base               # the paper's runs are unchanged
+    others = {tuple(circle.optimizer_seed(base, o)) for o in ("pi2", "pibb", "cmaes")}
+    assert len(others) == 3 and tuple(base) not in others
+    with pytest.raises(ValueError, match="optimizer must be one of"):
+        circle.validate(circle.CircleSettings(optimizer="adam"))
+    # what each run learns with: the paper's PI2-CMA unless the settings name another optimiser
+    cfg = {o: circle.learn_config(spec, circle.CircleSettings(optimizer=o)) for o in ("pi2-cma", "pibb", "cmaes")}
+    assert (cfg["pi2-cma"].optimizer, cfg["pi2-cma"].cma, cfg["pi2-cma"].seed) == ("pi2", True, base)
+    assert (cfg["pibb"].optimizer, cfg["pibb"].cma) == ("pibb", False) and cfg["cmaes"].optimizer == "cmaes"
+    assert cfg["cmaes"].seed == circle.optimizer_seed(base, "cmaes") and cfg["cmaes"].coordination == "cmu"
+
+
+def test_bench_circle_with_cmaes_smoke(tmp_path):
+    proc = run_cli("bench", "circle", "--optimizer", "cmaes", "--variants", "cmu", "--reps", "1", "--updates", "2",
+                   "--rollouts", "3", "--variance", "0.5", "--jobs", "1", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    _, rows = read_csv(tmp_path / "circle.csv")
+    assert len(rows) == 3 and all(math.isfinite(float(r[5])) for r in rows)
+    md = (tmp_path / "circle.md").read_text()
+    assert "cmaes" in md.splitlines()[0]
