@@ -92,6 +92,27 @@ def test_pairwise_tests_use_holm_for_the_verdict():
         assert rows[st][-1] == "no significant difference"
 
 
+def test_verdicts_read_the_direction_from_u_not_from_tied_medians():
+    """Where most runs of both never reach the level, both medians are the censored value; the direction of a
+    significant difference is that of U / (n_A n_B), the share of pairs in which A's run has the higher value."""
+    a, b = np.full(10, 999.0), np.full(10, 999.0)        # 999: never
+    a[:4] = [60, 61, 62, 63]                              # A: 4 of 10 reach the level; B: none
+    s = settings(optimizers=("pi2", "cmaes"), reps=10, updates=101)
+    curves = {}
+    for name, reach in (("pi2", a), ("cmaes", b)):
+        c = np.full((10, 102), 1.0)
+        for k, u in enumerate(reach):
+            if u <= 100:
+                c[k, int(u):] = 0.1
+        curves[name, "standard"] = c
+    rows = opt.pair_tests(curves, s, {"standard": 0.5})["updates to level"]
+    assert rows[0][2] == rows[0][3] == ">101"           # tied censored medians
+    # U of A = no pair in which A's run is higher + half of the 6 x 10 ties = 30; p = 0.035 (normal
+    # approximation with ties), a family of one
+    assert float(rows[0][4]) == 30 and float(rows[0][7]) < 0.05 and rows[0][-1] == "A lower"
+    assert opt.verdict(0.01, 0.2) == "A lower" and opt.verdict(0.06, 0.0) == "no significant difference"
+
+
 def test_pi2_runs_are_the_via_point_benchmarks_and_other_optimizers_draw_their_own_seeds():
     s = settings(reps=2, updates=4)
     pi2 = opt.run_group("pi2", "dual", 1e4, s, "compare")

@@ -2,8 +2,9 @@
 
 Every (optimiser, strategy) pair is run at its own best initial exploration: a sweep over :data:`GRID` picks,
 for each pair, the variance with the lowest median final cost on its own seed stream (``sweep``), and the
-comparison then runs each pair at that variance on fresh seeds (``compare``), so no run that chose a setting is also one that measures it.  Seeds
-differ per optimiser, strategy, repetition and stream: the samples the tests compare are independent.
+comparison then runs each pair at that variance on fresh seeds (``compare``), so no run that chose a setting
+is also one that measures it.  Seeds differ per optimiser, strategy, repetition and stream: the samples the
+tests compare are independent.
 
 Settings other than the optimiser are the via-point benchmark's (:func:`viapoint_bench.config_for`: h = 10,
 gamma_e = 0.995, 1 % floor, 5 exploration parameters per DoF, ``coordinated`` = standard on a PCA matrix of
@@ -49,8 +50,8 @@ OPTIMIZERS = {"pi2": ("pi2", False), "pi2-cma": ("pi2", True), "pibb": ("pibb", 
               "pibb-cma": ("pibb", True), "cmaes": ("cmaes", False)}
 DEFAULT_OPTIMIZERS = ("pi2", "pi2-cma", "pibb", "cmaes")
 REFERENCE = "pi2"            # the optimiser whose final median sets each strategy's level
-#: Initial exploration variances of the sweep: half decades from 10 to 1e6.  The via-point benchmark's decade
-#: grid stops at 1e5, where PI2 with dual-layer exploration is best; 1 learns nothing in 100 updates.
+#: Initial exploration variances of the sweep: half decades from 10 to 1e6 (the via-point benchmark sweeps
+#: decades from 1 to 1e5); where a pair's best lands on an end, the sweep goes on past it (EXTEND).
 GRID = tuple(float(10 ** (k / 2)) for k in range(2, 13))
 #: A pair whose best variance is at an end of the values tried gets one more half decade beyond it, up to
 #: this many times, so that no optimiser is measured at a setting the grid cut off.
@@ -204,12 +205,14 @@ SUMMARY_HEADER = ("optimizer", "strategy", "exploration", "initial cost", "final
                   "rollouts to level (median)")
 
 
-def verdict(p_holm, med_a, med_b, alpha=ALPHA):
+def verdict(p_holm, effect, alpha=ALPHA):
+    """Wording of a test from Holm's p and ``effect`` = U / (n_A n_B), the probability that a run of A has the
+    higher value (below one half: A's runs tend to be lower; medians can tie where many runs never reach)."""
     if not np.isfinite(p_holm):
         return "not tested"
     if p_holm >= alpha:
         return "no significant difference"
-    return "A lower" if med_a < med_b else "B lower"
+    return "A lower" if effect < 0.5 else "B lower"
 
 
 def pair_tests(curves, s, lv):
@@ -228,12 +231,11 @@ def pair_tests(curves, s, lv):
                     ma, mb = _median_reach(xa, s.updates), _median_reach(xb, s.updates)
                 t = mann_whitney(xa, xb)
                 rows.append([strategy, f"{a} vs {b}", ma, mb, f"{t.u:g}", f"{t.effect:.2f}", format_p(t.p), None,
-                             (np.median(xa), np.median(xb))])
+                             t.effect])
                 ps.append(t.p)
         for row, p in zip(rows, holm(ps)):
-            med_a, med_b = row[-1]
             row[7] = format_p(p)
-            row[-1] = verdict(p, med_a, med_b)
+            row[-1] = verdict(p, row[-1])
         tables[measure] = rows
     return tables
 
