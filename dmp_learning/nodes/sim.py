@@ -17,7 +17,8 @@ Modes (parameter ``mode``):
 ``teach``     Plays the built-in kinesthetic demonstration (``teach: circle | coaching``) on ``joint_states``
               in real time, then holds the last pose for ``teach_tail`` s and exits.  The circle is the WAM's
               (:mod:`dmp_learning.robot.teach`), or for any other arm of at least 6 DoF a circle of its tool
-              about the tool position of its default posture; coaching exists for the WAM only.
+              about the tool position of its default posture (or another SRDF posture, or the middle of its
+              joint ranges, moved inside the safety gate's limits); coaching exists for the WAM only.
 
 The arm starts at ``initial_position``, by default the robot's default posture (``RobotModel.q_default``: the
 WAM's q_c, else the SRDF posture, else the middle of the joint ranges).  ``joints`` keeps only the joints

@@ -27,7 +27,8 @@ Default posture (:attr:`RobotModel.q_default`, where a simulator starts and a ta
     ``../srdf/``), read with ``pinocchio.loadReferenceConfigurations`` (the group state called ``default``,
     ``home``, ``ready`` or ``neutral``, else the first by name), if it lies inside the position limits; else
     the middle of each joint's range (0 for a joint without limits).  :attr:`RobotModel.q_default_source`
-    says which.
+    says which.  Every group state of the SRDF that lies inside the limits is kept in
+    :attr:`RobotModel.postures` (the taught circle tries them in turn).
 
 Limits are taken from the URDF as Pinocchio parses it (``lowerPositionLimit``, ``upperPositionLimit``,
 ``velocityLimit``, ``effortLimit``); a velocity or effort limit of 0 (unset in the URDF) is reported as ``inf``.
@@ -115,6 +116,10 @@ class RobotModel:
         Where :attr:`q_default` comes from, for logs (e.g. ``"SRDF group state 'default'"``).
     locked : dict
         Joints of the URDF that are not degrees of freedom of the model -> the position they are locked at.
+    postures : dict
+        The SRDF's group states that lie inside the position limits: name -> configuration (nq,) of the model
+        (a joint a state does not name at its neutral value), in order of preference (:data:`POSTURE_NAMES`,
+        then by name); empty without an SRDF.
     """
 
     model: pin.Model
@@ -130,6 +135,7 @@ class RobotModel:
     q_default: np.ndarray = None
     q_default_source: str = "middle of the joint ranges"
     locked: dict = field(default_factory=dict)
+    postures: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.q_default is None:
@@ -246,12 +252,12 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     _set_armature(model, armature, joint_names if bundled_wam else None)
     q_lower, q_upper = _position_limits(model)
-    q_default, source = _default_posture(name, full, model, srdf)
+    q_default, source, postures = _default_posture(name, full, model, srdf)
     result = RobotModel(model=model, data=model.createData(), joint_names=joint_names,
                         q_lower=q_lower, q_upper=q_upper,
                         v_max=_positive_or_inf(model.velocityLimit), tau_max=_positive_or_inf(model.effortLimit),
                         ee_frame=default_ee if ee_frame is None else ee_frame, name=name, urdf=path,
-                        q_default=q_default, q_default_source=source, locked=locked)
+                        q_default=q_default, q_default_source=source, locked=locked, postures=postures)
     result.frame_id(result.ee_frame)  # validates the frame name
     return result
 
@@ -567,37 +573,40 @@ def _mid_range(model):
     return q
 
 
-def _srdf_posture(full, srdf):
-    """``(group state name, configuration of full)`` from the SRDF's reference configurations, or None."""
+def _srdf_postures(full, srdf):
+    """The SRDF's reference configurations of ``full``, name -> configuration, in order of preference (the first
+    of :data:`POSTURE_NAMES` present, then by name); empty if the file holds none or pinocchio cannot read it."""
     try:
         pin.loadReferenceConfigurations(full, str(srdf), False)
         postures = {entry.key(): np.array(entry.data()) for entry in full.referenceConfigurations}
     except Exception:                   # an SRDF of another robot, or one pinocchio cannot read: no posture
-        return None
-    if not postures:
-        return None
-    chosen = next((n for n in POSTURE_NAMES if n in postures), sorted(postures)[0])
-    return chosen, postures[chosen]
+        return {}
+    order = [n for n in POSTURE_NAMES if n in postures] + sorted(n for n in postures if n not in POSTURE_NAMES)
+    return {n: postures[n] for n in order}
 
 
 def _default_posture(name, full, model, srdf):
-    """``(q_default, source)``; see the module docstring."""
+    """``(q_default, source, postures)``; see the module docstring."""
     if name == "wam7" and model.nq == WAM7_Q_WORK.size:
-        return WAM7_Q_WORK.copy(), "WAM working configuration q_c"
+        return WAM7_Q_WORK.copy(), "WAM working configuration q_c", {}
     mid = _mid_range(model)
-    found = _srdf_posture(full, srdf) if srdf is not None else None
-    if found is None:
-        return mid, "middle of the joint ranges"
-    state, q_full = found
-    q = mid.copy()
-    for jid in range(1, model.njoints):
-        joint, full_joint = model.joints[jid], full.joints[full.getJointId(model.names[jid])]
-        q[joint.idx_q:joint.idx_q + joint.nq] = q_full[full_joint.idx_q:full_joint.idx_q + full_joint.nq]
+    found = _srdf_postures(full, srdf) if srdf is not None else {}
+    if not found:
+        return mid, "middle of the joint ranges", {}
     low, high = model.lowerPositionLimit, model.upperPositionLimit
     bounded = low <= high
-    if not np.all(np.isfinite(q)) or np.any((q < low)[bounded] | (q > high)[bounded]):
-        return mid, f"middle of the joint ranges (SRDF group state {state!r} is outside the limits)"
-    return q, f"SRDF group state {state!r} ({Path(srdf).name})"
+    postures = {}
+    for state, q_full in found.items():
+        q = mid.copy()
+        for jid in range(1, model.njoints):
+            joint, full_joint = model.joints[jid], full.joints[full.getJointId(model.names[jid])]
+            q[joint.idx_q:joint.idx_q + joint.nq] = q_full[full_joint.idx_q:full_joint.idx_q + full_joint.nq]
+        if np.all(np.isfinite(q)) and not np.any((q < low)[bounded] | (q > high)[bounded]):
+            postures[state] = q
+    state = next(iter(found))
+    if state not in postures:
+        return mid, f"middle of the joint ranges (SRDF group state {state!r} is outside the limits)", postures
+    return postures[state], f"SRDF group state {state!r} ({Path(srdf).name})", postures
 
 
 def _last_body_frame(model, last_joint=None):

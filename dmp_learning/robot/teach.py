@@ -35,21 +35,32 @@ Inverse kinematics (:func:`wrist_ik`)
     the two previous solutions; every sample is converged to ``tol`` (default 1e-9 m) and the result is
     checked against the joint limits.  About 1-2 Pinocchio Jacobian evaluations per sample: 22 s at 500 Hz
     take about 0.2 s.
+Inside the safety gate
+    Every sample of a taught loop, the start included, lies within the position bounds of the safety gate
+    (:mod:`dmp_learning.runtime.safety` with its default margin: ``[lower + m R, upper - m R]``), and
+    :data:`GATE_CLEARANCE` further in, room for the sensor noise and for the fitted DMP's reproduction error:
+    a model fitted to the loop then passes the gate unexplored.  The WAM's circle is far inside; a radius or
+    swing that leaves these bounds is a ValueError.
 Any other arm of 6 or more DoF (:func:`circle_demonstration` on a robot that is not the WAM)
     The WAM's demonstration above is kept exactly as it is (benchmarks depend on it).  For any other robot the
-    teacher guides the tool frame (``robot.ee_frame``) around a circle centred at the tool position of the
-    robot's default posture ``q_default`` (:attr:`~dmp_learning.robot.model.RobotModel.q_default`), in the
-    vertical plane facing out from the base: ``normal`` is the horizontal direction from the base's z axis to
-    the tool (``(1, 0, 0)`` when the tool is within 5 cm of that axis), ``u = z x normal``, ``v = z``, the
-    same convention as the WAM's circle.  Timing, radius and out-of-plane wobble and sensor noise are drawn
-    as above, in the same order from the same seed; the grip drift (0.05-0.15 rad) is applied to the
-    posture that the null-space term pulls towards on the last three joints (the wrist of a 6- or 7-DoF
-    arm), since they are not prescribed here.  Joint positions come from :func:`tool_ik`: position-only
-    damped least squares on all joints with a null-space pull towards that posture, all samples iterated
-    together (vectorised), each warm-started from its own previous iterate, the first from ``q_default``.
-    If the IK does not converge or the path leaves the joint limits, the radius is shrunk (factors
-    :data:`SHRINK_FACTORS`, down to a quarter of the request); if even that fails, or the robot has fewer than
-    6 DoF, a one-line ValueError says why.  The coaching demonstration (J3 swing) exists for the WAM only.
+    teacher guides the tool frame (``robot.ee_frame``) around a circle centred at the tool position of a
+    posture ``q_c`` (below), in the vertical plane facing out from the base: ``normal`` is the horizontal
+    direction from the base's z axis to the tool (``(1, 0, 0)`` when the tool is within 5 cm of that axis),
+    ``u = z x normal``, ``v = z``, the same convention as the WAM's circle.  Timing, radius and out-of-plane
+    wobble and sensor noise are drawn as above, in the same order from the same seed; the grip drift
+    (0.05-0.15 rad) is applied to the posture that the null-space term pulls towards on the last three joints
+    (the wrist of a 6- or 7-DoF arm), since they are not prescribed here.  Joint positions come from
+    :func:`tool_ik`: position-only damped least squares on all joints with a null-space pull towards that
+    posture, kept inside the gate's bounds (above), all samples iterated together (vectorised), each
+    warm-started from its own previous iterate, the first from ``q_c``.
+    Postures tried as ``q_c`` (:func:`teach_postures`), in turn: the default posture ``q_default``
+    (:attr:`~dmp_learning.robot.model.RobotModel.q_default`), every other SRDF group state
+    (:attr:`~dmp_learning.robot.model.RobotModel.postures`), then the middle of the joint ranges, each moved
+    into the gate's bounds (a joint of an SRDF "home" that rests on a limit starts just inside the gate).
+    For each, if the IK does not converge the radius is shrunk (factors :data:`SHRINK_FACTORS`, down to a
+    quarter of the request) before the next posture is tried; if none fits, or the robot has fewer than 6 DoF
+    or joints without a plain angle (continuous joints, nq != nv), a one-line ValueError says why.  The
+    coaching demonstration (J3 swing) exists for the WAM only.
 """
 from __future__ import annotations
 
@@ -58,12 +69,17 @@ import pinocchio as pin
 
 from ..core.geometry import Circle
 from ..core.validation import count, finite_array, non_negative, positive
-from .model import WAM7_Q_WORK, forward_kinematics, frame_position
+from ..runtime import safety
+from .model import WAM7_Q_WORK, _mid_range, forward_kinematics, frame_position
 
 #: Radii tried for a robot other than the WAM, as fractions of the requested radius, until one fits.
 SHRINK_FACTORS = (1.0, 0.75, 0.5, 0.35, 0.25)
 #: Fewest degrees of freedom of an arm the generic circle is built for.
 MIN_DOF = 6
+#: rad kept inside the safety gate's position bounds by every taught sample: 100 times the default sensor
+#: noise (2e-4 rad), and about four times the most by which the noise-free rollout of a 30-kernel DMP fitted
+#: to a taught loop came nearer a bound than the loop itself (5.4 mrad, over the example-robot-data arms).
+GATE_CLEARANCE = 0.02
 
 #: Joints solved by the wrist-position IK (q1, q2, q4; 0-based indices).
 IK_JOINTS = (0, 1, 3)
@@ -250,7 +266,7 @@ def wrist_ik(robot, targets, q_fixed, q_start=None, tol=1e-9, damping=1e-4, max_
 
 
 def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_iter=100, frame=None, stride=20,
-            step_tol=1e-7):
+            step_tol=1e-7, bounds=None):
     """Position-only IK of a frame along a path, by damped least squares on all joints, all samples together.
 
     Each iteration evaluates every unconverged sample's Jacobian (one Pinocchio call each) and then, for all of
@@ -261,9 +277,9 @@ def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_it
 
     with ``Q`` an orthonormal basis of the rows of ``J`` (QR of ``J^T``), an exact projector (the damped
     ``I - J+ J`` is not, and would leave a position error of order ``lambda^2``): a redundant arm (more than 3
-    joints) settles on the solution nearest ``q_rest``.  Joint limits: a joint at a limit that the step would push
-    further is left out of that step (its Jacobian column zeroed, the step recomputed), and every iterate is
-    clipped into the limits.
+    joints) settles on the solution nearest ``q_rest``.  Joint limits (``bounds``, default the robot's): a joint at
+    a limit that the step would push further is left out of that step (its Jacobian column zeroed, the step
+    recomputed), and every iterate is clipped into the limits.
     Warm start: every ``stride``-th sample is solved first, starting from ``q_start``; the solutions,
     interpolated linearly, start all the samples, which then converge in two or three iterations.  A sample is
     done when its position error is below ``tol`` and its last step below ``step_tol`` rad (a thousandth of the
@@ -291,6 +307,9 @@ def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_it
         Frame to place (default ``robot.ee_frame``).
     stride : int
         Samples between the warm-start solutions (1: no first pass).
+    bounds : (array_like, array_like), optional
+        Lower and upper position bounds (nv,) the path must keep to (default ``robot.q_lower``, ``robot.q_upper``),
+        e.g. :func:`gate_bounds`.
 
     Returns
     -------
@@ -315,8 +334,16 @@ def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_it
         raise ValueError(f"q_rest must have shape ({nv},) or ({n}, {nv}), got {q_rest.shape}")
     start = q_rest[0] if q_start is None else finite_array(q_start, "q_start", shape=(nv,))
     stride = count(stride, "stride")
+    if bounds is None:
+        bounds = (robot.q_lower, robot.q_upper)
+    try:
+        low, high = (np.broadcast_to(np.asarray(b, dtype=float), (nv,)) for b in bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"bounds must be (lower, upper), each of {nv} values") from None
+    if np.any(np.isnan(low) | np.isnan(high) | (low > high)):
+        raise ValueError("bounds must be (lower, upper) with lower <= upper and no NaN")
     args = (robot, fid, positive(tol, "tol"), float(damping), count(max_iter, "max_iter"),
-            positive(step_tol, "step_tol"))
+            positive(step_tol, "step_tol"), low, high)
     q = np.array(np.broadcast_to(start, (n, nv)), dtype=float)
     if stride > 1 and n > 2 * stride:
         coarse = np.unique(np.append(np.arange(0, n, stride), n - 1))
@@ -331,12 +358,12 @@ def tool_ik(robot, targets, q_rest, q_start=None, tol=1e-9, damping=1e-4, max_it
     return q
 
 
-def _dls_path(targets, q_rest, q, robot, fid, tol, damping, max_iter, step_tol):
-    """The iteration of :func:`tool_ik` from the starts ``q`` (N, nv): ``(q, None)`` once every sample has
-    converged, else ``(q, indices of the unconverged samples)``."""
+def _dls_path(targets, q_rest, q, robot, fid, tol, damping, max_iter, step_tol, low, high):
+    """The iteration of :func:`tool_ik` from the starts ``q`` (N, nv) within ``[low, high]``: ``(q, None)`` once
+    every sample has converged, else ``(q, indices of the unconverged samples)``."""
     model, data = robot.model, robot.data
     n, nv = q.shape
-    low, high = robot.q_lower, robot.q_upper
+    q = np.clip(q, low, high)
     lam2 = damping ** 2 * np.eye(3)
     jac = np.empty((n, 3, nv))
     pos = np.empty((n, 3))
@@ -473,15 +500,55 @@ def _wobbly_targets(circle, radius, start_angle, p, dr, dn):
             + dn[:, None] * circle.normal)
 
 
-def _outside_limits(robot, t, q):
-    """A one-line description of the first sample of ``q`` outside the joint limits, or None."""
-    low, high = robot.q_lower, robot.q_upper
+def _outside_limits(robot, t, q, bounds):
+    """A one-line description of the first sample of ``q`` outside ``bounds`` (:func:`gate_bounds`), or None."""
+    low, high = bounds
     outside = (q < low) | (q > high)
     if not np.any(outside):
         return None
     i, j = np.argwhere(outside)[0]
-    return (f"joint {robot.joint_names[j]} = {q[i, j]:.3f} rad at t = {t[i]:.3f} s, limits "
-            f"[{low[j]}, {high[j]}]")
+    return (f"joint {robot.joint_names[j]} = {q[i, j]:.3f} rad at t = {t[i]:.3f} s; limits "
+            f"[{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}] less the safety gate's margin {safety.MARGIN:g} "
+            f"and {GATE_CLEARANCE:g} rad to spare: [{low[j]:.4g}, {high[j]:.4g}]")
+
+
+def gate_bounds(robot, clearance=GATE_CLEARANCE):
+    """Position bounds ``(low, high)`` (nv,) that every taught sample keeps to: those of the safety gate with its
+    default margin (:attr:`dmp_learning.runtime.safety.Limits.position_bounds`), ``clearance`` rad further in
+    (the middle of a joint whose gated range is narrower than twice that; +-inf for a joint without limits)."""
+    low, high = safety.Limits.from_robot(robot).position_bounds
+    low, high = low + clearance, high - clearance
+    narrow = low > high
+    with np.errstate(invalid="ignore"):
+        mid = 0.5 * (low + high)
+    return np.where(narrow, mid, low), np.where(narrow, mid, high)
+
+
+def teach_postures(robot, bounds=None):
+    """The postures a robot other than the WAM is taught the circle about, in the order they are tried.
+
+    The default posture (:attr:`~dmp_learning.robot.model.RobotModel.q_default`), every other SRDF group state
+    (:attr:`~dmp_learning.robot.model.RobotModel.postures`) and the middle of the joint ranges, each clipped into
+    ``bounds`` (default :func:`gate_bounds`), without repeats.
+
+    Returns
+    -------
+    list of (ndarray (nq,), str)
+        Each posture and where it comes from (for messages).
+    """
+    low, high = gate_bounds(robot) if bounds is None else bounds
+    candidates = [(robot.q_default, robot.q_default_source)]
+    candidates += [(q, f"SRDF group state {name!r}") for name, q in robot.postures.items()]
+    candidates.append((_mid_range(robot.model), "middle of the joint ranges"))
+    out = []
+    for q, source in candidates:
+        inside = np.clip(q, low, high)
+        if any(np.array_equal(inside, seen) for seen, _ in out):
+            continue
+        if not np.array_equal(inside, q):
+            source += ", moved inside the safety gate's limits"
+        out.append((inside, source))
+    return out
 
 
 def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle, ramp, speed_variation,
@@ -500,9 +567,10 @@ def _demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_a
         q_fixed[:, ROLL_JOINT] = swing * np.sin(swings * np.pi * p)
     q = wrist_ik(robot, targets, q_fixed, q_start=WAM7_Q_WORK)
 
-    outside = _outside_limits(robot, t, q)
+    outside = _outside_limits(robot, t, q, gate_bounds(robot))
     if outside:
-        raise ValueError(f"the demonstration leaves the joint limits ({outside}): reduce radius or swing")
+        raise ValueError(f"the demonstration leaves the joint limits as the safety gate keeps them ({outside}): "
+                         f"reduce radius or swing")
     q += rng.normal(0.0, noise_std, q.shape)
     return t, q
 
@@ -515,27 +583,34 @@ def _any_arm_demonstration(robot, duration, rate, radius, hold, seed, noise_std,
     if robot.nv < MIN_DOF:
         raise ValueError(f"the taught circle needs an arm of at least {MIN_DOF} DoF; robot {robot.name!r} has "
                          f"{robot.nv} ({', '.join(robot.joint_names)})")
+    if robot.nq != robot.nv:
+        raise ValueError(f"the taught circle needs joints whose position is one angle or length (nq = nv); robot "
+                         f"{robot.name!r} has nq = {robot.nq}, nv = {robot.nv} (continuous joints)")
     n_grip = min(3, robot.nv)
+    bounds = gate_bounds(robot)
+    postures = teach_postures(robot, bounds)
     reasons = []
-    for factor in SHRINK_FACTORS:
-        r = radius * factor
-        rng = np.random.default_rng(seed)          # the same draws for every radius tried
-        t, p, dr, dn, grip = _imperfections(rng, duration, rate, r, hold, ramp, speed_variation, n_grip)
-        circle = circle_reference(robot, r)
-        targets = _wobbly_targets(circle, r, start_angle, p, dr, dn)
-        q_rest = np.repeat(robot.q_default[None], t.size, axis=0)
-        q_rest[:, robot.nv - n_grip:] += grip
-        try:
-            q = tool_ik(robot, targets, q_rest, q_start=robot.q_default)
-        except ValueError as exc:
-            reasons.append(f"r = {r:.3g} m: {exc}")
-            continue
-        outside = _outside_limits(robot, t, q)
-        if outside:
-            reasons.append(f"r = {r:.3g} m leaves the joint limits ({outside})")
-            continue
-        q += rng.normal(0.0, noise_std, q.shape)
-        return t, q, circle
+    for q_c, source in postures:
+        for factor in SHRINK_FACTORS:
+            r = radius * factor
+            rng = np.random.default_rng(seed)          # the same draws for every radius and posture tried
+            t, p, dr, dn, grip = _imperfections(rng, duration, rate, r, hold, ramp, speed_variation, n_grip)
+            circle = circle_reference(robot, r, q_centre=q_c)
+            targets = _wobbly_targets(circle, r, start_angle, p, dr, dn)
+            q_rest = np.repeat(q_c[None], t.size, axis=0)
+            q_rest[:, robot.nv - n_grip:] += grip
+            try:
+                q = tool_ik(robot, targets, q_rest, q_start=q_c, bounds=bounds)
+            except ValueError as exc:
+                reasons.append(f"{source}, r = {r:.3g} m: {exc}")
+                continue
+            outside = _outside_limits(robot, t, q, bounds)
+            if outside:                                  # tool_ik keeps to the bounds; a guard all the same
+                reasons.append(f"{source}, r = {r:.3g} m leaves the limits ({outside})")
+                continue
+            q += rng.normal(0.0, noise_std, q.shape)
+            return t, q, circle
+    tried = "; ".join(source for _, source in postures)
     raise ValueError(f"no circle of radius {radius:.3g} m down to {radius * SHRINK_FACTORS[-1]:.3g} m fits robot "
-                     f"{robot.name!r} around the tool {robot.ee_frame!r} of its default posture "
-                     f"({robot.q_default_source}); {reasons[-1]}")
+                     f"{robot.name!r} inside the safety gate's limits around the tool {robot.ee_frame!r} of any "
+                     f"posture tried ({tried}); last: {reasons[-1]}")
