@@ -256,6 +256,26 @@ def test_viapoints_in_the_workspace_keep_within_tight_joint_limits(wam, context)
     assert np.allclose(forward_kinematics(wam, chosen.q_via), chosen.points[0], atol=1e-12)
 
 
+
+def test_viapoints_in_the_workspace_keep_inside_the_safety_gate(wam, context):
+    """The gate keeps 5 % of each joint's range clear of its limits (more than the 0.05 rad ``margin`` on a range
+    above 1 rad): a via-point whose configuration lies in that band could only be reached by motions the gate
+    refuses.  Limits 0.2 rad below the motion and 2 rad above it put the gate's lower bound 0.09 rad below the
+    motion, inside the 0.3 rad draws."""
+    from dataclasses import replace
+
+    from dmp_learning.runtime.safety import Limits
+
+    q = context.q_initial
+    lopsided = replace(wam, q_lower=q.min(axis=0) - 0.2, q_upper=q.max(axis=0) + 2.0)
+    low, high = Limits.from_robot(lopsided).position_bounds
+    assert np.all(low > lopsided.q_lower + 0.05) and np.all(low < q.min(axis=0))
+    for seed in range(4):
+        chosen = viapoints_in_workspace(lopsided, context.times, q, seed=seed)
+        for q_star in (chosen.q_via, chosen.q_goal):
+            assert np.all(q_star >= low - 1e-12) and np.all(q_star <= high + 1e-12), (seed, q_star - low)
+        assert np.allclose(forward_kinematics(wam, chosen.q_via), chosen.points[0], atol=1e-12)
+
 # --------------------------------------------------------------------------------------------------- track
 def write_csv(path, header, rows):
     path.write_text(",".join(header) + "\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows))

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..core.dmp import minimum_jerk
 from ..core.validation import finite_array, increasing_times, non_negative, positive
+from ..runtime import safety
 from .base import Evaluation, Rollout, Task
 from .common import (AccelPenalty, check_joint_weights, check_settings, commanded_accelerations, positions,
                      robot_kinematics, tool_kinematics)
@@ -318,11 +319,12 @@ def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=
 
     The via-point is the tool position (``kinematics``, default the end-effector frame) of the initial motion's
     configuration at the step nearest mid-time, with every joint moved by up to ``step`` rad (uniform draws from
-    ``numpy.random.default_rng(seed)``, kept ``margin`` rad inside the joint limits), so it is reachable by
-    construction; a draw is kept when it moves the tool between ``min_offset`` and ``max_offset`` m from where
-    the initial motion has it at that time (the draw is tried at full size, then halved three times).  The goal
-    is chosen likewise from the last configuration (``with_goal=False``: none is searched, and ``goal`` and
-    ``q_goal`` are None).  Deterministic: the same arguments give the same points.
+    ``numpy.random.default_rng(seed)``, kept ``margin`` rad inside the joint limits and inside the safety gate's
+    position bounds, :mod:`dmp_learning.runtime.safety` with its default margin), so it is reachable by
+    construction by a motion the gate lets through; a draw is kept when it moves the tool between ``min_offset``
+    and ``max_offset`` m from where the initial motion has it at that time (the draw is tried at full size, then
+    halved three times).  The goal is chosen likewise from the last configuration (``with_goal=False``: none is
+    searched, and ``goal`` and ``q_goal`` are None).  Deterministic: the same arguments give the same points.
 
     Returns
     -------
@@ -332,8 +334,11 @@ def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=
     q_initial = finite_array(q_initial, "q_initial", shape=(times.size, None))
     kin = robot_kinematics(robot) if kinematics is None else kinematics
     d = q_initial.shape[1]
-    lower = np.full(d, -np.inf) if robot is None else np.asarray(robot.q_lower, dtype=float)[:d] + margin
-    upper = np.full(d, np.inf) if robot is None else np.asarray(robot.q_upper, dtype=float)[:d] - margin
+    lower, upper = np.full(d, -np.inf), np.full(d, np.inf)
+    if robot is not None:
+        gate_low, gate_high = safety.Limits.from_robot(robot).position_bounds
+        lower = np.maximum(np.asarray(robot.q_lower, dtype=float) + margin, gate_low)[:d]
+        upper = np.minimum(np.asarray(robot.q_upper, dtype=float) - margin, gate_high)[:d]
     min_offset, max_offset = positive(min_offset, "min_offset"), positive(max_offset, "max_offset")
     if max_offset <= min_offset:
         raise ValueError(f"max_offset ({max_offset:g} m) must exceed min_offset ({min_offset:g} m)")
