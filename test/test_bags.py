@@ -228,6 +228,58 @@ def test_bag_written_by_rosbags_own_writer_sqlite3(tmp_path):
     assert names == ["j2", "j1"] and np.allclose(q[:, 1], 0.01 * np.arange(20))
 
 
+
+def write_rosbags_bag(path, storage, serialization_format="cdr", n=7):
+    """A bag written by rosbags' own rosbag2 Writer (version 9, as Jazzy writes): n JointStates on /joint_states,
+    serialised as ``serialization_format`` says (CDR, or JSON text standing in for any other format)."""
+    import json
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    store = types.typestore()
+    plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conn = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store,
+                                serialization_format=serialization_format)
+        for i in range(n):
+            data = (store.serialize_cdr(joint_state(i), types.JOINT_STATE) if serialization_format == "cdr"
+                    else json.dumps({"name": ["a", "b"], "position": [0.01 * i, -0.02 * i]}).encode())
+            w.write(conn, i * 10_000_000, data)
+    return path
+
+
+def test_a_single_db3_file_opens_as_its_folder_does(tmp_path):
+    """``ros2 bag`` opens a storage file on its own, without metadata.yaml; so does Bag, for .db3 as for .mcap."""
+    from dmp_learning.bags.runs import run_bags
+    folder = write_rosbags_bag(tmp_path / "bag", "sqlite3")
+    (tmp_path / "alone").mkdir()
+    single = shutil.copy(next(folder.glob("*.db3")), tmp_path / "alone" / "recording.db3")
+    whole, alone = Bag(folder), Bag(single)
+    assert alone.counts == whole.counts == {"/joint_states": 7} and not alone.warnings
+    assert alone.types == {"/joint_states": types.JOINT_STATE}
+    assert (alone.start_ns, alone.end_ns) == (whole.start_ns, whole.end_ns) and alone.duration == pytest.approx(0.06)
+    t, names, q, _, _ = joint_states(alone)
+    assert names == ["a", "b"] and np.allclose(t, 0.01 * np.arange(7)) and np.allclose(q[:, 1], -0.02 * np.arange(7))
+    assert np.allclose([m.position[0] for *_, m in alone.messages(start=20_000_000, stop=40_000_000)], [0.02, 0.03])
+    assert run_bags(single) == [single]
+
+
+@pytest.mark.parametrize("storage, form", [("sqlite3", "folder"), ("sqlite3", "single file"), ("mcap", "folder"),
+                                           ("mcap", "single file"), ("mcap", "folder without metadata.yaml")])
+def test_a_bag_not_serialised_as_cdr_is_refused_in_one_line(tmp_path, storage, form):
+    """The same refusal whatever the storage and however the bag is opened (an MCAP bag was read as a bag with no
+    messages, its one topic skipped with a warning)."""
+    folder = write_rosbags_bag(tmp_path / "bag", storage, serialization_format="json")
+    path = folder
+    if form == "single file":
+        path = next(p for p in folder.iterdir() if p.suffix in (".db3", ".mcap"))
+    elif form == "folder without metadata.yaml":          # the writer did not close it
+        (folder / "metadata.yaml").unlink()
+    with pytest.raises(ValueError) as info:
+        Bag(path)
+    message = str(info.value)
+    assert "\n" not in message and "serialization format 'json' of topic /joint_states" in message, message
+    assert "expected 'cdr'" in message and str(path) in message
+
 def test_not_a_bag_and_unknown_topic(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="is not a bag"):

@@ -1,12 +1,16 @@
-"""Reading bags: rosbag2 folders (MCAP or sqlite3, ours or any recorder's) and bare or unfinished MCAP files.
+"""Reading bags: rosbag2 folders (MCAP or sqlite3, ours or any recorder's), single ``.db3`` or ``.mcap`` storage
+files, and unfinished MCAP files.
 
-A folder with ``metadata.yaml`` is read with rosbags' rosbag2 ``Reader``.  A folder without it (the writer was
+A folder with ``metadata.yaml``, or a single ``.db3`` file (as ``ros2 bag`` opens one), is read with rosbags'
+rosbag2 ``Reader``.  A folder without it (the writer was
 killed before closing), a bare ``.mcap`` file, or a folder whose ``metadata.yaml`` exists but whose MCAP file
 rosbags cannot open (cut short by a copy that stopped or a full disk) is read record by record with ``mcap``'s
 stream reader, up to the last complete chunk, and decoded with ``mcap_ros2``.  Either way a topic whose
 schema cannot be parsed (Jazzy's ``ros2 bag record --all-services`` stores the raw ``.srv`` text as the schema
 of its ``.../srv/..._Event`` topics) is left out while the other topics stay readable.  :attr:`Bag.warnings`
-says how much was read and which topics were skipped.
+says how much was read and which topics were skipped.  Only CDR-serialised messages (what ROS 2 records) are
+read: a bag with a topic in any other serialisation format is refused with a ValueError naming the format, whatever
+its storage.
 """
 from __future__ import annotations
 
@@ -16,13 +20,17 @@ from pathlib import Path
 from .types import earlier_fielddefs, typestore
 
 
+class NotCdr(ValueError):
+    """A bag holds messages in a serialisation format other than CDR; ``str()`` names it."""
+
+
 class Bag:
     """Read-only access to one bag.
 
     Parameters
     ----------
     path : path-like
-        A rosbag2 folder or an ``.mcap`` file.
+        A rosbag2 folder, or a single ``.db3`` or ``.mcap`` file.
 
     Attributes
     ----------
@@ -48,17 +56,24 @@ class Bag:
         elif self.path.is_file() and self.path.suffix == ".mcap":
             self._mode = "stream"
             self._files = [self.path]
+        elif self.path.is_file() and self.path.suffix == ".db3":
+            self._mode = "rosbag2"                # rosbags' Reader opens a single sqlite3 storage file
+            self._files = None
         else:
             raise ValueError(f"{str(self.path)!r} is not a bag: expected a rosbag2 folder (metadata.yaml with "
-                             f".mcap or .db3 files) or an .mcap file")
+                             f".mcap or .db3 files), an .mcap file or a .db3 file")
         self._index()
 
     # ----------------------------------------------------------------------------------------------------------
     def _index(self):
         if self._mode == "rosbag2":
+            if self.path.is_dir():
+                self._require_cdr(self._metadata_formats())
             try:
                 self._index_rosbag2()
                 return
+            except NotCdr:
+                raise
             except Exception as exc:          # rosbags raises several unrelated types for a damaged bag
                 files, listed = self._metadata_files()
                 if not files:
@@ -80,6 +95,7 @@ class Bag:
 
         counts, types = Counter(), {}
         with Reader(self.path) as reader:
+            self._require_cdr({c.topic: getattr(c.ext, "serialization_format", "cdr") for c in reader.connections})
             for c in self._readable(reader.connections):
                 counts[c.topic] += c.msgcount
                 types[c.topic] = c.msgtype
@@ -97,6 +113,26 @@ class Bag:
             end = stamp if end is None else max(end, stamp)
         self.counts, self.types = dict(counts), types
         self.start_ns, self.end_ns = start, end
+
+    def _require_cdr(self, formats):
+        """Raise :class:`NotCdr` if a topic of ``formats`` (topic -> serialisation format) is not CDR."""
+        other = sorted((topic, fmt) for topic, fmt in formats.items() if fmt != "cdr")
+        if other:
+            topic, fmt = other[0]
+            more = f" (and {len(other) - 1} more topic(s))" if len(other) > 1 else ""
+            raise NotCdr(f"{self.path}: serialization format {fmt!r} of topic {topic}{more}; expected 'cdr' (what "
+                         f"ROS 2 records), the only one this reader decodes")
+
+    def _metadata_formats(self):
+        """Topic -> serialisation format as a rosbag2 folder's metadata.yaml lists them ({} when unreadable)."""
+        import yaml
+
+        try:
+            info = yaml.safe_load((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            return {str(t["topic_metadata"]["name"]): str(t["topic_metadata"]["serialization_format"])
+                    for t in info["topics_with_message_count"]}
+        except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+            return {}
 
     def _metadata_files(self):
         """The ``.mcap`` files of a rosbag2 folder (as its metadata.yaml lists them, else all of them) and the
@@ -224,6 +260,7 @@ class Bag:
                         if isinstance(rec, Schema):
                             schemas[rec.id] = rec
                         elif isinstance(rec, Channel):
+                            self._require_cdr({rec.topic: rec.message_encoding})
                             channels[rec.id] = rec
                         elif isinstance(rec, Message):
                             channel = channels[rec.channel_id]
@@ -237,6 +274,8 @@ class Bag:
                             n += 1
                             msg = decoders[channel.id](rec.data) if decode else None
                             yield channel.topic, schema.name, rec.log_time, msg
+                except NotCdr:
+                    raise
                 except (McapError, EOFError, KeyError, ValueError) as exc:
                     if not decode:          # warn once, during indexing
                         self.warnings.append(f"{file.name} is truncated or damaged ({type(exc).__name__}): read "

@@ -20,13 +20,13 @@ from .reader import Bag
 def run_bags(path):
     """The bag(s) of ``path``: itself if it is a bag, else the ``rollouts*`` bags of a run folder, in order."""
     path = Path(path)
-    if (path / "metadata.yaml").is_file() or path.suffix == ".mcap" or sorted(path.glob("*.mcap")):
+    if (path / "metadata.yaml").is_file() or path.suffix in (".mcap", ".db3") or sorted(path.glob("*.mcap")):
         return [path]
     bags = sorted(p for p in path.glob("rollouts*") if p.is_dir())
     bags.sort(key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else 0)
     if not bags:
         raise ValueError(f"{str(path)!r} is not a bag: expected a rosbag2 folder (metadata.yaml with .mcap or "
-                         f".db3 files), an .mcap file, or a run folder holding rollouts/")
+                         f".db3 files), an .mcap or .db3 file, or a run folder holding rollouts/")
     return bags
 
 

@@ -38,7 +38,7 @@ def load_samples(bag_path, topic, update, index):
 class Replay(Node):
     NODE_NAME = "replay"
     PARAMETERS = (
-        Param("bag", "", "bag folder or .mcap file to play (required)"),
+        Param("bag", "", "bag folder, .mcap or .db3 file to play (required)"),
         Param("topic", "", "JointState topic to read ('': /joint_states or the only one)"),
         Param("rollout_update", -1, "play a rollout of this update instead (>= 0)"),
         Param("rollout_index", -1, "index of that rollout (the noise-free one is the last)"),

@@ -4,9 +4,10 @@ Sources (settings of the learner's ``task:=track``)
     ``file``: a CSV file with a header row naming its columns, in any order: ``t`` (s) and either ``x, y, z``
     (the tool, m, in the robot's base frame; ``x, y`` for a planar ``kinematics``) or joint names (rad; matched
     by name with the model's joints, any subset of them).  Lines starting with ``#`` are comments.
-    ``bag`` (+ ``topic``): a rosbag2 folder or ``.mcap`` file, read with :mod:`dmp_learning.bags.reader`.  A
-    ``sensor_msgs/msg/JointState`` topic gives a joint-space path (the model's joints that the messages carry);
-    a ``geometry_msgs/msg/PoseStamped`` (its position) or ``geometry_msgs/msg/PointStamped`` topic a tool path.
+    ``bag`` (+ ``topic``): a rosbag2 folder, ``.mcap`` or ``.db3`` file, read with
+    :mod:`dmp_learning.bags.reader`.  A ``sensor_msgs/msg/JointState`` topic gives a joint-space path (the
+    model's joints that the messages carry); a ``geometry_msgs/msg/PoseStamped`` (its position) or
+    ``geometry_msgs/msg/PointStamped`` topic a tool path.
     Times are the header stamps (the log time where a stamp is zero).  Without ``topic`` the bag's only
     JointState, PoseStamped or PointStamped topic is used (``/joint_states`` first).
 Time

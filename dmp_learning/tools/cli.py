@@ -294,7 +294,7 @@ def _add_fit(sub):
     """``fit``: a DMP from a demonstration in a bag."""
     fit = sub.add_parser("fit", help="fit a DMP to a demonstration recorded in a bag",
                          epilog=EPILOG_FIT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3) or .mcap file with sensor_msgs/JointState")
+    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3), .mcap or .db3 file with sensor_msgs/JointState")
     fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
     fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
     fit.add_argument("--joints", default=None,
@@ -362,7 +362,7 @@ def _add_info(sub):
                           epilog="examples:\n  dmp-learning info output/demo_20261214_170124\n"
                                  "  dmp-learning info output/demo_20261214_170124/demonstration",
                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    info.add_argument("bag", help="a bag folder, an .mcap file, or a learning run's output folder")
+    info.add_argument("bag", help="a bag folder, an .mcap or .db3 file, or a learning run's output folder")
     info.set_defaults(func=_cmd_info)
 
 
