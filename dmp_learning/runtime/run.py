@@ -439,7 +439,7 @@ class SimExecutor:
 
 
 def drive_together(runs, executor, callbacks=None, rngs=None):
-    """Drive independent :class:`LearningRun`\ s in lockstep: each step, the jobs of every run still going go to
+    r"""Drive independent :class:`LearningRun`\ s in lockstep: each step, the jobs of every run still going go to
     ``executor.execute`` in one call, so an in-process simulator steps them as one batch (fewer, larger
     Pinocchio calls per control step).  Each run is scored and updated on its own outcomes only.
 
