@@ -17,12 +17,18 @@ def test_probabilities_sum_to_one_per_timestep_and_favour_low_cost():
     assert np.allclose(p.sum(axis=0), 1.0)
     assert np.allclose(p[:, 7], 0.1)
     best, worst = np.argmin(s[:, 0]), np.argmax(s[:, 0])
-    # min-max normalisation: best gets exp(0), worst exp(-h), relative to each other
+    # the paper's Appendix (Colome & Torras): costs-to-go scaled to [0, 1] over the rollouts, then exp(-h S_hat),
+    # so the best gets exp(0) and the worst exp(-h), relative to each other
     assert p[best, 0] / p[worst, 0] == pytest.approx(np.exp(10.0))
 
 
 def reference_update(eps, probs, basis):
-    """pi2.md steps 3-5 written literally, with loops and explicit projection matrices."""
+    """PI2's update written literally, with loops and explicit projection matrices (Theodorou, Buchli & Schaal,
+    "A generalized path integral control approach to reinforcement learning", JMLR 11, 2010, with R = I):
+    per timestep i the probability-weighted noise projected onto the basis row g_i,
+    delta_i = sum_k P_i^k (g_i g_i^T / g_i^T g_i) eps_k; then per parameter j the average over the timesteps
+    weighted by the steps left and the kernel's activation, sum_i (N - i) |g_ij| [delta_i]_j / sum_i (N - i) |g_ij|.
+    """
     k, r, p = eps.shape
     n = basis.shape[0]
     delta = np.zeros((r, p))

@@ -1,8 +1,12 @@
-"""Robot models: the WAM URDF against the published sanity values of wam7.md (section 8), other robots, errors.
+"""Robot models: the WAM URDF against the WAM's published figures, other robots, errors.
 
-Published values are written as strings so that each comparison uses the precision they were printed with:
-the tolerance is half a unit of the last printed digit (``_published``).  Positions in wam7.md are in the
-shoulder frame 0; the URDF base frame is the base plate, 0.346 m lower.
+The published tables (Barrett's manual D1001, libbarrett, OpenRAVE, barrett_model; each cited in
+``test/wam_published.py``) are held in ``wam_published`` with a model of the arm written from them alone
+(numpy: the DH product, the potential-energy gradient, the Jacobian sum of the mass matrix).  The URDF model is
+compared with that model at random postures, and both with figures that follow from the tables at chosen
+postures (positions, gravity torques, mass-matrix diagonals), written as strings so that each comparison uses the
+precision they are printed with: the tolerance is half a unit of the last printed digit (``_published``).
+Positions are in the shoulder frame 0 of the DH table; the URDF base frame is the base plate, 0.346 m lower.
 """
 import dataclasses
 import os
@@ -14,16 +18,18 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import wam_published as published
 
 from dmp_learning.robot import model as model_module
 from dmp_learning.robot.model import (EXAMPLE_ROBOT_DATA, RobotModel, available_robots, forward_kinematics,
                                       frame_position, load_robot)
 
-SHOULDER_HEIGHT = 0.346  # wam7.md 1: frame 0 above the base mounting face
+SHOULDER_HEIGHT = published.SHOULDER_HEIGHT
 Q_ZERO = np.zeros(7)
 Q_TEST = np.array([0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+#: the package's working configuration (not published: chosen far from the limits and the elbow singularity)
 Q_C = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])
-Q_HOME = np.array([0.0, -2.0, 0.0, 3.13, 0.0, 0.0, 0.0])
+Q_HOME = published.Q_HOME
 Q_HORIZONTAL = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0])
 SHOULDER = np.array([0.0, 0.0, SHOULDER_HEIGHT])
 
@@ -31,7 +37,7 @@ SHOULDER = np.array([0.0, 0.0, SHOULDER_HEIGHT])
 def _published(*texts, floor=0.0):
     """Values printed as ``texts`` and the tolerance of each: half a unit in its last digit (at least ``floor``).
 
-    A bare integer such as ``"0"`` (a zero by symmetry in wam7.md) gets the tolerance ``floor``.
+    A bare integer such as ``"0"`` (a zero by symmetry) gets the tolerance ``floor``.
     """
     values = np.array([float(t) for t in texts])
     tol = np.array([max(floor, 0.5 * 10.0 ** Decimal(t).as_tuple().exponent) if "." in t else floor
@@ -55,11 +61,28 @@ def wam_armature():
     return load_robot("wam7", armature=True)
 
 
+@pytest.fixture(scope="module")
+def postures(wam):
+    return np.random.default_rng(7).uniform(published.Q_LOWER, published.Q_UPPER, size=(30, 7))
+
+
 # ----------------------------------------------------------------------------------------------- kinematics
 
 
+def test_wam7_urdf_is_the_published_dh_chain(wam, postures):
+    """URDF frames = DH frames of Table 5: link4's origin is DH frame 3's (on the elbow axis), wrist_centre is
+    DH frame 5's, toolplate is DH frame 7 (position and orientation)."""
+    for q in postures:
+        plate = published.tool_plate(q)
+        np.testing.assert_allclose(frame_position(wam, q, "link4") - SHOULDER, published.elbow(q), atol=1e-12)
+        np.testing.assert_allclose(forward_kinematics(wam, q) - SHOULDER, published.wrist_centre(q), atol=1e-12)
+        np.testing.assert_allclose(frame_position(wam, q, "toolplate") - SHOULDER, plate[:3, 3], atol=1e-12)
+        pin.framesForwardKinematics(wam.model, wam.data, q)
+        np.testing.assert_allclose(wam.data.oMf[wam.frame_id("toolplate")].rotation, plate[:3, :3], atol=1e-12)
+
+
 def test_wam7_zero_configuration_is_exact(wam):
-    # 8.1: straight up; these follow from the DH lengths alone (0.55 + 0.3, + d7 = 0.06), hence 1e-12.
+    # straight up; these follow from the DH lengths alone (0.55 + 0.3, + d7 = 0.06), hence 1e-12.
     np.testing.assert_allclose(forward_kinematics(wam, Q_ZERO) - SHOULDER, [0, 0, 0.85], atol=1e-12)
     np.testing.assert_allclose(frame_position(wam, Q_ZERO, "toolplate") - SHOULDER, [0, 0, 0.91], atol=1e-12)
     np.testing.assert_allclose(frame_position(wam, Q_ZERO, "link4") - SHOULDER, [0.045, 0, 0.55], atol=1e-12)
@@ -81,33 +104,36 @@ def test_wam7_ee_frame_is_the_wrist_centre(wam):
     assert np.abs(frame_position(wam, q_wrist_moved, "toolplate") - plate).max() > 0.01
 
 
-def test_wam7_test_pose(wam):
-    # 8.4
-    _assert_published(frame_position(wam, Q_TEST, "link4") - SHOULDER, ("0.25148", "0.16197", "0.46374"),
-                      what="elbow")
-    _assert_published(forward_kinematics(wam, Q_TEST) - SHOULDER, ("0.43735", "0.38814", "0.54323"),
-                      what="wrist centre")
-    _assert_published(frame_position(wam, Q_TEST, "toolplate") - SHOULDER, ("0.45534", "0.44341", "0.52835"),
-                      what="tool plate")
+#: Positions (frame 0) at chosen postures, from the DH product of Table 5 (d7 = 0.06), as printed to 4-5 digits.
+POSITIONS = [
+    pytest.param(Q_TEST, "link4", ("0.25148", "0.16197", "0.46374"), id="test pose elbow"),
+    pytest.param(Q_TEST, "wrist_centre", ("0.43735", "0.38814", "0.54323"), id="test pose wrist centre"),
+    pytest.param(Q_TEST, "toolplate", ("0.45534", "0.44341", "0.52835"), id="test pose tool plate"),
+    pytest.param(Q_C, "wrist_centre", ("0.5835", "0", "0.2377"), id="q_c wrist centre"),
+    pytest.param(Q_C, "link4", ("0.3477", "0", "0.4285"), id="q_c elbow"),
+    pytest.param(Q_C, "toolplate", ("0.6240", "0", "0.1935"), id="q_c tool plate"),
+    pytest.param(Q_HOME, "wrist_centre", ("-0.2667", "0", "-0.0193"), id="home wrist centre"),
+    pytest.param(Q_HOME, "toolplate", ("-0.2125", "0", "0.0063"), id="home tool plate"),
+]
+#: The URDF frame -> the same point from the DH table.
+DH_POINT = {"link4": published.elbow, "wrist_centre": published.wrist_centre,
+            "toolplate": lambda q: published.tool_plate(q)[:3, 3]}
+TOOL_ROTATION_AT_Q_TEST = ("-0.92802", "-0.22123", "0.29973", "0.22123", "0.32007", "0.92120",
+                           "-0.29973", "0.92120", "-0.24809")
+
+
+@pytest.mark.parametrize("q, frame, printed", POSITIONS)
+def test_wam7_positions_at_chosen_postures(wam, q, frame, printed):
+    _assert_published(DH_POINT[frame](q), printed, floor=1e-9, what=f"{frame} from the DH table")
+    _assert_published(frame_position(wam, q, frame) - SHOULDER, printed, floor=1e-9, what=f"{frame} of the URDF")
+
+
+def test_wam7_tool_rotation_at_the_test_pose_and_reach_at_q_c(wam):
     pin.framesForwardKinematics(wam.model, wam.data, Q_TEST)
     rotation = wam.data.oMf[wam.frame_id("toolplate")].rotation
-    _assert_published(rotation.ravel(), ("-0.92802", "-0.22123", "0.29973", "0.22123", "0.32007", "0.92120",
-                                         "-0.29973", "0.92120", "-0.24809"), what="tool rotation")
-
-
-def test_wam7_working_configuration_and_home(wam):
-    # 5 (q_c) and 8.3 (home)
-    _assert_published(forward_kinematics(wam, Q_C) - SHOULDER, ("0.5835", "0", "0.2377"), floor=1e-9,
-                      what="q_c wrist centre")
-    _assert_published(frame_position(wam, Q_C, "link4") - SHOULDER, ("0.3477", "0", "0.4285"), floor=1e-9,
-                      what="q_c elbow")
-    _assert_published(frame_position(wam, Q_C, "toolplate") - SHOULDER, ("0.6240", "0", "0.1935"), floor=1e-9,
-                      what="q_c tool plate")
+    _assert_published(published.tool_plate(Q_TEST)[:3, :3].ravel(), TOOL_ROTATION_AT_Q_TEST, what="DH table")
+    _assert_published(rotation.ravel(), TOOL_ROTATION_AT_Q_TEST, what="tool rotation")
     assert np.linalg.norm(forward_kinematics(wam, Q_C) - SHOULDER) == pytest.approx(0.630, abs=5e-4)
-    _assert_published(forward_kinematics(wam, Q_HOME) - SHOULDER, ("-0.2667", "0", "-0.0193"), floor=1e-9,
-                      what="home wrist centre")
-    _assert_published(frame_position(wam, Q_HOME, "toolplate") - SHOULDER, ("-0.2125", "0", "0.0063"),
-                      floor=1e-9, what="home tool plate")
 
 
 def test_forward_kinematics_batches(wam):
@@ -142,52 +168,78 @@ def test_unknown_frame_is_reported(wam):
 # -------------------------------------------------------------------------------------------------- dynamics
 
 
+def test_wam7_urdf_dynamics_are_the_published_inertials(wam, postures):
+    """The URDF's inertials (libbarrett's, re-expressed in the URDF link frames) give the gravity torques and
+    the mass-matrix diagonal of libbarrett's DH-frame data."""
+    zero = np.zeros(7)
+    for q in postures:
+        np.testing.assert_allclose(pin.rnea(wam.model, wam.data, q, zero, zero), published.gravity_torques(q),
+                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(np.diag(pin.crba(wam.model, wam.data, q)), published.mass_matrix_diagonal(q),
+                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(pin.centerOfMass(wam.model, wam.data, q) - SHOULDER,
+                                   published.centre_of_mass(q), rtol=0, atol=1e-12)
+
+
 def test_wam7_masses_and_centre_of_mass(wam):
     moving = sum(wam.model.inertias[j].mass for j in range(1, wam.model.njoints))
     _assert_published([moving], ("19.4588",), what="moving mass")
+    assert moving == pytest.approx(published.MASS.sum(), abs=1e-12)
+    _assert_published([published.MASS.sum()], ("19.4588",), what="libbarrett's link masses")
     _assert_published([moving + wam.model.inertias[0].mass], ("29.429",), what="with base")
+    assert wam.model.inertias[0].mass == published.BASE_MASS
     assert pin.computeTotalMass(wam.model) == pytest.approx(moving)
     com = pin.centerOfMass(wam.model, wam.data, Q_ZERO) - SHOULDER
+    _assert_published(published.centre_of_mass(Q_ZERO), ("-0.0017", "0.0055", "0.0790"), what="DH table")
     _assert_published(com, ("-0.0017", "0.0055", "0.0790"), what="COM at q = 0")
 
 
-@pytest.mark.parametrize("q, published", [
+@pytest.mark.parametrize("q, printed", [
     (Q_ZERO, ("0", "-0.147", "0", "1.212", "0", "0.0001", "0")),
     (Q_HORIZONTAL, ("0", "-27.96", "-0.060", "-5.056", "-0.062", "-0.139", "0.0001")),
     (Q_C, ("0", "-18.36", "-0.034", "-4.31", "-0.042", "-0.094", "0")),
 ])
-def test_wam7_gravity_torques(wam, wam_armature, q, published):
-    # 8.6: RNEA(q, 0, 0) with g = 9.81; tolerance 1e-3 N m or half the last printed digit.  Rotor inertia
-    # (armature) only multiplies accelerations, so it must not change these.
+def test_wam7_gravity_torques(wam, wam_armature, q, printed):
+    # g(q) = RNEA(q, 0, 0) with g = 9.81 from libbarrett's inertials; tolerance 1e-3 N m or half the last printed
+    # digit.  Rotor inertia (armature) only multiplies accelerations, so it must not change these.
     assert np.allclose(wam.model.gravity.linear, [0, 0, -9.81])
     zero = np.zeros(7)
-    _assert_published(pin.rnea(wam.model, wam.data, q, zero, zero), published, floor=1e-3, what="g(q)")
-    _assert_published(pin.rnea(wam_armature.model, wam_armature.data, q, zero, zero), published, floor=1e-3,
+    _assert_published(published.gravity_torques(q), printed, floor=1e-3, what="g(q) from libbarrett's data")
+    _assert_published(pin.rnea(wam.model, wam.data, q, zero, zero), printed, floor=1e-3, what="g(q)")
+    _assert_published(pin.rnea(wam_armature.model, wam_armature.data, q, zero, zero), printed, floor=1e-3,
                       what="g(q) with armature")
 
 
-@pytest.mark.parametrize("q, published", [
+#: Reflected rotor inertia per joint (kg m^2): Barrett's rotor inertia x ratio^2 x motors, as printed to 2-3 digits.
+ROTOR = ("0.164", "0.148", "0.053", "0.030", "0.0028", "0.0028", "0.00030")
+
+
+@pytest.mark.parametrize("q, printed", [
     (Q_ZERO, ("0.1399", "1.8851", "0.00705", "0.1261", "0.00084", "0.00076", "0.000076")),
     (Q_C, ("0.9752", "1.3806", "0.1818", "0.1261", "0.00084", "0.00076", "0.000076")),
 ])
-def test_wam7_mass_matrix_diagonal(wam, wam_armature, q, published):
-    # 8.7 (links only); with armature=True the diagonal grows by exactly the 4c "computed" rotor inertias.
+def test_wam7_mass_matrix_diagonal(wam, wam_armature, q, printed):
+    # links only; with armature=True the diagonal grows by exactly the reflected rotor inertias.
     diagonal = np.diag(pin.crba(wam.model, wam.data, q))
-    _assert_published(diagonal, published, what="diag M(q)")
-    rotor = ("0.164", "0.148", "0.053", "0.030", "0.0028", "0.0028", "0.00030")
+    _assert_published(published.mass_matrix_diagonal(q), printed, what="diag M(q) from libbarrett's data")
+    _assert_published(diagonal, printed, what="diag M(q)")
+    _assert_published(published.ROTOR_INERTIA * published.RATIO ** 2 * published.MOTORS, ROTOR,
+                      what="rotor inertia x ratio^2")
     with_rotor = np.diag(pin.crba(wam_armature.model, wam_armature.data, q))
-    np.testing.assert_allclose(with_rotor - diagonal, [float(r) for r in rotor], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(with_rotor - diagonal, [float(r) for r in ROTOR], rtol=0, atol=1e-12)
     assert np.all(wam.model.armature == 0)
 
 
 def test_wam7_limits_and_names(wam):
     assert wam.name == "wam7" and wam.nq == wam.nv == 7
     assert wam.joint_names == [f"wam_j{i}" for i in range(1, 8)]
-    # 3a manual column, 3b OpenRAVE column, 3c continuous column
-    np.testing.assert_array_equal(wam.q_lower, [-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0])
-    np.testing.assert_array_equal(wam.q_upper, [2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
-    np.testing.assert_array_equal(wam.v_max, [1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047])
+    # position: Barrett D1001 Table 6; velocity: OpenRAVE maxvel; effort: continuous motor torque x ratio x motors
+    np.testing.assert_array_equal(wam.q_lower, published.Q_LOWER)
+    np.testing.assert_array_equal(wam.q_upper, published.Q_UPPER)
+    np.testing.assert_array_equal(wam.v_max, published.V_MAX)
     np.testing.assert_array_equal(wam.tau_max, [62.6, 84.2, 50.1, 26.8, 6.9, 6.9, 1.36])
+    _assert_published(published.MOTOR_TORQUE * published.RATIO * published.MOTORS,
+                      ("62.6", "84.2", "50.1", "26.8", "6.9", "6.9", "1.36"), what="continuous torque")
     assert Path(wam.urdf).name == "wam7.urdf" and Path(wam.urdf).is_file()
 
 
@@ -197,6 +249,7 @@ def test_wam7_loaded_by_path_and_custom_frame(wam):
     np.testing.assert_allclose(forward_kinematics(by_path, Q_TEST), frame_position(wam, Q_TEST, "toolplate"))
     with pytest.raises(ValueError, match="frame"):
         load_robot("wam7", ee_frame="no_such_frame")
+
 
 
 # ----------------------------------------------------------------------------------------- other robots

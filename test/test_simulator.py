@@ -2,11 +2,12 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+import wam_published as published
 
 from dmp_learning.robot.model import forward_kinematics, load_robot
 from dmp_learning.robot.simulator import ComputedTorqueSim, SimResult
 
-Q_C = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])  # wam7.md 5: the recommended working configuration
+Q_C = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])  # the package's working configuration, far from the limits
 AMPLITUDE = 0.3 * np.array([1.0, 0.5, 1.0, 0.5, 1.0, 1.0, 1.0])  # rad; J2/J4 halved to stay near q_c
 PERIOD = 2.0  # s
 KP, KD = 900.0, 60.0  # wn = 30 rad/s, zeta = 1
@@ -218,11 +219,14 @@ def test_batch_matches_single_runs(wam):
 
 def test_the_wrist_follows_the_reference_in_cartesian_space(wam, nominal):
     # To first order a joint error e_j moves the wrist by r_j |e_j|, r_j the wrist's distance from axis j, at
-    # most the largest shoulder-wrist distance 0.8552 m (wam7.md 8.2): |dx| <= 0.8552 sum_j |e_j| (+ 1 % for
-    # the second-order terms).
+    # most the largest shoulder-wrist distance: upper arm plus forearm of the DH table (Barrett D1001 Table 5),
+    # hypot(0.55, 0.045) + hypot(0.3, 0.045) = 0.8552 m.  |dx| <= 0.8552 sum_j |e_j| (+ 1 % for the second-order
+    # terms).
+    reach = np.hypot(published.DH_D[2], published.DH_A[2]) + np.hypot(published.DH_D[4], published.DH_A[3])
+    assert reach == pytest.approx(0.8552, abs=5e-5)
     wrist, target = forward_kinematics(wam, nominal.q_true), forward_kinematics(wam, nominal.q_ref)
     distance = np.linalg.norm(wrist - target, axis=1)
-    assert np.all(distance <= 1.01 * 0.8552 * np.abs(nominal.tracking_error()).sum(axis=1) + 1e-12)
+    assert np.all(distance <= 1.01 * reach * np.abs(nominal.tracking_error()).sum(axis=1) + 1e-12)
     assert distance.max() > 1e-6
 
 

@@ -1,6 +1,7 @@
 """The built-in kinesthetic-style circle demonstrations (dmp_learning.robot.teach)."""
 import numpy as np
 import pytest
+import wam_published as published
 
 from dmp_learning.core.geometry import fit_circle, tracking_error
 from dmp_learning.robot.model import WAM7_Q_WORK, forward_kinematics, load_robot
@@ -13,6 +14,15 @@ from dmp_learning.robot.teach import (
 
 RATE = 500.0
 HOLD = 1.0
+BASE_TO_SHOULDER = np.array([0.0, 0.0, published.SHOULDER_HEIGHT])
+#: Where q1, q2 and q4 are extreme on the WAM's circle (q3, q5-q7 at 0): the wrist centre of the DH chain of
+#: Barrett's Table 5 (test/wam_published.py) at the circle's quarter points, rounded to 4 digits.
+QUARTER_POINTS = {0.0: (0.1697, 0.6121, 1.7701), np.pi / 2: (0.0, 0.5054, 1.6273),
+                  np.pi: (-0.1697, 0.6121, 1.7701), 3 * np.pi / 2: (0.0, 0.7305, 1.9124)}
+
+
+def wam_q(q1, q2, q4):
+    return np.array([q1, q2, 0.0, q4, 0.0, 0.0, 0.0])
 
 
 @pytest.fixture(scope="module")
@@ -36,11 +46,16 @@ def coaching(wam):
 
 def test_reference_circle_is_the_wam_working_circle(wam):
     ref = circle_reference(wam)
-    # wam7.md section 5: wrist centre of q_c at (0.5835, 0, 0.2377) in frame 0, which is 0.346 m above base_link
+    # the wrist centre of q_c by the DH chain, (0.5835, 0, 0.2377) in the shoulder frame 0, 0.346 m above base_link
+    np.testing.assert_allclose(ref.centre, published.wrist_centre(WAM7_Q_WORK) + BASE_TO_SHOULDER, atol=1e-12)
     assert np.allclose(ref.centre, [0.5835, 0.0, 0.2377 + 0.346], atol=5e-4)
     assert np.allclose(ref.normal, [1.0, 0.0, 0.0]) and ref.radius == 0.10
     assert np.allclose(ref.point(np.pi / 2), ref.centre + [0.0, 0.0, 0.10])
-    # the tabulated IK solution at phi = 0 lies on it
+    # the quarter points' joint values put the wrist centre on it, by the DH chain and by the URDF
+    for phi, (q1, q2, q4) in QUARTER_POINTS.items():
+        q = wam_q(q1, q2, q4)
+        assert np.allclose(published.wrist_centre(q) + BASE_TO_SHOULDER, ref.point(phi), atol=2e-4), phi
+        assert np.allclose(forward_kinematics(wam, q), ref.point(phi), atol=2e-4), phi
     q0 = np.array([0.1697, 0.6121, 0.0, 1.7701, 0.0, 0.0, 0.0])
     assert np.allclose(forward_kinematics(wam, q0), ref.point(0.0), atol=5e-4)
 
@@ -143,7 +158,10 @@ def test_wrist_ik_converges_on_arbitrary_circle_points(wam):
     q = wrist_ik(wam, targets, q_fixed, q_start=WAM7_Q_WORK, tol=1e-9)
     assert np.abs(forward_kinematics(wam, q) - targets).max() < 1e-6
     assert np.array_equal(q[:, [2, 4, 5, 6]], q_fixed[:, [2, 4, 5, 6]])
-    # wam7.md section 5: q1 in [-0.170, 0.170], q2 in [0.505, 0.731], q4 in [1.627, 1.912] over the circle
+    # q1 in [-0.170, 0.170], q2 in [0.505, 0.731], q4 in [1.627, 1.912] over the circle: QUARTER_POINTS
+    low, high = np.min(list(QUARTER_POINTS.values()), axis=0), np.max(list(QUARTER_POINTS.values()), axis=0)
+    np.testing.assert_allclose(q[:, [0, 1, 3]].min(axis=0), low, atol=2e-4)
+    np.testing.assert_allclose(q[:, [0, 1, 3]].max(axis=0), high, atol=2e-4)
     assert q[:, 0].min() == pytest.approx(-0.170, abs=2e-3) and q[:, 0].max() == pytest.approx(0.170, abs=2e-3)
     assert q[:, 1].min() == pytest.approx(0.505, abs=2e-3) and q[:, 1].max() == pytest.approx(0.731, abs=2e-3)
     assert q[:, 3].min() == pytest.approx(1.627, abs=2e-3) and q[:, 3].max() == pytest.approx(1.912, abs=2e-3)
