@@ -1,22 +1,22 @@
 <?xml version="1.0"?>
 <!--
-  Barrett WAM, 7-DOF arm with the 3-DOF wrist, no hand.  Written for dmp_learning from the published figures
-  collected in wam7.md (Barrett WAM User's Manual D1001, libbarrett wam7w.conf, OpenRAVE):
+  Barrett WAM, 7-DOF arm with the 3-DOF wrist, no hand.  Written for dmp_learning from published figures
+  (Barrett WAM User's Manual D1001, libbarrett wam7w.conf, OpenRAVE wam7.kinbody.xml, jhu-lcsr barrett_model):
 
-  * Kinematics: joint-frame chain of wam7.md section 2c (standard Spong DH of the manual, Table 5, all theta
+  * Kinematics: a joint-frame chain equal to the standard (Spong) DH chain of the manual, Table 5 (all theta
     offsets 0).  base_link is the base mounting face; the shoulder (libbarrett's frame 0) is 0.346 m above it.
     Links 1-3 sit at the shoulder, link4 on the elbow axis, links 5-7 at the wrist centre.
   * Fixed frames: `wrist_centre` (the common point of the J5, J6, J7 axes, coincident with link7's origin) and
     `toolplate`, d7 = 0.06 m (manual) along the J7 axis beyond the wrist centre.
-  * Position limits: Barrett manual Table 6 (wam7.md 3a).  Note home (q2 = -2.0, q4 = 3.13) sits at or past them.
-  * Velocity limits: OpenRAVE maxvel (3b; Barrett publishes none).
-  * Effort limits: continuous torque from the motor specs x transmission ratio (3c).  J2/J3 and J5/J6 share
+  * Position limits: Barrett manual Table 6.  Note home (q2 = -2.0, q4 = 3.13) sits at or past them.
+  * Velocity limits: OpenRAVE maxvel (Barrett publishes none).
+  * Effort limits: continuous torque from the motor specs x transmission ratio.  J2/J3 and J5/J6 share
     motors through cable differentials, so their maxima cannot all be reached at once.
-  * Inertials: libbarrett "Sept 2008" set expressed in these URDF link frames (wam7.md table 4b; COM and tensor
-    about the COM, axes parallel to the link frame, rpy 0).
+  * Inertials: libbarrett "Sept 2008" set (given in the DH frames) expressed in these URDF link frames (COM and
+    tensor about the COM, axes parallel to the link frame, rpy 0).
   * Base: mass 9.97059584 kg (fixed, has no effect on the arm dynamics).  Its COM and tensor are not published;
     the values below are placeholders (COM on the J1 axis half-way up the base, small diagonal tensor).
-  * Reflected rotor inertia (armature, wam7.md 4c) and friction are NOT part of this file; see
+  * Reflected rotor inertia (armature) and friction are NOT part of this file; see
     dmp_learning.robot.model.load_robot(armature=True).
   * Visual geometry: a few plain cylinders, only to make the chain visible in a viewer.
 -->

@@ -53,12 +53,13 @@ from ..core.resources import config_file
 from ..core.validation import finite_array
 
 
-#: Reflected rotor inertia of the WAM joints (kg m^2), wam7.md table 4c, "computed" column:
-#: rotor inertia x ratio^2, x 2 motors for the differential joints J2, J3, J5, J6.
+#: Reflected rotor inertia of the WAM joints (kg m^2): rotor inertia (Barrett's motor table: 9.293e-5 for M1-M4,
+#: 1.472e-5 for M5-M6, 1.349e-6 for M7) x motor-to-joint ratio^2 (manual D1001 Table 8; libbarrett's 9.7 for the
+#: wrist differential), x 2 motors for the differential joints J2, J3, J5, J6.
 WAM7_ARMATURE = np.array([0.164, 0.148, 0.053, 0.030, 0.0028, 0.0028, 0.00030])
 
-#: The recommended WAM working configuration q_c (wam7.md section 5): wrist centre at (0.5835, 0, 0.2377) in
-#: the shoulder frame, far from joint limits and from the elbow singularity.
+#: The WAM working configuration q_c, chosen far from the joint limits and from the elbow singularity: wrist
+#: centre at (0.5835, 0, 0.2377) in the shoulder frame (DH chain of the manual D1001, Table 5).
 WAM7_Q_WORK = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.0, 0.0])
 
 #: Robots shipped by example-robot-data: name -> (URDF path under ``.../example-robot-data/robots``,

@@ -5,10 +5,10 @@ inaccurate").  Without the robot, :func:`circle_demonstration` synthesises what 
 and :func:`coaching_demonstration` the coaching demonstration of Sec. III-C, in which the teacher also
 swings the upper-arm roll J3.
 
-Nominal geometry (:func:`circle_reference`, wam7.md section 5)
+Nominal geometry (:func:`circle_reference`)
     A vertical circle of radius 0.10 m facing the robot, in the plane ``x = const`` through the wrist centre
     of the working configuration ``q_c = (0, 0.6, 0, 1.8, 0, 0, 0)``, centred there: in the URDF base frame
-    ``c = (0.5835, 0, 0.5837)`` (frame 0 of wam7.md, the shoulder, is 0.346 m above ``base_link``), normal
+    ``c = (0.5835, 0, 0.5837)`` (the DH frame 0, at the shoulder, is 0.346 m above ``base_link``), normal
     ``(1, 0, 0)``, ``u = (0, 1, 0)``, ``v = (0, 0, 1)``; the path is ``c + r (cos phi u + sin phi v)``.
     Angle 0 (``y = +r``) is the start; ``phi`` grows counterclockwise as seen by the teacher facing the robot.
 What the teacher does wrong (all smooth, all drawn from ``numpy.random.default_rng(seed)``)
@@ -31,7 +31,7 @@ What the teacher does wrong (all smooth, all drawn from ``numpy.random.default_r
       ``noise_std=0`` gives the same underlying motion).
 Inverse kinematics (:func:`wrist_ik`)
     Position-only, of the wrist centre, by damped least squares on q1, q2, q4 (J3 and the wrist joints are
-    prescribed, wam7.md section 5), one sample after the other, each warm-started by linear extrapolation of
+    prescribed), one sample after the other, each warm-started by linear extrapolation of
     the two previous solutions; every sample is converged to ``tol`` (default 1e-9 m) and the result is
     checked against the joint limits.  About 1-2 Pinocchio Jacobian evaluations per sample: 22 s at 500 Hz
     take about 0.2 s.
