@@ -163,8 +163,10 @@ def circle_demonstration(robot, duration=20.0, rate=500.0, radius=0.10, hold=1.0
     Raises
     ------
     ValueError
-        For bad arguments, and for a robot other than the WAM with fewer than 6 DoF or on which no circle of at
-        least a quarter of ``radius`` fits (out of reach or outside the joint limits); the message says which.
+        For bad arguments; for the WAM's circle leaving the joint limits as the safety gate keeps them; for a robot
+        other than the WAM with fewer than 6 DoF, with continuous joints, or on which no circle of at least a
+        quarter of ``radius`` fits about any posture tried (out of reach, or outside the joint limits as the safety
+        gate keeps them); the message says which.
     """
     if not _is_wam(robot):
         t, q, circle = _any_arm_demonstration(robot, duration, rate, radius, hold, seed, noise_std, start_angle,
