@@ -20,7 +20,8 @@ from dmp_learning.tools.experiments import circle_bench as circle
 from dmp_learning.tools.experiments.circle_bench import (CircleSettings, RunResult, RunSpec, claim_rows, discontinuities,
                                              drop_updates, groups_of, parse_variant, relative_changes,
                                              summary_rows)
-from dmp_learning.tools.experiments.report import Progress, curve_stats, format_duration, holm, mann_whitney
+from dmp_learning.tools.experiments.report import (Progress, curve_stats, format_duration, holm, mann_whitney,
+                                                   sign_test, signed_rank)
 
 CLI = str(Path(sys.executable).parent / "dmp-learning")
 
@@ -96,6 +97,59 @@ def test_holm_adjustment_by_hand():
     # sorted 0.01, 0.03, 0.04 of m = 3: 3 * 0.01, max(0.03, 2 * 0.03), max(0.06, 1 * 0.04); NaN stays out
     assert np.allclose(holm([0.04, 0.01, np.nan, 0.03]), [0.06, 0.03, np.nan, 0.06], equal_nan=True)
     assert np.allclose(holm([0.2, 0.9]), [0.4, 0.9]) and holm([0.6, 0.9])[0] == 1.0   # capped at 1
+
+
+def exact_signed_rank_p(d, alternative):
+    """P(W+ >= w) ("greater") or P(W+ <= w) ("less") under H0, by enumerating every sign of the ranks of |d|."""
+    ranks = np.argsort(np.argsort(np.abs(d))) + 1          # no ties in |d| in the samples used here
+    w = ranks[np.asarray(d) > 0].sum()
+    sums = [sum(r for r, s in zip(ranks, signs) if s) for signs in itertools.product([0, 1], repeat=len(d))]
+    hits = sum(x >= w for x in sums) if alternative == "greater" else sum(x <= w for x in sums)
+    return w, hits / len(sums)
+
+
+@pytest.mark.parametrize("d, alternative", [
+    ([0.05, 0.1, -0.02, 0.15, 0.2, 0.25], "greater"),      # W+ = 20: P(W+ >= 20) = 2 / 64
+    ([0.3, -0.1, 0.2], "greater"),
+    ([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0], "greater"),   # all above 0: 2^-10
+    ([0.4, -1.3, 2.2, -0.7, 0.1, -3.5, 0.9], "less"),
+])
+def test_signed_rank_p_is_the_enumerated_exact_p(d, alternative):
+    res = signed_rank(d, alternative)
+    w, p = exact_signed_rank_p(np.array(d), alternative)
+    assert res.method == "exact" and res.n == len(d) and res.alternative == alternative
+    assert res.statistic == w
+    assert res.p == pytest.approx(p, rel=1e-12)
+    assert signed_rank([0.05, 0.1, -0.02, 0.15, 0.2, 0.25]).p == pytest.approx(2 / 64, rel=1e-12)
+
+
+def test_signed_rank_with_ties_and_zeros_is_the_corrected_normal_approximation():
+    d = np.array([0.0, 1.0, -1.0, 2.0, 2.0, 3.0, -0.5, 4.0, np.nan])
+    x = d[np.isfinite(d) & (d != 0)]                      # zeros and NaN are left out
+    n = x.size
+    a = np.abs(x)
+    ranks = np.array([np.sum(a < v) + (np.sum(a == v) + 1) / 2 for v in a])     # mid-ranks
+    w = ranks[x > 0].sum()
+    _, t = np.unique(a, return_counts=True)
+    var = n * (n + 1) * (2 * n + 1) / 24 - np.sum(t**3 - t) / 48
+    z = (w - n * (n + 1) / 4 - 0.5) / math.sqrt(var)
+    res = signed_rank(d, "greater")
+    assert res.method == "asymptotic" and res.n == 7 and res.statistic == w
+    assert res.p == pytest.approx(0.5 * math.erfc(z / math.sqrt(2)), rel=1e-9)
+
+
+@pytest.mark.parametrize("x, alternative, k, n", [
+    ([0.2, 0.1, -0.3, 0.4, 0.5], "greater", 4, 5),
+    ([0.2, 0.0, np.nan, -0.3, -0.1, -0.5, -0.2], "less", 1, 5),       # the zero and NaN are left out
+    ([1.0] * 10, "greater", 10, 10),
+    ([1.0] * 9 + [-1.0], "greater", 9, 10),
+])
+def test_sign_test_is_the_binomial_tail(x, alternative, k, n):
+    tail = range(k, n + 1) if alternative == "greater" else range(k + 1)
+    res = sign_test(x, alternative)
+    assert (res.statistic, res.n, res.method) == (k, n, "exact")
+    assert res.p == pytest.approx(sum(math.comb(n, i) for i in tail) / 2**n, rel=1e-12)
+    assert math.isnan(sign_test([0.0, np.nan]).p) and sign_test([]).method == "none"
 
 
 def test_curve_stats_ignore_nan_per_update():

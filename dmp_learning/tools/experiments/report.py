@@ -1,5 +1,6 @@
 """Shared pieces of the benchmarks' reports: progress lines with an ETA, learning-curve statistics, tests and
-line plots.  The learning-curve plot, the cost / distance formats and Markdown tables are those of the learner's
+line plots.  Every test takes one value per run: runs are the independent units of a benchmark, the updates of
+one run are not.  The learning-curve plot, the cost / distance formats and Markdown tables are those of the learner's
 summary, :mod:`dmp_learning.runtime.summary`."""
 from __future__ import annotations
 
@@ -144,6 +145,59 @@ def mann_whitney(x, y):
     method = "exact" if not ties and max(n1, n2) <= EXACT_MAX else "asymptotic"
     res = stats.mannwhitneyu(x, y, alternative="two-sided", method=method)
     return UTest(float(res.statistic), float(res.pvalue), n1, n2, method, float(res.statistic) / (n1 * n2))
+
+
+class RunTest(NamedTuple):
+    """A one-sided or two-sided test on one value per run (a per-run change, or a per-run paired difference)."""
+
+    statistic: float   # sign test: values above zero; signed-rank test: W+, the sum of the ranks of |x| where x > 0
+    p: float
+    n: int             # values tested: the finite, non-zero ones
+    method: str        # "exact", "asymptotic" (normal, tie and continuity corrected) or "none" (nothing to test)
+    alternative: str   # "greater" (values above zero), "less" or "two-sided"
+
+
+def _nonzero(x):
+    x = np.asarray(x, dtype=float).ravel()
+    x = x[np.isfinite(x)]
+    return x[x != 0.0]
+
+
+def sign_test(x, alternative="greater"):
+    """Sign test of the finite values of ``x`` against zero (zeros left out): exact binomial, p = 1/2 per value.
+
+    It asks only whether values above zero are more (``greater``) or fewer (``less``) than half, so it needs no
+    assumption on the values' distribution; with 10 runs a one-sided p below 0.05 needs 9 of them above zero.
+    """
+    from scipy import stats
+
+    x = _nonzero(x)
+    k = int(np.sum(x > 0))
+    if not x.size:
+        return RunTest(math.nan, math.nan, 0, "none", alternative)
+    return RunTest(float(k), float(stats.binomtest(k, x.size, 0.5, alternative=alternative).pvalue), int(x.size),
+                   "exact", alternative)
+
+
+def signed_rank(d, alternative="greater"):
+    """Wilcoxon signed-rank test (``scipy.stats.wilcoxon``) of the finite paired differences ``d`` against zero.
+
+    Zero differences are left out (Wilcoxon's convention).  Under its null hypothesis each difference is
+    symmetric about zero, which holds exactly for the difference of two runs that are exchangeable under the
+    null.  The exact null distribution is used for up to :data:`EXACT_MAX` differences without tied absolute
+    values, the normal approximation with tie and continuity corrections otherwise.
+    """
+    from scipy import stats
+
+    d = _nonzero(d)
+    if not d.size:
+        return RunTest(math.nan, math.nan, 0, "none", alternative)
+    ties = np.unique(np.abs(d)).size < d.size
+    method = "exact" if not ties and d.size <= EXACT_MAX else "approx"
+    res = stats.wilcoxon(d, alternative=alternative, method=method, correction=method == "approx")
+    w_plus = float(np.sum(stats.rankdata(np.abs(d))[d > 0]))
+    return RunTest(w_plus, float(res.pvalue), int(d.size), "exact" if method == "exact" else "asymptotic",
+                   alternative)
 
 
 def holm(pvalues):
