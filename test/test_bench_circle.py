@@ -11,6 +11,7 @@ import itertools
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -393,6 +394,46 @@ def test_runs_stepped_together_give_what_each_gives_alone():
     assert together[0].costs[-1] != together[1].costs[-1]
     with pytest.raises(ValueError, match="share the plant"):
         circle.run_runs(((RunSpec("r=4", 0), RunSpec("r=4", 0, None, True)), s))
+
+
+def test_no_random_number_is_shared_between_variants():
+    """The claims use unpaired tests, so two variants' runs must be independent: exploration and simulator noise
+    are seeded per (variant, repetition), and differ from each other; the eta sweep and the mismatched plant
+    reuse their variant's streams (common random numbers)."""
+    def draws(seed):
+        return np.random.default_rng(seed).standard_normal(1000)
+
+    specs = [RunSpec(v, k) for v in ("r=4", "r=7", "cmu") for k in range(3)]
+    streams = [draws(f(0, spec)) for spec in specs for f in (circle.run_seed, circle.sim_seed)]
+    corr = np.corrcoef(streams)
+    assert np.abs(corr[~np.eye(len(streams), dtype=bool)]).max() < 0.15      # 1000 draws: 4.7 standard errors
+    cmu = RunSpec("cmu", 1, 20.0)
+    for same in (RunSpec("cmu", 1, 40.0), RunSpec("cmu", 1, 20.0, True)):
+        assert circle.sim_seed(0, same) == circle.sim_seed(0, cmu)
+        assert circle.run_seed(0, same) == circle.run_seed(0, cmu)
+    assert not np.array_equal(draws(circle.sim_seed(0, cmu)), draws(circle.sim_seed(1, cmu)))
+
+
+def test_runs_draw_their_simulator_noise_per_variant_and_seed(monkeypatch):
+    # With measurement noise, the cost of update 0 (the initial policy, the same for r=7 and for CMU, which starts
+    # at full rank) depends only on the simulator noise: it must differ between the variants and the base seeds
+    # and be the same for CMU at two thresholds (the same streams).
+    from dmp_learning.robot import simulator
+
+    class Noisy(simulator.ComputedTorqueSim):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **{**k, "noise_std": 1e-3})
+
+    s = CircleSettings(updates=1, rollouts=2)
+    quiet = circle.run_runs(((RunSpec("r=7", 0), RunSpec("cmu", 0, 20.0)), s))
+    assert quiet[0].costs[0] == pytest.approx(quiet[1].costs[0], rel=1e-9)      # no noise: the same policy's cost
+    monkeypatch.setattr(simulator, "ComputedTorqueSim", Noisy)
+    r7, cmu, cmu40 = circle.run_runs(((RunSpec("r=7", 0), RunSpec("cmu", 0, 20.0), RunSpec("cmu", 0, 40.0)), s))
+    other_seed = circle.run_runs(((RunSpec("r=7", 0),), replace(s, seed=1)))[0]
+    assert all(r.unexecuted == 0 for r in (r7, cmu, cmu40, other_seed))
+    assert abs(r7.costs[0] / cmu.costs[0] - 1) > 1e-3
+    assert abs(r7.costs[0] / other_seed.costs[0] - 1) > 1e-3
+    assert cmu.costs[0] == cmu40.costs[0]
 
 
 def test_runs_are_grouped_in_twos_that_share_the_plant():

@@ -203,10 +203,18 @@ def group_label(group, default_eta=None):
 
 
 def run_seed(base_seed, spec):
-    """Exploration seed of a run: one stream per (variant, repetition), independent across variants, so the
-    U tests compare independent samples.  The eta sweep and the mismatched plant reuse their variant's streams
-    (common random numbers: their differences come from eta or from the plant, not from the noise)."""
+    """Exploration seed of a run: one stream per (variant, repetition).  With :func:`sim_seed` (the simulator's
+    stream, seeded the same way) no random number is shared between variants, so the runs of two variants are
+    independent samples and the claims are tested with two-sample (unpaired) tests.  The eta sweep and the
+    mismatched plant reuse their variant's streams (common random numbers: their differences come from eta or
+    from the plant, not from the noise)."""
     return [int(base_seed), int(spec.rep), zlib.crc32(spec.variant.encode())]
+
+
+def sim_seed(base_seed, spec):
+    """Seed of a run's simulator noise stream: per (variant, repetition) as :func:`run_seed`, and a stream of its
+    own (the extra entry), so that it draws other numbers than the run's exploration."""
+    return run_seed(base_seed, spec) + [zlib.crc32(b"simulator")]
 
 
 def validate(s):
@@ -258,8 +266,10 @@ def run_runs(args):
     The learner, the generator (safety gate), the batch simulator and the task are the nodes' own classes; the
     runs go through :func:`~dmp_learning.runtime.run.drive_together`, the lockstep form of the node's loop, so
     each control step simulates the rollouts of all of them in one batch.  Each run keeps its own simulator
-    noise stream (``default_rng(rep)``), so its results do not depend on the runs beside it.  The specs must
-    share the plant (``mismatch``).  Every update's noise-free outcome gives the cost and the wrist's RMS
+    noise stream (:func:`sim_seed`: per variant and repetition), so its results do not depend on the runs
+    beside it and share no noise with other variants' runs (the benchmark's plant measures without noise, so
+    the streams draw nothing unless a noisy simulator is used).  The specs must share the plant
+    (``mismatch``).  Every update's noise-free outcome gives the cost and the wrist's RMS
     distance (mm) from the task's time-indexed targets (:meth:`CircleTask.tracking_error` of the executed
     path).  A run that stalls (no rollout of an update executed) keeps its curves up to there.
     """
@@ -283,7 +293,7 @@ def run_runs(args):
                           n_rollouts=s.rollouts, seed=run_seed(s.seed, spec),
                           eta=s.default_eta if spec.eta is None else spec.eta)
         runs.append(LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}"))
-        rngs.append(np.random.default_rng(spec.rep))
+        rngs.append(np.random.default_rng(sim_seed(s.seed, spec)))
         mm.append([])
         unexecuted.append(0)
     plant = (dict(payload=s.payload, viscous_friction=mismatch_friction(robot, s.friction_share))
