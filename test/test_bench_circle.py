@@ -2,8 +2,10 @@
 viapoint_bench).
 
 The statistics are checked on hand-made data against values computed here independently (enumeration of the
-exact null distribution, the normal approximation written out); the benchmarks themselves only in smoke runs
-of one repetition and two updates (the full protocol is an hour of both cores: never run in tests).
+exact null distribution, the normal approximation written out), and in null simulations: variants whose costs
+have one distribution, passed through the benchmark's own tests, must reject no more often than alpha.  The
+benchmarks themselves only in smoke runs of one repetition and two updates (the full protocol is an hour of
+both cores: never run in tests).
 """
 import csv
 import io
@@ -16,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats as scipy_stats
 
 from dmp_learning.tools.experiments import circle_bench as circle
-from dmp_learning.tools.experiments.circle_bench import (CircleSettings, RunResult, RunSpec, claim_rows, discontinuities,
-                                             drop_updates, groups_of, parse_variant, relative_changes,
-                                             summary_rows)
+from dmp_learning.tools.experiments.circle_bench import (CircleSettings, RunResult, RunSpec, claim_rows, claim_tests,
+                                             discontinuities, drop_updates, groups_of, parse_variant,
+                                             relative_changes, summary_rows)
 from dmp_learning.tools.experiments.report import (Progress, curve_stats, format_duration, holm, mann_whitney,
                                                    sign_test, signed_rank)
 
@@ -189,28 +192,48 @@ def test_discontinuities_are_the_cost_changes_right_after_each_drop():
     assert np.allclose(d.recovery, [np.nan, 2.0, 3.0], equal_nan=True)
     # the drops' updates in the rep that did not drop there: b at 2 and 4, a at 3
     assert np.allclose(sorted(d.same_update), sorted([-0.2, -0.2, 10 / 12 - 1]))
-    assert d.test.p == pytest.approx(mann_whitney(d.at_drops, d.elsewhere).p)
-    assert d.test.p < 0.05
+    # one value per run: a's mean of its two +50 % jumps, b's one jump; both above 0: sign-test p = 2^-2
+    assert np.allclose(d.per_run, [0.5, 12 / 6.4 - 1])
+    assert (d.jump_test.statistic, d.jump_test.n) == (2, 2) and d.jump_test.p == pytest.approx(0.25)
+    assert d.control_test is None and d.pairs.shape == (0, 2)
 
 
-def test_drops_are_also_compared_with_the_control_runs_at_the_same_updates():
-    # Every run falls 20 % per update at first and 1 % later; CMU drops at updates 1 and 2 and falls only 10 %
-    # there.  Against its own later updates the drops look like improvements; against r=7 at the same updates
-    # they are the discontinuity they are.
+def test_drops_are_compared_with_the_control_run_of_the_same_repetition_at_the_same_updates():
+    # Every run falls 20 % per update at first and 1 % later; CMU drops at updates 1 and 2 (rep 5 only at 1) and
+    # falls only 10-12 % plus 1 % per rep there.  Against its own later updates the drops look like improvements;
+    # against r=7 of the same rep at the same updates they are the slower fall they are.
     def curve(first):
-        steps = np.array(first + [-0.01] * 8)
+        steps = np.array(list(first) + [-0.01] * (10 - len(first)))
         return 10 * np.concatenate([[1.0], np.cumprod(1 + steps)])
-    cmu = [result("cmu", k, curve([-0.1, -0.1]) * (1 + 0.01 * k), [7, 6, 5] + [5] * 8, eta=20.0) for k in range(3)]
-    r7 = [result("r=7", k, curve([-0.2, -0.2]) * (1 + 0.01 * k), [7] * 11) for k in range(3)]
+    cmu_first = {k: [-0.1 + 0.01 * k, -0.12 + 0.01 * k] for k in range(6)}
+    r7_first = {k: [-0.2 - 0.002 * k, -0.19 - 0.002 * k] for k in range(6)}
+    cmu = [result("cmu", k, curve(cmu_first[k]), [7, 6, 5] + [5] * 8 if k < 5 else [7, 6] + [6] * 9, eta=20.0)
+           for k in range(6)]
+    cmu.append(result("cmu", 6, curve([-0.1, -0.1]), [7, 6, 5] + [5] * 8, eta=20.0))   # no r=7 run of rep 6
+    r7 = [result("r=7", k, curve(r7_first[k]), [7] * 11) for k in reversed(range(6))]  # order does not matter
     d = discontinuities(cmu, r7)
-    assert np.allclose(d.at_drops, -0.1) and d.at_drops.size == 6
-    assert np.allclose(d.control, -0.2) and d.control.size == 6 * 3      # 3 control runs at each drop's update
-    assert d.control_test.p == pytest.approx(mann_whitney(d.at_drops, d.control).p)
+    assert d.n_drops == 6 * 2 - 1 + 2
+    mine = [np.mean(cmu_first[k][:2 if k < 5 else 1]) for k in range(6)]
+    assert np.allclose(d.per_run, mine + [-0.1])                       # every run with a drop, one value each
+    theirs = [np.mean(r7_first[k][:2 if k < 5 else 1]) for k in range(6)]
+    assert np.allclose(d.pairs, np.column_stack([mine, theirs]))       # one pair per rep that has both runs
+    assert np.allclose(d.control, theirs)
+    # all 6 differences above 0 and distinct: one-sided signed-rank p = 2^-6, W+ = 1 + ... + 6
+    assert (d.control_test.statistic, d.control_test.n, d.control_test.p) == (21, 6, pytest.approx(2.0**-6))
+    assert d.jump_test.statistic == 0 and d.jump_test.p == 1.0          # the cost fell after every drop
     assert np.median(d.at_drops) < np.median(d.elsewhere)              # the confounded comparison: "better"
+
     groups = groups_of({r.spec: r for r in cmu + r7})
-    row = {r[0]: r for r in claim_rows(groups, 20.0)}["CMU's discontinuities"]
-    assert "r=7's at the same updates" in row[1] and row[2] == "-10.0 %" and row[4] == "-20.0 %"
-    assert row[-1] == "confirmed"
+    rows = {r[0]: r for r in claim_rows(groups, 20.0)}
+    slower, jump = rows[circle.SLOWER_CLAIM], rows[circle.JUMP_CLAIM]
+    assert "same repetition" in slower[1] and "one-sided" in slower[1] and "one-sided" in jump[1]
+    assert slower[2] == f"{100 * np.median(mine):+.1f} %" and slower[4] == f"{100 * np.median(theirs):+.1f} %"
+    assert slower[-1] == "confirmed" and jump[-1] == "not significant"
+    assert rows["r=4 beats r=7"][-1] == "not tested"
+    # the family: these two tests (the final-cost claims have no runs here); Holm: 2 * 2^-6, then max(., 1)
+    tests = {c.claim: c for c in claim_tests(groups, 20.0)}
+    assert tests[circle.SLOWER_CLAIM].p == pytest.approx(2.0**-6) and tests[circle.JUMP_CLAIM].p == 1.0
+    assert tests[circle.SLOWER_CLAIM].p_holm == pytest.approx(2.0**-5) and tests[circle.JUMP_CLAIM].p_holm == 1.0
     assert discontinuities(cmu).control_test is None
 
 
@@ -237,19 +260,118 @@ def test_claim_rows_test_the_papers_claims_on_the_final_costs():
     finals = {v: [r.costs[-1] for s, r in results.items() if s.variant == v] for v in ("r=3", "r=4", "r=7", "cmu")}
     beats = rows["r=4 beats r=7"]
     assert float(beats[7]) == pytest.approx(float(f"{2 / math.comb(20, 10):.1e}"))
-    assert float(beats[7]) == pytest.approx(mann_whitney(finals["r=4"], finals["r=7"]).p, rel=0.05)
+    direct = scipy_stats.mannwhitneyu(finals["r=4"], finals["r=7"], alternative="two-sided", method="exact")
+    assert float(beats[7]) == pytest.approx(direct.pvalue, rel=0.05) and float(beats[6]) == direct.statistic == 0
     assert beats[-1] == "confirmed"
     assert rows["r=3 hurts (r=3 vs r=4)"][-1] == "confirmed"
     # cmu (10.5 x 1.4^3) against r=4 (10): separated as well, so "as good" is contradicted
     assert rows["CMU as good as r=4"][-1].startswith("contradicted")
-    assert rows["CMU's discontinuities"][-1] == "confirmed"
+    # every cmu run jumps up by 31 % after each drop while r=7 falls 3.4 %: 10 of 10 runs, 10 of 10 pairs
+    for claim in (circle.JUMP_CLAIM, circle.SLOWER_CLAIM):
+        assert float(rows[claim][7]) == pytest.approx(2.0**-10, rel=0.01) and rows[claim][-1] == "confirmed"
     # the mm columns: the final distance's median and quartiles
     assert beats[3].startswith("1 [1, 1]")
-    # Holm over the four tests: the discontinuity test's p is the smallest (30 drops against r=7's 300 changes);
-    # the three separated pairs share p = 2 / C(20, 10), ranks 2-4: 3 p, max(3 p, 2 p), max(3 p, p)
-    assert float(rows["CMU's discontinuities"][7]) < 1e-6
+    # Holm over the five tests: the three separated pairs share p = 2 / C(20, 10), ranks 1-3: 5 p, max(5 p, 4 p),
+    # max(5 p, 3 p); the two per-run tests p' = 2^-10, ranks 4-5: 2 p', max(2 p', p')
     for claim in ("r=4 beats r=7", "r=3 hurts (r=3 vs r=4)", "CMU as good as r=4"):
-        assert float(rows[claim][8]) == pytest.approx(3 * 2 / math.comb(20, 10), rel=0.05)
+        assert float(rows[claim][8]) == pytest.approx(5 * 2 / math.comb(20, 10), rel=0.05)
+    for claim in (circle.JUMP_CLAIM, circle.SLOWER_CLAIM):
+        assert float(rows[claim][8]) == pytest.approx(2 * 2.0**-10, rel=0.05)
+
+
+def test_verdicts_use_the_holm_adjusted_p():
+    # r=4 below r=7 with U = 2 of 25 pairs (raw p = 8/252 < 0.05); r=3 against r=4 far from significant: Holm
+    # over these two tests doubles the smaller p to 0.063, so "r=4 beats r=7" is not significant.
+    finals = {"r=4": [1.0, 2.0, 3.0, 4.0, 6.5], "r=7": [5.0, 6.0, 7.0, 8.0, 9.0], "r=3": [1.5, 2.5, 3.5, 4.5, 6.2]}
+    groups = groups_of({RunSpec(v, k): result(v, k, [20.0, 15.0, c], [int(v[2:])] * 3)
+                        for v, cs in finals.items() for k, c in enumerate(cs)})
+    rows = {r[0]: r for r in claim_rows(groups, 20.0)}
+    u, p = exact_two_sided_p(np.array(finals["r=4"]), np.array(finals["r=7"]))
+    _, p3 = exact_two_sided_p(np.array(finals["r=3"]), np.array(finals["r=4"]))
+    assert (u, p) == (2, pytest.approx(8 / 252)) and p3 > 0.5
+    beats = rows["r=4 beats r=7"]
+    assert float(beats[7]) == pytest.approx(p, rel=0.01) and p < 0.05
+    assert float(beats[8]) == pytest.approx(2 * p, rel=0.01) and beats[-1] == "not significant"
+    assert "Holm" in circle.CLAIM_HEADER[-1]
+
+
+# ------------------------------------------------------------------------------------------ null simulations
+NULL_VARIANTS = ("r=3", "r=4", "r=7", "cmu")
+NULL_TRIALS = 2000
+#: The largest false-positive rate a test at level alpha may show in NULL_TRIALS seeded trials: alpha plus three
+#: binomial standard errors of a rate alpha, sqrt(alpha (1 - alpha) / N) = 0.0049 for N = 2000, so 0.065.  A
+#: test whose true rate is alpha exceeds it in 0.13 % of seeds; one that pools a run's drops as independent samples
+#: (9 % of trials for a sign test on every drop, a third for every drop against every r=7 run at its update, in
+#: such a simulation) does not pass it.
+NULL_LIMIT = circle.ALPHA + 3 * math.sqrt(circle.ALPHA * (1 - circle.ALPHA) / NULL_TRIALS)
+
+
+def null_results(rng, trend, reps=10, updates=12):
+    """One trial of runs of every variant whose relative cost changes have one distribution: a per-run level
+    (N(0, 0.03), shared by all updates of the run) plus independent noise per update (scale 0.015, so that the
+    level dominates: the updates of one run are far from independent); CMU's runs drop a DoF at each of updates
+    1-3 with probability 0.8 (at least once), which changes nothing.
+
+    ``trend=False``: zero-mean normal noise and no trend, so a run's changes after its drops have median 0, the
+    boundary of "the cost jumps up".  ``trend=True``: the cost falls fastest in the first updates (-15 % decaying
+    over 3 updates, where the drops are) and the noise is skewed (exponential, centred): the confounded setting
+    in which a run's drops differ from its other updates although they do nothing."""
+    n = len(NULL_VARIANTS)
+    level = rng.normal(0.0, 0.03, (n, reps, 1))
+    if trend:
+        profile = -0.15 * np.exp(-np.arange(updates) / 3.0)
+        noise = 0.015 * (rng.exponential(size=(n, reps, updates)) - 1.0)
+    else:
+        profile = np.zeros(updates)
+        noise = rng.normal(0.0, 0.015, (n, reps, updates))
+    steps = np.cumprod(1.0 + level + profile + noise, axis=-1)
+    costs = 30.0 * np.concatenate([np.ones((n, reps, 1)), steps], axis=-1)
+    drops = rng.random((reps, 3)) < 0.8
+    drops[~drops.any(axis=1), rng.integers(0, 3)] = True
+    out = {}
+    for i, v in enumerate(NULL_VARIANTS):
+        for k in range(reps):
+            dims = np.full(updates + 1, 7.0 if v == "cmu" else float(v[2:]))
+            if v == "cmu":
+                dims[1:] -= np.cumsum(np.concatenate([drops[k], np.zeros(updates - 3)]))
+            out[RunSpec(v, k, 20.0 if v == "cmu" else None)] = result(v, k, costs[i, k], dims, costs[i, k] / 30.0,
+                                                                      eta=20.0 if v == "cmu" else None)
+    return out
+
+
+def rejected(verdict):
+    return not verdict.startswith(("not ", "consistent"))
+
+
+def test_null_simulation_every_claim_test_rejects_at_most_alpha():
+    """No variant differs from another and no drop does anything: each claim's test (through claim_tests, the
+    benchmark's own) may reject in at most NULL_LIMIT of the trials, and the verdicts, on Holm's p, may claim
+    anything in at most that share of trials."""
+    rng = np.random.default_rng(20)
+    raw, any_verdict = {}, 0
+    for _ in range(NULL_TRIALS):
+        results = null_results(rng, trend=False)
+        tests = claim_tests(groups_of(results), 20.0)
+        assert len(tests) == 5 and all(np.isfinite(c.p) for c in tests)
+        for c in tests:
+            raw[c.claim] = raw.get(c.claim, 0) + (c.p < circle.ALPHA)
+        any_verdict += any(rejected(c.verdict) for c in tests)
+    rates = {claim: n / NULL_TRIALS for claim, n in raw.items()}
+    assert all(rate <= NULL_LIMIT for rate in rates.values()), rates
+    assert any_verdict / NULL_TRIALS <= NULL_LIMIT, any_verdict / NULL_TRIALS
+
+
+def test_null_simulation_the_drop_tests_hold_alpha_where_the_cost_falls_fastest_early():
+    rng = np.random.default_rng(21)
+    jump = slower = 0
+    for _ in range(NULL_TRIALS):
+        groups = groups_of(null_results(rng, trend=True))
+        d = discontinuities(groups["cmu", 20.0, False], groups["r=7", None, False])
+        assert d.per_run.size == 10 and d.pairs.shape == (10, 2)
+        jump += d.jump_test.p < circle.ALPHA
+        slower += d.control_test.p < circle.ALPHA
+    rates = slower / NULL_TRIALS, jump / NULL_TRIALS
+    assert max(rates) <= NULL_LIMIT, rates
 
 
 def test_summary_counts_updates_to_reach_the_best_fixed_r_final():

@@ -13,12 +13,13 @@ exploration and with relevant directions (``cmu+dual``, ``cmu+relevant``), a pla
 know (``--mismatch``: a payload at the wrist and viscous friction) and a sweep of CMU's threshold eta
 (``--eta-sweep``).  :func:`write_results` turns the runs into ``circle.csv`` (every run's curves),
 ``circle_stats.csv`` (median and quartiles per update), pictures and ``circle.md``: every cost beside the
-wrist's RMS distance from the circle targets in mm, two-sided Mann-Whitney U tests of the paper's claims, and
-CMU's cost jumps after each DoF drop against its other update-to-update changes.
+wrist's RMS distance from the circle targets in mm, tests of the paper's claims with one value per run (Holm's
+adjustment over the claims), and CMU's cost changes after each DoF drop.
 """
 from __future__ import annotations
 
 import csv
+import math
 import os
 import time
 import warnings
@@ -31,7 +32,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ...runtime.summary import markdown_table, plot_curves
-from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, plot_lines
+from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, plot_lines, sign_test,
+                     signed_rank)
 
 VARIANTS = ("r=3", "r=4", "r=5", "r=6", "r=7", "cmu")
 DEMO_RATE = 100.0          # Hz of the DMP grid for learning; the simulator controls at its own rate
@@ -480,42 +482,65 @@ def drop_updates(dims):
 
 
 class Discontinuities(NamedTuple):
-    """CMU's cost jumps: the change of the noise-free cost in the update right after each DoF drop."""
+    """CMU's cost changes in the update right after each DoF drop.
+
+    Every drop's change is described; the tests take one value per run (``per_run``), as the runs are the
+    independent samples and the updates of one run are not (its changes share the run's own level).
+    """
 
     n_drops: int
-    at_drops: np.ndarray       # relative cost change c[u]/c[u-1] - 1 at every drop (all reps)
-    elsewhere: np.ndarray      # the same at every other update of the same runs
-    same_update: np.ndarray    # at the drops' update indices, in the reps that did not drop there
+    at_drops: np.ndarray       # relative cost change c[u]/c[u-1] - 1 at every drop (all reps pooled; described)
+    elsewhere: np.ndarray      # the same at every other update of the same runs (described)
+    same_update: np.ndarray    # at the drops' update indices, in the reps that did not drop there (described)
     recovery: np.ndarray       # updates after each drop until the cost is back at its pre-drop value (NaN: never)
-    test: object               # UTest of at_drops against elsewhere
-    control: np.ndarray = np.zeros(0)   # the change at each drop's update in every control run (no drop there)
-    control_test: object = None          # UTest of at_drops against control
+    per_run: np.ndarray        # per run with a drop: the mean change in the updates right after its drops
+    jump_test: object          # RunTest: one-sided sign test of per_run > 0 (the cost jumps up after a drop)
+    pairs: np.ndarray = np.zeros((0, 2))  # per run with a control run of its repetition: (its mean change after
+    #                                       its drops, the control run's mean change at the same updates)
+    control_test: object = None           # RunTest: one-sided signed-rank test of pairs[:, 0] - pairs[:, 1] > 0
+
+    @property
+    def control(self):
+        """The control runs' mean changes at the drops' updates, one per pair."""
+        return self.pairs[:, 1]
 
 
 def discontinuities(runs, control=()):
     """:class:`Discontinuities` of CMU runs; ``control`` (runs without CMU, e.g. fixed r = 7, where CMU starts)
-    gives, for each drop at update u, the control runs' changes at the same u: most drops come in the first
-    updates, where every variant's cost falls fastest, so the other updates of the same runs are no fair
-    comparison on their own."""
-    at, elsewhere, same, recovery, ctrl = [], [], [], [], []
-    drops = [set(drop_updates(r.dims)) for r in runs]
+    gives each CMU run a partner: the control run of the same repetition, whose mean change at the CMU run's
+    drop updates is compared with the CMU run's own.  Most drops come in the first updates, where every
+    variant's cost falls fastest, so the other updates of the same runs are no fair comparison; the partner's
+    change at the same updates is.  The partner shares no random number with the CMU run (:func:`run_seed`):
+    the pairing only matches the updates, so under the null hypothesis (a drop changes nothing) the two values
+    of a pair are exchangeable and their difference is symmetric about zero, which the signed-rank test needs.
+    Updates where either run's cost is NaN are left out of the pair.
+    """
+    at, elsewhere, same, recovery, per_run, pairs = [], [], [], [], [], []
+    drops = [drop_updates(r.dims) for r in runs]
     changes = [relative_changes(r.costs) for r in runs]
+    partners = {r.spec.rep: relative_changes(r.costs) for r in control}
     for r, ds, ch in zip(runs, drops, changes):
         for u in range(1, r.costs.size):
             (at if u in ds else elsewhere).append(ch[u - 1])
-        for u in sorted(ds):
+        for u in ds:
             after = np.flatnonzero(r.costs[u:] <= r.costs[u - 1])
             recovery.append(float(after[0]) if after.size else np.nan)
+        mine = ch[np.array(ds, dtype=int) - 1]
+        if np.isfinite(mine).any():
+            per_run.append(float(np.nanmean(mine)))
+        other = partners.get(r.spec.rep)
+        if ds and other is not None:
+            theirs = np.array([other[u - 1] if u - 1 < other.size else np.nan for u in ds])
+            both = np.isfinite(mine) & np.isfinite(theirs)
+            if both.any():
+                pairs.append((float(mine[both].mean()), float(theirs[both].mean())))
     for u in sorted(set().union(*drops)) if drops else ():
         same += [ch[u - 1] for ds, ch in zip(drops, changes) if u not in ds]
-    control_changes = [relative_changes(r.costs) for r in control]
-    for ds in drops:
-        for u in sorted(ds):
-            ctrl += [ch[u - 1] for ch in control_changes]
-    at, elsewhere, ctrl = (np.array(x, dtype=float) for x in (at, elsewhere, ctrl))
-    return Discontinuities(int(at.size), at, elsewhere, np.array(same, dtype=float),
-                           np.array(recovery, dtype=float), mann_whitney(at, elsewhere), ctrl,
-                           mann_whitney(at, ctrl) if ctrl.size else None)
+    at, per_run = np.array(at, dtype=float), np.array(per_run, dtype=float)
+    pairs = np.array(pairs, dtype=float).reshape(-1, 2)
+    return Discontinuities(int(at.size), at, np.array(elsewhere, dtype=float), np.array(same, dtype=float),
+                           np.array(recovery, dtype=float), per_run, sign_test(per_run, "greater"), pairs,
+                           signed_rank(pairs[:, 0] - pairs[:, 1], "greater") if len(control) else None)
 
 
 #: The runs CMU's cost changes at a drop are compared with: fixed full rank, CMU's starting point.
@@ -526,13 +551,22 @@ CONTROL = "r=7"
 CLAIMS = (("r=4 beats r=7", "r=4", "r=7", "less"),
           ("r=3 hurts (r=3 vs r=4)", "r=3", "r=4", "greater"),
           ("CMU as good as r=4", "cmu", "r=4", "equal"))
+#: The paper's claim on CMU's discontinuities (Sec. IV-B: removing a column loses information, a loss of
+#: performance the learning quickly recovers from, i.e. the cost jumps up), and the weaker reading that the cost
+#: falls less than without CMU at the same update: two claims, two tests.
+JUMP_CLAIM = "CMU: the cost jumps up after a DoF drop"
+SLOWER_CLAIM = f"CMU: the cost falls less than {CONTROL}'s right after a drop"
 
 
-def verdict(relation, med_a, med_b, p, alpha=ALPHA):
-    """Wording of a test result against the claim's expected ``relation`` (less, greater, equal)."""
+def verdict(relation, med_a, med_b, p, alpha=ALPHA, one_sided=False):
+    """Wording of a test result against the claim's expected ``relation`` (less, greater, equal); ``p`` is the
+    Holm-adjusted p of the claims table.  A ``one_sided`` test's alternative is the claim's direction, so a
+    significant one confirms it; a two-sided one takes the direction from the medians."""
     if not np.isfinite(p):
         return "not tested"
     sig = p < alpha
+    if one_sided:
+        return "confirmed" if sig else "not significant"
     if relation == "equal":
         if not sig:
             return f"consistent: no significant difference (p >= {alpha:g}; not a proof of equivalence)"
@@ -567,41 +601,69 @@ def _pct(x):
     return "-" if not np.isfinite(x) else f"{100 * x:+.1f} %"
 
 
-def claim_rows(groups, default_eta):
-    """Rows of the claims table: a two-sided Mann-Whitney U test per claim on the final costs, and one on CMU's
-    cost changes after a DoF drop against those at its other updates; Holm's adjustment over the rows."""
+class Claim(NamedTuple):
+    """One tested claim of the claims table (:func:`claim_tests`)."""
+
+    claim: str
+    test: str
+    med_a: float
+    mm_a: str
+    med_b: float
+    mm_b: str
+    statistic: float
+    p: float             # the test's own p (its sidedness is in ``test``)
+    p_holm: float        # Holm-adjusted over the table's tests
+    verdict: str         # at alpha, on p_holm
+    percent: bool        # med_a and med_b are relative cost changes, not costs
+
+
+def claim_tests(groups, default_eta, alpha=ALPHA):
+    """The paper's claims, each with its own test on one value per run: a two-sided Mann-Whitney U test on the
+    final costs for each of :data:`CLAIMS`; for CMU's discontinuities a one-sided sign test that the cost jumps
+    up after a drop and a one-sided signed-rank test that it falls less than the :data:`CONTROL` run of the same
+    repetition at the same updates (:func:`discontinuities`).  Holm's adjustment runs over every test of the
+    table, and the verdicts use the adjusted p."""
     def finals(variant, field="costs"):
         g = (variant, default_eta if uses_cmu(variant) else None, False)
         return stack(groups[g], field)[:, -1] if g in groups else np.array([])
 
-    rows, ps = [], []
+    rows = []        # Claim fields up to p, then (relation, one-sided)
     for claim, a, b, relation in CLAIMS:
         ca, cb = finals(a), finals(b)
         t = mann_whitney(ca, cb)
-        ma, mb = _med(ca), _med(cb)
-        rows.append([claim, f"{a} vs {b}", _num(ma), _mm(finals(a, "rms_mm")), _num(mb),
-                     _mm(finals(b, "rms_mm")), _num(t.u, "g"), format_p(t.p), None, verdict(relation, ma, mb, t.p)])
-        ps.append(t.p)
+        rows.append(([claim, f"{a} vs {b}: two-sided Mann-Whitney U on the final costs (statistic U)", _med(ca),
+                      _mm(finals(a, "rms_mm")), _med(cb), _mm(finals(b, "rms_mm")), t.u, t.p], relation, False, False))
     g = ("cmu", default_eta, False)
     if g in groups:
         control = groups.get((CONTROL, None, False), [])
         d = discontinuities(groups[g], control)
-        if d.control_test is not None:
-            ma, mb, t = _med(d.at_drops), _med(d.control), d.control_test
-            test = f"cost change after a drop vs {CONTROL}'s at the same updates"
-        else:
-            ma, mb, t = _med(d.at_drops), _med(d.elsewhere), d.test
-            test = "cost change after a drop vs at other updates"
-        rows.append(["CMU's discontinuities", test, _pct(ma), "-", _pct(mb), "-", _num(t.u, "g"), format_p(t.p),
-                     None, verdict("greater", ma, mb, t.p)])
-        ps.append(t.p)
-    for row, p in zip(rows, holm(ps)):
-        row[8] = format_p(p)
+        t = d.jump_test
+        test = ("each run's mean cost change in the updates right after its drops above 0: one-sided sign test over "
+                "the runs (statistic: runs above 0)")
+        rows.append(([JUMP_CLAIM, test, _med(d.per_run), "-", 0.0, "-", t.statistic, t.p], "greater", True, True))
+        t = d.control_test
+        test = (f"each run's mean change after its drops minus that of the {CONTROL} run of the same repetition at "
+                f"the same updates above 0: one-sided Wilcoxon signed-rank over the pairs (statistic W+)"
+                if t is not None else f"needs {CONTROL}'s runs")
+        rows.append(([SLOWER_CLAIM, test, _med(d.pairs[:, 0]), "-", _med(d.control), "-",
+                      math.nan if t is None else t.statistic, math.nan if t is None else t.p], "greater", True, True))
+    adjusted = holm([r[0][7] for r in rows])
+    return [Claim(*fields, p_h, verdict(relation, fields[2], fields[4], p_h, alpha, one_sided), percent)
+            for (fields, relation, one_sided, percent), p_h in zip(rows, adjusted)]
+
+
+def claim_rows(groups, default_eta):
+    """Rows of the claims table (:func:`claim_tests`, formatted)."""
+    rows = []
+    for c in claim_tests(groups, default_eta):
+        med = _pct if c.percent else _num
+        rows.append([c.claim, c.test, med(c.med_a), c.mm_a, med(c.med_b), c.mm_b, _num(c.statistic, "g"),
+                     format_p(c.p), format_p(c.p_holm), c.verdict])
     return rows
 
 
-CLAIM_HEADER = ("claim (paper, Sec. IV-B)", "test (final costs unless said)", "A: median", "A: final mm", "B: median",
-                "B: final mm", "U", "p (two-sided)", "p (Holm)", "verdict at alpha = 0.05 on p")
+CLAIM_HEADER = ("claim (paper, Sec. IV-B)", "test (one value per run)", "A: median", "A: final mm", "B: median",
+                "B: final mm", "statistic", "p", "p (Holm)", f"verdict at alpha = {ALPHA:g} on the Holm p")
 
 
 def best_fixed_level(groups):
@@ -651,29 +713,43 @@ SUMMARY_HEADER = ("run", "plant", "reps", "initial cost", "initial mm", "final c
 
 
 def discontinuity_rows(groups, default_eta):
+    """One row per CMU group: its drops' cost changes described, and the two per-run tests (p unadjusted) against
+    the :data:`CONTROL` runs of the same plant."""
     rows = []
-    control = groups.get((CONTROL, None, False), [])
     for g, runs in groups.items():
         if not uses_cmu(g[0]):
             continue
-        d = discontinuities(runs, [r for r in control] if not g[2] else [])
+        d = discontinuities(runs, groups.get((CONTROL, None, g[2]), []))
         big = np.nanpercentile(np.abs(d.elsewhere), 95) if np.isfinite(d.elsewhere).any() else np.nan
         above = int(np.sum(d.at_drops > big)) if np.isfinite(big) else 0
-        rows.append((group_label(g, default_eta), str(d.n_drops), _pct(_med(d.at_drops)),
-                     _pct(_med(np.abs(d.elsewhere))), _pct(_med(d.elsewhere)), _pct(_med(d.same_update)),
-                     f"{above}/{d.n_drops}", f"{_med(d.recovery):g}" if d.n_drops else "-",
-                     f"{int(np.sum(~np.isfinite(d.recovery)))}", format_p(d.test.p), _pct(_med(d.control)),
-                     format_p(d.control_test.p) if d.control_test is not None else "-"))
+        paired = d.control_test is not None
+        rows.append((group_label(g, default_eta), str(d.n_drops), f"{d.per_run.size}/{len(runs)}",
+                     _pct(_med(d.at_drops)), _pct(_med(d.per_run)), _pct(_med(np.abs(d.elsewhere))),
+                     _pct(_med(d.elsewhere)), _pct(_med(d.same_update)), f"{above}/{d.n_drops}",
+                     f"{_med(d.recovery):g}" if d.n_drops else "-", f"{int(np.sum(~np.isfinite(d.recovery)))}",
+                     format_p(d.jump_test.p), f"{len(d.pairs)}" if paired else "-",
+                     _pct(_med(d.control)) if paired else "-", format_p(d.control_test.p) if paired else "-"))
     return rows
 
 
-DISCONTINUITY_HEADER = ("run", "drops (all reps)", "median cost change in the update after a drop",
+DISCONTINUITY_HEADER = ("run", "drops (all reps)", "runs with a drop",
+                        "median change in the update after a drop (all drops)",
+                        "median over runs of a run's mean change after its drops",
                         "median abs. change at other updates", "median change at other updates",
                         "median change at the drops' updates in reps without a drop there",
                         "drops above the 95th pct of abs. other changes", "median updates to recover",
-                        "drops never recovered", "U-test p (after a drop vs other updates)",
-                        f"median change at the drops' updates in {CONTROL} (no CMU)",
-                        f"U-test p (after a drop vs {CONTROL} at the same updates)")
+                        "drops never recovered", "sign-test p: the cost rises after a drop (one-sided, per run)",
+                        f"pairs with {CONTROL} (same rep)",
+                        f"median over pairs of the {CONTROL} run's mean change at the same updates",
+                        f"signed-rank p: the cost falls less than {CONTROL}'s (one-sided, per pair)")
+
+
+DISCONTINUITY_NOTE = (
+    "The tests take one value per run, a run's mean change in the updates right after its drops (a run's updates "
+    "are not independent samples; its drops share the run's level).  The sign test asks whether the cost jumps up "
+    "after a drop (that value above zero in more runs than chance gives); the signed-rank test whether the cost "
+    f"falls less than in the {CONTROL} run of the same repetition at the same updates (the two runs share no random "
+    "number: the pairing only matches the updates).  p unadjusted; the claims table adjusts plain cmu's.")
 
 
 def mismatch_rows(groups, default_eta):
@@ -879,12 +955,12 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
                 + (f"\n\nBest fixed-r final median cost: {level:.4g} ({level_variant})." if level_variant else "")]
     claims = claim_rows(groups, eta0)
     if claims:
-        sections.append("## The paper's claims (two-sided Mann-Whitney U tests on the final costs)\n\n"
+        sections.append("## The paper's claims (one value per run; verdicts on Holm's adjustment over the table)\n\n"
                         + markdown_table(CLAIM_HEADER, claims))
     disc = discontinuity_rows(groups, eta0)
     if disc:
         sections.append("## CMU's discontinuities (relative change of the noise-free cost, c[u] / c[u-1] - 1)\n\n"
-                        + markdown_table(DISCONTINUITY_HEADER, disc))
+                        + DISCONTINUITY_NOTE + "\n\n" + markdown_table(DISCONTINUITY_HEADER, disc))
     if mis:
         robot = _setup(s.rate)[0]
         b = ", ".join(f"{x:.2g}" for x in mismatch_friction(robot, s.friction_share))
