@@ -222,13 +222,42 @@ def test_sim_executor_turns_refusals_into_outcomes():
     assert outs[-1].status == "ok"                       # the noise-free demonstration stays below 4.6 rad/s^2
 
 
+def transformation_system(dmp, theta):
+    """Eq. 1 integrated here with an adaptive ODE solver, on the forcing term of ``theta`` held first-order (linear
+    between the grid's samples): positions, velocities and accelerations on the grid, from ``(y0, yd0)``."""
+    from scipy.integrate import solve_ivp
+
+    t, f = dmp.times(), dmp.forcing(theta)
+    az, bz, tau, g = dmp.alpha_z, dmp.beta_z, dmp.tau, dmp.goal
+
+    def force(s):
+        return np.array([np.interp(s, t, f[:, j]) for j in range(dmp.n_dof)])
+
+    def rhs(s, state):
+        y, v = state[:dmp.n_dof], state[dmp.n_dof:]
+        return np.concatenate([v, (az * (bz * (g - y) - tau * v) + force(s)) / tau**2])
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([dmp.y0, dmp.yd0]), t_eval=t, max_step=dmp.dt / 2,
+                    rtol=1e-10, atol=1e-12)
+    y, v = sol.y[:dmp.n_dof].T, sol.y[dmp.n_dof:].T
+    return y, v, (az * (bz * (g - y) - tau * v) + f) / tau**2
+
+
 def test_dmp_executor_rolls_an_update_out_in_one_call(monkeypatch):
     dmp = demo_dmp()
     jobs = LearningRun(Learner(dmp, config(n_rollouts=6)), ReachTask()).start_update()
     calls = count_rollouts(monkeypatch)
     outs = DmpExecutor(dmp).execute(jobs)
     assert calls == [(7, D, dmp.n_basis)]
-    assert all(np.array_equal(o.q, o.q_cmd) for o in outs)
+    # each outcome is its own job's motion (Eq. 1 solved here independently), executed as commanded
+    for job, o in zip(jobs, outs):
+        y, yd, ydd = transformation_system(dmp, job.theta)
+        assert np.allclose(o.t, dmp.times())
+        for executed, commanded, expected in ((o.q, o.q_cmd, y), (o.qd, o.qd_cmd, yd), (o.qdd, o.qdd_cmd, ydd)):
+            scale = np.abs(expected).max()
+            assert np.abs(executed - expected).max() < 1e-6 * scale
+            assert np.abs(commanded - expected).max() < 1e-6 * scale
+    assert np.abs(outs[0].q - outs[-1].q).max() > 1e-3                  # the noisy jobs differ from the noise-free
 
 
 def test_generator_starts_from_rest_and_says_so():
