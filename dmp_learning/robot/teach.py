@@ -69,7 +69,7 @@ import pinocchio as pin
 
 from ..core.geometry import Circle
 from ..core.validation import count, finite_array, non_negative, positive
-from ..runtime import safety
+from .bounds import MARGIN, position_bounds
 from .model import WAM7_Q_WORK, _mid_range, forward_kinematics, frame_position
 
 #: Radii tried for a robot other than the WAM, as fractions of the requested radius, until one fits.
@@ -510,15 +510,15 @@ def _outside_limits(robot, t, q, bounds):
         return None
     i, j = np.argwhere(outside)[0]
     return (f"joint {robot.joint_names[j]} = {q[i, j]:.3f} rad at t = {t[i]:.3f} s; limits "
-            f"[{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}] less the safety gate's margin {safety.MARGIN:g} "
+            f"[{robot.q_lower[j]:.4g}, {robot.q_upper[j]:.4g}] less the safety gate's margin {MARGIN:g} "
             f"and {GATE_CLEARANCE:g} rad to spare: [{low[j]:.4g}, {high[j]:.4g}]")
 
 
 def gate_bounds(robot, clearance=GATE_CLEARANCE):
     """Position bounds ``(low, high)`` (nv,) that every taught sample keeps to: those of the safety gate with its
-    default margin (:attr:`dmp_learning.runtime.safety.Limits.position_bounds`), ``clearance`` rad further in
+    default margin (:func:`dmp_learning.robot.bounds.position_bounds`), ``clearance`` rad further in
     (the middle of a joint whose gated range is narrower than twice that; +-inf for a joint without limits)."""
-    low, high = safety.Limits.from_robot(robot).position_bounds
+    low, high = position_bounds(robot.q_lower, robot.q_upper)
     low, high = low + clearance, high - clearance
     narrow = low > high
     with np.errstate(invalid="ignore"):

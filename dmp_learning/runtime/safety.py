@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..robot.bounds import MARGIN, position_bounds
+
 ACCELERATION_LIMIT = 10.0     # rad/s^2 for every joint unless configured; far above the demonstrations'
-MARGIN = 0.05
 
 
 class Refused(Exception):
@@ -40,8 +41,7 @@ class Limits:
 
     @property
     def position_bounds(self):
-        span = np.where(np.isfinite(self.q_upper - self.q_lower), self.q_upper - self.q_lower, 0.0)
-        return self.q_lower + self.margin * span, self.q_upper - self.margin * span
+        return position_bounds(self.q_lower, self.q_upper, self.margin)
 
 
 def check(t, q, qd, qdd, limits):

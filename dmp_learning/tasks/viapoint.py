@@ -42,7 +42,7 @@ import numpy as np
 
 from ..core.dmp import minimum_jerk
 from ..core.validation import finite_array, increasing_times, non_negative, positive
-from ..runtime import safety
+from ..robot.bounds import position_bounds
 from .base import Evaluation, Rollout, Task
 from .common import (AccelPenalty, check_joint_weights, check_settings, commanded_accelerations, positions,
                      robot_kinematics, tool_kinematics)
@@ -336,7 +336,7 @@ def viapoints_in_workspace(robot, times, q_initial, min_offset=0.05, max_offset=
     d = q_initial.shape[1]
     lower, upper = np.full(d, -np.inf), np.full(d, np.inf)
     if robot is not None:
-        gate_low, gate_high = safety.Limits.from_robot(robot).position_bounds
+        gate_low, gate_high = position_bounds(robot.q_lower, robot.q_upper)
         lower = np.maximum(np.asarray(robot.q_lower, dtype=float) + margin, gate_low)[:d]
         upper = np.minimum(np.asarray(robot.q_upper, dtype=float) - margin, gate_high)[:d]
     min_offset, max_offset = positive(min_offset, "min_offset"), positive(max_offset, "max_offset")
