@@ -1,10 +1,10 @@
 """Read a learning run's bag with plain mcap and rosbags, and plot the cost per update.
 
-The learner logs to RUN/rollouts/ (and rollouts.1, ... after a resume), a rosbag2 MCAP bag with the topics
-/run_config, /rollouts (every rollout) and /updates (one record per update).  Their types are this package's
-``.msg`` files in msg_defs/; rosbags parses them (``get_types_from_msg``) and registers them in a typestore,
-which then deserialises the records.  The reading needs no dmp_learning.  Without RUN the script first makes
-a short run with the package (the via-point task of Fig. 4, in-process) and writes it as the learner does.
+The learner logs to RUN/rollouts/ (rollouts.1, ... after a resume): a rosbag2 MCAP bag of /run_config,
+/rollouts (every rollout) and /updates (one record per update), whose types are the ``.msg`` files of
+msg_defs/.  rosbags parses them (``get_types_from_msg``) into a typestore, which deserialises the records:
+the reading needs no dmp_learning.  Without RUN the script first makes a short run with the package (the
+via-point task of Fig. 4, in-process) and writes it as the learner does.
 
     python examples/read_run_bag.py [RUN] [--out DIR] [--msg-defs DIR]
 
@@ -40,18 +40,17 @@ def make_run(folder, n_updates=15):
     from dmp_learning.runtime.run import DmpExecutor, LearningRun
     from dmp_learning.tasks.viapoint import ViaPointTask
 
-    task = ViaPointTask()
+    task, config = ViaPointTask(), LearnConfig(coordination="none", variance=1e3, n_updates=n_updates, seed=0)
     t, y, yd, ydd = task.demonstration()
-    config = LearnConfig(coordination="none", variance=1e3, n_updates=n_updates, n_rollouts=10, seed=0)
-    learner = Learner(Dmp.fit(t, y, n_basis=10, yd=yd, ydd=ydd), config)
+    dmp = Dmp.fit(t, y, n_basis=10, yd=yd, ydd=ydd)
     folder.mkdir(parents=True)
     with BagWriter(folder / "rollouts") as bag:
         records.write_run_config(bag, {"task": "viapoint (Eq. 12)", **config.to_dict()}, 1)
 
-        def log(rec):                            # stamps: one second per update
+        def log(rec):                            # log times: one second per update
             records.write_rollouts(bag, rec.jobs, rec.outcomes, config.strategy, (rec.update + 1) * 10**9, 10)
             records.write_update(bag, rec, (rec.update + 1) * 10**9)
-        LearningRun(learner, task).drive(DmpExecutor(learner.policy.dmp), log)
+        LearningRun(Learner(dmp, config), task).drive(DmpExecutor(dmp), log)
 
 
 if args.run is None:
@@ -69,6 +68,7 @@ for path in sorted(p for bag in bags for p in bag.glob("*.mcap")):
               f"{summary.statistics.channel_message_counts.get(cid, 0)} messages")
 
 # rosbags: register the record types, then deserialise the /updates records of every bag of the run.
+# (rosbags.highlevel.AnyReader would instead use the definitions stored in the bag, whatever msg_defs/ holds.)
 store = get_typestore(Stores.ROS2_JAZZY)
 for msg_file in sorted(args.msg_defs.glob("*.msg")):
     store.register(get_types_from_msg(msg_file.read_text(), f"dmp_learning/msg/{msg_file.stem}"))
@@ -83,10 +83,9 @@ updates = sorted(cost)
 print(f"updates: {len(updates)}\ninitial cost: {cost[updates[0]]:.6g}\nlearned cost: {cost[updates[-1]]:.6g}")
 
 fig, ax = plt.subplots(figsize=(7, 4.5))
-for u in updates:
-    ax.plot(np.full(explored[u].size, u), explored[u], ".", color="tab:grey", ms=3)
-ax.semilogy(updates, [cost[u] for u in updates], color="tab:blue", lw=2, label="noise-free policy")
-ax.plot([], [], ".", color="tab:grey", label="explorations")
+ax.semilogy(np.concatenate([np.full(explored[u].size, u) for u in updates]),
+            np.concatenate([explored[u] for u in updates]), ".", color="tab:grey", ms=3, label="explorations")
+ax.plot(updates, [cost[u] for u in updates], color="tab:blue", lw=2, label="noise-free policy")
 ax.set(xlabel="update", ylabel="cost", title=f"learning run {args.run}")
 ax.legend()
 fig.tight_layout()
