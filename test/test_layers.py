@@ -231,9 +231,9 @@ def test_the_private_check_finds_an_import_from_outside_only(tmp_path):
 
 
 def test_every_import_of_the_package_exists():
-    """In the package, the tests, the benchmarks and the launch files."""
+    """In the package, the tests, the benchmarks, the launch files and the examples."""
     top = ROOT.parent
-    files = [p for d in (PACKAGE, "test", "benchmarks", "launch") for p in sorted((top / d).rglob("*.py"))]
+    files = [p for d in (PACKAGE, "test", "benchmarks", "launch", "examples") for p in sorted((top / d).rglob("*.py"))]
     mods = {n: p for n, p in modules().items()}
     bad = missing(mods, files)
     assert not bad, "imports of modules or names that do not exist:\n" + "\n".join(bad)

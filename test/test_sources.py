@@ -9,7 +9,7 @@ import warnings
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FOLDERS = ("dmp_learning", "launch", "benchmarks", "test")
+FOLDERS = ("dmp_learning", "launch", "benchmarks", "test", "examples")
 
 
 def sources():
