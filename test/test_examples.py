@@ -36,11 +36,15 @@ def number(text, label):
 
 
 def assert_png(path):
+    """``path`` is a PNG image the size of the example's picture in examples/images/ (a changed figure must be
+    committed there again)."""
     import matplotlib.image
 
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG file"
-    height, width, _ = matplotlib.image.imread(path).shape
-    assert height >= 200 and width >= 300, (path, height, width)
+    shown = EXAMPLES / "images" / path.name
+    assert shown.is_file(), f"examples/images/ lacks {path.name}, the picture examples/README.md shows"
+    assert matplotlib.image.imread(path).shape == matplotlib.image.imread(shown).shape, \
+        f"{path.name} no longer has the size of examples/images/{path.name}: commit the new picture there"
 
 
 def test_every_example_is_listed_in_the_readme_and_documents_its_command():
@@ -52,6 +56,9 @@ def test_every_example_is_listed_in_the_readme_and_documents_its_command():
         assert name in readme, f"examples/README.md does not list {name}"
         assert text.startswith('"""') and f"python examples/{name}" in text, f"{name}: docstring lacks its command"
         assert "--out" in text, f"{name} takes no --out"
+    for picture in sorted((EXAMPLES / "images").glob("*.png")):
+        assert f"(images/{picture.name})" in readme, f"examples/README.md does not show {picture.name}"
+        assert (EXAMPLES / f"{picture.stem}.py").is_file(), f"examples/images/{picture.name} has no script"
 
 
 def test_learn_viapoint(tmp_path):
