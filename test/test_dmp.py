@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -146,6 +148,12 @@ def test_with_dual_layer_adds_a_zero_layer_that_leaves_the_rollout_unchanged(fit
     assert dual.with_dual_layer(2).n_exc == 2 and dual.with_dual_layer(0).n_exc == 0
     with pytest.raises(ValueError, match="n_exc must be an integer >= 0"):
         dmp.with_dual_layer(-1)
+    # a learned layer is part of the movement: no other size (nor none) replaces it
+    learned = replace(dual, theta_e=np.full((3, 4), 50.0))
+    assert learned.with_dual_layer(4) is learned
+    for n in (0, 2):
+        with pytest.raises(ValueError, match="n_exc must be the model's own 4 second-layer kernels"):
+            learned.with_dual_layer(n)
 
 @pytest.mark.parametrize("suffix", [".yaml", ".npz"])
 def test_save_and_load_round_trip(fitted, tmp_path, suffix):

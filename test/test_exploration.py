@@ -102,7 +102,11 @@ def test_model_reproduces_itself_at_zero_exploration(dual_model, strategy, coord
         assert err <= 1e-9 * (1 + np.max(np.abs(b))), f"{name} differs from model.rollout() by {err:.3g}"
     theta, theta_e = policy.weights(policy.zero_parameters())
     assert np.allclose(theta, dual_model.theta, rtol=0, atol=1e-9)
-    if theta_e is not None:
-        assert np.allclose(theta_e, dual_model.theta_e, rtol=0, atol=1e-9)
+    # a strategy that does not explore the second layer sends none: every executor then runs the model's own
+    # (test_run.py executes these weights on the executors and the generator)
+    assert (theta_e is None) == (strategy != "dual")
+    executed_e = dual_model.theta_e if theta_e is None else theta_e
+    assert np.allclose(executed_e, dual_model.theta_e, rtol=0, atol=1e-9)
     back = policy.to_dmp(policy.zero_parameters())
+    assert np.allclose(back.theta_e, dual_model.theta_e, rtol=0, atol=1e-9)
     assert np.allclose(back.rollout()[0], reference[0], rtol=0, atol=1e-9)

@@ -260,6 +260,48 @@ def test_dmp_executor_rolls_an_update_out_in_one_call(monkeypatch):
     assert np.abs(outs[0].q - outs[-1].q).max() > 1e-3                  # the noisy jobs differ from the noise-free
 
 
+def dual_learned_dmp():
+    """A model as a dual run leaves it: fitted with a second layer of 5 kernels, then that layer learned."""
+    from dataclasses import replace
+    t = np.linspace(0, 1.0, 101)
+    y, _, _ = minimum_jerk(np.zeros(D), np.array([0.6, -0.4, 0.2]), t)
+    fitted = Dmp.fit(t, y, n_basis=8, n_exc=5, joint_names=["a", "b", "c"])
+    return replace(fitted, theta_e=np.full((D, 5), 50.0))
+
+
+@pytest.mark.parametrize("strategy", ["standard", "relevant", "dual"])
+@pytest.mark.parametrize("coordination", ["none", 2, "cmu"])
+def test_every_executor_executes_the_model_s_own_second_layer(strategy, coordination):
+    """A learned second layer stays in the movement under every strategy: the in-process executor, the
+    generator (and the simulator executor through it) and the model's own rollout agree, job by job."""
+    dmp = dual_learned_dmp()
+    own = dmp.rollout(from_rest=True)[0]
+    assert np.max(np.abs(own - dmp.rollout(theta_e=np.zeros((D, 5)), from_rest=True)[0])) > 1e-2
+    learner = Learner(dmp, config(strategy=strategy, coordination=coordination, n_rollouts=3))
+    jobs = LearningRun(learner, ReachTask()).start_update()
+    gen = ReferenceGenerator(dmp, wide_limits())
+    in_process = DmpExecutor(learner.policy.dmp, from_rest=True).execute(jobs)
+    through_sim = SimExecutor(gen, CountingSim()).execute(jobs)
+    for job, a, b in zip(jobs, in_process, through_sim):
+        # the job's weights on the model, its own second layer where the job carries none
+        want = dmp.rollout(job.theta, dmp.theta_e if job.theta_e is None else job.theta_e, from_rest=True)[0]
+        ref = gen.reference(job.theta, job.theta_e)
+        np.testing.assert_allclose(a.q_cmd, want, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ref.q, want, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(b.q_cmd, ref.q)
+    # the noise-free job is the model itself
+    np.testing.assert_allclose(in_process[-1].q_cmd, own, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gen.reference(jobs[-1].theta, jobs[-1].theta_e).q, own, rtol=0, atol=1e-9)
+
+
+def test_a_second_layer_of_another_size_than_a_learned_one_is_refused():
+    dmp = dual_learned_dmp()
+    with pytest.raises(Refused, match="theta_e has 12 values: n_exc must be the model's own 5"):
+        ReferenceGenerator(dmp, wide_limits()).reference(dmp.theta, np.zeros((D, 4)))
+    with pytest.raises(ValueError, match="n_exc must be the model's own 5"):
+        DmpExecutor(dmp).execute([SimpleNamespace(theta=dmp.theta, theta_e=np.zeros((D, 4)))])
+
+
 def test_generator_starts_from_rest_and_says_so():
     moving = demo_dmp(cut=30)
     assert np.max(np.abs(moving.yd0)) > 0.1

@@ -61,7 +61,9 @@ class ReferenceGenerator:
         """The model with a second kernel layer of ``n_exc`` kernels (Eq. 5), as the dual strategy explores it.
 
         Model files from ``fit`` have no such layer; its kernels depend only on their number, so a zeroed
-        layer of the requested size is added (and cached) rather than refusing every dual rollout.
+        layer of the requested size is added (and cached) rather than refusing every dual rollout.  Weights
+        without ``theta_e`` execute the model's own layer (:meth:`references`); a model whose layer holds
+        learned weights takes no layer of another size (``ValueError``, refused by the caller).
         """
         cache = self.__dict__.setdefault("_dual", {})
         if n_exc not in cache:
@@ -78,8 +80,9 @@ class ReferenceGenerator:
     def references(self, thetas, theta_es=None):
         """References of several weight sets: one batched rollout, then the gate on each.
 
-        Returns a list with, per weight set, its :class:`Reference` or the :class:`safety.Refused` that
-        rejects it (counted in :attr:`refused`).
+        A ``theta_e`` of ``None`` (or empty) executes the model's own second layer: what a strategy that does
+        not explore that layer sends.  Returns a list with, per weight set, its :class:`Reference` or the
+        :class:`safety.Refused` that rejects it (counted in :attr:`refused`).
         """
         theta_es = [None] * len(thetas) if theta_es is None else list(theta_es)
         if len(theta_es) != len(thetas):
@@ -126,7 +129,10 @@ class ReferenceGenerator:
             if theta_e.size % dmp.n_dof:
                 raise safety.Refused(f"theta_e has {theta_e.size} values, expected a multiple of {dmp.n_dof} "
                                      f"(joints x second-layer kernels)")
-            dmp = self._dual_layer(theta_e.size // dmp.n_dof)
+            try:
+                dmp = self._dual_layer(theta_e.size // dmp.n_dof)
+            except ValueError as exc:             # a layer of another size than the model's learned one
+                raise safety.Refused(f"theta_e has {theta_e.size} values: {exc}") from None
             theta_e = theta_e.reshape(dmp.theta_e.shape)
         else:
             theta_e = None

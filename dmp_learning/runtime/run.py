@@ -376,8 +376,11 @@ class LearningRun:
 class DmpExecutor:
     """Executes jobs on the DMP itself, without a robot: executed = commanded (the via-point task, Sec. IV-A).
 
-    All jobs of an update are rolled out in one batched :meth:`Dmp.rollout` call.  ``from_rest`` starts the
-    rollouts at rest instead of the model's ``yd0``.
+    A job's weights are read as the generator reads them (:class:`~dmp_learning.runtime.reference.ReferenceGenerator`):
+    ``theta_e = None`` (or empty) executes the model's own second layer (a layer a dual run learned stays in the movement
+    when the strategy does not explore it), a ``theta_e`` array replaces it (adding a zero layer of its size to
+    a model without one).  The jobs of an update are rolled out in one batched :meth:`Dmp.rollout` call per
+    second-layer size.  ``from_rest`` starts the rollouts at rest instead of the model's ``yd0``.
     """
 
     def __init__(self, dmp, from_rest=False, worker="dmp"):
@@ -387,20 +390,30 @@ class DmpExecutor:
         self._layers = {}
 
     def _model(self, n_exc):
+        """The model with the second layer that weights of ``n_exc`` kernels per joint need; the model itself
+        for ``None`` (its own layer)."""
+        if n_exc is None:
+            return self.dmp
         if n_exc not in self._layers:               # e.g. a model without the dual layer the jobs explore
             self._layers[n_exc] = self.dmp.with_dual_layer(n_exc)
         return self._layers[n_exc]
 
     def execute(self, jobs):
-        if not jobs:
-            return []
-        theta = np.stack([j.theta for j in jobs])
-        theta_e = None if jobs[0].theta_e is None else np.stack([j.theta_e for j in jobs])
-        dmp = self._model(0 if theta_e is None else theta_e.shape[-1])
-        y, yd, ydd = dmp.rollout(theta, theta_e, from_rest=self.from_rest)
-        t = dmp.times()
-        return [Outcome("ok", worker=self.worker, t=t, q=y[k], qd=yd[k], qdd=ydd[k], q_cmd=y[k], qd_cmd=yd[k],
-                        qdd_cmd=ydd[k]) for k in range(len(jobs))]
+        outcomes = [None] * len(jobs)
+        groups = {}                                 # second-layer size (None: the model's own) -> job indices
+        for i, j in enumerate(jobs):
+            own = j.theta_e is None or np.size(j.theta_e) == 0      # as the generator reads an empty theta_e
+            groups.setdefault(None if own else np.shape(j.theta_e)[-1], []).append(i)
+        for n_exc, idx in groups.items():
+            dmp = self._model(n_exc)
+            theta = np.stack([jobs[i].theta for i in idx])
+            theta_e = None if n_exc is None else np.stack([jobs[i].theta_e for i in idx])
+            y, yd, ydd = dmp.rollout(theta, theta_e, from_rest=self.from_rest)
+            t = dmp.times()
+            for k, i in enumerate(idx):
+                outcomes[i] = Outcome("ok", worker=self.worker, t=t, q=y[k], qd=yd[k], qdd=ydd[k], q_cmd=y[k],
+                                      qd_cmd=yd[k], qdd_cmd=ydd[k])
+        return outcomes
 
 
 class SimExecutor:

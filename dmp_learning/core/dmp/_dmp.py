@@ -252,11 +252,16 @@ class Dmp:
         so its rollout is unchanged; ``self`` when it has that many already (``n_exc = 0``: no layer).
 
         The dual exploration strategy explores that layer; a model fitted without one (``fit``'s model files)
-        gets it here.  Its kernels depend only on their number, so any model can take one.
+        gets it here.  Its kernels depend only on their number, so any model can take one.  A layer with
+        non-zero weights (learned by a dual run) is part of the movement: replacing it by another size would
+        change the rollout, so that raises ``ValueError``.
         """
         n_exc = count(n_exc, "n_exc", low=0)
         if n_exc == self.n_exc:
             return self
+        if np.any(self.theta_e):
+            raise ValueError(f"n_exc must be the model's own {self.n_exc} second-layer kernels per joint: its "
+                             f"layer has learned weights, which a layer of {n_exc} would discard")
         return replace(self, theta_e=np.zeros((self.n_dof, n_exc)))
 
     def reordered(self, joint_names):
