@@ -9,6 +9,7 @@
     strategy: standard        # standard | relevant | dual (Sec. II)
     n_explore: 5              # relevant directions M, or second-layer kernels, per DoF
     coordination: cmu         # none | cmu (Algorithm 1) | model (K_co stored by fit --coordination) | r
+    off_span: project         # weights outside span(K_co): project (Eq. 7, dropped) | keep (fixed offset)
     variance: 1.0             # initial exploration variance (the paper gives none for this task)
     eliteness: 10.0           # h in P = exp(-h S_hat) (the paper's 1/lambda)
     cma: true                 # PI2-CMA covariance adaptation, as the paper uses for this task

@@ -109,3 +109,96 @@ def test_coaching_adds_the_taught_direction():
     assert np.linalg.norm(k_coached.T @ e3) > 0.99          # joint 3 is now inside the explored subspace
     with pytest.raises(ValueError, match="demonstrations"):
         coord.coordination_matrix(dmp, [(y[:, :2], yd[:, :2], ydd[:, :2])], 1)
+
+
+# ---------------------------------------------------------------- what lies outside span(K_co): off_span
+def four_dof_dmp():
+    """A 4-DoF demonstration whose forcing term has four significant directions, so r = 2 leaves some out."""
+    t = np.linspace(0, 1, 201)
+    y, _, _ = minimum_jerk(np.zeros(4), np.array([1.0, 0.5, -0.5, 0.01]), t)
+    y = y + 0.1 * np.sin(2 * np.pi * t)[:, None] * np.array([0.0, 1.0, 0.0, -1.0]) \
+        + 0.05 * np.sin(3 * np.pi * t)[:, None] ** 2 * np.array([1.0, 0.0, 1.0, 0.0])
+    return Dmp.fit(t, y, n_basis=8)
+
+
+class FinalPoint:
+    """Acceleration penalty and a point at the last step (a via-point-like toy task)."""
+
+    def costs(self, y, yd, ydd):
+        c = 1e-6 * np.sum(ydd**2, axis=-1)
+        c[..., -1] += 10 * np.sum((y[..., -1, :] - [1.1, 0.4, -0.4, 0.1]) ** 2, axis=-1)
+        return c
+
+
+@pytest.mark.parametrize("off_span", ["project", "keep"])
+@pytest.mark.parametrize("strategy", ["standard", "relevant"])
+def test_fixed_r_and_cmu_reduced_to_r_are_the_same_zero_parameter_policy(strategy, off_span):
+    from dmp_learning.core.learning import LearnConfig, Learner
+    dmp = four_dof_dmp()
+    fixed = Learner(dmp, LearnConfig(strategy=strategy, coordination=2, off_span=off_span)).policy
+    cmu = Learner(dmp, LearnConfig(strategy=strategy, coordination="cmu", off_span=off_span)).policy
+    k_full = cmu.k_co.copy()
+    for r in (3, 2):                                 # Algorithm 1 drops one column per update
+        cmu.reassign(k_full[:, :r])
+    np.testing.assert_allclose(cmu.k_co, fixed.k_co, rtol=0, atol=1e-12)
+    zero = fixed.zero_parameters()
+    theta_fixed, theta_cmu = fixed.weights(zero)[0], cmu.weights(zero)[0]
+    np.testing.assert_allclose(theta_cmu, theta_fixed, rtol=0, atol=1e-9)
+    # and what that policy is, with K_2 the two leading PCA directions of the demonstration's forcing term
+    k2 = k_full[:, :2]
+    want = dmp.theta if off_span == "keep" else k2 @ k2.T @ dmp.theta
+    np.testing.assert_allclose(theta_fixed, want, rtol=0, atol=1e-9)
+    off = np.max(np.abs(dmp.rollout(theta_fixed)[0] - dmp.rollout()[0]))
+    assert off < 1e-12 if off_span == "keep" else off > 1e-3, off
+
+
+@pytest.mark.parametrize("off_span", ["project", "keep"])
+@pytest.mark.parametrize("strategy", ["standard", "relevant", "dual"])
+def test_a_cmu_drop_loses_or_keeps_what_leaves_the_span(strategy, off_span):
+    """Eq. 11 at a drop, for both layers: with project each becomes its projection onto span(K_new), with keep
+    it is unchanged (here a model with a learned second layer, so both layers have something to lose)."""
+    from dataclasses import replace
+    from dmp_learning.core.exploration import make_policy
+    dmp = four_dof_dmp()
+    dmp = replace(dmp, theta_e=np.random.default_rng(5).normal(scale=40.0, size=(4, 5)))
+    k_full, _ = coord.pca(dmp.forcing().T, 4)
+    policy = make_policy(dmp, strategy, n_explore=5, k_co=k_full, off_span=off_span)
+    a = np.random.default_rng(4).normal(scale=30.0, size=policy.zero_parameters().shape)
+    before = policy.to_dmp(a)
+    mix = policy.reassign(k_full[:, :2], a)
+    after = policy.to_dmp(mix @ a)
+    p2 = k_full[:, :2] @ k_full[:, :2].T
+    for layer in ("theta", "theta_e"):
+        w = getattr(before, layer)
+        assert np.max(np.abs(w - p2 @ w)) > 1.0                   # the drop has something to lose in each layer
+        want = w if off_span == "keep" else p2 @ w
+        np.testing.assert_allclose(getattr(after, layer), want, rtol=0, atol=1e-9, err_msg=layer)
+
+
+@pytest.mark.parametrize("off_span", ["project", "keep"])
+def test_cmu_with_dual_layer_treats_the_fixed_first_layer_as_off_span_says(off_span):
+    """cmu+dual: PI2 never moves the first layer; CMU re-expresses it like any weights (Eq. 11): with keep it
+    stays the model's, with project it is the model's projected onto each update's span in turn and lies in
+    the last one, as the learned second layer does."""
+    from dmp_learning.core.learning import LearnConfig, Learner
+    from dmp_learning.runtime.run import DmpExecutor, LearningRun
+    dmp = four_dof_dmp()
+    learner = Learner(dmp, LearnConfig(strategy="dual", coordination="cmu", off_span=off_span, eta=1.0, r_min=2,
+                                       variance=1e4, cma=False, n_updates=4, n_rollouts=5, seed=3))
+    records = []
+    LearningRun(learner, FinalPoint()).drive(DmpExecutor(learner.policy.dmp), records.append)
+    assert [rec.r for rec in records] == [3, 2, 2, 2, 2]        # eta = 1 drops a column at each update to r_min
+    theta, theta_e = learner.weights()
+    k = learner.policy.k_co
+    outside = np.max(np.abs(theta_e - k @ k.T @ theta_e))
+    assert np.max(np.abs(theta_e)) > 1.0
+    if off_span == "keep":
+        np.testing.assert_allclose(theta, dmp.theta, rtol=0, atol=1e-9)
+        assert outside > 1e-3, outside                          # learned there before a drop, and kept
+    else:
+        want = dmp.theta
+        for rec in records[:-1]:                                # the last step only rolls the policy out
+            want = rec.k_co @ rec.k_co.T @ want
+        np.testing.assert_allclose(theta, want, rtol=0, atol=1e-9)
+        assert np.max(np.abs(theta - dmp.theta)) > 1e-3
+        assert outside < 1e-9, outside

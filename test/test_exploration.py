@@ -83,30 +83,46 @@ def dual_model(dmp):
     return replace(dmp, theta_e=theta_e)
 
 
+def coordination_matrix_named(model, coordination):
+    d = model.n_dof
+    if coordination == "identity":
+        return np.eye(d)
+    if coordination == "pca2":
+        return pca(model.forcing().T, 2)[0]
+    # an explicit, coaching-like K_co that is not a PCA of the model
+    return np.linalg.qr(np.random.default_rng(8).normal(size=(d, 3)))[0]
+
+
 @pytest.mark.parametrize("strategy", ["standard", "relevant", "dual"])
 @pytest.mark.parametrize("coordination", ["identity", "pca2", "explicit"])
-def test_model_reproduces_itself_at_zero_exploration(dual_model, strategy, coordination):
-    """Every strategy and coordination matrix starts from the model it is given, both layers included."""
-    d = dual_model.n_dof
-    if coordination == "identity":
-        k_co = None
-    elif coordination == "pca2":
-        k_co, _ = pca(dual_model.forcing().T, 2)
-    else:                                        # an explicit, coaching-like K_co that is not a PCA of the model
-        k_co, _ = np.linalg.qr(np.random.default_rng(8).normal(size=(d, 3)))
-    policy = make_policy(dual_model, strategy, n_explore=5, k_co=k_co)
-    reference = dual_model.rollout()
+@pytest.mark.parametrize("off_span", ["keep", "project"])
+def test_zero_exploration_is_the_model_or_its_projection(dual_model, strategy, coordination, off_span):
+    """At A = 0 every strategy executes the model it is given, both layers included, with ``keep``; with
+    ``project`` both layers are the model's projected onto span(K_co) (Eq. 7 for the whole forcing term)."""
+    k_co = coordination_matrix_named(dual_model, coordination)
+    policy = make_policy(dual_model, strategy, n_explore=5, k_co=None if coordination == "identity" else k_co,
+                         off_span=off_span)
+    project = (lambda w: k_co @ k_co.T @ w) if off_span == "project" else (lambda w: w)
+    want_theta, want_e = project(dual_model.theta), project(dual_model.theta_e)
+    if coordination == "identity" or off_span == "keep":
+        reference = dual_model.rollout()                          # the model itself
+    else:
+        reference = dual_model.rollout(want_theta, want_e)
+        assert not np.allclose(reference[0], dual_model.rollout()[0], atol=1e-3)   # another motion
     got = policy.rollout(policy.zero_parameters())
     for name, a, b in zip(("y", "yd", "ydd"), got, reference):
         err = np.max(np.abs(a - b))
-        assert err <= 1e-9 * (1 + np.max(np.abs(b))), f"{name} differs from model.rollout() by {err:.3g}"
+        assert err <= 1e-9 * (1 + np.max(np.abs(b))), f"{name} differs from the expected rollout by {err:.3g}"
     theta, theta_e = policy.weights(policy.zero_parameters())
-    assert np.allclose(theta, dual_model.theta, rtol=0, atol=1e-9)
-    # a strategy that does not explore the second layer sends none: every executor then runs the model's own
-    # (test_run.py executes these weights on the executors and the generator)
-    assert (theta_e is None) == (strategy != "dual")
+    assert np.allclose(theta, want_theta, rtol=0, atol=1e-9)
+    # a weight set without theta_e stands for the model's own second layer (every executor runs that; test_run.py
+    # executes these weights): sent so when the strategy does not explore it and it is exactly the model's
+    if strategy == "dual":
+        assert theta_e is not None
+    elif coordination == "identity":
+        assert theta_e is None
     executed_e = dual_model.theta_e if theta_e is None else theta_e
-    assert np.allclose(executed_e, dual_model.theta_e, rtol=0, atol=1e-9)
+    assert np.allclose(executed_e, want_e, rtol=0, atol=1e-9)
     back = policy.to_dmp(policy.zero_parameters())
-    assert np.allclose(back.theta_e, dual_model.theta_e, rtol=0, atol=1e-9)
+    assert np.allclose(back.theta_e, want_e, rtol=0, atol=1e-9)
     assert np.allclose(back.rollout()[0], reference[0], rtol=0, atol=1e-9)

@@ -141,6 +141,8 @@ def test_config_rejects_bad_values():
         LearnConfig(strategy="best")
     with pytest.raises(ValueError, match="n_rollouts"):
         LearnConfig(n_rollouts=1)
+    with pytest.raises(ValueError, match="^off_span must be one of 'project', 'keep'; got 'drop'$"):
+        LearnConfig(off_span="drop")
     t = np.linspace(0, 1, 50)
     dmp = Dmp.fit(t, minimum_jerk(np.zeros(2), np.ones(2), t)[0], n_basis=5)
     with pytest.raises(ValueError, match=r"coordination must be an integer in \[1, 2\]"):

@@ -277,8 +277,12 @@ def test_every_executor_executes_the_model_s_own_second_layer(strategy, coordina
     dmp = dual_learned_dmp()
     own = dmp.rollout(from_rest=True)[0]
     assert np.max(np.abs(own - dmp.rollout(theta_e=np.zeros((D, 5)), from_rest=True)[0])) > 1e-2
-    learner = Learner(dmp, config(strategy=strategy, coordination=coordination, n_rollouts=3))
+    # off_span=keep: the noise-free policy is the model itself for every coordination (project would give the
+    # model's projection onto span(K_co) for r = 2)
+    learner = Learner(dmp, config(strategy=strategy, coordination=coordination, off_span="keep", n_rollouts=3))
     jobs = LearningRun(learner, ReachTask()).start_update()
+    if coordination == "none" and strategy != "dual":
+        assert jobs[-1].theta_e is None                  # "the model's own second layer", as the generator reads it
     gen = ReferenceGenerator(dmp, wide_limits())
     in_process = DmpExecutor(learner.policy.dmp, from_rest=True).execute(jobs)
     through_sim = SimExecutor(gen, CountingSim()).execute(jobs)
@@ -341,4 +345,49 @@ def test_learn_config_defaults_are_the_learner_nodes():
                 expected = -1.0
             assert value == expected, f"{key}: learner.yaml says {value!r}, LearnConfig {expected!r}"
             compared += 1
-    assert compared == 14
+    assert compared == 15                 # every field of LearnConfig
+
+
+@pytest.mark.parametrize("strategy", ["standard", "dual"])
+def test_a_resumed_cmu_run_keeps_what_its_drops_moved_into_the_offset(strategy):
+    """With off_span=keep a CMU drop changes the policy's fixed part; a checkpoint carries it, so a run resumed
+    after drops learns exactly what the uninterrupted one learns."""
+    dmp = demo_dmp()
+
+    def make():
+        cfg = config(strategy=strategy, coordination="cmu", off_span="keep", eta=1.0, n_updates=4, n_rollouts=4)
+        return LearningRun(Learner(dmp, cfg), ReachTask())
+
+    whole = make().drive(DmpExecutor(dmp))
+    first = make()
+    for _ in range(2):                                   # two updates, then a checkpoint
+        jobs = first.start_update()
+        first.record_many(zip([j.id for j in jobs], DmpExecutor(dmp).execute(jobs)))
+        first.finish_update()
+    arrays, meta = first.state()
+    assert first.learner.r < D and np.any(arrays["offset_e" if strategy == "dual" else "offset"])
+    resumed = make()
+    resumed.restore(arrays, meta)
+    resumed.drive(DmpExecutor(dmp))
+    assert resumed.noise_free_costs == whole.noise_free_costs
+    np.testing.assert_array_equal(resumed.learner.mean, whole.learner.mean)
+    for a, b in zip(resumed.learner.weights(), whole.learner.weights()):
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a, b))
+
+
+def test_a_checkpoint_without_the_fixed_parts_rebuilds_them_from_the_model():
+    """A checkpoint written before the fixed parts were stored: the stored latent weights of the main layer are
+    kept, its fixed part comes from the model, the second layer is the model's own plus what was learned."""
+    dmp = demo_dmp()
+    for strategy in ("standard", "dual"):
+        def make():
+            return LearningRun(Learner(dmp, config(strategy=strategy, coordination="cmu", eta=1.0, n_updates=2)),
+                               ReachTask())
+        run = make().drive(DmpExecutor(dmp))
+        arrays, meta = run.state()
+        assert run.learner.r < D
+        back = make()
+        back.restore({k: v for k, v in arrays.items() if k not in ("theta0_e", "offset", "offset_e")}, meta)
+        for a, b in zip(back.learner.weights(), run.learner.weights()):
+            assert (a is None) == (b is None) and (a is None or np.allclose(a, b, rtol=0, atol=1e-9))
+        assert np.max(np.abs(back.learner.weights()[0] - dmp.theta)) > 1e-3      # CMU has projected it

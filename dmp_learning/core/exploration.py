@@ -1,27 +1,41 @@
 """Exploration strategies (Sec. II) composed with a coordination matrix (Sec. III), as one linear policy.
 
-Every strategy writes the forcing term of the DMP as
+Every strategy writes the forcing term of the DMP, ``f(x_i) = Theta g(x_i) + Theta_e g_e(x_i)`` (Eqs. 1, 5),
+through a coordination matrix ``K_co`` (d x r; the identity without coordination, Eq. 7), layer by layer:
 
-    f(x_i) = Theta_r g(x_i) + K_co (Theta_0 g(x_i) + A b_i) [+ Theta_e0 g_e(x_i)],   i = 1..N_t   (Eqs. 1, 5, 7)
+    Theta = Theta_r + K_co (Theta_0 + Delta(A)),   Theta_e = Theta_e,r + K_co (Theta_e,0 + Delta_e(A))   (Eq. 7)
 
-with ``K_co`` (d x r) the coordination matrix (the identity without coordination), ``Theta_0 = pinv(K_co)
-Theta`` (r x N_f) the latent weights of the model, ``A`` (r x P) the parameters that the learner explores and
-updates, starting at zero, and ``b_i`` a row of the *exploration basis* ``B`` (N_t x P).  Two fixed terms
-make ``A = 0`` reproduce the model exactly under every strategy and coordination matrix:
-``Theta_r = Theta - K_co Theta_0``, the part of the model's weights outside the span of ``K_co`` (zero for
-an orthonormal ``K_co`` with r = d), and ``Theta_e0``, the model's own second layer (zero after a fit,
-non-zero for a model that a dual run learned).  Exploration and learning stay in the span of ``K_co``.
+with ``Theta_0 = pinv(K_co) Theta`` and ``Theta_e,0 = pinv(K_co) Theta_e`` the latent weights of the model's
+two layers (r x N_f and r x n_exc), ``A`` (r x P) the parameters that the learner explores and updates,
+starting at zero, and ``Delta``, ``Delta_e`` what the strategy makes of them (zero for a layer it does not
+explore: the first layer under the dual strategy, which Sec. II-B keeps at the demonstration's weights, and
+the second layer under the other two, zero after a fit and non-zero for a model a dual run learned).
+Exploration and learning stay in the span of ``K_co``.
 
-A strategy is a small class (:class:`Strategy`): its basis ``B`` and what ``A`` adds to the latent weights of
-each layer, ``Theta = Theta_r + K_co (Theta_0 + Delta(A))`` and ``Theta_e = Theta_e0 + K_co Delta_e(A)``
-(:meth:`Strategy.latent_change`; a layer that ``A`` does not move keeps the model's weights).
-:data:`REGISTRY` maps the names that :class:`~dmp_learning.core.learning.LearnConfig` takes to the classes:
+What lies outside that span
+    ``Theta_r`` and ``Theta_e,r``, the parts of the model's layers outside span(K_co), are set by ``off_span``
+    (:data:`OFF_SPAN`; :class:`~dmp_learning.core.learning.LearnConfig` documents the choice):
+
+    ``"project"``  Eq. 7 as the paper writes it, ``f_co = K_co Theta g``, for the whole forcing term: both
+                   layers lie in span(K_co) and the fixed parts are zero, so a fixed r < d starts from the
+                   model projected onto the span, and a CMU change (Eq. 11, :meth:`Policy.reassign`) loses
+                   what leaves the new span.  With r = d the span is the whole space and the rounding residual
+                   ``Theta - K_co Theta_0`` is kept, so ``A = 0`` reproduces the model exactly.
+    ``"keep"``     ``K_co`` confines exploration only: the fixed parts are the model's weights outside the
+                   span, so ``A = 0`` executes the whole model for every r, and at a CMU change whatever of
+                   the current weights leaves the new span joins them (the policy is the same before and
+                   after; only what is explored further changes).
+
+A strategy is a small class (:class:`Strategy`): its basis ``B`` (N_t x P, ``b_i`` its rows) and what ``A``
+adds to the latent weights of each layer, ``(Delta, Delta_e)`` (:meth:`Strategy.latent_change`; ``None``
+for a layer that ``A`` does not move).  :data:`REGISTRY` maps the names that
+:class:`~dmp_learning.core.learning.LearnConfig` takes to the classes:
 
 ``standard``   :class:`StandardStrategy`, B = W, P = N_f: noise on every weight.  Delta = A.
 ``relevant``   :class:`RelevantDirections`, B = W V_M, P = M: noise only along the M leading right singular
                vectors of W (Sec. II-A, Eq. 4), ``theta_e = theta + sum_s eps_s v_s``.  Delta = A V_M^T.
 ``dual``       :class:`DualLayer`, B = W_e, P = n_exc: noise only on the second layer of Eq. 5.
-               Delta = 0 (the model's Theta), Delta_e = A.
+               Delta = None (the first layer is not learned), Delta_e = A.
 
 The optimiser (``dmp_learning.core.pi2``) sees only ``B`` and the samples of ``A``: it knows nothing of DMPs.
 Exploration happens in the r-dimensional latent space, so a coordination matrix reduces the number of
@@ -126,25 +140,26 @@ def strategy_class(name):
     return REGISTRY[choice(name, "strategy", tuple(REGISTRY))]
 
 
+#: What becomes of the model's weights outside span(K_co) (module docstring): Eq. 7 as written, or a fixed part.
+OFF_SPAN = ("project", "keep")
+
+
 @dataclass
 class Policy:
     """The linear parametrisation above, around a fitted :class:`~dmp_learning.core.dmp.Dmp`.
 
-    Build it with :func:`make_policy`.  ``k_co`` and ``theta0`` change when the coordination matrix is
-    updated (:meth:`reassign`); the learned parameters ``A`` live with the optimiser.
+    Build it with :func:`make_policy`.  ``k_co``, the latent weights and (with ``off_span="keep"``) the fixed
+    parts change when the coordination matrix is updated (:meth:`reassign`); the learned parameters ``A``
+    live with the optimiser.
     """
 
     strategy: Strategy
     k_co: np.ndarray          # (d, r)
-    theta0: np.ndarray        # (r, n_basis)
-    offset: np.ndarray = None    # Theta_r (d, n_basis): the model's weights outside the span of K_co
-    offset_e: np.ndarray = None  # Theta_e0 (d, n_exc): the model's second layer
-
-    def __post_init__(self):
-        if self.offset is None:
-            self.offset = self.dmp.theta - self.k_co @ self.theta0
-        if self.offset_e is None:
-            self.offset_e = self.dmp.theta_e
+    theta0: np.ndarray        # Theta_0 (r, n_basis): latent weights of the main layer
+    theta0_e: np.ndarray      # Theta_e,0 (r, n_exc): latent weights of the second layer
+    offset: np.ndarray        # Theta_r (d, n_basis): the main layer's fixed part
+    offset_e: np.ndarray      # Theta_e,r (d, n_exc): the second layer's fixed part
+    off_span: str = "project"
 
     @property
     def dmp(self):
@@ -171,7 +186,7 @@ class Policy:
         return self.strategy.n_params
 
     def zero_parameters(self):
-        """The initial ``A`` (r x P): zero, i.e. the demonstration's policy."""
+        """The initial ``A`` (r x P): zero, i.e. the model's policy (its projection, ``off_span="project"``)."""
         return np.zeros((self.r, self.n_params))
 
     def check_parameters(self, a, name="parameters"):
@@ -182,57 +197,76 @@ class Policy:
                              f"got {a.shape}")
         return a
 
+    def _layers(self, a):
+        """Both layers' weights ``(theta, theta_e)`` for parameters ``a`` (..., r, P), and whether ``a`` moves
+        the second layer."""
+        a = self.check_parameters(a)
+        batch = a.shape[:-2]
+        delta, delta_e = self.strategy.latent_change(a)
+        layers = []
+        for fixed, latent, change in ((self.offset, self.theta0, delta), (self.offset_e, self.theta0_e, delta_e)):
+            if change is None:                     # a layer the strategy does not explore
+                layers.append(np.broadcast_to(fixed + self.k_co @ latent, batch + fixed.shape))
+            else:
+                layers.append(fixed + self.k_co @ (latent + change))
+        return layers[0], layers[1], delta_e is not None
+
     def weights(self, a):
         """Full-space DMP weights ``(theta, theta_e)`` for parameters ``a`` of shape (..., r, P).
 
-        ``theta`` has shape (..., d, n_basis); ``theta_e`` has shape (..., d, n_exc) when the strategy moves
-        the second layer and is ``None`` otherwise (the model's own).  These are what a trajectory generator
-        needs to execute a rollout.
+        ``theta`` has shape (..., d, n_basis), ``theta_e`` (..., d, n_exc).  ``theta_e`` is ``None`` when the
+        strategy does not move the second layer and it is exactly the model's own (always so for a model
+        without a learned one): every executor runs the model's own layer for a weight set without one.
+        These are what a trajectory generator needs to execute a rollout.
         """
-        a = self.check_parameters(a)
-        delta, delta_e = self.strategy.latent_change(a)
-        if delta is None:
-            theta = np.broadcast_to(self.offset + self.k_co @ self.theta0,
-                                    a.shape[:-2] + (self.dmp.n_dof, self.dmp.n_basis))
-        else:
-            theta = self.offset + self.k_co @ (self.theta0 + delta)
-        theta_e = None if delta_e is None else self.offset_e + self.k_co @ delta_e
+        theta, theta_e, moved = self._layers(a)
+        if not moved and np.array_equal(self.offset_e + self.k_co @ self.theta0_e, self.dmp.theta_e):
+            theta_e = None
         return theta, theta_e
 
     def rollout(self, a):
         """Positions, velocities, accelerations (each (..., N, d)) of the DMP for parameters ``a``."""
-        theta, theta_e = self.weights(a)
+        theta, theta_e, _ = self._layers(a)
         return self.dmp.rollout(theta, theta_e)
 
     def forcing(self, a):
         """The excitation function ``f`` (..., N, d) of parameters ``a`` (the input of Eq. 10)."""
-        theta, theta_e = self.weights(a)
+        theta, theta_e, _ = self._layers(a)
         return self.dmp.forcing(theta, theta_e)
 
-    def reassign(self, k_co_new):
+    def reassign(self, k_co_new, a=None):
         """Change the coordination matrix keeping ``K_co Theta`` as close as possible (Eq. 11).
 
-        The fixed terms ``Theta_r`` and ``Theta_e0`` of the model are not touched.
+        The latent weights of both layers become ``R Theta_0`` with ``R = pinv(K_new) K_old`` (r_new x r_old).
+        With ``off_span="project"`` the fixed parts are not touched: what leaves span(K_new) is lost, as
+        Eq. 11 has it.  With ``off_span="keep"`` it joins the fixed parts instead, so both layers' weights for
+        the current parameters ``a`` (r_old x P, default zero; the learner passes its mean) are the same
+        before and after.
 
-        Returns ``R = pinv(K_new) K_old`` (r_new x r_old): the caller maps the learned parameters and their
-        covariance with it (``A_new = R A``).
+        Returns ``R``: the caller maps the learned parameters and their covariance with it (``A_new = R A``).
         """
         k_new = finite_array(k_co_new, "k_co", shape=(self.dmp.n_dof, None))
+        a = self.zero_parameters() if a is None else self.check_parameters(a, "a")
         mix = np.linalg.pinv(k_new) @ self.k_co
+        before = self._layers(a) if self.off_span == "keep" else None
         self.theta0 = mix @ self.theta0
+        self.theta0_e = mix @ self.theta0_e
         self.k_co = k_new
+        if before is not None:
+            after = self._layers(mix @ a)
+            self.offset = self.offset + (before[0] - after[0])
+            self.offset_e = self.offset_e + (before[1] - after[1])
         return mix
 
     def to_dmp(self, a):
         """A standalone DMP whose weights are those of parameters ``a`` (r x P)."""
-        theta, theta_e = self.weights(a)
-        meta = dict(self.dmp.metadata, strategy=self.strategy.name, r=int(self.r), k_co=self.k_co.tolist())
-        out = replace(self.dmp, theta=np.array(theta), metadata=meta,
-                      theta_e=self.dmp.theta_e if theta_e is None else np.array(theta_e))
-        return out
+        theta, theta_e, _ = self._layers(a)
+        meta = dict(self.dmp.metadata, strategy=self.strategy.name, r=int(self.r), k_co=self.k_co.tolist(),
+                    off_span=self.off_span)
+        return replace(self.dmp, theta=np.array(theta), theta_e=np.array(theta_e), metadata=meta)
 
 
-def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
+def make_policy(dmp, strategy="standard", n_explore=5, k_co=None, off_span="project"):
     """Build the exploration :class:`Policy` of ``strategy`` around a fitted DMP.
 
     Parameters
@@ -246,10 +280,13 @@ def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
         the DMP has no excitation layer yet).  Ignored by ``standard``.
     k_co : ndarray (d, r), optional
         Coordination matrix with orthonormal columns (:mod:`dmp_learning.core.coordination`); identity if omitted.
-        ``Theta_0`` is the least-squares latent fit ``pinv(K_co) Theta`` of the model; what it leaves out,
-        and the model's own second layer, are kept as fixed terms, so ``A = 0`` reproduces the model.
+        The latent weights are the least-squares latent fit ``pinv(K_co) Theta`` of each layer of the model.
+    off_span : {"project", "keep"}
+        What becomes of the model's weights outside span(K_co) (module docstring): dropped (Eq. 7) or kept
+        as a fixed part.
     """
     cls = strategy_class(strategy)
+    off_span = choice(off_span, "off_span", OFF_SPAN)
     d = dmp.n_dof
     if k_co is None:
         k_co = np.eye(d)
@@ -257,5 +294,20 @@ def make_policy(dmp, strategy="standard", n_explore=5, k_co=None):
     if k_co.shape[0] != d or not 1 <= k_co.shape[1] <= d:
         raise ValueError(f"k_co must have shape ({d}, r) with 1 <= r <= {d} (the DMP's DoF), got {k_co.shape}")
     explorer = cls(dmp, n_explore)
-    theta0 = np.linalg.pinv(k_co) @ explorer.dmp.theta
-    return Policy(strategy=explorer, k_co=k_co, theta0=theta0)
+    theta0, theta0_e, offset, offset_e = split_layers(explorer.dmp, k_co, off_span)
+    return Policy(strategy=explorer, k_co=k_co, theta0=theta0, theta0_e=theta0_e, offset=offset,
+                  offset_e=offset_e, off_span=off_span)
+
+
+def split_layers(model, k_co, off_span):
+    """``(Theta_0, Theta_e,0, Theta_r, Theta_e,r)`` of ``model``'s two layers for ``k_co`` (module docstring):
+    the latent weights ``pinv(K_co) Theta`` and the fixed parts that ``off_span`` gives."""
+    pinv = np.linalg.pinv(k_co)
+    whole = np.linalg.matrix_rank(k_co) == k_co.shape[0]   # span(K_co) is the whole space: residual is rounding
+    latents, fixed = [], []
+    for weights in (model.theta, model.theta_e):
+        latent = pinv @ weights
+        residual = weights - k_co @ latent
+        latents.append(latent)
+        fixed.append(residual if off_span == "keep" or whole else np.zeros_like(residual))
+    return latents[0], latents[1], fixed[0], fixed[1]

@@ -19,6 +19,20 @@ Coordination
     from the full-rank PCA matrix (r = d) and run Algorithm 1 after every update.  An explicit matrix
     (for example from coaching, :func:`dmp_learning.core.coordination.coordination_matrix`) can be passed as
     ``k_co``.
+
+What lies outside the span of ``K_co`` (``off_span``)
+    The paper's Eq. 7 confines the forcing term to span(K_co); Eq. 11 accordingly loses, at a CMU drop, what
+    leaves the new span.  ``"project"`` (the default) follows it for both: a fixed r < d starts from the
+    model's weights projected onto the r leading PCA directions, and a CMU run loses the same part when it
+    drops to r: at zero parameters, a CMU run reduced to r and a fixed r with that K_co are the same policy.  ``"keep"`` uses K_co to
+    confine exploration only: the part of the model outside the span is a fixed offset, so every r starts
+    from the whole demonstrated motion, and at a CMU drop what leaves the span joins that offset instead of
+    being lost.  Both layers of the forcing term are treated alike, whichever the strategy explores: under
+    ``cmu`` with the dual strategy PI2 never moves the first layer, and Eq. 11 re-expresses it like the
+    learned second layer (projected with ``"project"``, unchanged with ``"keep"``).  Coordinating only the
+    explored layer was rejected: Eq. 10's PCA sees the whole forcing term, so with a full first layer outside
+    the span, K_co turned at every update and each turn projected away part of what the second layer had
+    learned.
 """
 from __future__ import annotations
 
@@ -27,9 +41,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import coordination as coord
-from .exploration import make_policy, strategy_class
+from .exploration import OFF_SPAN, make_policy, strategy_class
 from .pi2 import DECAY, ELITENESS, Pi2
-from .validation import count, positive
+from .validation import choice, count, positive
 
 CMU_ETA = 20.0
 CMU_ALPHA = 0.5
@@ -42,6 +56,7 @@ class LearnConfig:
     strategy: str = "standard"
     n_explore: int = 5            # relevant directions M, or second-layer kernels, per DoF
     coordination: object = "cmu"  # "none", an int r, or "cmu" (Algorithm 1)
+    off_span: str = "project"     # the weights outside span(K_co): "project" (Eq. 7, lost) or "keep" (an offset)
     variance: float = 1.0         # initial exploration variance (the paper gives none for the circle task)
     eliteness: float = ELITENESS
     cma: bool = True              # PI2-CMA, as the paper uses for the circle task
@@ -58,6 +73,7 @@ class LearnConfig:
         strategy_class(self.strategy)            # a name of exploration.REGISTRY
         if not (self.coordination in ("none", "cmu") or _is_int(self.coordination)):
             raise ValueError(f"coordination must be 'none', 'cmu' or an integer r, got {self.coordination!r}")
+        choice(self.off_span, "off_span", OFF_SPAN)
         self.variance = positive(self.variance, "variance")
         self.n_updates = count(self.n_updates, "n_updates", low=0)
         self.n_rollouts = count(self.n_rollouts, "n_rollouts", low=2)
@@ -99,7 +115,7 @@ class Learner:
         if k_co is None and cfg.coordination != "none":
             r = d if self.cmu else count(cfg.coordination, "coordination", high=d)
             k_co, _ = coord.pca(demo_forcing, r)
-        self.policy = make_policy(dmp, cfg.strategy, cfg.n_explore, k_co)
+        self.policy = make_policy(dmp, cfg.strategy, cfg.n_explore, k_co, off_span=cfg.off_span)
         self.f_co = demo_forcing
         self.updater = Pi2(self.policy.zero_parameters(), cfg.variance, eliteness=cfg.eliteness, cma=cfg.cma,
                            decay=cfg.decay, floor=cfg.floor, rng=np.random.default_rng(cfg.seed))
@@ -128,7 +144,7 @@ class Learner:
             res = coord.cmu_step(probs, self.policy.forcing(executed), self.f_co, self.r, self.config.eta,
                                  self.config.alpha, self.config.r_min)
             self.f_co = res.f_co
-            self.updater.remap(self.policy.reassign(res.k_co))
+            self.updater.remap(self.policy.reassign(res.k_co, self.mean))
             self.last_cmu = res
         return probs
 

@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from ..bags import records
 from ..bags.writer import BagWriter
 from ..core.dmp import Dmp
+from ..core.exploration import OFF_SPAN
 from ..core.learning import LearnConfig, Learner
 from ..core.validation import joint_difference
 from ..runtime import wire
@@ -86,6 +87,8 @@ class LearnerNode(Node):
         Param("floor", -1.0 if _D.floor is None else float(_D.floor), "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
               "model) | r (PCA, Eqs. 8-9)", check=_coordination),
+        Param("off_span", _D.off_span, "the model's weights outside span(K_co): project (Eq. 7: dropped, also at "
+              "a CMU drop) | keep (a fixed offset: every r executes the whole model)", check=one_of(*OFF_SPAN)),
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
         Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
         Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
@@ -152,7 +155,8 @@ class LearnerNode(Node):
         """PI2 on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the model."""
         raw = dict(strategy=p.strategy, n_explore=p.n_explore, variance=p.variance, eliteness=p.eliteness,
                    cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha, r_min=p.r_min,
-                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
+                   n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination,
+                   off_span=p.off_span)
         k_co = None
         try:
             if p.coordination == "model":

@@ -353,8 +353,10 @@ class LearningRun:
         if self._jobs:
             raise RuntimeError("checkpoints are taken between updates")
         up = self.learner.updater.state()
-        arrays = {"mean": up["mean"], "covariance": up["covariance"], "k_co": self.learner.policy.k_co,
-                  "theta0": self.learner.policy.theta0, "f_co": self.learner.f_co,
+        policy = self.learner.policy
+        arrays = {"mean": up["mean"], "covariance": up["covariance"], "k_co": policy.k_co,
+                  "theta0": policy.theta0, "theta0_e": policy.theta0_e, "offset": policy.offset,
+                  "offset_e": policy.offset_e, "f_co": self.learner.f_co,
                   "noise_free_costs": np.array(self.noise_free_costs, dtype=float),
                   "dims": np.array(self.dims, dtype=int)}
         meta = {"update": self.update, "n_updates_done": up["n_updates"], "rng": up["rng"],
@@ -363,8 +365,19 @@ class LearningRun:
 
     def restore(self, arrays, meta_json):
         meta = json.loads(meta_json)
-        self.learner.policy.k_co = np.array(arrays["k_co"])
-        self.learner.policy.theta0 = np.array(arrays["theta0"])
+        policy = self.learner.policy
+        policy.k_co = np.array(arrays["k_co"])
+        if "offset" in arrays:
+            for name in ("theta0", "theta0_e", "offset", "offset_e"):
+                setattr(policy, name, np.array(arrays[name]))
+        else:
+            # a checkpoint without the fixed parts: the main layer's as make_policy builds them for its K_co,
+            # the second layer the model's own (what a policy held before the fixed parts were stored)
+            from ..core.exploration import split_layers
+            policy.theta0 = np.array(arrays["theta0"])
+            policy.offset = split_layers(policy.dmp, policy.k_co, policy.off_span)[2]
+            policy.theta0_e = np.zeros((policy.r, policy.dmp.n_exc))
+            policy.offset_e = policy.dmp.theta_e
         self.learner.f_co = np.array(arrays["f_co"])
         self.learner.updater.restore({"mean": arrays["mean"], "covariance": arrays["covariance"],
                                       "n_updates": meta["n_updates_done"], "rng": meta["rng"]})
