@@ -592,3 +592,18 @@ def test_viapoint_dmp_with_more_kernels_than_samples_follows_the_demonstration()
     dmp = demonstration_dmp(task, 30)
     assert dmp.n_basis == 30 and dmp.n_steps == t.size
     assert np.abs(dmp.rollout()[0] - y).max() < 5e-4
+
+
+def test_off_span_reaches_every_run_of_the_benchmark():
+    """project (the default) starts a fixed r < 7 from the model projected onto its span, keep from the whole
+    model; r = 7 spans every joint, so both give the same run.  A bad value is refused before any run starts."""
+    first = {}
+    for off_span in ("project", "keep"):
+        s = CircleSettings(updates=1, rollouts=2, off_span=off_span)
+        first[off_span] = circle.run_runs(((RunSpec("r=4", 0), RunSpec("r=7", 0)), s))
+    r4, r7 = ([first[o][i].costs for o in ("project", "keep")] for i in (0, 1))
+    np.testing.assert_array_equal(r7[0], r7[1])
+    assert np.isfinite(r4[0][0]) and r4[0][0] != r4[1][0]
+    assert r4[1][0] == r7[1][0]                       # keep: r = 4 starts from the model, as r = 7 does
+    with pytest.raises(ValueError, match="off_span must be one of 'project', 'keep'"):
+        circle.validate(CircleSettings(off_span="lose"))

@@ -24,15 +24,15 @@ What lies outside the span of ``K_co`` (``off_span``)
     The paper's Eq. 7 confines the forcing term to span(K_co); Eq. 11 accordingly loses, at a CMU drop, what
     leaves the new span.  ``"project"`` (the default) follows it for both: a fixed r < d starts from the
     model's weights projected onto the r leading PCA directions, and a CMU run loses the same part when it
-    drops to r: at zero parameters, a CMU run reduced to r and a fixed r with that K_co are the same policy.  ``"keep"`` uses K_co to
-    confine exploration only: the part of the model outside the span is a fixed offset, so every r starts
-    from the whole demonstrated motion, and at a CMU drop what leaves the span joins that offset instead of
-    being lost.  Both layers of the forcing term are treated alike, whichever the strategy explores: under
-    ``cmu`` with the dual strategy PI2 never moves the first layer, and Eq. 11 re-expresses it like the
-    learned second layer (projected with ``"project"``, unchanged with ``"keep"``).  Coordinating only the
-    explored layer was rejected: Eq. 10's PCA sees the whole forcing term, so with a full first layer outside
-    the span, K_co turned at every update and each turn projected away part of what the second layer had
-    learned.
+    drops to r: at zero parameters, a CMU run reduced to r and a fixed r with that K_co are the same policy.
+    ``"keep"`` uses K_co to confine exploration only: the part of the model outside the span is a fixed
+    offset, so every r starts from the whole demonstrated motion, and at a CMU drop what leaves the span
+    joins that offset instead of being lost.  Both layers of the forcing term are treated alike, whichever the
+    strategy explores: under ``cmu`` with the dual strategy PI2 never moves the first layer, and Eq. 11
+    re-expresses it like the learned second layer (projected with ``"project"``, unchanged with ``"keep"``).
+    Coordinating only the explored layer was rejected: Eq. 10's PCA sees the whole forcing term, so with a
+    full first layer outside the span, K_co turned at every update and each turn projected away part of what
+    the second layer had learned.
 """
 from __future__ import annotations
 

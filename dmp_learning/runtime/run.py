@@ -389,11 +389,12 @@ class LearningRun:
 class DmpExecutor:
     """Executes jobs on the DMP itself, without a robot: executed = commanded (the via-point task, Sec. IV-A).
 
-    A job's weights are read as the generator reads them (:class:`~dmp_learning.runtime.reference.ReferenceGenerator`):
-    ``theta_e = None`` (or empty) executes the model's own second layer (a layer a dual run learned stays in the movement
-    when the strategy does not explore it), a ``theta_e`` array replaces it (adding a zero layer of its size to
-    a model without one).  The jobs of an update are rolled out in one batched :meth:`Dmp.rollout` call per
-    second-layer size.  ``from_rest`` starts the rollouts at rest instead of the model's ``yd0``.
+    A job's weights are read as the generator reads them
+    (:class:`~dmp_learning.runtime.reference.ReferenceGenerator`): ``theta_e = None`` (or empty) executes the
+    model's own second layer (a layer a dual run learned stays in the movement when the strategy does not
+    explore it), a ``theta_e`` array replaces it (adding a zero layer of its size to a model without one).
+    The jobs of an update are rolled out in one batched :meth:`Dmp.rollout` call per second-layer size.
+    ``from_rest`` starts the rollouts at rest instead of the model's ``yd0``.
     """
 
     def __init__(self, dmp, from_rest=False, worker="dmp"):

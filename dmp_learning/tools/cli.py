@@ -219,6 +219,9 @@ def _add_circle(sub):
     circ.add_argument("--eta", type=float, default=None, help="CMU threshold on sigma_1 / sigma_r (default 20)")
     circ.add_argument("--eta-sweep", type=_positive_floats, nargs="?", const="5,10,20,40,80", default=None,
                       metavar="ETA,...", help="also run cmu with each of these thresholds (default list 5,10,20,40,80)")
+    circ.add_argument("--off-span", choices=("project", "keep"), default=None,
+                      help="the model's weights outside span(K_co): project (Eq. 7; default) drops them for fixed "
+                           "r and at CMU drops alike, keep holds them as a fixed offset")
     circ.add_argument("--mismatch", action="store_true",
                       help="also run r=7 and the best CMU combination on a plant with an unmodelled payload at the "
                            "wrist and viscous friction")
@@ -267,6 +270,8 @@ def _cmd_circle(args):
         s.mismatch_variants = args.mismatch_variants
     if args.together is not None:
         s.together = args.together
+    if args.off_span is not None:
+        s.off_span = args.off_span
     if args.payload is not None:
         s.payload = args.payload
     if args.friction_share is not None:

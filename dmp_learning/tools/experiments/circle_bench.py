@@ -149,6 +149,7 @@ class CircleSettings:
     payload: float = MISMATCH_PAYLOAD
     friction_share: float = FRICTION_SHARE
     eta_sweep: tuple = ()         # CMU thresholds to run "cmu" with (empty: no sweep)
+    off_span: str = "project"     # LearnConfig.off_span of every run: the weights outside span(K_co)
 
     @classmethod
     def full(cls, **kw):
@@ -221,8 +222,10 @@ def sim_seed(base_seed, spec):
 
 def validate(s):
     """Check the settings before any run starts; ValueError naming the setting otherwise."""
-    from ...core.validation import count, non_negative, positive
+    from ...core.exploration import OFF_SPAN
+    from ...core.validation import choice, count, non_negative, positive
 
+    choice(s.off_span, "off_span", OFF_SPAN)
     nq = 7                                        # the WAM's joints: the largest coordination rank
     if not s.variants:
         raise ValueError("variants must name at least one variant, e.g. r=4,cmu")
@@ -293,7 +296,7 @@ def run_runs(args):
         cfg = LearnConfig(strategy=strategy, n_explore=s.n_explore, coordination=coordination,
                           variance=s.variance_of(spec.variant), cma=True, n_updates=s.updates,
                           n_rollouts=s.rollouts, seed=run_seed(s.seed, spec),
-                          eta=s.default_eta if spec.eta is None else spec.eta)
+                          eta=s.default_eta if spec.eta is None else spec.eta, off_span=s.off_span)
         runs.append(LearningRun(Learner(dmp, cfg), task, run_id=f"{spec.variant}-{spec.rep}"))
         rngs.append(np.random.default_rng(sim_seed(s.seed, spec)))
         mm.append([])
@@ -942,8 +945,8 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
               f"{s.together} runs at a time share a process)" if source is None else
               f"report rebuilt from {source} (which holds no run times or refused rollouts)")
     head = (f"WAM circle task: {len(results)} runs of {s.updates} updates x {s.rollouts} rollouts (+ the noise-free "
-            f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, simulator {s.sim_rate:g} Hz, DMP grid "
-            f"{s.rate:g} Hz; {timing}"
+            f"one), variance {s.variance:g}, CMA, CMU eta {eta0:g}, off_span {s.off_span}, simulator "
+            f"{s.sim_rate:g} Hz, DMP grid {s.rate:g} Hz; {timing}"
             + (f"; the paper's protocol ({len([sp for sp in results if sp in set(paper_specs(s))])} runs) "
                f"was done after {paper_seconds / 60:.1f} min" if np.isfinite(paper_seconds) else "")
             + (f"; {unexecuted} rollouts refused or failed" if unexecuted else "")
