@@ -117,7 +117,8 @@ class RelevantDirections(Strategy):
 
 class DualLayer(Strategy):
     """Noise on the second kernel layer of Eq. 5 only: ``B = W_e``, P = n_exc, ``Delta_e = A``; the main
-    layer keeps the model's weights.  A model without a second layer gets one of ``n_explore`` kernels."""
+    layer is not learned (a coordination matrix re-expresses it as ``off_span`` says, like any weights).  A model
+    without a second layer gets one of ``n_explore`` kernels."""
 
     name = "dual"
 
