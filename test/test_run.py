@@ -260,6 +260,52 @@ def test_dmp_executor_rolls_an_update_out_in_one_call(monkeypatch):
     assert np.abs(outs[0].q - outs[-1].q).max() > 1e-3                  # the noisy jobs differ from the noise-free
 
 
+def dual_learned_dmp():
+    """A model as a dual run leaves it: fitted with a second layer of 5 kernels, then that layer learned."""
+    from dataclasses import replace
+    t = np.linspace(0, 1.0, 101)
+    y, _, _ = minimum_jerk(np.zeros(D), np.array([0.6, -0.4, 0.2]), t)
+    fitted = Dmp.fit(t, y, n_basis=8, n_exc=5, joint_names=["a", "b", "c"])
+    return replace(fitted, theta_e=np.full((D, 5), 50.0))
+
+
+@pytest.mark.parametrize("strategy", ["standard", "relevant", "dual"])
+@pytest.mark.parametrize("coordination", ["none", 2, "cmu"])
+def test_every_executor_executes_the_model_s_own_second_layer(strategy, coordination):
+    """A learned second layer stays in the movement under every strategy: the in-process executor, the
+    generator (and the simulator executor through it) and the model's own rollout agree, job by job."""
+    dmp = dual_learned_dmp()
+    own = dmp.rollout(from_rest=True)[0]
+    assert np.max(np.abs(own - dmp.rollout(theta_e=np.zeros((D, 5)), from_rest=True)[0])) > 1e-2
+    # off_span=keep: the noise-free policy is the model itself for every coordination (project would give the
+    # model's projection onto span(K_co) for r = 2)
+    learner = Learner(dmp, config(strategy=strategy, coordination=coordination, off_span="keep", n_rollouts=3))
+    jobs = LearningRun(learner, ReachTask()).start_update()
+    if coordination == "none" and strategy != "dual":
+        assert jobs[-1].theta_e is None                  # "the model's own second layer", as the generator reads it
+    gen = ReferenceGenerator(dmp, wide_limits())
+    in_process = DmpExecutor(learner.policy.dmp, from_rest=True).execute(jobs)
+    through_sim = SimExecutor(gen, CountingSim()).execute(jobs)
+    for job, a, b in zip(jobs, in_process, through_sim):
+        # the job's weights on the model, its own second layer where the job carries none
+        want = dmp.rollout(job.theta, dmp.theta_e if job.theta_e is None else job.theta_e, from_rest=True)[0]
+        ref = gen.reference(job.theta, job.theta_e)
+        np.testing.assert_allclose(a.q_cmd, want, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ref.q, want, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(b.q_cmd, ref.q)
+    # the noise-free job is the model itself
+    np.testing.assert_allclose(in_process[-1].q_cmd, own, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gen.reference(jobs[-1].theta, jobs[-1].theta_e).q, own, rtol=0, atol=1e-9)
+
+
+def test_a_second_layer_of_another_size_than_a_learned_one_is_refused():
+    dmp = dual_learned_dmp()
+    with pytest.raises(Refused, match="theta_e has 12 values: n_exc must be the model's own 5"):
+        ReferenceGenerator(dmp, wide_limits()).reference(dmp.theta, np.zeros((D, 4)))
+    with pytest.raises(ValueError, match="n_exc must be the model's own 5"):
+        DmpExecutor(dmp).execute([SimpleNamespace(theta=dmp.theta, theta_e=np.zeros((D, 4)))])
+
+
 def test_generator_starts_from_rest_and_says_so():
     moving = demo_dmp(cut=30)
     assert np.max(np.abs(moving.yd0)) > 0.1
@@ -299,4 +345,49 @@ def test_learn_config_defaults_are_the_learner_nodes():
                 expected = -1.0
             assert value == expected, f"{key}: learner.yaml says {value!r}, LearnConfig {expected!r}"
             compared += 1
-    assert compared == 14
+    assert compared == 15                 # every field of LearnConfig
+
+
+@pytest.mark.parametrize("strategy", ["standard", "dual"])
+def test_a_resumed_cmu_run_keeps_what_its_drops_moved_into_the_offset(strategy):
+    """With off_span=keep a CMU drop changes the policy's fixed part; a checkpoint carries it, so a run resumed
+    after drops learns exactly what the uninterrupted one learns."""
+    dmp = demo_dmp()
+
+    def make():
+        cfg = config(strategy=strategy, coordination="cmu", off_span="keep", eta=1.0, n_updates=4, n_rollouts=4)
+        return LearningRun(Learner(dmp, cfg), ReachTask())
+
+    whole = make().drive(DmpExecutor(dmp))
+    first = make()
+    for _ in range(2):                                   # two updates, then a checkpoint
+        jobs = first.start_update()
+        first.record_many(zip([j.id for j in jobs], DmpExecutor(dmp).execute(jobs)))
+        first.finish_update()
+    arrays, meta = first.state()
+    assert first.learner.r < D and np.any(arrays["offset_e" if strategy == "dual" else "offset"])
+    resumed = make()
+    resumed.restore(arrays, meta)
+    resumed.drive(DmpExecutor(dmp))
+    assert resumed.noise_free_costs == whole.noise_free_costs
+    np.testing.assert_array_equal(resumed.learner.mean, whole.learner.mean)
+    for a, b in zip(resumed.learner.weights(), whole.learner.weights()):
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a, b))
+
+
+def test_a_checkpoint_without_the_fixed_parts_rebuilds_them_from_the_model():
+    """A checkpoint written before the fixed parts were stored: the stored latent weights of the main layer are
+    kept, its fixed part comes from the model, the second layer is the model's own plus what was learned."""
+    dmp = demo_dmp()
+    for strategy in ("standard", "dual"):
+        def make():
+            return LearningRun(Learner(dmp, config(strategy=strategy, coordination="cmu", eta=1.0, n_updates=2)),
+                               ReachTask())
+        run = make().drive(DmpExecutor(dmp))
+        arrays, meta = run.state()
+        assert run.learner.r < D
+        back = make()
+        back.restore({k: v for k, v in arrays.items() if k not in ("theta0_e", "offset", "offset_e")}, meta)
+        for a, b in zip(back.learner.weights(), run.learner.weights()):
+            assert (a is None) == (b is None) and (a is None or np.allclose(a, b, rtol=0, atol=1e-9))
+        assert np.max(np.abs(back.learner.weights()[0] - dmp.theta)) > 1e-3      # CMU has projected it
