@@ -33,6 +33,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- expands a robot given as a .xacro file (pip: xacro, setup.py extra "robot") -->
+  <exec_depend>xacro</exec_depend>
   <!-- example-robot-data is neither a Jazzy package nor a rosdep key.  It is needed only for robots other
        than the bundled WAM (config/wam7.urdf): `pip install example-robot-data` (setup.py extra "robot");
        without it the sim and learner say so when such a robot is asked for. -->

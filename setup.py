@@ -19,7 +19,7 @@ EXTRAS = {
         "ros-jazzy-sensor-msgs",
         "ros-jazzy-trajectory-msgs",
     ],
-    "robot": ["pin>=3", "example-robot-data"],
+    "robot": ["pin>=3", "example-robot-data", "xacro>=2"],
     "bags": ["rosbags>=0.10", "mcap>=1.1", "mcap-ros2-support>=0.5"],
     "plot": ["matplotlib>=3.6"],
     "test": ["pytest>=7", "hypothesis>=6", "colcon-common-extensions"],

@@ -13,6 +13,11 @@ Robots
         come from the ``example-robot-data`` wheel, found under ``<site-packages>/cmeel.prefix/share``.
     a path to a ``.urdf`` file
         Any fixed-base URDF; the end-effector frame defaults to the last body frame on the last (kept) joint.
+    a path to a ``.xacro`` file, optionally followed by xacro arguments (``"arm.urdf.xacro prefix:=left_"``)
+        Expanded with the ``xacro`` package (PyPI, or ROS's ``ros-jazzy-xacro``), then as a URDF file.
+    URDF text (a string starting with ``<``), e.g. what robot_state_publisher publishes on ``robot_description``
+        The model is named after its ``<robot name=...>``.  The exact text of a robot above (as the sim
+        publishes it) is that robot: the WAM with its rotor inertias, a panda with its fingers locked.
 
 Joints (``load_robot(..., joints=[...])``)
     The joints named in ``joints`` are the model's degrees of freedom, in the URDF's order (whatever the order
@@ -109,7 +114,10 @@ class RobotModel:
     name : str
         ``"wam7"``, an example-robot-data name, or the URDF file's stem.
     urdf : pathlib.Path or None
-        The URDF file the model was built from.
+        The URDF (or xacro) file the model was built from; None for URDF text.
+    description : str or None
+        The URDF text the model was built from, when it was not read from a ``.urdf`` file (URDF text, an
+        expanded xacro file); :attr:`urdf_text` gives it in every case.
     q_default : ndarray, shape (nq,)
         Default posture, inside the position limits (see the module docstring): where the simulator starts and
         where the taught circle of a robot other than the WAM is centred.  Default: the middle of the limits.
@@ -137,6 +145,7 @@ class RobotModel:
     q_default_source: str = "middle of the joint ranges"
     locked: dict = field(default_factory=dict)
     postures: dict = field(default_factory=dict)
+    description: str | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.q_default is None:
@@ -152,6 +161,11 @@ class RobotModel:
     def nv(self):
         """Number of degrees of freedom (dimension of the velocity vector)."""
         return self.model.nv
+
+    @property
+    def urdf_text(self):
+        """The URDF (XML text) of the whole robot, as robot_state_publisher would publish it."""
+        return self.description if self.description is not None else Path(self.urdf).read_text()
 
     @property
     def ee_frame_id(self):
@@ -194,7 +208,8 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     Parameters
     ----------
     robot : str or os.PathLike
-        ``"wam7"``, a name from :data:`EXAMPLE_ROBOT_DATA` (e.g. ``"panda"``), or a path to a ``.urdf`` file.
+        ``"wam7"``, a name from :data:`EXAMPLE_ROBOT_DATA` (e.g. ``"panda"``), a path to a ``.urdf`` file, a
+        path to a ``.xacro`` file (with ``name:=value`` xacro arguments after it), or URDF text.
     armature : bool or array_like, shape (nv,)
         Reflected rotor inertia (kg m^2) added to the joint-space inertia.  ``True``: the published values
         for the WAM (:data:`WAM7_ARMATURE`), no change for other robots (URDF has no such field, so 0);
@@ -215,17 +230,29 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     ------
     ValueError
         For an unknown robot name (the message lists the accepted names), a missing URDF file (naming its
-        path), a file the URDF parser rejects (naming the file and quoting the parser), an unknown
-        ``ee_frame``, or ``joints`` that are not the robot's (the message lists the robot's joints).
+        path), a file or text the URDF parser rejects (naming the file and quoting the parser), a xacro file
+        xacro cannot expand (quoting xacro) or xacro not installed, an unknown ``ee_frame``, or ``joints``
+        that are not the robot's (the message lists the robot's joints).
     """
+    if isinstance(robot, str) and robot.lstrip().startswith("<"):
+        robot = _known_robot(robot) or robot           # a bundled robot's own text, e.g. published by the sim
     is_name = isinstance(robot, str) and (robot == "wam7" or robot in EXAMPLE_ROBOT_DATA)
-    srdf, locked_by_default, bundled_wam = None, (), False
-    if not is_name and (isinstance(robot, os.PathLike) or (isinstance(robot, str) and _looks_like_path(robot))):
-        path = Path(robot).expanduser()
-        full = _build_model(path)
-        name, default_ee = path.stem, None
-        srdf = next((p for p in (path.with_suffix(".srdf"), path.parent.parent / "srdf" / f"{path.stem}.srdf")
-                     if p.is_file()), None)
+    srdf, locked_by_default, bundled_wam, description = None, (), False, None
+    if isinstance(robot, str) and robot.lstrip().startswith("<"):
+        description, path = robot, None
+        full = _build_model(text=description)
+        name, default_ee = urdf_robot_name(description), None
+    elif not is_name and (isinstance(robot, os.PathLike) or (isinstance(robot, str) and _looks_like_path(robot))):
+        path, mappings = _split_xacro(robot)
+        if path.name.endswith(".xacro"):
+            description = expand_xacro(path, mappings)
+            full = _build_model(text=description, label=str(path))
+            name, default_ee = path.name.removesuffix(".xacro").removesuffix(".urdf"), None
+        else:
+            full = _build_model(path)
+            name, default_ee = path.stem, None
+            srdf = next((p for p in (path.with_suffix(".srdf"),
+                                     path.parent.parent / "srdf" / f"{path.stem}.srdf") if p.is_file()), None)
     elif robot == "wam7":
         path = _wam7_urdf()
         full = _build_model(path)
@@ -241,7 +268,8 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
             srdf = root / EXAMPLE_ROBOT_DATA_SRDF[robot]
     else:
         accepted = ", ".join(repr(n) for n in available_robots())
-        raise ValueError(f"robot must be one of {accepted}, or a path to a .urdf file; got {robot!r}")
+        raise ValueError(f"robot must be one of {accepted}, a path to a .urdf or .xacro file, or URDF text; "
+                         f"got {robot!r}")
 
     all_joints = [full.names[j] for j in range(1, full.njoints)]
     keep = ([j for j in all_joints if j not in locked_by_default] if joints is None
@@ -253,12 +281,13 @@ def load_robot(robot="wam7", armature=True, ee_frame=None, joints=None):
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     _set_armature(model, armature, joint_names if bundled_wam else None)
     q_lower, q_upper = _position_limits(model)
-    q_default, source, postures = _default_posture(name, full, model, srdf)
+    q_default, source, postures = _default_posture(name if description is None else None, full, model, srdf)
     result = RobotModel(model=model, data=model.createData(), joint_names=joint_names,
                         q_lower=q_lower, q_upper=q_upper,
                         v_max=_positive_or_inf(model.velocityLimit), tau_max=_positive_or_inf(model.effortLimit),
                         ee_frame=default_ee if ee_frame is None else ee_frame, name=name, urdf=path,
-                        q_default=q_default, q_default_source=source, locked=locked, postures=postures)
+                        q_default=q_default, q_default_source=source, locked=locked, postures=postures,
+                        description=description)
     result.frame_id(result.ee_frame)  # validates the frame name
     return result
 
@@ -367,22 +396,38 @@ def forward_kinematics(robot, q):
 
 
 def inverse_dynamics(robot, q, qd, qdd):
-    """Joint torques ``M(q) qdd + h(q, qd)`` (Pinocchio's rnea) for every sample of a trajectory.
+    """Joint torques ``M(q) qdd + h(q, qd)`` (Pinocchio's rnea) for every sample of one or a batch of
+    trajectories.
 
     Parameters
     ----------
     robot : RobotModel
-    q, qd, qdd : array_like, shape (N, nv)
+    q : array_like, shape (..., nq)
+        Configurations (``nq = nv`` for revolute and prismatic joints).
+    qd, qdd : array_like, shape (..., nv)
+        Velocities and accelerations, with the same leading shape as ``q``.
 
     Returns
     -------
-    ndarray, shape (N, nv)
+    ndarray, shape (..., nv)
+
+    Notes
+    -----
+    All samples go to one ``pinocchio.rneaInParallel`` call (one thread), vectorised over time and rollouts;
+    the model's armature (rotor inertias) is included, as in every rnea of the model.
     """
-    q = finite_array(q, "q", shape=(None, robot.nv))
-    qd = finite_array(qd, "qd", shape=q.shape)
-    qdd = finite_array(qdd, "qdd", shape=q.shape)
-    data = robot.model.createData()
-    return np.array([pin.rnea(robot.model, data, a, b, c) for a, b, c in zip(q, qd, qdd)])
+    model = robot.model
+    q = finite_array(q, "q")
+    if q.ndim < 1 or q.shape[-1] != model.nq:
+        raise ValueError(f"q must have shape (..., nq) with nq = {model.nq}, got {q.shape}")
+    qd = finite_array(qd, "qd", shape=q.shape[:-1] + (model.nv,))
+    qdd = finite_array(qdd, "qdd", shape=qd.shape)
+    lead = q.shape[:-1]
+    columns = [np.asfortranarray(a.reshape(-1, a.shape[-1]).T) for a in (q, qd, qdd)]
+    if columns[0].shape[1] == 0:
+        return np.zeros(lead + (model.nv,))
+    tau = pin.rneaInParallel(1, pin.ModelPool(model, 1), *columns)
+    return np.asarray(tau).T.reshape(lead + (model.nv,))
 
 
 # --------------------------------------------------------------------------------------------------- helpers
@@ -434,8 +479,81 @@ def _times(matrix, points):
 
 
 def _looks_like_path(text):
-    return (text.lower().endswith(".urdf") or os.sep in text or bool(os.altsep and os.altsep in text)
-            or Path(text).exists())
+    return (text.lower().endswith(".urdf") or ".xacro" in text.lower() or os.sep in text
+            or bool(os.altsep and os.altsep in text) or Path(text).exists())
+
+
+def _split_xacro(robot):
+    """``(path, mappings)`` of ``"file.xacro name:=value ..."`` (xacro's command-line form); a path alone
+    (any file) gives ``(path, {})``."""
+    import shlex
+
+    text = os.fspath(robot)
+    if isinstance(robot, os.PathLike) or Path(text).expanduser().exists() or ".xacro" not in text.lower():
+        return Path(text).expanduser(), {}
+    try:
+        words = shlex.split(text)
+    except ValueError as exc:
+        raise ValueError(f"robot: cannot split {text!r} into a xacro file and its arguments: {exc}") from None
+    mappings = {}
+    for word in words[1:]:
+        key, sep, value = word.partition(":=")
+        if not sep or not key:
+            raise ValueError(f"robot: xacro arguments after {words[0]} must be name:=value, got {word!r}")
+        mappings[key] = value
+    return Path(words[0]).expanduser(), mappings
+
+
+def expand_xacro(path, mappings=None):
+    """The URDF text of the xacro file ``path`` with the xacro arguments ``mappings`` (``{name: value}``).
+
+    Raises ValueError if the file is missing, xacro is not installed, or xacro rejects the file (quoting it).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"xacro file not found: {path}")
+    try:
+        import xacro
+    except ImportError:
+        raise ValueError(f"expanding {path} needs the xacro package (pip install xacro; on ROS: "
+                         f"apt install ros-jazzy-xacro)") from None
+    try:
+        return xacro.process_file(str(path), mappings=dict(mappings or {})).toprettyxml(indent="  ")
+    except Exception as exc:                    # xacro raises its own XacroException and plain Python errors
+        raise ValueError(f"xacro could not expand {path}: {' '.join(str(exc).split()) or type(exc).__name__}") \
+            from None
+
+
+def urdf_robot_name(text):
+    """The ``name`` of URDF text's ``<robot>`` element ("robot_description" if it has none)."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return "robot_description"
+    return root.get("name") or "robot_description"
+
+
+def _known_robot(text):
+    """The name of the robot (``"wam7"`` or an example-robot-data one) whose URDF file is exactly ``text``, so
+    that its SRDF posture, locked fingers, end-effector frame and rotor inertias apply; else None."""
+    text = text.strip()
+    files = {}
+    try:
+        files["wam7"] = _wam7_urdf()
+    except ValueError:
+        pass
+    try:
+        root = _example_robot_data_dir()
+        files.update({name: root / relative for name, (relative, _, _) in EXAMPLE_ROBOT_DATA.items()})
+    except ValueError:
+        pass
+    for name, path in files.items():
+        try:
+            if path.is_file() and path.read_text().strip() == text:
+                return name
+        except OSError:
+            continue
+    return None
 
 
 def _wam7_urdf():
@@ -473,24 +591,26 @@ def _example_robot_data_dir():
                      + ", ".join(str(p) for p in candidates))
 
 
-def _build_model(path):
-    """``pinocchio.buildModelFromUrdf`` with the parser's own message in the error.
+def _build_model(path=None, text=None, label=None):
+    """``pinocchio.buildModelFromUrdf`` of the file ``path`` (or ``buildModelFromXML`` of the URDF ``text``,
+    named ``label`` in messages) with the parser's own message in the error.
 
     urdfdom reports why a file is rejected on the C-level stderr only, so file descriptor 2 is redirected to a
     temporary file for the duration of the call (anything written there on success is passed on to stderr).
     The redirection is process-wide: whatever other threads write to fd 2 meanwhile is passed on after the call
     (or, if the file is rejected, quoted in the error message).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"URDF file not found: {path}")
+    if text is None:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"URDF file not found: {path}")
     with tempfile.TemporaryFile() as captured:
         sys.stderr.flush()
         saved = os.dup(2)
         try:
             os.dup2(captured.fileno(), 2)
             try:
-                model = pin.buildModelFromUrdf(str(path))
+                model = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
                 error = None
             except Exception as exc:  # pinocchio raises ValueError/RuntimeError depending on the failure
                 model, error = None, exc
@@ -498,21 +618,22 @@ def _build_model(path):
             os.dup2(saved, 2)
             os.close(saved)
         captured.seek(0)
-        text = captured.read().decode(errors="replace")
+        captured_text = captured.read().decode(errors="replace")
     if error is None:
-        if text:
-            sys.stderr.write(text)
+        if captured_text:
+            sys.stderr.write(captured_text)
         return model
-    lines = (line.strip() for line in text.splitlines())
-    messages = [_xml_error(path)] + [line.removeprefix("Error:").strip() for line in lines
-                                     if line and not line.startswith("at line ")]
+    lines = (line.strip() for line in captured_text.splitlines())
+    messages = [_xml_error(path, text)] + [line.removeprefix("Error:").strip() for line in lines
+                                           if line and not line.startswith("at line ")]
     detail = "; ".join(m for m in messages if m) or str(error)
-    raise ValueError(f"could not parse URDF file {path}: {detail} ({error})") from error
+    what = f"URDF file {path}" if text is None else (f"the URDF of {label}" if label else "the URDF text")
+    raise ValueError(f"could not parse {what}: {detail} ({error})") from error
 
 
-def _xml_error(path):
+def _xml_error(path, text=None):
     try:
-        ET.parse(path)
+        ET.parse(path) if text is None else ET.fromstring(text)
     except ET.ParseError as exc:
         return f"XML syntax error: {exc}"
     return ""
