@@ -152,7 +152,8 @@ def learner_wall_time(n_workers, updates, env, tmp):
             procs += start_batch_worker(i, model, env, tmp, namespace=f"/w{i}", suffix=f"_of_{n_workers}")
         t0 = time.perf_counter()
         learner = start(["learner", "--ros-args", "-p", f"model:={model}", "-p", f"n_updates:={updates}",
-                         "-p", f"output:={tmp / f'run{n_workers}'}"], env, tmp, f"learner_{n_workers}")
+                         "-p", f"output:={tmp / f'run{n_workers}'}", "-p", "robot:=wam7"], env, tmp,
+                        f"learner_{n_workers}")
         procs.append(learner)
         learner.wait(timeout=3600)
         wall = time.perf_counter() - t0

@@ -51,7 +51,8 @@ def publish(args, env, logs, bag, tmp, procs):
             for p in start_batch_worker(i, tmp / "model.yaml", env, logs):
                 procs[p.name] = p
         procs["learner"] = start(["learner", "--ros-args", "-p", f"model:={tmp / 'model.yaml'}", "-p",
-                                  "n_updates:=100000", "-p", f"output:={tmp / 'run'}"], env, logs)
+                                  "n_updates:=100000", "-p", f"output:={tmp / 'run'}", "-p", "robot:=wam7"],
+                                 env, logs)
 
     import rclpy
     from rclpy.node import Node

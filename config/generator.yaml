@@ -3,10 +3,18 @@
 /**:
   ros__parameters:
     model: ""                 # required: DMP model from `dmp-learning fit` (or learned.yaml of a run)
-    robot: wam7               # whose URDF limits gate every reference
+    robot: ""                 # whose limits gate every reference: wam7, a name, a .urdf/.xacro path; "": the URDF
+                              # on robot_description (interface batch: <controller>/robot_description, the sim's)
+    description_timeout: 30.0 # s to wait for robot_description when robot is ""
     joints: [""]              # joints the robot drives (the others locked); [""]: the model's joints
-    margin: 0.05              # dynamic: fraction kept inside every position, velocity and acceleration limit
-    acceleration_limit: 10.0  # dynamic: rad/s^2 for every joint (URDF has no acceleration limits)
+    margin: 0.05              # dynamic: fraction kept inside every limit of the gate
+    acceleration_limit: 10.0  # dynamic: rad/s^2 for joints joint_limits_file gives none (URDFs have none); 0: none
+    jerk_limit: 1000.0        # dynamic: rad/s^3 likewise (also the acceleration steps at start and end); 0: none
+    joint_limits_file: ""     # ros2_control joint_limits YAML (joint_limits: {<joint>: {has_velocity_limits: true,
+                              # max_velocity: 1.0, has_acceleration_limits: true, max_acceleration: 2.0, ...}})
+    workspace_frame: ""       # frame kept inside the box below ("": no box), e.g. toolplate
+    workspace_min: [0.0, 0.0, 0.0]   # lowest x, y, z of the box (m, URDF base frame)
+    workspace_max: [0.0, 0.0, 0.0]   # highest x, y, z of the box
     interface: batch          # batch: sim in batch mode; action: FollowJointTrajectory; topic: JointTrajectory
     controller: ""            # batch: the sim's namespace (e.g. /sim1); action/topic: the controller's name
                               # ("": joint_trajectory_controller)

@@ -2,7 +2,8 @@
 /**:
   ros__parameters:
     model: ""                 # required: DMP model from `dmp-learning fit`
-    robot: wam7
+    robot: ""                 # "": the URDF on robot_description (saved in output); or wam7, a name, a .urdf/.xacro
+    description_timeout: 30.0 # s to wait for robot_description when robot is ""
     task: circle              # circle (Sec. IV-B) | viapoint | track | external | package.module:Name
     task_params: ""           # the task's settings: "{timeout: 30.0}" here; on the command line timeout=30.0
     task_file: ""             # or a YAML file of them (task_params entries override the file's)

@@ -4,7 +4,7 @@
   ros__parameters:
     topic: joint_states       # any sensor_msgs/JointState topic; joint order and extra joints do not matter
     output: ""                # bag folder to create; "": demo_<date>_<time>. An existing path is refused.
-    robot: wam7               # written into the recording's metadata
+    robot: ""                 # written into the recording's metadata; "": the name in robot_description
     joints: [""]              # joints of interest; [""]: those of the first message
     start_mode: service       # service (~/start, ~/stop) | motion | immediate
     motion_threshold: 0.05    # rad/s that count as motion (use ~0.01 for slow, clean demonstrations); dynamic

@@ -2,7 +2,9 @@
 # "dynamic": can be changed while it runs (ros2 param set /sim NAME VALUE); the others are read-only.
 /**:
   ros__parameters:
-    robot: wam7               # wam7 (config/wam7.urdf), an example-robot-data name (panda, ur5, ...), or a URDF path
+    robot: wam7               # wam7 (config/wam7.urdf), an example-robot-data name (panda, ur5, ...), a .urdf/.xacro
+                              # path (published on robot_description); "": the URDF on robot_description
+    description_timeout: 30.0 # s to wait for robot_description when robot is ""
     joints: [""]              # joints to simulate (the others locked, e.g. a gripper); [""]: all (panda: fingers locked)
     mode: batch               # batch (faster than real time) | realtime (a joint_trajectory_controller) | teach
     rate: 1000.0              # control rate (Hz); semi-implicit Euler plant integration at this rate

@@ -87,7 +87,7 @@ def test_learner_starts_from_its_params_file(tmp_path):
     taught_model(tmp_path / "m.yaml")                 # a circle: the parameter file's task
     proc = Proc("learner", ["learner", "--ros-args", "--params-file", str(REPO / "config" / "learner.yaml"),
                             "-p", f"model:={tmp_path / 'm.yaml'}", "-p", f"output:={tmp_path / 'out'}",
-                            "-p", "no_worker_timeout:=1.0"], env, tmp_path)
+                            "-p", "no_worker_timeout:=1.0", "-p", "robot:=wam7"], env, tmp_path)
     code = proc.wait(timeout=30)
     proc.stop()
     log = proc.log()

@@ -17,7 +17,7 @@ def scorer(env, cwd, *options):
 
 def learner(env, cwd, model, out, *params):
     args = ["learner", "--ros-args", "-p", f"model:={model}", "-p", f"output:={out}", "-p", "task:=external",
-            "-p", "n_rollouts:=4", "-p", "seed:=1"]
+            "-p", "n_rollouts:=4", "-p", "seed:=1", "-p", "robot:=wam7"]
     for p in params:
         args += ["-p", p]
     return Proc("learner", args, env, cwd)

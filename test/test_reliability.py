@@ -30,7 +30,8 @@ def stop_all(workers):
 def learner(tmp_path, env, model, out, name, updates=6, **params):
     extra = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
     return Proc(name, ["learner", "--ros-args", "-p", f"model:={model}", "-p", f"output:={out}",
-                       "-p", f"n_updates:={updates}", "-p", "seed:=5", "-p", "variance:=4.0", *extra], env, tmp_path)
+                       "-p", f"n_updates:={updates}", "-p", "seed:=5", "-p", "variance:=4.0", "-p", "robot:=wam7",
+                       *extra], env, tmp_path)
 
 
 def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path, short_model):
@@ -371,7 +372,8 @@ def test_generator_process_survives_a_burst_of_bad_requests(tmp_path, short_mode
 
     env = ros_env(tmp_path, pick_domain_id())
     dmp = Dmp.load(short_model)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w"],
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w",
+                             "-p", "robot:=wam7"],
                env, tmp_path)
     executed, replies = [], []
     try:

@@ -10,6 +10,7 @@ def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
     out = tmp_path / "run"
     workers = [p for i in (1, 2) for p in batch_worker(i, short_model, env, tmp_path, sim_args=["-p", f"seed:={i}"])]
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "robot:=wam7",
                                "-p", "workers:=[/generator_1,/generator_2]",     # starts once both are ready
                                "-p", "n_updates:=3", "-p", "seed:=2", "-p", "variance:=4.0",
                                "-p", "coordination:=cmu",
@@ -75,7 +76,8 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
     from dmp_learning.runtime import wire
 
     dmp = Dmp.load(short_model)
-    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w"],
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={short_model}", "-p", "controller:=/w",
+                             "-p", "robot:=wam7"],
                env, tmp_path)
     executed, replies = [], []
     try:
@@ -116,6 +118,7 @@ def test_generator_refuses_unsafe_weights_and_does_not_execute(tmp_path, env, sh
 def test_learner_without_workers_stops_cleanly(tmp_path, env, short_model):
     out = tmp_path / "idle"
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "robot:=wam7",
                                "-p", "no_worker_timeout:=3.0"], env, tmp_path)
     code = learner.wait(timeout=30)
     learner.stop()
@@ -130,6 +133,7 @@ def test_learner_stops_with_the_reasons_when_no_rollout_of_an_update_executes(tm
     out = tmp_path / "stuck"
     worker = batch_worker(1, short_model, env, tmp_path, generator_args=["-p", "acceleration_limit:=1e-6"])
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "robot:=wam7",
                                "-p", "n_updates:=3"], env, tmp_path)
     try:
         code = learner.wait(timeout=90)
@@ -258,6 +262,7 @@ def test_dual_strategy_executes_through_the_generator(tmp_path, env, short_model
     out = tmp_path / "dual"
     worker = batch_worker(1, short_model, env, tmp_path)
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "robot:=wam7",
                                "-p", "n_updates:=2", "-p", "strategy:=dual", "-p", "variance:=100.0",
                                "-p", "coordination:=none"], env, tmp_path)
     try:
@@ -276,8 +281,10 @@ def test_a_simulator_of_another_robot_stops_the_run_with_its_reason_and_no_trace
     learner logs the sim's reason, stops after update 0 (exit 1) instead of updating on NaN costs, and writes
     its summary and learning curve without a traceback."""
     out = tmp_path / "wrong"
-    worker = batch_worker(1, short_model, env, tmp_path, sim_args=["-p", "robot:=panda"])
+    worker = batch_worker(1, short_model, env, tmp_path, sim_args=["-p", "robot:=panda"],
+                          generator_args=["-p", "robot:=wam7"])
     learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={out}",
+                               "-p", "robot:=wam7",
                                "-p", "n_updates:=3", "-p", "n_rollouts:=3"], env, tmp_path)
     try:
         code = learner.wait(timeout=90)

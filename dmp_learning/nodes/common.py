@@ -384,3 +384,75 @@ class JointStateSource:
         self.reliability = want
         self.node.get_logger().info(f"subscribed to {self.topic_name} {want.replace('_', '-')} "
                                     f"(publishers: {', '.join(f'{w} {r}' for w, r in sorted(publishers.items()))})")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The robot's own description (robot_state_publisher's robot_description topic)
+
+DESCRIPTION_TOPIC = "robot_description"
+DESCRIPTION_TIMEOUT = 30.0     # s a node without robot:= waits for the description before it refuses to start
+
+
+def description_qos():
+    """robot_state_publisher's QoS for ``robot_description``: reliable and transient-local, depth 1, so a
+    node that starts later still gets the description published once."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def robot_argument(node, robot, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):
+    """``(robot, label)``: the ``robot`` parameter if given, else the URDF text published on ``topic``.
+
+    ``robot`` is what :func:`~dmp_learning.robot.model.load_robot` takes; ``label`` names it in logs.  Without
+    ``robot`` this waits up to ``timeout`` s (wall time, so also under ``use_sim_time``) for one
+    std_msgs/String on ``topic``, spinning ``node``; none: ParameterError saying what to start or set.
+    """
+    if robot:
+        return robot, robot
+    text, name = wait_for_description(node, topic, timeout)
+    if not text.lstrip().startswith("<"):
+        raise ParameterError(f"robot: {name} holds no URDF (it starts with {text[:40]!r}); give robot:=...")
+    from ..robot.model import urdf_robot_name
+    return text, f"{urdf_robot_name(text)} (URDF from {name})"
+
+
+def wait_for_description(node, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):
+    """``(text, resolved topic)`` of the first std_msgs/String on ``topic`` within ``timeout`` s."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    name = node.resolve_topic_name(topic)
+    got = []
+    qos = description_qos()
+    sub = node.create_subscription(String, name, lambda msg: got.append(msg.data), qos)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        hint = "" if got else _publisher_hint(node, name, qos)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_subscription(sub)
+    if not got:
+        raise ParameterError(f"robot: none given, and no robot description on {name} within {timeout:g} s"
+                             f"{hint}; start robot_state_publisher (it publishes the URDF there, reliable and "
+                             f"transient-local), or give robot:= wam7, an example-robot-data name, or a .urdf or "
+                             f".xacro file")
+    return got[0], name
+
+
+def _publisher_hint(node, name, qos):
+    """Why the publishers of ``name`` were not heard, if any are there (e.g. a volatile one)."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    reasons = []
+    for info in node.get_publishers_info_by_topic(name):
+        compatible, why = qos_check_compatible(info.qos_profile, qos)
+        if compatible == QoSCompatibility.ERROR:
+            reasons.append(f"{info.node_namespace.rstrip('/')}/{info.node_name}: {why}")
+    return f" (publishers there that cannot be heard: {'; '.join(reasons)})" if reasons else ""

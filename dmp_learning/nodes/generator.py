@@ -31,6 +31,17 @@ rollout itself is stamped to start ``start_delay`` s ahead, and the executed tra
 hears reliable and best-effort publishers alike).  A rejected or aborted goal, a tolerance violation or no
 joint states fail the rollout with that reason.  A robot always starts from rest.
 
+Robot: ``robot`` names it (``wam7``, an example-robot-data name, a ``.urdf`` or ``.xacro`` file); left empty,
+the URDF comes from ``robot_description`` (std_msgs/String, reliable + transient-local, as robot_state_publisher
+publishes it; interface batch: ``<controller>/robot_description``, which the sim publishes), waited for up to
+``description_timeout`` s.
+
+Safety gate (:mod:`dmp_learning.runtime.safety`): position, velocity and effort limits from the URDF, per-joint
+limits from a ros2_control ``joint_limits`` file (``joint_limits_file``), ``acceleration_limit`` and
+``jerk_limit`` for joints the file gives none, torques by inverse dynamics, and an optional workspace box for
+one frame (``workspace_frame``, ``workspace_min``, ``workspace_max``).  A joint without a limit stops the node at
+start with the reason.
+
 Joints: the robot keeps exactly the model's joints (``joints: ['']``; the URDF's other joints, e.g. a
 gripper's, are locked) or those of the ``joints`` parameter, in the URDF's order; the model is reordered to it
 (``Dmp.reordered``), so a model file may list its joints in any order.  The learner does the same, so the
@@ -54,8 +65,9 @@ from ..robot.model import load_robot_for_model
 from ..runtime import jtc, safety, wire
 from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
-from .common import (Param, ParameterError, PublisherWatch, declare_all, duration_msg, node_main, non_negative,
-                     now_s, one_of, positive, stamp_msg, subscribe_joint_states)
+from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, PublisherWatch, declare_all,
+                     duration_msg, node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg,
+                     subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
@@ -98,14 +110,27 @@ class Generator(Node):
     NODE_NAME = "generator"
     PARAMETERS = (
         Param("model", "", "DMP model file (.yaml/.npz) from dmp-learning fit (required)"),
-        Param("robot", "wam7", "robot whose limits gate the references"),
+        Param("robot", "", "robot whose limits gate the references: wam7, an example-robot-data name, a .urdf or "
+              ".xacro file; '': the URDF on robot_description (batch: <controller>/robot_description)"),
+        Param("description_timeout", DESCRIPTION_TIMEOUT, "s to wait for robot_description when robot is ''",
+              check=positive),
         Param("joints", [""], "joints the robot drives, the others locked at their neutral value (a URDF's "
               "gripper); ['']: the model's joints (all of them must be the robot's); the model is put in the "
               "robot's joint order"),
-        Param("margin", safety.MARGIN, "fraction kept inside every position, velocity and acceleration limit",
-              check=_fraction, apply="set_margin"),
-        Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint (URDFs have none)",
-              check=positive, apply="set_acceleration_limit"),
+        Param("margin", safety.MARGIN, "fraction kept inside every limit of the gate",
+              check=_fraction, apply=lambda node, v: node.set_limits(margin=v)),
+        Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint joint_limits_file gives "
+              "none (URDFs have none); 0: each joint needs its own", check=non_negative,
+              apply=lambda node, v: node.set_limits(acceleration_limit=v)),
+        Param("jerk_limit", safety.JERK_LIMIT, "rad/s^3 likewise, also bounding the acceleration steps at a "
+              "reference's start and end; 0: each joint needs its own", check=non_negative,
+              apply=lambda node, v: node.set_limits(jerk_limit=v)),
+        Param("joint_limits_file", "", "YAML of ros2_control joint_limits (joint_limits: {<joint>: "
+              "{has_velocity_limits: true, max_velocity: ..., max_acceleration, max_jerk, max_effort ...}}): per-joint "
+              "limits, the tighter of it and the URDF used"),
+        Param("workspace_frame", "", "frame whose position must stay in the workspace box ('': no box)"),
+        Param("workspace_min", [0.0, 0.0, 0.0], "workspace box: lowest x, y, z (m, URDF base frame)"),
+        Param("workspace_max", [0.0, 0.0, 0.0], "workspace box: highest x, y, z (m, URDF base frame)"),
         Param("interface", "batch", "batch (sim in batch mode) | action (FollowJointTrajectory) | topic "
               "(JointTrajectory)", check=one_of("batch", "action", "topic")),
         Param("controller", "", "batch: the sim's namespace ('': this node's); action/topic: the controller's "
@@ -144,8 +169,10 @@ class Generator(Node):
         self.create_timer(ANNOUNCE_PERIOD, self.announce)
         self.done, self.exit_code = False, 0
         note = f"; {self.gen.start_note}" if getattr(self.gen, "start_note", None) else ""
-        self.get_logger().info(f"worker {self.id} for {p.robot}: {dmp.n_dof} joints x {dmp.n_basis} kernels, "
-                               f"{dmp.duration:.1f} s, margin {p.margin:g}, {self.interface} -> {self.target}{note}")
+        self.get_logger().info(f"worker {self.id} for {self.robot_label}: {dmp.n_dof} joints x {dmp.n_basis} "
+                               f"kernels, {dmp.duration:.1f} s, margin {p.margin:g}, {self.interface} -> "
+                               f"{self.target}{note}")
+        self.get_logger().info(f"safety gate: {self.gen.limits.describe()}")
 
     # ------------------------------------------------------------------------------------------- start-up
     def _make_generator(self, p):
@@ -153,15 +180,33 @@ class Generator(Node):
         returns the reordered model."""
         if not p.model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
+        prefix = p.controller.rstrip("/") if p.interface == "batch" else ""
+        robot, self.robot_label = robot_argument(self, p.robot, f"{prefix}/{DESCRIPTION_TOPIC}" if prefix
+                                                 else DESCRIPTION_TOPIC, p.description_timeout)
         try:
             dmp = Dmp.load(p.model)
-            robot = load_robot_for_model(p.robot, dmp.joint_names, joints=[j for j in p.joints if j])
-            dmp = dmp.reordered(robot.joint_names)           # the robot's order, whatever the model file's
-            self.gen = ReferenceGenerator(dmp, safety.Limits.from_robot(robot, p.acceleration_limit, p.margin))
+            self.robot = load_robot_for_model(robot, dmp.joint_names, joints=[j for j in p.joints if j])
+            dmp = dmp.reordered(self.robot.joint_names)           # the robot's order, whatever the model file's
         except ValueError as exc:
             raise ParameterError(f"model/robot/joints: {exc}") from exc
-        self.robot = robot
+        try:
+            self.joint_limits = (safety.load_joint_limits(p.joint_limits_file, self.robot.joint_names)
+                                 if p.joint_limits_file else None)
+            self.gen = ReferenceGenerator(dmp, self.limits())
+        except ValueError as exc:
+            raise ParameterError(f"safety gate: {exc}") from exc
         return dmp
+
+    def limits(self, **changed):
+        """The gate's limits from the parameters, with ``changed`` values (a run-time change) in place."""
+        p = {**vars(self.params), **changed}
+        box = (safety.Workspace.of(p["workspace_frame"], p["workspace_min"], p["workspace_max"])
+               if p["workspace_frame"] else None)
+        return safety.Limits.from_robot(self.robot, p["acceleration_limit"], p["margin"], p["jerk_limit"],
+                                        self.joint_limits, box)
+
+    def set_limits(self, **changed):
+        self.gen.limits = self.limits(**changed)
 
     def _connect_learner(self):
         """This process's worker id and the learner's topics (rollout/request, rollout/result, rollout/workers)."""
@@ -209,12 +254,6 @@ class Generator(Node):
 
     def now(self):
         return now_s(self)
-
-    def set_margin(self, value):
-        self.gen.limits = safety.Limits.from_robot(self.robot, self.params.acceleration_limit, value)
-
-    def set_acceleration_limit(self, value):
-        self.gen.limits = safety.Limits.from_robot(self.robot, value, self.params.margin)
 
     def stamp(self, seconds):
         return stamp_msg(self, seconds)

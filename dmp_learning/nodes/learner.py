@@ -31,8 +31,8 @@ from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoi
 from ..runtime.dispatch import Dispatcher
 from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
-from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative_int, now_s, one_of,
-                     positive, positive_int)
+from .common import (DESCRIPTION_TIMEOUT, Param, ParameterError, declare_all, duration_msg, node_main,
+                     non_negative_int, now_s, one_of, positive, positive_int, robot_argument)
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
@@ -69,8 +69,10 @@ class LearnerNode(Node):
     NODE_NAME = "learner"
     PARAMETERS = (
         Param("model", "", "DMP model file from dmp-learning fit (required)"),
-        Param("robot", "wam7", "robot the task's forward kinematics uses (wam7, an example-robot-data name, or a "
-              "URDF path)"),
+        Param("robot", "", "robot the task's forward kinematics uses (wam7, an example-robot-data name, a .urdf or "
+              ".xacro file); '': the URDF on robot_description, saved as <output>/robot_description.urdf"),
+        Param("description_timeout", DESCRIPTION_TIMEOUT, "s to wait for robot_description when robot is ''",
+              check=positive),
         Param("task", "circle", "circle (Sec. IV-B) | viapoint | track | external (costs from your node on "
               "task/cost) | package.module:Name (your own Task class)", check=_task_spec),
         Param("task_params", "", "the task's settings: name=value pairs (\"timeout=30.0, cost_topic=/score\"), or "
@@ -120,7 +122,7 @@ class LearnerNode(Node):
         p = declare_all(self)
         self.robot_name, self.output = p.robot, Path(p.output)
         self.worker_timeout, self.no_worker_timeout = p.worker_timeout, p.no_worker_timeout
-        self.dmp, robot = self._load_model(p.model)
+        self.dmp, robot = self._load_model(p.model, p.description_timeout)
         learner = self._make_learner(p)
         self.cfg = learner.config
         self.task, settings = self._make_task(p, robot)
@@ -139,14 +141,19 @@ class LearnerNode(Node):
         self.get_logger().info(f"task {self.task.describe()}")
 
     # ------------------------------------------------------------------------------------------- start-up
-    def _load_model(self, model):
-        """The model file's DMP in the robot's joint order, and the robot (its other joints, a gripper's, locked)."""
+    def _load_model(self, model, description_timeout):
+        """The model file's DMP in the robot's joint order, and the robot (its other joints, a gripper's, locked).
+        A robot from robot_description is kept in ``self.description`` (written into the output folder)."""
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
+        robot_arg, label = robot_argument(self, self.robot_name, timeout=description_timeout)
+        self.description = None if self.robot_name else robot_arg
+        if self.description is not None:
+            self.get_logger().info(f"robot: {label}")
         try:
             from ..robot.model import load_robot_for_model
             dmp = Dmp.load(model)
-            robot = load_robot_for_model(self.robot_name, dmp.joint_names)
+            robot = load_robot_for_model(robot_arg, dmp.joint_names)
             return dmp.reordered(robot.joint_names), robot      # the robot's joint order, as every generator's
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
@@ -199,6 +206,10 @@ class LearnerNode(Node):
     def _open_bag(self, p, settings):
         """Open a new rollouts bag in ``output`` and write the run's configuration into it first."""
         self.bag = BagWriter(self._new_bag_path())
+        if self.description is not None:                 # the run names a robot file that reports can load
+            path = self.output / "robot_description.urdf"
+            path.write_text(self.description)
+            self.robot_name = str(path)
         self.config = {"model": str(p.model), "robot": self.robot_name, "task": p.task,
                        "task_settings": settings, "task_description": self.task.describe(),
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),

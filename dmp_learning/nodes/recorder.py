@@ -8,7 +8,9 @@ The subscription (:class:`~dmp_learning.nodes.common.JointStateSource`) follows 
 so it hears reliable and best-effort (sensor-data) publishers alike and loses nothing from reliable ones;
 the log names every publisher and its reliability.  It is raw: accepted messages are written to the bag
 as the CDR bytes that arrived, after :class:`dmp_learning.runtime.recording.RecordingGate` has checked them.
-``~/start`` and ``~/stop`` (std_srvs/Trigger) control a ``service`` recording.  The node exits after the
+``~/start`` and ``~/stop`` (std_srvs/Trigger) control a ``service`` recording.  Without ``robot``, the recording
+names the robot of ``robot_description`` (the ``<robot name>`` of the URDF robot_state_publisher publishes), if
+one has arrived by the first recorded sample.  The node exits after the
 recording stops; the bag is closed cleanly then, and on SIGINT or SIGTERM.
 """
 from __future__ import annotations
@@ -23,8 +25,8 @@ from std_srvs.srv import Trigger
 from ..bags import types
 from ..bags.writer import BagWriter
 from ..runtime.recording import MODES, RecordingGate
-from .common import (JOINT_STATE_DEPTH, JointStateSource, Param, ParameterError, declare_all, node_main,
-                     non_negative, now_s, one_of, positive, positive_int)
+from .common import (DESCRIPTION_TOPIC, JOINT_STATE_DEPTH, JointStateSource, Param, ParameterError, declare_all,
+                     description_qos, node_main, non_negative, now_s, one_of, positive, positive_int)
 
 INFO_TOPIC = "/recording_info"
 
@@ -34,7 +36,7 @@ class Recorder(Node):
     PARAMETERS = (
         Param("topic", "joint_states", "JointState topic to record"),
         Param("output", "", "bag folder to create (default: demo_<date-time>); an existing path is refused"),
-        Param("robot", "wam7", "robot the demonstration belongs to (metadata)"),
+        Param("robot", "", "robot the demonstration belongs to (metadata); '': the name in robot_description"),
         Param("joints", [""], "joints of interest; ['']: those of the first message"),
         Param("start_mode", "service", "when recording starts (service: on ~/start)",
               check=one_of(*MODES)),
@@ -73,6 +75,9 @@ class Recorder(Node):
         self.info_written = False
         self._started = now_s(self)
         self._last_log = {}
+        if not self.robot:                          # named by the robot's own description when it arrives
+            from std_msgs.msg import String
+            self.create_subscription(String, DESCRIPTION_TOPIC, self.on_description, description_qos())
         self.source = JointStateSource(self, self.topic, self.on_raw, depth=p.qos_depth, raw=True)
         self.topic_name = self.source.topic_name
         self.create_service(Trigger, "~/start", self.on_start)
@@ -119,7 +124,16 @@ class Recorder(Node):
         if decision.event == "stopped":
             self.finish("recording stopped")
 
+    def on_description(self, msg):
+        from ..robot.model import urdf_robot_name
+        if not self.robot and msg.data.lstrip().startswith("<"):
+            self.robot = urdf_robot_name(msg.data)
+            self.get_logger().info(f"robot {self.robot} (from {self.resolve_topic_name(DESCRIPTION_TOPIC)})")
+
     def _write_info(self, stamp):
+        if not self.robot:
+            self.get_logger().warning(f"no robot given and none on {self.resolve_topic_name(DESCRIPTION_TOPIC)}: "
+                                      f"the recording names no robot (set robot:=...)")
         info = types.make(types.RECORDING_INFO, stamp=stamp, robot=self.robot, topic=self.topic_name,
                           joint_names=list(self.gate.joints), rate=float(self.rate),
                           note=f"start_mode={self.gate.mode}")

@@ -24,6 +24,11 @@ The arm starts at ``initial_position``, by default the robot's default posture (
 WAM's q_c, else the SRDF posture, else the middle of the joint ranges).  ``joints`` keeps only the joints
 listed (e.g. a URDF's arm without its gripper); the others are locked.
 
+Robot: ``robot`` names it (``wam7``, an example-robot-data name, a ``.urdf`` or ``.xacro`` file), and the sim
+then publishes its URDF on ``robot_description`` (reliable + transient-local) as robot_state_publisher does
+on a real arm, so nodes started without ``robot:=`` beside it use the same robot.  ``robot: ''`` takes the URDF
+from that topic instead (waiting up to ``description_timeout`` s), like ros2_control's ``ros2_control_node``.
+
 All names are relative, so ``--ros-args -r __ns:=/worker1`` runs a namespaced worker.  Gains, rates and the
 model mismatch are parameters (``config/sim.yaml``).
 """
@@ -42,8 +47,8 @@ from trajectory_msgs.msg import JointTrajectory
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
 from ..runtime import jtc, wire
-from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
-                     stamp_msg)
+from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, declare_all, description_qos,
+                     node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg)
 
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages
 MAX_CATCH_UP = 1.0              # s of simulated time one control tick may catch up after a stall
@@ -72,7 +77,10 @@ class Execution:
 class Sim(Node):
     NODE_NAME = "sim"
     PARAMETERS = (
-        Param("robot", "wam7", "wam7, an example-robot-data name, or a URDF path"),
+        Param("robot", "wam7", "wam7, an example-robot-data name, a .urdf or .xacro file (published on "
+              "robot_description); '': the URDF on robot_description"),
+        Param("description_timeout", DESCRIPTION_TIMEOUT, "s to wait for robot_description when robot is ''",
+              check=positive),
         Param("joints", [""], "joints to simulate, e.g. a URDF's arm joints without its gripper (the others are "
               "locked at their neutral value); ['']: all of the robot's (panda: its fingers locked)"),
         Param("mode", "batch", "batch (faster than real time) | realtime (a joint_trajectory_controller) | teach",
@@ -123,7 +131,7 @@ class Sim(Node):
         self.done, self.exit_code = False, 0
         self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
         offered = self._start_mode(p)
-        self.get_logger().info(f"{p.robot} simulator in {self.mode} mode, {p.rate:g} Hz control{offered}; "
+        self.get_logger().info(f"{self.robot_label} simulator in {self.mode} mode, {p.rate:g} Hz control{offered}; "
                                f"starts at {start}")
         if self.robot.locked:
             self.get_logger().info(f"joints locked: {', '.join(f'{j} = {v}' for j, v in self.robot.locked.items())}")
@@ -131,12 +139,17 @@ class Sim(Node):
     # ------------------------------------------------------------------------------------------- start-up
     def _make_simulator(self, p):
         """The robot (only the joints of ``joints``) and its computed-torque simulator with the model mismatch."""
+        robot, self.robot_label = robot_argument(self, p.robot, timeout=p.description_timeout)
         try:
-            self.robot = load_robot(p.robot, joints=[j for j in p.joints if j] or None)
+            self.robot = load_robot(robot, joints=[j for j in p.joints if j] or None)
             self.sim = ComputedTorqueSim(self.robot, kp=p.kp, kd=p.kd, rate=p.rate, payload=p.payload,
                                          viscous_friction=p.viscous_friction, noise_std=p.noise_std, seed=p.seed)
         except ValueError as exc:
             raise ParameterError(f"robot/joints/sim: {exc}") from exc
+        if p.robot:                                  # the robot's own description, as a bringup publishes it
+            from std_msgs.msg import String
+            self.description_pub = self.create_publisher(String, DESCRIPTION_TOPIC, description_qos())
+            self.description_pub.publish(String(data=self.robot.urdf_text))
 
     def _set_initial_state(self, p):
         """The arm at rest at ``initial_position`` (or the robot's default posture); returns where that is from."""
@@ -144,7 +157,7 @@ class Sim(Node):
         start = self.robot.q_default_source if list(q0) == [0.0] else "initial_position"
         q0 = list(self.robot.q_default) if list(q0) == [0.0] else list(q0)
         if len(q0) != self.robot.nv:
-            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {p.robot} "
+            raise ParameterError(f"initial_position: expected {self.robot.nv} values for {self.robot.name} "
                                  f"({', '.join(self.robot.joint_names)}), got {len(q0)}")
         self.joints = list(self.robot.joint_names)
         self.q = np.array(q0, dtype=float)

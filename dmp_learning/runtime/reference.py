@@ -106,12 +106,8 @@ class ReferenceGenerator:
             with np.errstate(over="ignore", invalid="ignore"):
                 q, qd, qdd = dmp.rollout(theta, theta_e, from_rest=True)
             t = dmp.times()
-            for k, i in enumerate(idx):
-                try:
-                    safety.check(t, q[k], qd[k], qdd[k], self.limits)
-                    out[i] = Reference(t, q[k], qd[k], qdd[k])
-                except safety.Refused as exc:
-                    out[i] = exc
+            for k, (i, verdict) in enumerate(zip(idx, safety.screen(t, q, qd, qdd, self.limits))):
+                out[i] = Reference(t, q[k], qd[k], qdd[k]) if verdict is None else safety.Refused(verdict)
         self.refused += sum(isinstance(r, safety.Refused) for r in out)
         return out
 
