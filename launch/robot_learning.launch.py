@@ -22,7 +22,8 @@ from launch_ros.substitutions import FindPackageShare
 from dmp_learning.tools.launching import given, joint_list, stop_with
 
 ARGS = {
-    "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
+    "robot": ("", "wam7, an example-robot-data name, a .urdf or .xacro path: the same for every node; '': the "
+              "URDF on robot_description (the bringup's; with simulate:=true the sim's, of wam7)"),
     "joints": ("", "comma-separated joints the generator (and a simulated arm) drive (default: the model's); the "
                "others are locked"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
@@ -46,9 +47,10 @@ ARGS = {
 def nodes(context):
     arg = LaunchConfiguration
     joints = joint_list(context)
+    simulated = given(context, "robot").get("robot", "wam7")        # the sim publishes it on robot_description
     arm = Node(package="dmp_learning", executable="sim", name="sim", output="screen",
                condition=IfCondition(arg("simulate")), remappings=[("joint_states", arg("joint_states"))],
-               parameters=[{"robot": arg("robot"), "mode": "realtime", "controller_name": arg("controller"),
+               parameters=[{"robot": simulated, "mode": "realtime", "controller_name": arg("controller"),
                             **joints}])
     generator = Node(package="dmp_learning", executable="generator", name="generator", output="screen",
                      parameters=[{"model": arg("model"), "robot": arg("robot"), "interface": arg("interface"),
