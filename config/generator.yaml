@@ -8,8 +8,9 @@
     description_timeout: 30.0 # s to wait for robot_description when robot is ""
     joints: [""]              # joints the robot drives (the others locked); [""]: the model's joints
     margin: 0.05              # dynamic: fraction kept inside every limit of the gate
-    acceleration_limit: 10.0  # dynamic: rad/s^2 for joints joint_limits_file gives none (URDFs have none); 0: none
-    jerk_limit: 1000.0        # dynamic: rad/s^3 likewise (also the acceleration steps at start and end); 0: none
+    acceleration_limit: 10.0  # dynamic: rad/s^2 for joints joint_limits_file gives none (URDFs have none);
+                              # 0: every joint needs its own in joint_limits_file
+    jerk_limit: 1000.0        # dynamic: rad/s^3 likewise (also the acceleration steps at start and end)
     joint_limits_file: ""     # ros2_control joint_limits YAML (joint_limits: {<joint>: {has_velocity_limits: true,
                               # max_velocity: 1.0, has_acceleration_limits: true, max_acceleration: 2.0, ...}})
     workspace_frame: ""       # frame kept inside the box below ("": no box), e.g. toolplate

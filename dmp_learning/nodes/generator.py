@@ -119,8 +119,8 @@ class Generator(Node):
               "robot's joint order"),
         Param("margin", safety.MARGIN, "fraction kept inside every limit of the gate",
               check=_fraction, apply=lambda node, v: node.set_limits(margin=v)),
-        Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for every joint joint_limits_file gives "
-              "none (URDFs have none); 0: each joint needs its own", check=non_negative,
+        Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for each joint that joint_limits_file "
+              "gives none (URDFs have none); 0: each joint needs its own", check=non_negative,
               apply=lambda node, v: node.set_limits(acceleration_limit=v)),
         Param("jerk_limit", safety.JERK_LIMIT, "rad/s^3 likewise, also bounding the acceleration steps at a "
               "reference's start and end; 0: each joint needs its own", check=non_negative,
@@ -151,6 +151,7 @@ class Generator(Node):
         "action: <controller>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory)",
         "topic:  <controller>/joint_trajectory (trajectory_msgs/JointTrajectory)",
         "action/topic: <joint_states> (sensor_msgs/JointState, best-effort: hears any publisher)",
+        "robot '': robot_description (std_msgs/String, transient-local; batch: <controller>/robot_description)",
     )
 
     def __init__(self):

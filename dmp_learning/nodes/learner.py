@@ -115,6 +115,7 @@ class LearnerNode(Node):
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
         "rollout/request -> rollout/result: DMP weights to one worker, commanded + executed trajectories back",
+        "robot_description (sub, std_msgs/String, transient-local): the robot when robot is ''",
     )
 
     def __init__(self):

@@ -116,7 +116,8 @@ class Sim(Node):
         "batch:    batch/request -> batch/result (std_msgs/Float64MultiArray, dmp_learning.runtime.wire layout)",
         "realtime: <controller_name>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory),",
         "          <controller_name>/joint_trajectory (trajectory_msgs/JointTrajectory)",
-        "all:      joint_states (sensor_msgs/JointState)",
+        "all:      joint_states (sensor_msgs/JointState); robot_description (std_msgs/String, transient-local:",
+        "          published when robot is given, read when it is '')",
     )
 
     def __init__(self):
