@@ -42,7 +42,7 @@ def test_generator_sends_the_references_of_requests_that_came_together_as_one_si
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import Generator
 
-    gen = ros(Generator, f"model:={short_model}", "controller:=/w")
+    gen = ros(Generator, f"model:={short_model}", "controller:=/w", "robot:=wam7")
     sent = []
     monkeypatch.setattr(gen.to_sim, "publish", sent.append)
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
