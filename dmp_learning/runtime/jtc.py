@@ -224,3 +224,135 @@ def judge(spline, tol, joint_names, times, q_measured):
             return Verdict(GOAL_TOLERANCE_VIOLATED, f"{joint_names[j]} ended {goal_err[-1, j]:.4g} rad from the goal "
                            f"(goal tolerance {tol.goal[j]:g} rad, goal time {tol.goal_time:g} s)", desired)
     return Verdict(None, "", desired)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Goals a default-configured controller accepts and executes as planned
+
+#: The controller's "zero" for the last point's velocity (``allow_nonzero_velocity_at_trajectory_end: false``
+#: rejects a goal whose last velocity exceeds single-precision epsilon).
+ZERO = float(np.finfo(np.float32).eps)
+
+#: ``action_msgs/GoalStatus`` codes, and those of a goal still running.
+STATUS_NAMES = {0: "UNKNOWN", 1: "ACCEPTED", 2: "EXECUTING", 3: "CANCELING", 4: "SUCCEEDED", 5: "CANCELED",
+                6: "ABORTED"}
+SUCCEEDED = 4
+RUNNING = (1, 2, 3)
+
+
+@dataclass
+class Commanded:
+    """What is sent for one rollout: the reference on its own grid, then (where it does not end at rest) a
+    settle segment bringing it to rest.  ``n_ref`` rows are the reference's; the rest is the settle segment."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    n_ref: int
+
+    @property
+    def settle(self):
+        """Length (s) of the settle segment (0 when the reference ends at rest)."""
+        return float(self.t[-1] - self.t[self.n_ref - 1])
+
+
+def at_rest(t, q, qd, qdd, settle):
+    """The reference ``(t, q, qd, qdd)`` (each (N, n), ``t`` uniform) ending at rest, as a :class:`Commanded`.
+
+    A reference whose last velocity and acceleration are within :data:`ZERO` ends there (they are set to exactly
+    0).  Otherwise a settle segment of ``settle`` s (rounded up to whole steps, at least two) follows on the same
+    grid: the quintic from the last state ``(q_T, qd_T, qdd_T)`` to rest at
+    ``q_T + qd_T settle / 2 + qdd_T settle^2 / 12``: the distance a velocity falling smoothly to zero from
+    ``qd_T`` (a cubic starting with slope ``qdd_T``) covers, so the segment adds no motion of its own.  It is
+    executed and gated like the rest, but is no part of the rollout the task scores (the reference's ``N``
+    rows).
+    """
+    t, q, qd, qdd = (np.asarray(a, dtype=float) for a in (t, q, qd, qdd))
+    n = len(t)
+    v, a = qd[-1], qdd[-1]
+    if np.all(np.abs(v) <= ZERO) and np.all(np.abs(a) <= ZERO):
+        qd, qdd = qd.copy(), qdd.copy()
+        qd[-1] = qdd[-1] = 0.0
+        return Commanded(t, q, qd, qdd, n)
+    dt = float(t[1] - t[0]) if n > 1 else float(settle)
+    steps = max(int(np.ceil(settle / dt - 1e-9)), 2)
+    span = steps * dt
+    q_rest = q[-1] + v * span / 2 + a * span ** 2 / 12
+    spline = Spline(Points(np.array([0.0, span]), np.stack([q[-1], q_rest]), np.stack([v, 0 * v]),
+                           np.stack([a, 0 * a])), q[-1])
+    s = np.arange(1, steps + 1) * dt
+    sq, sqd, sqdd = spline.sample(s)
+    sq[-1], sqd[-1], sqdd[-1] = q_rest, 0.0, 0.0           # exactly at rest (the sample at the end is the hold)
+    return Commanded(np.concatenate([t, t[-1] + s]), np.vstack([q, sq]), np.vstack([qd, sqd]),
+                     np.vstack([qdd, sqdd]), n)
+
+
+def lead_in(q_now, qd_now, q_first, duration, dt):
+    """What the controller plays before a trajectory's first point: from the state it measures when it first
+    samples the goal to the first point (at rest), over the ``duration`` s until that point's time.
+
+    It interpolates between a state with positions and velocities (no accelerations from a position + velocity
+    state interface) and the first point: a cubic; with acceleration states a quintic.  Both are returned,
+    sampled every ``dt`` s: ``[(t, q, qd, qdd), (t, q, qd, qdd)]``, for the safety gate.
+    """
+    q_now, q_first = np.asarray(q_now, float), np.asarray(q_first, float)
+    v0 = np.zeros_like(q_now) if qd_now is None else np.asarray(qd_now, float)
+    steps = max(int(np.ceil(duration / dt)), 2)
+    t = np.linspace(0.0, duration, steps + 1)
+    knots = np.array([0.0, duration])
+    out = []
+    for qdd in (None, np.zeros((2, len(q_now)))):
+        spline = Spline(Points(knots, np.stack([q_now, q_first]), np.stack([v0, 0 * v0]), qdd), q_now)
+        out.append((t, *spline.sample(t)))
+    return out
+
+
+def result_outcome(status, error_code, error_string):
+    """``(ok, detail)`` of a FollowJointTrajectory result as ros2_control means it: a success only when the goal
+    SUCCEEDED with error code 0; otherwise the status, the controller's code and its text.  (A canceled goal
+    returns an empty result, code 0: that is no success.)"""
+    status_name = STATUS_NAMES.get(status, str(status))
+    if status == SUCCEEDED and error_code == SUCCESSFUL:
+        return True, ""
+    code = f"{CODE_NAMES.get(error_code, error_code)} ({error_code})"
+    text = f": {error_string}" if error_string else ""
+    return False, f"{status_name}, error code {code}{text}"
+
+
+#: s either side of the nominal time within which the controller's sampled reference must match ours.
+TIME_BASE_SLACK = 0.03
+#: rad the controller's sampled reference may differ from ours at the same time (numerics, one update period).
+TIME_BASE_TOLERANCE = 1e-3
+
+
+def time_base_mismatch(spline, times, desired, slack=TIME_BASE_SLACK, tol=TIME_BASE_TOLERANCE):
+    """Whether the controller played our trajectory on our time base.
+
+    ``times`` (s from the trajectory's start, by the controller's stamps) and ``desired`` ``(m, n)``: the
+    reference the controller reports it was following then (action feedback ``desired``, or
+    ``~/controller_state``'s ``reference``).  A sample matches when the spline comes within ``tol`` of it within
+    ``slack`` s of its time.  Returns None when every sample matches, else a one-line reason naming the first that
+    does not and the reference time it corresponds to (a speed-scaled controller plays the reference slower).
+    """
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    desired = np.atleast_2d(np.asarray(desired, dtype=float))
+    if not times.size:
+        return None
+    offsets = np.linspace(-slack, slack, 31)
+    window = np.clip(times[:, None] + offsets[None, :], 0.0, None)               # (m, 31)
+    q, qd, _ = spline.sample(window.reshape(-1))
+    q = q.reshape(len(times), len(offsets), -1)
+    err = np.max(np.abs(q - desired[:, None, :]), axis=2).min(axis=1)
+    # between two window samples the spline moves up to |qd| * spacing: allow half of that
+    speed = np.max(np.abs(qd.reshape(len(times), len(offsets), -1)), axis=(1, 2))
+    tol = tol + speed * (offsets[1] - offsets[0]) / 2
+    bad = np.flatnonzero(err > tol)
+    if not bad.size:
+        return None
+    i = int(bad[0])
+    grid = np.linspace(0.0, spline.end, max(int(spline.end / 0.002), 2) + 1)
+    nearest = float(grid[np.argmin(np.max(np.abs(spline.sample(grid)[0] - desired[i]), axis=1))])
+    return (f"at t = {times[i]:.3f} s the controller was following our trajectory's point of t = {nearest:.3f} s "
+            f"({err[i]:.3g} rad from the point due then): it played the trajectory at another speed than its times "
+            f"(speed scaling?), so its execution cannot be paired with the reference")

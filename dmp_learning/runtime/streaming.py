@@ -66,6 +66,11 @@ class StateBuffer:
         """``(stamp, q)`` of the newest state, or None."""
         return (self.samples[-1][0], self.samples[-1][1]) if self.samples else None
 
+    @property
+    def newest(self):
+        """``(stamp, q, qd, effort)`` of the newest state (qd, effort None where not published), or None."""
+        return self.samples[-1] if self.samples else None
+
     def window(self, t0, t1):
         """States stamped in ``[t0, t1]``, with the last one before and the first one after it (so the window is
         covered when the states are sparse): times relative to ``t0``, q, qd (or None), effort (or None)."""
