@@ -39,3 +39,18 @@ def test_lost_worker_counts_attempts():
     d.submit(["j"])
     d.assign(0.0)
     assert d.set_workers([]) == ([], ["j"]) and d.idle
+
+
+def test_a_paused_worker_keeps_its_rollouts_gets_no_new_one_and_a_given_back_one_costs_no_try():
+    d = Dispatcher(timeout=100, max_attempts=2, max_in_flight=1)
+    d.set_workers(["/a"])
+    d.submit(["j", "k"])
+    assert d.assign(0.0) == [("j", "/a")]
+    assert d.set_workers([], paused=["/a"]) == ([], [])     # paused, not gone: nothing requeued or given up
+    assert d.give_back("j", "/a") and list(d.queue) == ["j", "k"]
+    assert d.assign(1.0) == [] and not d.idle               # no rollout for a paused worker
+    d.set_workers(["/a"])                                     # active again
+    assert d.assign(2.0) == [("j", "/a")]
+    assert d.attempt("j") == 2                                # a new request id for the new send ...
+    assert d.set_workers([]) == (["j"], [])                   # ... but one try counted: lost once, 1 left
+    assert not d.give_back("k", "/a")                         # not in flight: nothing to give back

@@ -4,7 +4,9 @@ Each worker takes up to ``max_in_flight`` rollouts at a time (two by default, so
 result and the next request).  A rollout that does not come back within ``timeout`` seconds, or whose worker
 disappears, is queued again and preferably sent to another worker; after ``max_attempts`` tries it is
 reported as failed.  Results that arrive for a rollout no longer in flight (a late duplicate after a retry)
-are ignored.  Each try is its own request (the job id and :meth:`Dispatcher.attempt`); a request the worker
+are ignored.  A worker may be *paused* (its robot's controller is not active): it keeps the rollouts it holds
+(it gives them back, :meth:`Dispatcher.give_back`, which costs them no try) and gets no new one until it is
+ready again.  Each try is its own request (the job id and :meth:`Dispatcher.attempt`); a request the worker
 has not confirmed within a few seconds is sent again unchanged (:meth:`Dispatcher.unacknowledged`), which
 a worker that takes each request id once cannot execute twice.
 """
@@ -37,14 +39,17 @@ class Dispatcher:
         self.max_in_flight = int(max_in_flight)
         self.workers = {}
         self.queue = deque()
-        self.attempts = {}
+        self.attempts = {}                              # job id -> tries counted against max_attempts
+        self.sends = {}                                 # job id -> requests sent (names each request)
         self.avoid = {}                                 # job id -> workers that lost it
+        self.paused = set()                             # workers that are up but take no rollout now
 
     # ------------------------------------------------------------------------------------------ workers
-    def set_workers(self, names):
-        """Workers now up; returns ``(back, gave_up)``: job ids of workers that disappeared, queued again or
-        (after ``max_attempts`` tries) given up."""
-        names = set(names)
+    def set_workers(self, names, paused=()):
+        """Workers now up (``paused``: up, but taking no rollout); returns ``(back, gave_up)``: job ids of workers
+        that disappeared, queued again or (after ``max_attempts`` tries) given up."""
+        self.paused = set(paused)
+        names = set(names) | self.paused
         back, gave_up = [], []
         for name in list(self.workers):
             if name not in names:
@@ -68,6 +73,7 @@ class Dispatcher:
 
     def _forget(self, jid):
         self.attempts.pop(jid, None)
+        self.sends.pop(jid, None)
         self.avoid.pop(jid, None)
 
     # --------------------------------------------------------------------------------------------- jobs
@@ -89,7 +95,8 @@ class Dispatcher:
         out = []
         while self.queue:
             jid = self.queue.popleft()
-            free = [w for w in self.workers.values() if len(w.in_flight) < self.max_in_flight]
+            free = [w for w in self.workers.values()
+                    if len(w.in_flight) < self.max_in_flight and w.name not in self.paused]
             if not free:
                 self.queue.appendleft(jid)
                 break
@@ -97,13 +104,14 @@ class Dispatcher:
             worker = min(preferred, key=lambda w: (len(w.in_flight), w.name))
             worker.in_flight[jid] = now
             self.attempts[jid] += 1
+            self.sends[jid] = self.sends.get(jid, 0) + 1
             out.append((jid, worker.name))
         return out
 
     def attempt(self, job_id):
         """How many times ``job_id`` has been sent (1 on its first try): with the job id it names one request,
         so a retry is a new request and no request is ever executed twice."""
-        return self.attempts.get(job_id, 0)
+        return self.sends.get(job_id, 0)
 
     def acknowledge(self, job_id, worker):
         if worker in self.workers and job_id in self.workers[worker].in_flight:
@@ -132,6 +140,17 @@ class Dispatcher:
             return True
         self.queue.appendleft(job_id)
         return False
+
+    def give_back(self, job_id, worker):
+        """The worker did not execute ``job_id`` (it paused): queue it again, first, without counting the try;
+        False if it was not in flight there."""
+        w = self.workers.get(worker)
+        if w is None or job_id not in w.in_flight:
+            return False
+        w.drop(job_id)
+        self.attempts[job_id] = max(self.attempts.get(job_id, 1) - 1, 0)
+        self.queue.appendleft(job_id)
+        return True
 
     def complete(self, job_id, worker=None):
         """Mark a result as received; False if the job is neither in flight nor waiting in the queue.
