@@ -92,3 +92,55 @@ def test_path_and_goal_tolerances():
     assert jtc.judge(spline, loose, JOINTS, t, off).code is None
     assert jtc.judge(spline, loose, JOINTS, [1.6], [[1.0, 1.02]]).code == jtc.SUCCESSFUL
     assert loose.path[0] == 0.05
+
+
+def test_a_reference_not_ending_at_rest_gets_a_settle_segment_that_stops_it():
+    """A DMP ends with a small velocity; the controller rejects a last point whose velocity is above float
+    epsilon.  The settle segment continues the reference smoothly and ends exactly at rest."""
+    t = np.arange(50) * 0.02
+    q, qd, qdd = poly(t)
+    cmd = jtc.at_rest(t, q, qd, qdd, settle=0.2)
+    assert cmd.n_ref == 50 and len(cmd.t) == 60 and abs(cmd.settle - 0.2) < 1e-9
+    np.testing.assert_array_equal(cmd.q[:50], q)                      # the scored part is the reference itself
+    assert np.all(cmd.qd[-1] == 0.0) and np.all(cmd.qdd[-1] == 0.0)
+    np.testing.assert_allclose(np.diff(cmd.t), 0.02, atol=1e-12)       # the same grid
+    # continuous across the join: the first settle step moves as the reference's last velocity says
+    np.testing.assert_allclose(cmd.q[50] - cmd.q[49], qd[-1] * 0.02, atol=5e-4)
+    # it adds no motion of its own: it goes no further than the last velocity and acceleration carry the arm
+    reach = np.abs(qd[-1]) * 0.2 + np.abs(qdd[-1]) * 0.2 ** 2 / 2
+    assert np.all(np.abs(cmd.q[50:] - q[-1]) <= reach)
+    # a reference already at rest (within the controller's float epsilon) is sent as it is
+    qd[-1], qdd[-1] = 1e-9, -1e-9
+    rest = jtc.at_rest(t, q, qd, qdd, settle=0.2)
+    assert rest.n_ref == len(rest.t) == 50 and rest.settle == 0.0 and np.all(rest.qd[-1] == 0.0)
+
+
+def test_the_lead_in_to_the_first_point_is_what_the_gate_sees():
+    q_now, q_first = np.array([0.0, 1.0]), np.array([0.01, 1.0])
+    for t, q, qd, qdd in jtc.lead_in(q_now, None, q_first, 0.1, 0.02):
+        np.testing.assert_allclose(q[0], q_now)
+        np.testing.assert_allclose(q[-1], q_first, atol=1e-12)
+        np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-12)
+        assert 0.05 < np.abs(qdd).max() < 7.0                          # 6 d / T^2 (cubic), 5.77 d / T^2 (quintic)
+
+
+def test_only_succeeded_with_code_zero_is_a_success():
+    assert jtc.result_outcome(4, 0, "Goal successfully reached!") == (True, "")
+    ok, detail = jtc.result_outcome(5, 0, "")                          # a cancel returns an empty result
+    assert not ok and detail.startswith("CANCELED")
+    ok, detail = jtc.result_outcome(5, -1, "Current goal cancelled during deactivate transition.")
+    assert not ok and "INVALID_GOAL (-1)" in detail and "deactivate" in detail
+    ok, detail = jtc.result_outcome(6, -4, "Aborted due to path tolerance violation")
+    assert not ok and "ABORTED" in detail and "PATH_TOLERANCE_VIOLATED" in detail
+    assert not jtc.result_outcome(4, -5, "")[0]
+
+
+def test_a_trajectory_played_at_another_speed_is_told_from_one_played_on_its_times():
+    knots = np.linspace(0.0, 2.0, 101)
+    q, qd, qdd = poly(knots)
+    spline = jtc.Spline(jtc.Points(knots, q, qd, qdd), q[0])
+    stamps = np.arange(0.0, 2.0, 0.05)
+    jitter = stamps + np.random.default_rng(1).uniform(-0.01, 0.01, stamps.size)   # the stamps' own jitter
+    assert jtc.time_base_mismatch(spline, jitter, spline.sample(stamps)[0]) is None
+    slow = jtc.time_base_mismatch(spline, stamps, spline.sample(0.7 * stamps)[0])  # 70 % speed scaling
+    assert slow is not None and "another speed" in slow
