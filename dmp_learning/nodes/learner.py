@@ -110,6 +110,8 @@ class LearnerNode(Node):
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
         "rollout/request -> rollout/result: DMP weights to one worker, commanded + executed trajectories back",
+        "~/pause, ~/resume (std_srvs/Trigger): stop sending rollouts (those under way finish), and go on",
+        "~/stop (std_srvs/Trigger): cancel the rollouts under way and end the run, everything done so far saved",
     )
 
     def __init__(self):
@@ -210,6 +212,11 @@ class LearnerNode(Node):
         self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
                                                 raw=True)
         self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
+        from std_srvs.srv import Trigger
+        self.operator_paused = False
+        self.create_service(Trigger, "~/pause", self.on_pause)
+        self.create_service(Trigger, "~/resume", self.on_resume)
+        self.create_service(Trigger, "~/stop", self.on_stop)
         self.awaiting = {}                                # external task: job id -> (outcome, deadline)
         self.no_scorer_since = None
         if self.external:
@@ -224,6 +231,7 @@ class LearnerNode(Node):
         self.heard = {}                                   # worker id -> (last heard, node name, ready)
         self.ready_names, self.listed_wait_over = set(), False
         self.refused_workers = set()
+        self.paused_workers = {}                          # worker id -> why it is paused
         self.dispatcher = Dispatcher(timeout=p.rollout_timeout, max_attempts=p.max_attempts,
                                      max_in_flight=p.max_in_flight)
 
@@ -268,15 +276,23 @@ class LearnerNode(Node):
                 self.get_logger().error(f"worker {name} ({pkt.id}) drives joints {pkt.joints}, not the model's "
                                         f"{list(self.dmp.joint_names)} ({differ}): not used")
             return
-        self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1")
+        self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1", pkt.meta.get("paused", ""))
 
     def discover(self, now):
-        """Workers that announced themselves within ``worker_timeout``, have their robot ready, and that our
-        requests and their results can reach."""
+        """Workers that announced themselves within ``worker_timeout``, have their robot ready (or are paused:
+        their controller is not active), and that our requests and their results can reach."""
         reachable = self.requests.get_subscription_count() > 0 and self.results.get_publisher_count() > 0
-        names = {wid for wid, (heard, _, ready) in self.heard.items()
-                 if ready and reachable and now - heard < self.worker_timeout}
-        back, gave_up = self.dispatcher.set_workers(names)
+        recent = {wid: entry for wid, entry in self.heard.items() if reachable and now - entry[0] < self.worker_timeout}
+        names = {wid for wid, (_, _, ready, paused) in recent.items() if ready and not paused}
+        paused = {wid: (name, why) for wid, (_, name, _, why) in recent.items() if why}
+        for wid, (name, why) in paused.items():
+            if self.paused_workers.get(wid) != why:
+                self.get_logger().warning(f"worker {name} paused: {why}; it gets no rollout until it resumes")
+        for wid in set(self.paused_workers) - set(paused):
+            if wid in names:
+                self.get_logger().info(f"worker {self.heard[wid][1]} resumed")
+        self.paused_workers = {wid: why for wid, (_, why) in paused.items()}
+        back, gave_up = self.dispatcher.set_workers(names, paused=set(paused))
         if back:
             self.get_logger().warning(f"worker(s) lost; {len(back)} rollout(s) will run elsewhere")
         for jid in gave_up:
@@ -284,7 +300,7 @@ class LearnerNode(Node):
                                       f"giving up")
             self.run.record(jid, Outcome("failed", "lost with its worker on every try"))
         self.ready_names = {self.heard[w][1] for w in names}
-        return names
+        return names | set(paused)
 
     def waiting_for_listed(self, now):
         """Before the first update, with ``workers`` listed: wait until every one of them is ready (at most
@@ -326,6 +342,54 @@ class LearnerNode(Node):
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
                                                     worker=worker)))
 
+    # ------------------------------------------------------------------------------------- operator control
+    def on_pause(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        in_flight = self.dispatcher.in_flight
+        self.operator_paused = True
+        response.success = True
+        response.message = (f"paused at update {self.run.update}: no rollout is sent until ~/resume; "
+                            f"{in_flight} under way finish")
+        self.get_logger().info(f"~/pause: {response.message}")
+        return response
+
+    def on_resume(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        response.success = self.operator_paused
+        response.message = "resumed" if self.operator_paused else "not paused"
+        self.operator_paused = False
+        self.get_logger().info(f"~/resume: {response.message}")
+        return response
+
+    def on_stop(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        canceled = self.cancel_in_flight("the learner was stopped (~/stop)")
+        response.success = True
+        response.message = (f"stopped at update {self.run.update}, {canceled} rollout(s) under way canceled; "
+                            f"everything done so far is saved in {self.output}")
+        self.get_logger().warning(f"~/stop: {response.message}")
+        self.write_summary()
+        self.done = True
+        return response
+
+    def cancel_in_flight(self, why):
+        """Ask every worker to cancel the rollouts it holds (their goals are canceled, the arm holds); returns how
+        many."""
+        n = 0
+        for worker in self.dispatcher.workers.values():
+            for jid in list(worker.in_flight):
+                rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+                self.requests.publish(wire.encode(wire.pack("rollout_cancel", rid, {}, list(self.dmp.joint_names),
+                                                            worker=worker.name, detail=why)))
+                n += 1
+        return n
+
     # ------------------------------------------------------------------------------------------------ loop
     def tick(self):
         if self.done:
@@ -350,6 +414,8 @@ class LearnerNode(Node):
                 return
         if self.run.done:
             self.finish()
+            return
+        if self.operator_paused:
             return
         if self.update_started is None and self.waiting_for_listed(now):
             return
@@ -395,6 +461,14 @@ class LearnerNode(Node):
         if status == "accepted":
             if current:
                 self.dispatcher.acknowledge(jid, worker)
+            return
+        if status == "paused":                          # not executed: its controller is not active
+            if current and self.dispatcher.give_back(jid, worker):
+                self.get_logger().info(f"rollout {jid} given back by {name} (paused: {pkt.meta.get('detail', '')}); "
+                                       f"it runs once a worker is ready, at no cost to its tries")
+            entry = self.heard.get(worker)
+            if entry is not None:                       # not used until it announces itself ready again
+                self.heard[worker] = (entry[0], entry[1], False, entry[3] or pkt.meta.get("detail", "paused"))
             return
         if status == "lost":
             if not current:
@@ -545,6 +619,8 @@ class LearnerNode(Node):
         self.done = True
 
     def close(self):
+        if not self.done and self.cancel_in_flight("the learner stopped"):
+            time.sleep(0.3)                          # the cancel requests leave before the node goes
         self.bag.close()
 
 
