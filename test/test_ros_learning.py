@@ -181,10 +181,16 @@ def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):
 
 
 @pytest.mark.parametrize("interface", ["action", "topic"])
-def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface):
+def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface, request):
     """The generator drives the arm as ros2_control's controller is driven, and rebuilds what it executed
-    from the joint states."""
+    from the joint states.  The topic interface confirms execution from the controller's controller_state,
+    whose message type only the full control_msgs has (the ros2_control tree's here)."""
     from dmp_learning.core.dmp import Dmp
+
+    if interface == "topic":
+        import ros2control
+        request.getfixturevalue("ros2_control")
+        env = ros2control.control_env(env)
 
     out, rolls, _ = arm_run(tmp_path, env, quick_model, interface)
     assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/generator" for r in rolls), \

@@ -248,6 +248,15 @@ class Sim(Node):
                                  QoSProfile(depth=10))
         self.action_type = _control_msgs()
         offered = f"; joint_trajectory_controller {name!r}: topic {name}/joint_trajectory"
+        try:
+            from control_msgs.msg import JointTrajectoryControllerState
+        except ImportError:                               # the 3-type control_msgs of a PyPI venv lacks it
+            self.state_type, self.controller_state = None, None
+        else:
+            self.state_type = JointTrajectoryControllerState
+            self.controller_state = self.create_publisher(JointTrajectoryControllerState, f"{name}/controller_state",
+                                                          QoSProfile(depth=10))
+            offered += f", {name}/controller_state"
         if self.action_type is not None:
             from rclpy.action import ActionServer, CancelResponse, GoalResponse
             self._goal_response = GoalResponse
@@ -384,6 +393,8 @@ class Sim(Node):
         every = max(int(round(self.sim.rate / self.publish_rate)), 1)
         for i in range(steps - every * ((steps - 1) // every), steps + 1, every):
             self.publish_state(res.q[i], res.qd[i], res.effort[i], stamp_s=times[i])
+        if self.controller_state is not None:
+            self._publish_controller_state(times[-1], q_ref[-1], qd_ref[-1], qdd_ref[-1], res)
         if ex is None or times[-1] < ex.t0:
             return
         started = times[1:] >= ex.t0
@@ -393,6 +404,21 @@ class Sim(Node):
         elif ex.goal_handle is not None and now - ex.last_feedback >= FEEDBACK_PERIOD:
             ex.last_feedback = now
             self._feedback(ex, verdict.desired, res)
+
+    def _publish_controller_state(self, stamp, q_ref, qd_ref, qdd_ref, res):
+        """``<controller>/controller_state`` as the controller publishes it every update: the reference it
+        follows, the measured state, their difference."""
+        from trajectory_msgs.msg import JointTrajectoryPoint
+        msg = self.state_type()
+        msg.header.stamp = stamp_msg(self, stamp)
+        msg.joint_names = self.joints
+        msg.reference = JointTrajectoryPoint(positions=q_ref.tolist(), velocities=qd_ref.tolist(),
+                                             accelerations=qdd_ref.tolist())
+        msg.feedback = JointTrajectoryPoint(positions=res.q[-1].tolist(), velocities=res.qd[-1].tolist())
+        msg.error = JointTrajectoryPoint(positions=(q_ref - res.q[-1]).tolist(),
+                                         velocities=(qd_ref - res.qd[-1]).tolist())
+        msg.output = JointTrajectoryPoint(effort=res.effort[-1].tolist())
+        self.controller_state.publish(msg)
 
     def _feedback(self, ex, desired, res):
         from trajectory_msgs.msg import JointTrajectoryPoint
