@@ -27,6 +27,19 @@ ros2-tools-missing:
 	@echo "note: $(ROS2_TOOLS) not found: no ros2 CLI, launch or control_msgs in $(VENV); the tests that need them are skipped"
 endif
 
+# The real ros2_control (controller_manager, mock hardware, joint_trajectory_controller; prebuilt, not on PyPI)
+# comes from ../shared/ros2-control in the same way, into $(VENV)/opt/ros2_control_jazzy; the tests that drive
+# the real controller skip with the reason without it.  Its spawner needs ros2param, from ros2-tools.
+ROS2_CONTROL := ../shared/ros2-control
+ROS2_CONTROL_STAMP := $(VENV)/.ros2-control
+ifneq ($(wildcard $(ROS2_CONTROL)/install.sh),)
+venv: $(ROS2_CONTROL_STAMP)
+$(ROS2_CONTROL_STAMP): $(STAMP) $(ROS2_CONTROL)/install.sh $(wildcard $(ROS2_CONTROL)/ros2-control-jazzy.tar.*) \
+		| $(if $(wildcard $(ROS2_TOOLS)/install.sh),$(ROS2_STAMP))
+	$(ROS2_CONTROL)/install.sh $(VENV)
+	touch $(ROS2_CONTROL_STAMP)
+endif
+
 # Re-installs only when the package definition changed; otherwise make sees the stamp and does nothing.
 $(STAMP): setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

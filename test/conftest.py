@@ -4,6 +4,7 @@ import shutil
 
 import pytest
 
+import ros2control
 from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
 from rosproc import pick_domain_id, ros_env, taught_model
 
@@ -39,3 +40,25 @@ def ros2_workspace(colcon_workspace):
             pytest.fail(f"{ROS2_TOOLS} exists but ros2 is not installed in the venv: run `make venv`")
         pytest.skip(WHY_NO_ROS2)
     return colcon_workspace
+
+
+@pytest.fixture(scope="session")
+def ros2_control():
+    """The prebuilt ros2_control tree (controller_manager, mock hardware, joint_trajectory_controller) in the
+    venv; skipped with the reason where it is not installed, an error where ../shared/ros2-control is there to
+    install it from (``make venv`` does)."""
+    if not ros2control.installed():
+        if (ros2control.SHARED / "install.sh").is_file():
+            pytest.fail(f"{ros2control.SHARED} exists but ros2_control is not installed in the venv "
+                        f"({ros2control.PREFIX}): run `make venv`")
+        pytest.skip(ros2control.WHY_NO_CONTROL)
+    return ros2control.PREFIX
+
+
+@pytest.fixture
+def mock_arm(ros2_control, env, tmp_path):
+    """``ros2_control_node`` with the WAM on mock hardware in this test's DDS domain, joint_state_broadcaster and
+    the JointTrajectoryController ``arm_controller`` active (:class:`ros2control.MockArm`); stopped after."""
+    arm = ros2control.MockArm(env, tmp_path)
+    yield arm
+    arm.stop()
