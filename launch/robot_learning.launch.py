@@ -1,16 +1,25 @@
 """Learn on an arm driven by ros2_control's joint_trajectory_controller: one generator (the arm's worker)
-and the learner; everything stops when the learner does.
+and the learner.
 
     ros2 launch dmp_learning robot_learning.launch.py model:=circle.yaml controller:=/arm_controller
 
 The generator sends each safety-gated rollout as a FollowJointTrajectory goal to
 ``<controller>/follow_joint_trajectory`` (``interface:=topic``: one JointTrajectory on
-``<controller>/joint_trajectory``) and rebuilds what the arm did from ``joint_states``.  ``simulate:=true``
-also starts ``sim`` in realtime mode as that controller, so the same file runs without an arm.
+``<controller>/joint_trajectory``, confirmed from ``<controller>/controller_state``) and rebuilds what the arm
+did from ``joint_states``.  ``simulate:=true`` also starts ``sim`` in realtime mode as that controller, so the
+same file runs without an arm.
 
-Arguments (``--show-args``): robot (named once for every node), joints, model, controller, interface,
-joint_states, simulate, task, task_params, task_file, n_updates, n_rollouts, output, approach_time,
-rollout_timeout, learner_params.
+For a bringup: ``namespace`` puts both nodes in a namespace, where the relative topic arguments (``controller``,
+``joint_states``, ``controller_manager``; their defaults are relative) resolve as the bringup's own names do;
+give an absolute name (``/arm_controller``) for a topic outside it.  ``shutdown_when_done:=false`` (for
+inclusion from a bringup) ends only this file's nodes when learning ends, not the launch and its robot driver;
+``true`` (the default) ends the launch, and a failed learner makes ``ros2 launch`` exit 1.
+``generator_params`` is a parameter file for the generator (its safety gate, tolerances, timing:
+``config/generator.yaml``), ``learner_params`` the learner's.
+
+Arguments (``--show-args``): robot (named once for every node), joints, model, controller, controller_manager,
+interface, joint_states, simulate, namespace, use_sim_time, shutdown_when_done, task, task_params, task_file,
+n_updates, n_rollouts, output, approach_time, rollout_timeout, generator_params, learner_params.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -19,17 +28,24 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.tools.launching import given, joint_list, stop_with
+from dmp_learning.tools.launching import end_with, given, joint_list, true_or_false
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
     "joints": ("", "comma-separated joints the generator (and a simulated arm) drive (default: the model's); the "
                "others are locked"),
     "model": ("", "DMP model file from `dmp-learning fit` (required)"),
-    "controller": ("joint_trajectory_controller", "name of the arm's joint_trajectory_controller"),
-    "interface": ("action", "action (FollowJointTrajectory) | topic (JointTrajectory, without control_msgs)"),
-    "joint_states": ("/joint_states", "the arm's sensor_msgs/JointState topic"),
+    "controller": ("joint_trajectory_controller", "the arm's joint_trajectory_controller (relative: in namespace)"),
+    "controller_manager": ("controller_manager", "the controller_manager that says whether the controller is "
+                           "active (relative: in namespace; '': not checked)"),
+    "interface": ("action", "action (FollowJointTrajectory) | topic (JointTrajectory, confirmed from the "
+                  "controller's controller_state)"),
+    "joint_states": ("joint_states", "the arm's sensor_msgs/JointState topic (relative: in namespace)"),
     "simulate": ("false", "true: also start sim in realtime mode as the controller"),
+    "namespace": ("", "namespace of the generator, the learner (and a simulated arm)"),
+    "use_sim_time": ("false", "true: every node takes time from /clock"),
+    "shutdown_when_done": ("true", "true: learning's end ends the launch (exit 1 if the learner failed); false: "
+                           "only this file's nodes stop (for inclusion from a bringup)"),
     "task": ("circle", "the learner's task: circle | viapoint | track | external | package.module:Name"),
     "task_params": ("", "the task's settings as name=value pairs or YAML text of a mapping"),
     "task_file": ("", "a YAML file of the task's settings"),
@@ -38,6 +54,8 @@ ARGS = {
     "output": ("learning_run", "the learner's output folder (resumed if it holds a checkpoint)"),
     "approach_time": ("2.0", "s of the move to each rollout's start"),
     "rollout_timeout": ("120.0", "s the learner waits for a rollout (more than approach_time + the movement)"),
+    "generator_params": ("", "parameter file for the generator (e.g. a copy of config/generator.yaml); the "
+                         "arguments above override it"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
 }
@@ -46,22 +64,30 @@ ARGS = {
 def nodes(context):
     arg = LaunchConfiguration
     joints = joint_list(context)
-    arm = Node(package="dmp_learning", executable="sim", name="sim", output="screen",
+    sim_time = {"use_sim_time": true_or_false(context, "use_sim_time")}
+    shutdown = true_or_false(context, "shutdown_when_done")
+    namespace = arg("namespace").perform(context).strip()
+    arm = Node(package="dmp_learning", executable="sim", name="sim", namespace=namespace, output="screen",
                condition=IfCondition(arg("simulate")), remappings=[("joint_states", arg("joint_states"))],
                parameters=[{"robot": arg("robot"), "mode": "realtime", "controller_name": arg("controller"),
-                            **joints}])
-    generator = Node(package="dmp_learning", executable="generator", name="generator", output="screen",
-                     parameters=[{"model": arg("model"), "robot": arg("robot"), "interface": arg("interface"),
+                            **joints, **sim_time}])
+    generator_files = [given(context, "generator_params")["generator_params"]] if given(context, "generator_params") \
+        else []
+    generator = Node(package="dmp_learning", executable="generator", name="generator", namespace=namespace,
+                     output="screen",
+                     parameters=[*generator_files,
+                                 {"model": arg("model"), "robot": arg("robot"), "interface": arg("interface"),
                                   "controller": arg("controller"), "joint_states": arg("joint_states"),
-                                  "approach_time": arg("approach_time"), **joints}])
-    learner = Node(package="dmp_learning", executable="learner", name="learner", output="screen",
+                                  "controller_manager": arg("controller_manager"),
+                                  "approach_time": arg("approach_time"), **joints, **sim_time}])
+    learner = Node(package="dmp_learning", executable="learner", name="learner", namespace=namespace, output="screen",
                    parameters=[arg("learner_params"),
                                {"model": arg("model"), "robot": arg("robot"), "task": arg("task"),
                                 "n_updates": arg("n_updates"), "n_rollouts": arg("n_rollouts"),
                                 "output": arg("output"), "max_in_flight": 1,
                                 "rollout_timeout": arg("rollout_timeout"),
-                                **given(context, "task_params", "task_file")}])
-    return [arm, generator, learner, stop_with(learner, "the learner")]
+                                **given(context, "task_params", "task_file"), **sim_time}])
+    return [arm, generator, learner, end_with(learner, "the learner", shutdown, also=[generator, arm])]
 
 
 def generate_launch_description():

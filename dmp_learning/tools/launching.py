@@ -2,7 +2,8 @@
 nodes and commands do not).
 
 :func:`stop_with` ends a launch when its main node ends, and makes ``ros2 launch`` exit non-zero when that
-node failed (``ros2 launch`` otherwise returns 0 whatever its processes did).  :func:`given` and
+node failed (``ros2 launch`` otherwise returns 0 whatever its processes did); :func:`end_with` chooses between
+that and ending only some of the launch's nodes (a file included from a user's bringup must not end it).  :func:`given` and
 :func:`joint_list` pass optional arguments on only when they are set.
 """
 from __future__ import annotations
@@ -21,6 +22,41 @@ def stop_with(node, what):
         return [EmitEvent(event=Shutdown(reason=f"{what} finished"))]
 
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+def end_with(node, what, shutdown=True, also=()):
+    """When ``node`` exits: with ``shutdown``, :func:`stop_with` (the whole launch ends); without, only the
+    processes of ``also`` are stopped (the rest of the launch, e.g. a robot's bringup, keeps running) and the
+    exit is logged, an error if its code is not 0."""
+    if shutdown:
+        return stop_with(node, what)
+    import signal
+
+    from launch.actions import EmitEvent, LogInfo, RegisterEventHandler
+    from launch.event_handlers import OnProcessExit
+    from launch.events import matches_action
+    from launch.events.process import SignalProcess
+
+    def on_exit(event, context):
+        verdict = "finished" if event.returncode == 0 else f"exited with code {event.returncode} (its log above says why)"
+        # SIGINT (what Ctrl-C sends), which each node answers by stopping cleanly; launch's ShutdownProcess would
+        # also arm its escalation timers, which fire even after a clean exit and hold the launch up
+        running = [a for a in also if a.process_details is not None]
+        return [LogInfo(msg=f"{what} {verdict}; stopping this file's nodes, the rest of the launch keeps running")] + \
+            [EmitEvent(event=SignalProcess(signal_number=signal.SIGINT, process_matcher=matches_action(a)))
+             for a in running]
+
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+def true_or_false(context, name):
+    """The launch argument ``name`` as a bool; RuntimeError naming it unless it is true or false."""
+    from launch.substitutions import LaunchConfiguration
+
+    text = LaunchConfiguration(name).perform(context).strip().lower()
+    if text not in ("true", "false"):
+        raise RuntimeError(f"{name}: expected true or false, got {text!r}")
+    return text == "true"
 
 
 def given(context, *names):
