@@ -39,8 +39,9 @@ On a robot (action or topic), as ros2_control's controller means its interface:
   ``approach_time``, gated like the rollout.  Before the approach and before the rollout the measured state is
   checked: joint states newer than ``state_timeout``, every joint slower than ``rest_velocity``, and before the
   rollout within ``start_tolerance`` of its first point.  The rollout is stamped to start ``start_delay`` s
-  ahead; what the controller plays before it (from its measured state to the first point) is gated too, for
-  half that time, and a goal accepted later than that is canceled.
+  ahead; what the controller plays before it (from its measured state to the first point) is gated too: for
+  half that time before the goal is sent, and for the time left until the stamped start once it is accepted
+  (a goal accepted too late for that is canceled).
 * A result counts as success only if the goal SUCCEEDED with error code 0; a rejected, canceled or aborted goal
   fails the rollout with the controller's status, code and text.  The action feedback (``desired`` at the
   controller's stamps) must show the trajectory played on its own times; a speed-scaled execution fails the
@@ -82,7 +83,8 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, duratio
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
-STATE_WAIT = 1.0               # s a rollout waits for fresh joint states, the arm at rest or at its start
+LEAD_IN_MARGIN = 0.02          # s: an update period or two between a goal's acceptance and the controller's first sample
+STATE_WAIT = 3.0               # s a rollout waits for fresh joint states, the arm at rest or at its start
 VERDICT_WAIT = 2.0             # s a failed goal waits for the controller's state (paused or failed?)
 # reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
 # an update accepted and refused at once) is held until the reader has it, never overwritten
@@ -124,6 +126,7 @@ class RobotRollout:
     pending: str = ""                       # verdict phase: the failure, until the controller's state is known
     poll: int = 0                           # verdict phase: controller_manager answers seen before it
     waiting: str = ""                       # why it waits (logged once)
+    lead_from: tuple = None                 # rollout: (q, qd) measured when it was sent
 
 
 class Generator(Node):
@@ -146,7 +149,7 @@ class Generator(Node):
         Param("approach_time", 2.0, "action/topic: s of the minimum-jerk move to each rollout's start",
               check=positive, apply=lambda node, v: setattr(node, "approach_time", v)),
         Param("start_delay", 0.2, "action/topic: s between sending a rollout and its stamped start (the "
-              "controller moves from its measured state to the first point in that time; gated for half of it)",
+              "controller moves from its measured state to the first point in that time, which is gated)",
               check=positive, apply=lambda node, v: setattr(node, "start_delay", v)),
         Param("settle_time", 0.1, "topic: s after a trajectory's end before it counts as done",
               check=non_negative, apply=lambda node, v: setattr(node, "settle_time", v)),
@@ -363,8 +366,8 @@ class Generator(Node):
         self.outbox.append(wire.encode(packet))
         if status not in ("ok", "accepted"):
             self.get_logger().warning(f"rollout {rid} {status}: {detail}")
-        elif status == "ok" and detail:
-            self.get_logger().info(f"rollout {rid} ok: {detail}")
+        elif status == "ok":
+            self.get_logger().info(f"rollout {rid} ok" + (f": {detail}" if detail else ""))
         self.flush()
 
     def flush(self):
@@ -564,9 +567,11 @@ class Generator(Node):
         if age > self.state_timeout:
             return q, qd, (f"the newest joint state on {self.states_topic} is {age:.3f} s old (state_timeout "
                            f"{self.state_timeout:g} s)")
-        if qd is None:                                      # no velocities published: from the positions
-            t, qs, _, _ = self.states.window(now - 0.1, now)
-            qd = (qs[-1] - qs[0]) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else np.zeros_like(q)
+        # the velocities published, and those the positions of the last 50 ms show (hardware that reports no
+        # velocity, or zeros: a mock system without dynamics)
+        t, qs, _, _ = self.states.window(now - 0.05, now)
+        moved = (qs[-1] - qs[0]) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else np.zeros_like(q)
+        qd = moved if qd is None else np.where(np.abs(qd) >= np.abs(moved), qd, moved)
         j = int(np.argmax(np.abs(qd)))
         if abs(qd[j]) > self.rest_velocity:
             return q, qd, (f"the arm is moving: {self.joints[j]} at {qd[j]:.3g} rad/s (rest_velocity "
@@ -608,6 +613,7 @@ class Generator(Node):
             self._fail(f"the settle segment or the controller's move to the first point is unsafe ({exc})",
                        status="refused")
             return
+        cur.lead_from = (q, qd)
         self._send(cur, cur.cmd, now + self.start_delay, "rollout")
 
     # ---- goals
@@ -678,12 +684,11 @@ class Generator(Node):
             if not handle.accepted:
                 return False, f"goal rejected by {self.target} (the controller's log says why)"
             cur.handle, cur.result = handle, handle.get_result_async()
-            late = now - cur.sent
-            if cur.phase == "rollout" and late > self.start_delay / 2:
-                handle.cancel_goal_async()
-                return False, (f"the goal was accepted {late:.3f} s after it was sent, more than half the "
-                               f"start_delay ({self.start_delay:g} s): the controller's move to the first point "
-                               f"may have been faster than the gate checked; canceled")
+            if cur.phase == "rollout":
+                why = self._lead_in_refused(cur, now)
+                if why:
+                    handle.cancel_goal_async()
+                    return False, f"{why}; canceled"
         if not cur.result.done():
             # a controller that plays slower than the trajectory's times still reports progress: wait for it
             progressing = cur.feedback and now - self._feedback_age(cur) < 1.0
@@ -693,6 +698,22 @@ class Generator(Node):
             return None
         res = cur.result.result()
         return jtc.result_outcome(res.status, res.result.error_code, res.result.error_string)
+
+    def _lead_in_refused(self, cur, now):
+        """Once the rollout's goal is accepted: the controller starts its move to the first point at its next
+        update and must reach the point at the stamped start, so that move lasts at least until then from now.
+        Why it cannot be allowed (it would be faster than the gate allows, or the start has passed), or ''."""
+        left = cur.t0 - now - LEAD_IN_MARGIN
+        if left <= 0:
+            return (f"the goal was accepted {now - cur.sent:.3f} s after it was sent, too close to its stamped "
+                    f"start ({self.start_delay:g} s after sending): the controller would jump to the first point")
+        try:
+            for t, q, qd, qdd in jtc.lead_in(cur.lead_from[0], cur.lead_from[1], cur.ref.q[0], left, self.gen.dmp.dt):
+                safety.check(t, q, qd, qdd, self.gen.limits)
+        except safety.Refused as exc:
+            return (f"the goal was accepted {now - cur.sent:.3f} s after it was sent: the controller's move to the "
+                    f"first point in the {left:.3f} s left is unsafe ({exc})")
+        return ""
 
     def _feedback_age(self, cur):
         return cur.feedback[-1][0] if cur.feedback else -np.inf

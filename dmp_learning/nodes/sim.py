@@ -403,7 +403,7 @@ class Sim(Node):
             self._finish(verdict, reached_end=verdict.code == jtc.SUCCESSFUL)
         elif ex.goal_handle is not None and now - ex.last_feedback >= FEEDBACK_PERIOD:
             ex.last_feedback = now
-            self._feedback(ex, verdict.desired, res)
+            self._feedback(ex, verdict.desired, res, times[-1])
 
     def _publish_controller_state(self, stamp, q_ref, qd_ref, qdd_ref, res):
         """``<controller>/controller_state`` as the controller publishes it every update: the reference it
@@ -420,10 +420,12 @@ class Sim(Node):
         msg.output = JointTrajectoryPoint(effort=res.effort[-1].tolist())
         self.controller_state.publish(msg)
 
-    def _feedback(self, ex, desired, res):
+    def _feedback(self, ex, desired, res, stamp):
+        """The feedback of the last control step, stamped with its time (as the controller stamps it with its
+        update's time), however late it is published."""
         from trajectory_msgs.msg import JointTrajectoryPoint
         fb = self.action_type.Feedback()
-        fb.header.stamp = self.get_clock().now().to_msg()
+        fb.header.stamp = stamp_msg(self, stamp)
         fb.joint_names = self.joints
         fb.desired = JointTrajectoryPoint(positions=desired[0][-1].tolist(), velocities=desired[1][-1].tolist())
         fb.actual = JointTrajectoryPoint(positions=res.q[-1].tolist(), velocities=res.qd[-1].tolist())
