@@ -85,8 +85,10 @@ class MockArm:
         params = self.cwd / "controllers.yaml"
         params.write_text(controllers_yaml(self.joints, controller, rate, extra))
         self._log = open(self.cwd / "ros2_control_node.log", "w")
+        # its update thread keeps its default priority: SCHED_FIFO 50 where the tests run as root (as on a robot),
+        # so the controller keeps its rate on a loaded machine; elsewhere it warns and runs at normal priority
         self.node = subprocess.Popen([str(PREFIX / "lib" / "controller_manager" / "ros2_control_node"), "--ros-args",
-                                      "--params-file", str(params), "-p", "thread_priority:=0"],
+                                      "--params-file", str(params)],
                                      env=self.env, cwd=self.cwd, stdout=self._log, stderr=subprocess.STDOUT,
                                      start_new_session=True)
         self._ctx = self._client = None

@@ -98,3 +98,89 @@ def test_record_launch_records_a_taught_demonstration(ros2_workspace, tmp_path):
     assert reader.counts.get("/joint_states", 0) > 0, reader.counts
     *_, first = next(iter(reader.messages(["/joint_states"])))
     assert list(first.name)[:2] == ["wam_j1", "wam_j2"]
+
+
+def test_robot_learning_launch_learns_on_the_real_controller(ros2_workspace, ros2_control, tmp_path):
+    """`ros2 launch dmp_learning robot_learning.launch.py` against the real joint_trajectory_controller on mock
+    hardware for the 7-joint WAM: 3 updates, every goal accepted and reached (the controller's own log says
+    so), and the bag holds the executed trajectories as /joint_states reported them."""
+    import numpy as np
+
+    from ros2control import MockArm
+    from test_real_controller import StateWatch, controller_says
+
+    model = taught_model(tmp_path / "brief.yaml", duration=1.5, n_basis=10, seed=4, hold=0.2, ramp=0.5)
+    out = tmp_path / "arm"
+    arm = MockArm(ros2_workspace.ros_env(tmp_path), tmp_path)
+    watch = StateWatch(arm.env)
+    try:
+        proc = ros2_workspace.run(["ros2", "launch", "dmp_learning", "robot_learning.launch.py", f"model:={model}",
+                                   "controller:=/arm_controller", "n_updates:=3", "n_rollouts:=2",
+                                   "approach_time:=0.5", f"output:={out}"], arm.env, timeout=300, cwd=tmp_path)
+        said = controller_says(arm)
+    finally:
+        watch.close()
+        arm.stop()
+    assert proc.returncode == 0, proc.stdout
+    rolls = logged_rollouts(out)
+    assert len(rolls) == 3 * 3 + 1 and all(r.status == "ok" for r in rolls), [(r.status, r.detail) for r in rolls]
+    # every goal (an approach and a rollout per rollout, an approach skipped where the arm was at the start
+    # already) was accepted and reached, none rejected for its end velocity
+    assert said["received"] == said["accepted"] == said["succeeded"] >= len(rolls), said
+    assert said["rejected_end"] == 0 and said["canceled"] == 0, said
+    path = np.array([q for _, q, _ in watch.samples])
+    for r in rolls:                                   # executed = what /joint_states reported (100 Hz samples)
+        q = np.asarray(r.q).reshape(-1, 7)
+        assert np.min(np.max(np.abs(q[:, None, :] - path[None, :, :]), axis=2), axis=1).max() < 5e-3
+    assert "process has died" not in proc.stdout
+
+
+def test_robot_learning_launch_included_in_a_bringup_in_a_namespace(ros2_workspace, tmp_path, models):
+    """Included from a user's bringup with ``shutdown_when_done:=false`` and a namespace: the relative controller
+    and joint-state names resolve under it for the simulated arm and the generator alike, the generator takes
+    its parameter file, and learning's end stops this file's nodes, not the bringup (its driver keeps running)."""
+    bringup = tmp_path / "bringup.launch.py"
+    params = tmp_path / "generator.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    margin: 0.07\n")
+    bringup.write_text(f"""
+from launch import LaunchDescription
+from launch.actions import ExecuteProcess, IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import PathJoinSubstitution
+from launch_ros.substitutions import FindPackageShare
+
+
+def generate_launch_description():
+    learning = PathJoinSubstitution([FindPackageShare("dmp_learning"), "launch", "robot_learning.launch.py"])
+    return LaunchDescription([
+        ExecuteProcess(cmd=["sleep", "600"], name="robot_driver", output="screen"),
+        IncludeLaunchDescription(PythonLaunchDescriptionSource(learning), launch_arguments={{
+            "model": "{models['quick']}", "simulate": "true", "namespace": "robot1", "shutdown_when_done": "false",
+            "use_sim_time": "false", "generator_params": "{params}", "n_updates": "1", "n_rollouts": "2",
+            "approach_time": "0.5", "output": "{tmp_path / 'run'}"}}.items()),
+    ])
+""")
+    ws = ros2_workspace
+    launch_proc = ws.start("bringup", ["ros2", "launch", str(bringup)], ws.ros_env(tmp_path), tmp_path)
+    try:
+        from rosproc import wait_for
+        assert wait_for(lambda: "stopping this file's nodes" in launch_proc.log(), 240), launch_proc.log()
+        ended = lambda name: any(f"[{name}-" in line and ("process has finished cleanly" in line or "process has died"
+                                                           in line) for line in launch_proc.log().splitlines())
+        assert wait_for(lambda: ended("generator") and ended("sim"), 60), launch_proc.log()
+        still_up = launch_proc.running()
+    finally:
+        launch_proc.stop()
+    log = launch_proc.log()
+    assert still_up, log                                                   # the bringup did not end with it
+    # on a starved machine a real-time rollout may fail with its reason (a gap in the simulated arm's joint
+    # states), and with it the last update: then the learner exits 1, which is logged, the bringup goes on
+    assert ("the learner finished; stopping this file's nodes" in log
+            or "the learner exited with code 1 (its log above says why); stopping this file's nodes" in log), log
+    assert "margin 0.07" in log                                            # the generator's parameter file
+    # the relative names resolved alike for the simulated arm and the generator: rollouts were executed (on a
+    # starved machine some may fail with their reason, as in the test above)
+    rolls = logged_rollouts(tmp_path / "run")
+    executed = [r for r in rolls if r.status == "ok"]
+    assert executed and all(r.worker == "/robot1/generator" for r in executed), [(r.worker, r.status) for r in rolls]
+    assert all(r.status == "ok" or r.detail for r in rolls), [(r.status, r.detail) for r in rolls]
