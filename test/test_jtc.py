@@ -51,7 +51,7 @@ def test_a_later_first_point_starts_from_the_current_state_and_the_end_is_held()
 
 def test_goals_are_checked_like_the_controller_does():
     ok = jtc.validate(JOINTS, ["b", "a"], [0.0, 1.0], [[2.0, 1.0], [2.5, 1.5]], [[], []], [[], []],
-                      q_now=[1.0, 2.0], start_tolerance=0.01)
+                      q_hold=[1.0, 2.0])
     np.testing.assert_array_equal(ok.q, [[1.0, 2.0], [1.5, 2.5]])      # reordered to the controller's joints
     assert ok.qd is None
     cases = [
@@ -60,14 +60,26 @@ def test_goals_are_checked_like_the_controller_does():
         (dict(times=[0.0, 0.0]), jtc.INVALID_GOAL, "strictly increasing"),
         (dict(positions=[[1.0], [1.0, 2.0]]), jtc.INVALID_GOAL, "positions"),
         (dict(positions=[[1.0, 2.0], [np.nan, 2.0]]), jtc.INVALID_GOAL, "NaN"),
-        (dict(q_now=[1.0, 2.5]), jtc.INVALID_GOAL, "start tolerance"),
+        (dict(velocities=[[0.0, 0.0], [0.01, 0.0]]), jtc.INVALID_GOAL, "Velocity of last trajectory point of "
+                                                                          "joint a is not zero"),
+        (dict(times=[], positions=[], velocities=[], accelerations=[]), jtc.INVALID_GOAL, "no points"),
     ]
     base = dict(names=["a", "b"], times=[0.0, 1.0], positions=[[1.0, 2.0], [1.5, 2.5]], velocities=[[], []],
-                accelerations=[[], []], q_now=[1.0, 2.0], start_tolerance=0.01)
+                accelerations=[[], []], q_hold=[1.0, 2.0])
     for change, code, words in cases:
         with pytest.raises(jtc.GoalError, match=words) as err:
             jtc.validate(JOINTS, **{**base, **change})
         assert err.value.code == code
+    # the controller does not compare the first point with the arm: it moves there from wherever it is
+    far = jtc.validate(JOINTS, **{**base, "q_hold": [0.0, -3.0]})
+    np.testing.assert_array_equal(far.q[0], [1.0, 2.0])
+    # a client may allow an end velocity; a partial goal (where allowed) holds the joints it leaves out
+    moving = dict(base, velocities=[[0.0, 0.0], [0.01, 0.0]])
+    assert jtc.validate(JOINTS, **moving, allow_nonzero_end_velocity=True).qd[-1, 0] == 0.01
+    part = jtc.validate(JOINTS, ["b"], [0.0, 1.0], [[2.0], [2.5]], [[0.0], [0.0]], [[], []], q_hold=[0.7, 0.0],
+                        allow_partial=True)
+    np.testing.assert_array_equal(part.q[:, 0], [0.7, 0.7])
+    np.testing.assert_array_equal(part.q[:, 1], [2.0, 2.5])
 
 
 def test_path_and_goal_tolerances():
@@ -92,6 +104,17 @@ def test_path_and_goal_tolerances():
     assert jtc.judge(spline, loose, JOINTS, t, off).code is None
     assert jtc.judge(spline, loose, JOINTS, [1.6], [[1.0, 1.02]]).code == jtc.SUCCESSFUL
     assert loose.path[0] == 0.05
+    # one bad entry (an unknown joint, an illegal negative value): the controller's tolerances throughout
+    for bad in ([("b", -1.0), ("c", 0.5)], [("b", -1.0), ("a", -0.5)]):
+        fallback = tol.overridden(JOINTS, path_entries=bad)
+        assert jtc.judge(spline, fallback, JOINTS, t, off).code == jtc.PATH_TOLERANCE_VIOLATED
+    # velocity tolerances: on the path (from a goal's entry) and at the goal (stopped velocity)
+    fast = jtc.Tolerances.uniform(2, stopped_velocity=0.01).overridden(JOINTS, path_entries=[("a", 0.0, 0.2)])
+    qd_path = spline.sample(t)[1] + [[0.0, 0.0], [0.3, 0.0]]
+    v = jtc.judge(spline, fast, JOINTS, t, on_path, qd_path)
+    assert v.code == jtc.PATH_TOLERANCE_VIOLATED and "rad/s" in v.message
+    assert jtc.judge(spline, fast, JOINTS, [1.1], [[1.0, 1.0]], [[0.02, 0.0]]).code is None    # still moving
+    assert jtc.judge(spline, fast, JOINTS, [1.1], [[1.0, 1.0]], [[0.005, 0.0]]).code == jtc.SUCCESSFUL
 
 
 def test_a_reference_not_ending_at_rest_gets_a_settle_segment_that_stops_it():
@@ -144,3 +167,17 @@ def test_a_trajectory_played_at_another_speed_is_told_from_one_played_on_its_tim
     assert jtc.time_base_mismatch(spline, jitter, spline.sample(stamps)[0]) is None
     slow = jtc.time_base_mismatch(spline, stamps, spline.sample(0.7 * stamps)[0])  # 70 % speed scaling
     assert slow is not None and "another speed" in slow
+
+
+def test_a_goal_stamped_ahead_is_reached_from_the_state_measured_when_it_was_first_sampled():
+    """The controller samples a goal stamped 0.5 s ahead at once: it moves from its state then to the first point
+    (time 0) in those 0.5 s, where a goal starting now would jump to it."""
+    q1 = np.array([[0.5, -0.5], [0.5, -0.5]])
+    points = jtc.Points(np.array([0.0, 1.0]), q1, np.zeros((2, 2)))
+    spline = jtc.Spline(points, np.zeros(2), t_before=-0.5)
+    q, qd, _ = spline.sample([-0.6, -0.5, -0.25, 0.0, 0.5])
+    np.testing.assert_allclose(q[:2], 0.0, atol=1e-12)                     # holds its state until then
+    np.testing.assert_allclose(q[2], [0.25, -0.25], atol=1e-12)            # half way at half time (cubic)
+    np.testing.assert_allclose(q[3:], q1, atol=1e-12)
+    now = jtc.Spline(points, np.zeros(2))                                  # not ahead: no move before it
+    np.testing.assert_allclose(now.sample([0.0])[0], q1[:1], atol=1e-12)

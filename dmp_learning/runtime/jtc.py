@@ -4,21 +4,27 @@ The simulator's ``realtime`` mode is a drop-in for a real arm's controller, and 
 the same way; both use this module so the rules live in one place:
 
 Goal checks (:func:`validate`)
-    Every controller joint must be named, in any order (extra joints -> ``INVALID_JOINTS``); every point has
+    Every controller joint must be named, in any order (extra joints -> ``INVALID_JOINTS``; missing ones too
+    unless partial goals are allowed, when they hold where they are); there must be points; every point has
     one position per joint, velocities and accelerations empty or one per joint, all finite, and
-    ``time_from_start`` strictly increasing (-> ``INVALID_GOAL``).  A first point at ``time_from_start = 0``
-    must lie within ``start_tolerance`` of the current position (the controller cannot jump); a first point
-    later than 0 is reached from the current state, as the controller does.
+    ``time_from_start`` strictly increasing; the last point's velocities must be zero (within single-precision
+    epsilon) unless non-zero end velocities are allowed (-> ``INVALID_GOAL``).  There is no check of the first
+    point against the arm: the controller moves from wherever it is.
 Interpolation (:class:`Spline`)
     Between points, as the controller's ``splines`` method: linear where only positions are given, cubic
-    Hermite with velocities, quintic Hermite with velocities and accelerations.  Before the start the arm
-    holds the first sample; after the last point it holds the last position.
+    Hermite with velocities, quintic Hermite with velocities and accelerations.  Before the first point, from
+    the state the controller measured when it first sampled the trajectory to that point; after the last point
+    it holds the last position.
 Tolerances (:class:`Tolerances`)
-    Path tolerance (per joint, rad) is checked on every sample of the execution (violation ->
-    ``PATH_TOLERANCE_VIOLATED``, the goal is aborted and the arm holds where it is); the goal tolerance is
-    checked from the last point's time until ``goal_time`` later (-> ``GOAL_TOLERANCE_VIOLATED``; with
-    ``goal_time`` 0 the controller waits for it indefinitely).  A tolerance of 0 is not checked.  A goal's own ``path_tolerance`` / ``goal_tolerance`` entries override the
-    controller's per joint: > 0 sets it, -1 turns the check off, 0 keeps the controller's value.
+    Path tolerance (per joint, rad and rad/s) is checked on every sample of the execution (violation ->
+    ``PATH_TOLERANCE_VIOLATED``, the goal is aborted and the arm holds where it is); the goal tolerance
+    (position, and velocity: ``stopped_velocity_tolerance``) is checked from the last point's time until
+    ``goal_time`` later (-> ``GOAL_TOLERANCE_VIOLATED``; with ``goal_time`` 0 the controller waits for it
+    indefinitely).  A tolerance of 0 is not checked.  A goal's own ``path_tolerance`` / ``goal_tolerance`` entries
+    and ``goal_time_tolerance`` override the controller's per joint: > 0 sets it, -1 turns the check off, 0 keeps
+    the controller's value; an entry for an unknown joint, or another negative value, makes the goal run with
+    the controller's tolerances throughout.  (Velocity errors are the controller's only where it commands
+    velocity or effort, as the simulator does; a position-commanded controller checks positions only.)
 The result codes are ``control_msgs/action/FollowJointTrajectory``'s.
 """
 from __future__ import annotations
@@ -36,6 +42,9 @@ GOAL_TOLERANCE_VIOLATED = -5
 CODE_NAMES = {SUCCESSFUL: "SUCCESSFUL", INVALID_GOAL: "INVALID_GOAL", INVALID_JOINTS: "INVALID_JOINTS",
               OLD_HEADER_TIMESTAMP: "OLD_HEADER_TIMESTAMP", PATH_TOLERANCE_VIOLATED: "PATH_TOLERANCE_VIOLATED",
               GOAL_TOLERANCE_VIOLATED: "GOAL_TOLERANCE_VIOLATED"}
+#: The controller's "zero" for the last point's velocity (``allow_nonzero_velocity_at_trajectory_end: false``
+#: rejects a goal whose last velocity exceeds single-precision epsilon).
+ZERO = float(np.finfo(np.float32).eps)
 
 
 class GoalError(ValueError):
@@ -57,63 +66,68 @@ class Points:
     qdd: np.ndarray = None
 
 
-def validate(joint_names, names, times, positions, velocities, accelerations, q_now, start_tolerance):
+def validate(joint_names, names, times, positions, velocities, accelerations, q_hold=None, *,
+             allow_nonzero_end_velocity=False, allow_partial=False):
     """The checked :class:`Points` of a goal, reordered to ``joint_names``; raises :class:`GoalError`.
 
     ``names`` are the goal's joint names, ``times`` its points' ``time_from_start`` (s), ``positions`` etc. one
-    sequence per point (velocities/accelerations may be empty sequences).
+    sequence per point (velocities/accelerations may be empty sequences).  ``q_hold``: where the controller
+    holds each joint, for the joints a partial goal leaves out.
     """
     joint_names, names = list(joint_names), list(names)
     missing = [j for j in joint_names if j not in names]
     extra = [j for j in names if j not in joint_names]
-    if missing or extra or len(set(names)) != len(names):
+    if (missing and not allow_partial) or extra or not names or len(set(names)) != len(names):
         raise GoalError(INVALID_JOINTS, f"goal joints {names} do not match the controller's {joint_names}"
                         + (f" (missing {missing})" if missing else "") + (f" (unknown {extra})" if extra else ""))
     if not len(times):
         raise GoalError(INVALID_GOAL, "the trajectory has no points")
-    order = [names.index(j) for j in joint_names]
-    n = len(names)
+    k = len(names)
     t = np.asarray(times, dtype=float)
     if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
         raise GoalError(INVALID_GOAL, "time_from_start must be finite, >= 0 and strictly increasing")
+    hold = np.zeros(len(joint_names)) if q_hold is None else np.asarray(q_hold, dtype=float)
 
-    def block(rows, what, optional):
+    def block(rows, what, optional, fill):
         lengths = {len(r) for r in rows}
         if optional and lengths == {0}:
             return None
-        if lengths != {n}:
-            raise GoalError(INVALID_GOAL, f"every point needs {n} {what}" + (" or none" if optional else "")
+        if lengths != {k}:
+            raise GoalError(INVALID_GOAL, f"every point needs {k} {what}" + (" or none" if optional else "")
                             + f", got sizes {sorted(lengths)}")
-        arr = np.asarray([list(r) for r in rows], dtype=float)[:, order]
-        if not np.all(np.isfinite(arr)):
+        given = np.asarray([list(r) for r in rows], dtype=float)
+        if not np.all(np.isfinite(given)):
             raise GoalError(INVALID_GOAL, f"{what} hold NaN or infinite values")
+        arr = np.repeat(np.asarray(fill, dtype=float)[None], len(rows), axis=0)
+        arr[:, [joint_names.index(j) for j in names]] = given
         return arr
 
-    q = block(positions, "positions", False)
-    qd = block(velocities, "velocities", True)
-    qdd = block(accelerations, "accelerations", True)
+    q = block(positions, "positions", False, hold)
+    qd = block(velocities, "velocities", True, np.zeros(len(joint_names)))
+    qdd = block(accelerations, "accelerations", True, np.zeros(len(joint_names)))
     if qdd is not None and qd is None:
         raise GoalError(INVALID_GOAL, "accelerations are given without velocities")
-    if t[0] == 0.0:
-        gap = np.abs(q[0] - np.asarray(q_now, dtype=float))
-        j = int(np.argmax(gap))
-        if gap[j] > start_tolerance:
-            raise GoalError(INVALID_GOAL, f"the first point (at time 0) puts {joint_names[j]} {gap[j]:.4g} rad from "
-                            f"where it is, more than the start tolerance {start_tolerance:g} rad")
+    if qd is not None and not allow_nonzero_end_velocity:
+        j = int(np.argmax(np.abs(qd[-1])))
+        if abs(qd[-1, j]) > ZERO:
+            raise GoalError(INVALID_GOAL, f"Velocity of last trajectory point of joint {joint_names[j]} is not "
+                            f"zero: {qd[-1, j]:.15f}")
     return Points(t, q, qd, qdd)
 
 
 class Spline:
-    """Piecewise polynomial through :class:`Points`, started from the current state ``(q0, qd0)`` when the
-    first point is later than time 0.  :meth:`sample` evaluates positions, velocities and accelerations."""
+    """Piecewise polynomial through :class:`Points`, started from the state ``(q0, qd0)`` the controller
+    measured at ``t_before`` (s from the trajectory's start; a goal stamped in the future is first sampled
+    before its start, at a negative time) when the first point is later than that.  :meth:`sample` evaluates
+    positions, velocities and accelerations."""
 
-    def __init__(self, points, q0, qd0=None):
+    def __init__(self, points, q0, qd0=None, t_before=0.0):
         t, q = points.t, points.q
         n = q.shape[1]
         qd, qdd = points.qd, points.qdd
         order = 5 if qdd is not None else 3 if qd is not None else 1
-        if t[0] > 0:                                     # from where the arm is to the first point
-            t = np.concatenate([[0.0], t])
+        if t[0] > t_before:                              # from where the arm is to the first point
+            t = np.concatenate([[float(t_before)], t])
             q = np.vstack([np.asarray(q0, float)[None], q])
             v0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
             qd = None if qd is None else np.vstack([v0[None], qd])
@@ -162,28 +176,64 @@ class Spline:
         return q, qd, qdd
 
 
+#: The controller's default ``constraints.stopped_velocity_tolerance`` (rad/s at the goal).
+STOPPED_VELOCITY = 0.01
+
+
+def _resolve(default, value):
+    """A goal's tolerance value over the controller's: > 0 sets it, -1 erases it (0), 0 keeps the default;
+    ValueError for another negative value (the controller then uses its defaults throughout)."""
+    if value > 0:
+        return float(value)
+    if abs(value + 1.0) < ZERO:
+        return 0.0
+    if value < 0:
+        raise ValueError(f"illegal tolerance {value!r}")
+    return default
+
+
 @dataclass
 class Tolerances:
-    """Per-joint position tolerances (rad; 0: not checked) and the time allowed after the end (s)."""
+    """Per-joint tolerances (0: not checked): positions ``path``/``goal`` (rad), velocities
+    ``path_velocity``/``goal_velocity`` (rad/s), and the time allowed after the end (s)."""
 
     path: np.ndarray
     goal: np.ndarray
     goal_time: float = 0.0
+    path_velocity: np.ndarray = None
+    goal_velocity: np.ndarray = None
+
+    def __post_init__(self):
+        n = len(self.path)
+        if self.path_velocity is None:
+            self.path_velocity = np.zeros(n)
+        if self.goal_velocity is None:
+            self.goal_velocity = np.zeros(n)
 
     @classmethod
-    def uniform(cls, n, path=0.0, goal=0.0, goal_time=0.0):
-        return cls(np.full(n, float(path)), np.full(n, float(goal)), float(goal_time))
+    def uniform(cls, n, path=0.0, goal=0.0, goal_time=0.0, stopped_velocity=0.0):
+        return cls(np.full(n, float(path)), np.full(n, float(goal)), float(goal_time), np.zeros(n),
+                   np.full(n, float(stopped_velocity)))
 
     def overridden(self, joint_names, path_entries=(), goal_entries=(), goal_time=None):
-        """These tolerances with a goal's ``(name, position)`` entries applied (> 0 sets, -1 turns off)."""
-        def apply(base, entries):
-            out = base.copy()
-            for name, value in entries:
-                if name in joint_names and value != 0:
-                    out[list(joint_names).index(name)] = 0.0 if value < 0 else float(value)
-            return out
-        return Tolerances(apply(self.path, path_entries), apply(self.goal, goal_entries),
-                          self.goal_time if not goal_time else float(goal_time))
+        """These tolerances with a goal's entries applied, as the controller does: each entry
+        ``(name, position[, velocity])``; an unknown joint or an illegal value: these tolerances unchanged."""
+        joint_names = list(joint_names)
+        out = Tolerances(self.path.copy(), self.goal.copy(), self.goal_time, self.path_velocity.copy(),
+                         self.goal_velocity.copy())
+        try:
+            if goal_time is not None:
+                out.goal_time = _resolve(self.goal_time, goal_time)
+            for entries, pos, vel in ((path_entries, out.path, out.path_velocity),
+                                      (goal_entries, out.goal, out.goal_velocity)):
+                for name, *values in entries:
+                    i = joint_names.index(name)                 # ValueError: unknown joint
+                    pos[i] = _resolve(pos[i], values[0])
+                    if len(values) > 1:
+                        vel[i] = _resolve(vel[i], values[1])
+        except ValueError:
+            return self
+        return out
 
 
 @dataclass
@@ -193,10 +243,12 @@ class Verdict:
     code: int = None
     message: str = ""
     desired: tuple = field(default=None, repr=False)
+    canceled: bool = False                 # the goal ends CANCELED (preempted, deactivated), not ABORTED
 
 
-def judge(spline, tol, joint_names, times, q_measured):
-    """Check measured positions ``(m, n)`` at ``times`` (s from the start) against the spline and ``tol``.
+def judge(spline, tol, joint_names, times, q_measured, qd_measured=None):
+    """Check measured positions ``(m, n)`` (and velocities, where given) at ``times`` (s from the start) against
+    the spline and ``tol``.
 
     Returns a :class:`Verdict`: PATH_TOLERANCE_VIOLATED at the first sample off the path, SUCCESSFUL once past
     the end within the goal tolerance, GOAL_TOLERANCE_VIOLATED once past ``end + goal_time`` outside it (never
@@ -206,32 +258,36 @@ def judge(spline, tol, joint_names, times, q_measured):
     q_measured = np.atleast_2d(np.asarray(q_measured, dtype=float))
     desired = spline.sample(times)
     err = np.abs(q_measured - desired[0])
-    during = times <= spline.end
-    checked = tol.path > 0
-    off = during[:, None] & checked[None, :] & (err > tol.path[None, :])
+    err_v = np.zeros_like(err) if qd_measured is None else np.abs(np.atleast_2d(qd_measured) - desired[1])
+    during = times < spline.end
+    off_q = err > np.where(tol.path > 0, tol.path, np.inf)[None, :]
+    off_v = err_v > np.where(tol.path_velocity > 0, tol.path_velocity, np.inf)[None, :]
+    off = during[:, None] & (off_q | off_v)
     if off.any():
         i, j = np.argwhere(off)[0]
-        return Verdict(PATH_TOLERANCE_VIOLATED, f"{joint_names[j]} was {err[i, j]:.4g} rad off the path at "
-                       f"t = {times[i]:.3f} s (path tolerance {tol.path[j]:g} rad)", desired)
+        what = (f"{err[i, j]:.4g} rad off the path" if off_q[i, j] else f"{err_v[i, j]:.4g} rad/s off the path's "
+                f"velocity")
+        limit = f"{tol.path[j]:g} rad" if off_q[i, j] else f"{tol.path_velocity[j]:g} rad/s"
+        return Verdict(PATH_TOLERANCE_VIOLATED, f"{joint_names[j]} was {what} at t = {times[i]:.3f} s (path "
+                       f"tolerance {limit})", desired)
     after = np.flatnonzero(times >= spline.end)
     if after.size:
         goal_err = np.abs(q_measured[after] - spline.q_end)
         ok = np.all((tol.goal <= 0) | (goal_err <= tol.goal), axis=1)
+        ok &= np.all((tol.goal_velocity <= 0) | (err_v[after] <= tol.goal_velocity), axis=1)
         if ok.any():
             return Verdict(SUCCESSFUL, "", desired)
         if tol.goal_time > 0 and times[after[-1]] >= spline.end + tol.goal_time:
             j = int(np.argmax(goal_err[-1] - np.where(tol.goal > 0, tol.goal, np.inf)))
-            return Verdict(GOAL_TOLERANCE_VIOLATED, f"{joint_names[j]} ended {goal_err[-1, j]:.4g} rad from the goal "
-                           f"(goal tolerance {tol.goal[j]:g} rad, goal time {tol.goal_time:g} s)", desired)
+            return Verdict(GOAL_TOLERANCE_VIOLATED, f"Aborted due to goal_time_tolerance exceeding by "
+                           f"{times[after[-1]] - spline.end:.6f} seconds ({joint_names[j]} ended "
+                           f"{goal_err[-1, j]:.4g} rad from the goal, goal tolerance {tol.goal[j]:g} rad)", desired)
     return Verdict(None, "", desired)
 
 
 # ---------------------------------------------------------------------------------------------------------------
 # Goals a default-configured controller accepts and executes as planned
 
-#: The controller's "zero" for the last point's velocity (``allow_nonzero_velocity_at_trajectory_end: false``
-#: rejects a goal whose last velocity exceeds single-precision epsilon).
-ZERO = float(np.finfo(np.float32).eps)
 
 #: ``action_msgs/GoalStatus`` codes, and those of a goal still running.
 STATUS_NAMES = {0: "UNKNOWN", 1: "ACCEPTED", 2: "EXECUTING", 3: "CANCELING", 4: "SUCCEEDED", 5: "CANCELED",
