@@ -12,6 +12,18 @@
                               # ("": joint_trajectory_controller)
     joint_states: joint_states  # action/topic: the robot's JointState topic (matched by joint name, any QoS)
     approach_time: 2.0        # dynamic; action/topic: s of the minimum-jerk move to each rollout's start
-    start_delay: 0.2          # dynamic; action/topic: s between sending a rollout and its stamped start
+    start_delay: 0.2          # dynamic; action/topic: s between sending a rollout and its stamped start; the
+                              # controller's move from its state to the first point in that time is gated
     settle_time: 0.1          # dynamic; topic: s after a trajectory's end before it counts as done
-    path_tolerance: 0.0       # dynamic; action: rad off the path that aborts a rollout (0: the controller's own)
+    settle_segment: 0.2       # dynamic; action/topic: s of the segment bringing a rollout that does not end at
+                              # rest to rest (the controller rejects a moving last point); executed, not scored
+    path_tolerance: 0.0       # dynamic; action: rad off the path that aborts a rollout, set in every goal (0: the controller's own)
+    goal_tolerance: 0.05      # dynamic; action/topic: rad from the last point the arm must end within, set in every goal
+    goal_time_tolerance: 1.0  # dynamic; action: s after the last point's time to get within goal_tolerance
+    state_timeout: 0.1        # dynamic; action/topic: joint states older than this (s) are stale: no goal is sent
+    start_tolerance: 0.01     # dynamic; action/topic: rad the arm may be from a rollout's first point when it starts
+    rest_velocity: 0.01       # dynamic; action/topic: rad/s every joint must be below before a goal is sent
+    controller_manager: controller_manager  # action/topic: its list_controllers says whether the controller is
+                              # active (inactive: the worker pauses); "": not checked
+    busy_timeout: 10.0        # dynamic; action: s to wait while another client's goal runs before failing the
+                              # rollout (that goal is never preempted)

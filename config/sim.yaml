@@ -15,10 +15,15 @@
     publish_rate: 500.0       # joint_states rate in realtime and teach modes (Hz)
     initial_position: [0.0]   # [0.0]: the robot's default (WAM: q_c = 0, 0.6, 0, 1.8, 0, 0, 0; else SRDF posture or mid-range)
     controller_name: joint_trajectory_controller  # realtime: <name>/follow_joint_trajectory, <name>/joint_trajectory
-    start_tolerance: 0.05     # dynamic; realtime: rad a first point at time 0 may lie from the current position
     path_tolerance: 0.0       # dynamic; realtime: rad off the path that aborts a goal (0: not checked)
     goal_tolerance: 0.0       # dynamic; realtime: rad from the last point at the end (0: not checked)
     goal_time: 0.0            # dynamic; realtime: s after the end to reach the goal tolerance
+    stopped_velocity_tolerance: 0.01  # dynamic; realtime: rad/s every joint must be below at the goal (0: not checked)
+    allow_nonzero_velocity_at_trajectory_end: false  # realtime: accept a last point that moves (the controller's default: no)
+    allow_partial_joints_goal: false  # realtime: accept goals for some of the joints (the others hold)
+    speed_scaling: 1.0        # dynamic; realtime: trajectories played at this fraction of their times' speed (a speed slider)
+    active: true              # dynamic; realtime: whether the controller is active (inactive: goals rejected, arm holds)
+    controller_manager: controller_manager  # realtime: its list_controllers/switch_controller (with controller_manager_msgs)
     teach: circle             # teach mode: circle (any arm of >= 6 DoF) | coaching (WAM only: moves J3 too, Sec. III-C)
     teach_duration: 20.0      # s for the taught loop
     teach_tail: 2.0           # s of holding still before the teach sim exits

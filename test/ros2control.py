@@ -68,7 +68,48 @@ def controllers_yaml(joints, controller="arm_controller", rate=100, extra=None):
     return "\n".join(text) + "\n"
 
 
-class MockArm:
+class ManagerClient:
+    """``switch()`` and ``states()`` through the controller_manager's services (cm_client.py, run in the tree's
+    environment, which has controller_manager_msgs)."""
+
+    _client = None
+
+    def _start_client(self, manager="/controller_manager"):
+        self._client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cm_client.py")), manager],
+                                        env=self.env, cwd=self.cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+        assert self._ask(None)["ok"], "the controller_manager client did not start"
+
+    def _ask(self, request):
+        """One request to the controller_manager client (cm_client.py), its JSON answer (None: the first line)."""
+        import json
+        if request is not None:
+            self._client.stdin.write(json.dumps(request) + "\n")
+            self._client.stdin.flush()
+        line = self._client.stdout.readline()
+        assert line, f"the controller_manager client exited ({self._client.poll()})"
+        return json.loads(line)
+
+    def switch(self, activate=(), deactivate=()):
+        """The controller_manager's switch_controller (strict), as ``ros2 control switch_controllers`` calls it."""
+        answer = self._ask({"call": "switch", "activate": list(activate), "deactivate": list(deactivate)})
+        assert answer["ok"], f"switch_controller {activate=} {deactivate=} failed:\n{self.log()[-2000:]}"
+
+    def states(self):
+        """``{controller: state}`` from the controller_manager's list_controllers."""
+        return self._ask({"call": "list"})["states"]
+
+    def _stop_client(self):
+        if self._client is not None and self._client.poll() is None:
+            self._client.stdin.close()
+            try:
+                self._client.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self._client.pid, signal.SIGKILL)
+                self._client.wait()
+
+
+class MockArm(ManagerClient):
     """``ros2_control_node`` with the WAM on mock hardware, its description published, the broadcaster and the
     trajectory controller spawned and active.  ``stop()`` ends everything it started."""
 
@@ -91,14 +132,11 @@ class MockArm:
                                       "--params-file", str(params)],
                                      env=self.env, cwd=self.cwd, stdout=self._log, stderr=subprocess.STDOUT,
                                      start_new_session=True)
-        self._ctx = self._client = None
+        self._ctx = None
         try:
             self._publish_description()
             self.spawn("joint_state_broadcaster", controller)
-            self._client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cm_client.py"))],
-                                            env=self.env, cwd=self.cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)
-            assert self._ask(None)["ok"], "the controller_manager client did not start"
+            self._start_client()
         except BaseException:
             self.stop()
             raise
@@ -136,25 +174,6 @@ class MockArm:
         assert proc.returncode == 0, f"spawner {names} failed:\n{proc.stdout}\n{self.log()}"
 
     # ------------------------------------------------------------------------------------------------ control
-    def _ask(self, request):
-        """One request to the controller_manager client (cm_client.py), its JSON answer (None: the first line)."""
-        import json
-        if request is not None:
-            self._client.stdin.write(json.dumps(request) + "\n")
-            self._client.stdin.flush()
-        line = self._client.stdout.readline()
-        assert line, f"the controller_manager client exited ({self._client.poll()})"
-        return json.loads(line)
-
-    def switch(self, activate=(), deactivate=()):
-        """The controller_manager's switch_controller (strict), as ``ros2 control switch_controllers`` calls it."""
-        answer = self._ask({"call": "switch", "activate": list(activate), "deactivate": list(deactivate)})
-        assert answer["ok"], f"switch_controller {activate=} {deactivate=} failed:\n{self.log()[-2000:]}"
-
-    def states(self):
-        """``{controller: state}`` from the controller_manager's list_controllers."""
-        return self._ask({"call": "list"})["states"]
-
     def log(self):
         if not self._log.closed:
             self._log.flush()
@@ -174,13 +193,7 @@ class MockArm:
                 self.node.wait()
             except ProcessLookupError:
                 self.node.wait()
-        if self._client is not None and self._client.poll() is None:
-            self._client.stdin.close()
-            try:
-                self._client.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(self._client.pid, signal.SIGKILL)
-                self._client.wait()
+        self._stop_client()
         if self._ctx is not None:
             import rclpy
             self._rsp.destroy_node()
@@ -190,5 +203,33 @@ class MockArm:
         return self.node.returncode
 
 
-def wait_until_active(arm, names, timeout=30):
-    return wait_for(lambda: all(arm.states().get(n) == "active" for n in names), timeout, step=0.2)
+class SimArm(ManagerClient):
+    """The package's ``sim`` in realtime mode as the same arm: the controller ``arm_controller``, /joint_states at
+    the broadcaster's 100 Hz, the controller_manager's list and switch services (it offers them where
+    controller_manager_msgs is installed: the tree's environment)."""
+
+    def __init__(self, env, cwd, controller="arm_controller", *params):
+        from rosproc import Proc
+
+        self.cwd = Path(cwd)
+        self.env = control_env(env)
+        self.controller = controller
+        self.joints = list(WAM_JOINTS)
+        self.proc = Proc("sim", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", f"controller_name:={controller}",
+                                 "-p", "publish_rate:=100.0", *params], self.env, self.cwd)
+        try:
+            self._start_client()
+            assert wait_for(lambda: self.states().get(controller) == "active", 60, step=0.2), self.log()
+        except BaseException:
+            self.stop()
+            raise
+
+    def log(self):
+        return self.proc.log()
+
+    def running(self):
+        return self.proc.running()
+
+    def stop(self):
+        self._stop_client()
+        return self.proc.stop()

@@ -266,7 +266,7 @@ def test_another_clients_goal_is_never_preempted(mock_arm, brief_model, tmp_path
         try:
             assert wait_for(lambda: "another client's goal" in gen.log() and "failed" in gen.log(), 90, spin), \
                 gen.log()
-            spin(0.5)
+            wait_for(lambda: False, 0.5, spin)                      # its latest status has arrived
             assert not result.done(), f"the other client's goal ended: {result.result()}"   # never preempted
             canceled = handle.cancel_goal_async()
             assert wait_for(lambda: canceled.done() and result.done(), 10, spin)

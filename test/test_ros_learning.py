@@ -207,8 +207,9 @@ def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, i
 
 
 def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_path, env, quick_model):
-    """The arm rejects goals (a start tolerance no goal can meet), then aborts them (a path tolerance no
-    tracking can meet), each for a while; those rollouts fail with the controller's reason, the rest run."""
+    """The arm rejects goals (its controller inactive; the worker cannot tell why without controller_manager_msgs),
+    then aborts them (a path tolerance no tracking can meet), each for a while; those rollouts fail with the
+    controller's reason, the rest run."""
     import threading
 
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -230,8 +231,9 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
                 assert wait_for(lambda: client.service_is_ready(), 30, spin)
 
                 def set_(name, value):
-                    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
-                        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+                    typed = (dict(type=ParameterType.PARAMETER_BOOL, bool_value=value) if isinstance(value, bool)
+                             else dict(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+                    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(**typed))])
                     fut = client.call_async(req)
                     assert wait_for(fut.done, 10, spin) and fut.result().results[0].successful
                     log.append((name, value))
@@ -239,9 +241,9 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
                 done = lambda status, words: any(r.get("status") == status and words in r.get("detail", "")
                                                  for r in results)
                 assert wait_for(lambda: done("ok", ""), 60, spin)
-                set_("start_tolerance", 1e-9)
+                set_("active", False)
                 assert wait_for(lambda: done("failed", "rejected"), 30, spin)
-                set_("start_tolerance", 0.05)
+                set_("active", True)
                 set_("path_tolerance", 1e-7)
                 assert wait_for(lambda: done("failed", "PATH_TOLERANCE_VIOLATED"), 30, spin)
                 set_("path_tolerance", 0.0)
@@ -251,7 +253,7 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
 
     out, rolls, gen_log = arm_run(tmp_path, env, quick_model, "action", n_updates=3, faults=faults)
     faults.thread.join(timeout=30)
-    assert [n for n, _ in log] == ["start_tolerance", "start_tolerance", "path_tolerance", "path_tolerance"], log
+    assert [n for n, _ in log] == ["active", "active", "path_tolerance", "path_tolerance"], log
     assert len(rolls) == 3 * 3 + 1
     failed = [r for r in rolls if r.status == "failed"]
     assert any("rejected by joint_trajectory_controller/follow_joint_trajectory" in r.detail for r in failed)

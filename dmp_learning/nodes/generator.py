@@ -526,6 +526,12 @@ class Generator(Node):
         if cur.phase == "verdict":
             self._verdict(cur, now)
             return
+        if self.paused:
+            # a deactivated controller may never answer the goal it held (in Jazzy's release its cancel is an
+            # invalid transition of the goal's state): give the rollout back now
+            self._stop_motion(cur)
+            self._fail(f"{self.paused}; the goal under way ({cur.phase}) was abandoned", status="paused")
+            return
         finished = self._finished(cur, now)
         if finished is None:
             return

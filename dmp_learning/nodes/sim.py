@@ -6,14 +6,22 @@ Modes (parameter ``mode``):
               (std_msgs/Float64MultiArray, a whole reference in the layout of :mod:`dmp_learning.runtime.wire`),
               simulates it in simulated time and publishes the executed trajectory on ``batch/result`` with the
               request's id.  The generator (``interface: batch``) is its only client.
-``realtime``  A drop-in for a ros2_control arm with a joint_trajectory_controller named ``controller_name``:
-              the action server ``<controller_name>/follow_joint_trajectory``
-              (control_msgs/action/FollowJointTrajectory, where control_msgs is installed) and the topic
-              ``<controller_name>/joint_trajectory`` (trajectory_msgs/JointTrajectory), interpolated between
-              points by their ``time_from_start`` and checked as the controller does (:mod:`dmp_learning.runtime.jtc`):
-              goals whose joints or start do not fit are rejected, path and goal tolerances abort with the
-              controller's result codes.  The arm is simulated against the node's clock and publishes
-              ``joint_states`` at ``publish_rate``.
+``realtime``  A twin of a ros2_control arm with a joint_trajectory_controller named ``controller_name``
+              (Jazzy's, ros2_controllers 4.20, :mod:`dmp_learning.runtime.jtc`): the action server
+              ``<controller_name>/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory, where
+              control_msgs is installed), the topic ``<controller_name>/joint_trajectory``
+              (trajectory_msgs/JointTrajectory) and ``<controller_name>/controller_state`` (where control_msgs
+              has the type).  As the controller: goals are rejected for their joints, points or a moving last
+              point; a goal stamped ahead is reached from the state measured when it arrives; path and goal
+              tolerances (positions, velocities, the goal's own entries) abort with the controller's codes; a new
+              goal cancels the running one, a topic message replaces the trajectory and keeps the goal, an empty
+              one is ignored.  ``active: false`` (or, where controller_manager_msgs is installed,
+              ``<controller_manager>/switch_controller``) deactivates the controller: the running goal is
+              canceled, new ones are rejected, the topic ignored, the arm holds; ``list_controllers`` reports
+              it, with ``joint_state_broadcaster``, whose deactivation stops ``joint_states``.
+              ``speed_scaling`` below 1 plays trajectories slower than their times, as a speed-scaled
+              controller does (a robot's speed slider).  The arm is simulated against the node's clock and
+              publishes ``joint_states`` at ``publish_rate``.
 ``teach``     Plays the built-in kinesthetic demonstration (``teach: circle | coaching``) on ``joint_states``
               in real time, then holds the last pose for ``teach_tail`` s and exits.  The circle is the WAM's
               (:mod:`dmp_learning.robot.teach`), or for any other arm of at least 6 DoF a circle of its tool
@@ -41,10 +49,20 @@ from trajectory_msgs.msg import JointTrajectory
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
 from ..runtime import jtc, wire
-from .common import (Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of, positive,
-                     stamp_msg)
+from .common import (Param, ParameterError, declare_all, named_check, node_main, non_negative, now_s, one_of,
+                     positive, stamp_msg)
 
-FEEDBACK_PERIOD = 0.05          # s between action feedback messages
+FEEDBACK_PERIOD = 0.05          # s between action feedback messages (the controller's action_monitor_rate, 20 Hz)
+BROADCASTER = "joint_state_broadcaster"
+
+
+def _up_to_1(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+        raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
+    return float(value)
+
+
+_fraction_up_to_1 = named_check(_up_to_1, "in (0, 1]")
 MAX_CATCH_UP = 1.0              # s of simulated time one control tick may catch up after a stall
 
 
@@ -61,8 +79,9 @@ class Execution:
     """The trajectory the simulated controller is following: its spline, start time and tolerances, and the
     action goal it answers (None for a trajectory from the topic)."""
 
-    def __init__(self, spline, t0, tol, goal_handle=None):
+    def __init__(self, spline, t0, tol, goal_handle=None, tau=0.0):
         self.spline, self.t0, self.tol, self.goal_handle = spline, t0, tol, goal_handle
+        self.tau = tau                           # trajectory time (s from t0) reached so far; slower when scaled
         self.verdict = None
         self.done = None                         # a Future the action's execute callback awaits
         self.last_feedback = -np.inf
@@ -88,14 +107,22 @@ class Sim(Node):
               "else its SRDF posture, else the middle of the joint ranges)"),
         Param("controller_name", "joint_trajectory_controller",
               "realtime mode: name of the simulated joint_trajectory_controller"),
-        Param("start_tolerance", 0.05, "realtime mode: rad a first point at time 0 may lie from the current "
-              "position", check=positive, apply="set_start_tolerance"),
         Param("path_tolerance", 0.0, "realtime mode: rad off the path that aborts a goal (0: not checked)",
               check=non_negative, apply="set_path_tolerance"),
         Param("goal_tolerance", 0.0, "realtime mode: rad from the last point at the end (0: not checked)",
               check=non_negative, apply="set_goal_tolerance"),
         Param("goal_time", 0.0, "realtime mode: s after the end to reach the goal tolerance", check=non_negative,
               apply="set_goal_time"),
+        Param("stopped_velocity_tolerance", jtc.STOPPED_VELOCITY, "realtime mode: rad/s every joint must be below "
+              "at the goal (0: not checked)", check=non_negative, apply="set_stopped_velocity"),
+        Param("allow_nonzero_velocity_at_trajectory_end", False, "realtime mode: accept a last point that moves"),
+        Param("allow_partial_joints_goal", False, "realtime mode: accept goals for some of the joints (the others "
+              "hold)"),
+        Param("speed_scaling", 1.0, "realtime mode: fraction of their times' speed trajectories are played at "
+              "(a speed-scaled controller; 1: as timed)", check=_fraction_up_to_1, apply="set_speed_scaling"),
+        Param("active", True, "realtime mode: whether the controller is active", apply="set_active"),
+        Param("controller_manager", "controller_manager", "realtime mode: name of the list_controllers and "
+              "switch_controller services offered where controller_manager_msgs is installed ('': none)"),
         Param("teach", "circle", "teach mode: circle (any arm of >= 6 DoF) | coaching (WAM only: moves J3 too, "
               "Sec. III-C)",
               check=one_of("circle", "coaching")),
@@ -116,7 +143,6 @@ class Sim(Node):
         self.mode, self.publish_rate = p.mode, p.publish_rate
         self.teach, self.teach_duration, self.teach_tail, self.teach_seed = (p.teach, p.teach_duration,
                                                                              p.teach_tail, p.teach_seed)
-        self.start_tolerance = p.start_tolerance
         self._make_simulator(p)
         start = self._set_initial_state(p)
         self.done, self.exit_code = False, 0
@@ -164,8 +190,12 @@ class Sim(Node):
             self.create_timer(1.0, self.publish_state)
             return ""
         if self.mode == "realtime":
+            self.allow_end_velocity, self.allow_partial = (p.allow_nonzero_velocity_at_trajectory_end,
+                                                           p.allow_partial_joints_goal)
+            self.speed_scaling = p.speed_scaling
             return self._start_controller(p.controller_name, jtc.Tolerances.uniform(
-                self.robot.nv, p.path_tolerance, p.goal_tolerance, p.goal_time))
+                self.robot.nv, p.path_tolerance, p.goal_tolerance, p.goal_time, p.stopped_velocity_tolerance),
+                p.active, p.controller_manager)
         try:
             self._start_teach()
         except ValueError as exc:
@@ -182,14 +212,22 @@ class Sim(Node):
     def set_kd(self, value):
         self.sim.kd = np.full(self.robot.nv, value)
 
-    def set_start_tolerance(self, value):
-        self.start_tolerance = value
-
     def _tolerance(self, **change):
         if self.mode == "realtime":
             t = self.tolerances
             self.tolerances = jtc.Tolerances(change.get("path", t.path), change.get("goal", t.goal),
-                                             change.get("goal_time", t.goal_time))
+                                             change.get("goal_time", t.goal_time), t.path_velocity,
+                                             change.get("goal_velocity", t.goal_velocity))
+
+    def set_stopped_velocity(self, value):
+        self._tolerance(goal_velocity=np.full(self.robot.nv, value))
+
+    def set_speed_scaling(self, value):
+        self.speed_scaling = value
+
+    def set_active(self, value):
+        if self.mode == "realtime":
+            self._switch(self.controller_name, bool(value))
 
     def set_path_tolerance(self, value):
         self._tolerance(path=np.full(self.robot.nv, value))
@@ -239,11 +277,14 @@ class Sim(Node):
             self.result_pub.publish(self.outbox.popleft())
 
     # ------------------------------------------------------------------------------ realtime: the controller
-    def _start_controller(self, name, tolerances):
+    def _start_controller(self, name, tolerances, active, manager):
         self.tolerances = tolerances
         self.execution = None
         self._goals = {}
+        self._unanswered = []                             # goals a deactivation left without an answer
         self.hold = self.q.copy()                         # where the arm is held between trajectories
+        self.controller_name = name.rstrip("/").rsplit("/", 1)[-1]
+        self.states = {self.controller_name: "active" if active else "inactive", BROADCASTER: "active"}
         self.create_subscription(JointTrajectory, f"{name}/joint_trajectory", self.on_trajectory_topic,
                                  QoSProfile(depth=10))
         self.action_type = _control_msgs()
@@ -267,42 +308,106 @@ class Sim(Node):
             offered += f", action {name}/follow_joint_trajectory"
         else:
             offered += " (no action: control_msgs is not installed)"
+        offered += self._offer_manager(manager.rstrip("/"))
         self._sim_last = None
         self.create_timer(1.0 / self.publish_rate, self.on_control_tick)
         return offered
 
+    def _offer_manager(self, manager):
+        """``<manager>/list_controllers`` and ``<manager>/switch_controller`` as the controller_manager answers
+        them, for this controller and the joint_state_broadcaster (where controller_manager_msgs is installed)."""
+        if not manager:
+            return ""
+        try:
+            from controller_manager_msgs.msg import ControllerState
+            from controller_manager_msgs.srv import ListControllers, SwitchController
+        except ImportError:
+            return ""
+
+        def listed(request, response):
+            types = {self.controller_name: "joint_trajectory_controller/JointTrajectoryController",
+                     BROADCASTER: "joint_state_broadcaster/JointStateBroadcaster"}
+            response.controller = [ControllerState(name=n, state=state, type=types[n])
+                                   for n, state in self.states.items()]
+            return response
+
+        def switch(request, response):
+            names = list(request.activate_controllers) + list(request.deactivate_controllers)
+            response.ok = all(n in self.states for n in names)
+            if response.ok:
+                for n in request.deactivate_controllers:
+                    self._switch(n, False)
+                for n in request.activate_controllers:
+                    self._switch(n, True)
+            return response
+
+        self.create_service(ListControllers, f"{manager}/list_controllers", listed)
+        self.create_service(SwitchController, f"{manager}/switch_controller", switch)
+        return f", {manager}/list_controllers and switch_controller"
+
+    def _switch(self, name, active):
+        """Activate or deactivate a controller; deactivating the trajectory controller cancels its goal and holds
+        the arm where it is, as the controller's on_deactivate does."""
+        was = self.states.get(name) == "active"
+        self.states[name] = "active" if active else "inactive"
+        if name == self.controller_name and was and not active:
+            # The controller means to cancel the goal (INVALID_GOAL, "Current goal cancelled during deactivate
+            # transition."), but in this release its goal handle refuses the transition from EXECUTING: the
+            # goal stays unanswered until the next accepted goal drops it (then CANCELED, empty result).
+            self._finish(jtc.Verdict(jtc.INVALID_GOAL, "Current goal cancelled during deactivate transition.",
+                                     canceled=True), answer=False)
+        if name == self.controller_name and active and not was:
+            self.hold = self.q_meas.copy()                # activation holds the state it finds
+        if was != active:
+            self.get_logger().info(f"{'activated' if active else 'deactivated'} {name}")
+
+    @property
+    def running(self):
+        return self.states[self.controller_name] == "active"
+
     def _execution(self, traj, tolerances, goal_handle=None):
-        """Check a JointTrajectory as the controller does; an :class:`Execution` or :class:`jtc.GoalError`."""
+        """Check a JointTrajectory as the controller does; an :class:`Execution` (reached from the state now) or
+        :class:`jtc.GoalError`."""
         pts = traj.points
         points = jtc.validate(self.joints, traj.joint_names, [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
                                                               for p in pts],
                               [p.positions for p in pts], [p.velocities for p in pts], [p.accelerations for p in pts],
-                              self.q_meas, self.start_tolerance)
+                              self.hold, allow_nonzero_end_velocity=self.allow_end_velocity,
+                              allow_partial=self.allow_partial)
         stamp = traj.header.stamp.sec + 1e-9 * traj.header.stamp.nanosec
         now = self.now()
         t0 = stamp if stamp > 0 else now
         if t0 + points.t[-1] < now:
             raise jtc.GoalError(jtc.OLD_HEADER_TIMESTAMP, f"the trajectory ended {now - t0 - points.t[-1]:.3f} s "
                                 "ago (header.stamp in the past)")
-        return Execution(jtc.Spline(points, self.q_meas, self.qd), t0, tolerances, goal_handle)
+        return Execution(jtc.Spline(points, self.q_meas, self.qd, t_before=now - t0), t0, tolerances, goal_handle,
+                         tau=now - t0)
 
     def _goal_tolerances(self, goal):
-        entries = lambda tols: [(t.name, t.position) for t in tols]
+        entries = lambda tols: [(t.name, t.position, t.velocity) for t in tols]
         gt = goal.goal_time_tolerance.sec + 1e-9 * goal.goal_time_tolerance.nanosec
         return self.tolerances.overridden(self.joints, entries(goal.path_tolerance), entries(goal.goal_tolerance), gt)
 
     def on_trajectory_topic(self, msg):
-        if not msg.points:                                 # an empty trajectory stops the arm where it is
-            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "stopped by an empty trajectory"))
-            return
+        if not self.running:
+            return                                         # the controller ignores its topic while inactive
         try:
             execution = self._execution(msg, self.tolerances)
         except jtc.GoalError as exc:
             self.get_logger().error(f"ignored a trajectory on the topic ({jtc.CODE_NAMES[exc.code]}): {exc}")
             return
+        current = self.execution
+        if current is not None and current.goal_handle is not None:
+            # the controller replaces the trajectory and keeps the goal, its tolerances and its result
+            execution.goal_handle, execution.done, execution.tol = current.goal_handle, current.done, current.tol
+            self.execution = execution
+            return
         self._replace(execution)
 
     def on_goal(self, goal):
+        if not self.running:
+            self.get_logger().error("Can't accept new action goals. Controller is not running.")
+            return self._goal_response.REJECT
         try:
             self._execution(goal.trajectory, self._goal_tolerances(goal))
         except jtc.GoalError as exc:
@@ -315,7 +420,7 @@ class Sim(Node):
         goal = goal_handle.request
         try:
             execution = self._execution(goal.trajectory, self._goal_tolerances(goal), goal_handle)
-        except jtc.GoalError as exc:                       # the state moved since the goal was checked
+        except jtc.GoalError as exc:                       # the goal ended in the past meanwhile
             execution = Execution(None, self.now(), self.tolerances, goal_handle)
             execution.verdict = jtc.Verdict(exc.code, str(exc))
         execution.done = Future()
@@ -329,22 +434,35 @@ class Sim(Node):
     async def execute_goal(self, goal_handle):
         execution = self._goals.pop(id(goal_handle))
         verdict = await execution.done
-        if goal_handle.is_cancel_requested:
+        if verdict.canceled or goal_handle.is_cancel_requested:
+            if not goal_handle.is_cancel_requested:       # canceled by the server itself: EXECUTING -> CANCELING
+                from rclpy.action.server import GoalEvent
+                goal_handle._update_state(GoalEvent.CANCEL_GOAL)   # rclpy has no public call for it
             goal_handle.canceled()
         elif verdict.code == jtc.SUCCESSFUL:
             goal_handle.succeed()
         else:
             goal_handle.abort()
-        return self.action_type.Result(error_code=verdict.code, error_string=verdict.message)
+        text = "Goal successfully reached!" if verdict.code == jtc.SUCCESSFUL and not verdict.canceled \
+            else verdict.message
+        return self.action_type.Result(error_code=verdict.code, error_string=text)
 
     def _replace(self, execution):
-        if self.execution is not None:
-            self._finish(jtc.Verdict(jtc.INVALID_GOAL, "preempted by a new trajectory"))
+        """A new goal replaces the running one.  The controller means to answer the old goal CANCELED with
+        INVALID_GOAL ("Current goal cancelled due to new incoming action."), but drops its handle first, which
+        cancels it with an empty result: that is what its client gets, here too."""
+        if self.execution is not None and self.execution.goal_handle is not None:
+            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "", canceled=True))
+        for dropped in self._unanswered:
+            if not dropped.done():
+                dropped.set_result(jtc.Verdict(jtc.SUCCESSFUL, "", canceled=True))
+        self._unanswered = []
         self.execution = execution
 
-    def _finish(self, verdict, reached_end=False):
+    def _finish(self, verdict, reached_end=False, answer=True):
         """End the current trajectory with ``verdict``: the arm holds the last point when the trajectory reached
-        its end (as the controller keeps commanding it), where it is otherwise (aborted, canceled, stopped)."""
+        its end (as the controller keeps commanding it), where it is otherwise (aborted, canceled, stopped).
+        ``answer=False`` leaves its goal unanswered until the next goal is accepted."""
         execution, self.execution = self.execution, None
         at_end = reached_end and execution is not None and execution.spline is not None
         self.hold = execution.spline.q_end.copy() if at_end else self.q_meas.copy()
@@ -352,12 +470,16 @@ class Sim(Node):
             return
         if verdict.code != jtc.SUCCESSFUL:
             self.get_logger().warning(f"trajectory ended: {jtc.CODE_NAMES[verdict.code]}: {verdict.message}")
-        if execution.done is not None:
-            execution.done.set_result(verdict)
+        if execution.done is not None and not execution.done.done():
+            if answer:
+                execution.done.set_result(verdict)
+            else:
+                self._unanswered.append(execution.done)
 
     def on_control_tick(self):
-        """Advance the arm to the node's clock in control periods, following the current trajectory, and publish
-        its state every publish period of that interval (all of them after a stall of the timer)."""
+        """Advance the arm to the node's clock in control periods, following the current trajectory (at
+        ``speed_scaling`` of its times), and publish its state every publish period of that interval (all of them
+        after a stall of the timer)."""
         now = self.now()
         if self._sim_last is None or now < self._sim_last:
             self._sim_last = now                 # the first tick, or a simulated clock that started or was reset
@@ -374,13 +496,16 @@ class Sim(Node):
         self._sim_last = times[-1]
         ex = self.execution
         if ex is not None and ex.goal_handle is not None and ex.goal_handle.is_cancel_requested:
-            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "canceled"))
+            self._finish(jtc.Verdict(jtc.SUCCESSFUL, "", canceled=True))
             ex = None
-        if ex is None or times[-1] < ex.t0:
+        if ex is None:
             q_ref = np.repeat(self.hold[None], steps + 1, axis=0)
             qd_ref = qdd_ref = np.zeros_like(q_ref)
         else:
-            q_ref, qd_ref, qdd_ref = ex.spline.sample(np.clip(times - ex.t0, 0.0, None))
+            tau = ex.tau + grid * self.speed_scaling     # the trajectory's own time, slower when speed-scaled
+            ex.tau = float(tau[-1])
+            q_ref, qd_ref, qdd_ref = ex.spline.sample(tau)
+            qd_ref, qdd_ref = qd_ref * self.speed_scaling, qdd_ref * self.speed_scaling ** 2
         try:
             res = self.sim.run(grid, q_ref, qd_ref, qdd_ref, q0=self.q, qd0=self.qd)
         except ValueError as exc:                          # e.g. friction the integrator cannot hold here
@@ -390,15 +515,16 @@ class Sim(Node):
             return
         self.q, self.qd = res.q_true[-1].copy(), res.qd_true[-1].copy()
         self.q_meas = res.q[-1].copy()
-        every = max(int(round(self.sim.rate / self.publish_rate)), 1)
-        for i in range(steps - every * ((steps - 1) // every), steps + 1, every):
-            self.publish_state(res.q[i], res.qd[i], res.effort[i], stamp_s=times[i])
-        if self.controller_state is not None:
+        if self.states[BROADCASTER] == "active":
+            every = max(int(round(self.sim.rate / self.publish_rate)), 1)
+            for i in range(steps - every * ((steps - 1) // every), steps + 1, every):
+                self.publish_state(res.q[i], res.qd[i], res.effort[i], stamp_s=times[i])
+        if self.controller_state is not None and self.running:
             self._publish_controller_state(times[-1], q_ref[-1], qd_ref[-1], qdd_ref[-1], res)
-        if ex is None or times[-1] < ex.t0:
+        if ex is None:
             return
-        started = times[1:] >= ex.t0
-        verdict = jtc.judge(ex.spline, ex.tol, self.joints, times[1:][started] - ex.t0, res.q[1:][started])
+        # the measured velocities against the trajectory's, in its own time
+        verdict = jtc.judge(ex.spline, ex.tol, self.joints, tau[1:], res.q[1:], res.qd[1:] / self.speed_scaling)
         if verdict.code is not None:
             self._finish(verdict, reached_end=verdict.code == jtc.SUCCESSFUL)
         elif ex.goal_handle is not None and now - ex.last_feedback >= FEEDBACK_PERIOD:
