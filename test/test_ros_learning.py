@@ -299,3 +299,28 @@ def test_a_simulator_of_another_robot_stops_the_run_with_its_reason_and_no_trace
     from dmp_learning.bags.reader import Bag
     assert Bag(out / "rollouts").counts["/rollouts"] == 4
     assert "not executed" in (out / "summary.md").read_text() and (out / "learning_curve.png").is_file()
+
+
+def test_a_speed_scaled_execution_fails_its_rollout_rather_than_being_paired_with_the_reference(tmp_path, env,
+                                                                                                quick_model):
+    """The arm plays trajectories at 60 % of their speed (a speed-scaled controller: a robot's speed slider).
+    Paired by the wall clock, the executed trajectory would be a stretched copy of the reference; the action
+    feedback shows the controller's own time base, so the rollout fails with that reason (and its goal is not
+    canceled early for running late).  The real controller of this release has no speed scaling."""
+    out = tmp_path / "scaled"
+    arm = Proc("arm", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=250.0",
+                       "-p", "speed_scaling:=0.6"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={quick_model}", "-p", "interface:=action",
+                             "-p", "approach_time:=0.5"], env, tmp_path)
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={quick_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=0", "-p", "max_in_flight:=1", "-p", "max_attempts:=1"], env, tmp_path)
+    try:
+        assert learner.wait(timeout=150) == 1, learner.log() + gen.log()
+    finally:
+        codes = [learner.stop(), gen.stop(), arm.stop()]
+    assert codes == [1, 0, 0], gen.log() + arm.log()
+    from dmp_learning.bags.reader import Bag
+    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+    assert len(rolls) == 1 and rolls[0].status == "failed", [(r.status, r.detail) for r in rolls]
+    assert "played the trajectory at another speed" in rolls[0].detail, rolls[0].detail
+    assert "no result" not in gen.log()                                  # not canceled for running late
