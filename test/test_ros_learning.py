@@ -185,10 +185,16 @@ def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):
 
 
 @pytest.mark.parametrize("interface", ["action", "topic"])
-def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface):
+def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, interface, request):
     """The generator drives the arm as ros2_control's controller is driven, and rebuilds what it executed
-    from the joint states."""
+    from the joint states.  The topic interface confirms execution from the controller's controller_state,
+    whose message type only the full control_msgs has (the ros2_control tree's here)."""
     from dmp_learning.core.dmp import Dmp
+
+    if interface == "topic":
+        import ros2control
+        request.getfixturevalue("ros2_control")
+        env = ros2control.control_env(env)
 
     out, rolls, _ = arm_run(tmp_path, env, quick_model, interface)
     assert len(rolls) == 3 + 1 and all(r.status == "ok" and r.worker == "/generator" for r in rolls), \
@@ -205,8 +211,9 @@ def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, i
 
 
 def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_path, env, quick_model):
-    """The arm rejects goals (a start tolerance no goal can meet), then aborts them (a path tolerance no
-    tracking can meet), each for a while; those rollouts fail with the controller's reason, the rest run."""
+    """The arm rejects goals (its controller inactive; the worker cannot tell why without controller_manager_msgs),
+    then aborts them (a path tolerance no tracking can meet), each for a while; those rollouts fail with the
+    controller's reason, the rest run."""
     import threading
 
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -228,8 +235,9 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
                 assert wait_for(lambda: client.service_is_ready(), 30, spin)
 
                 def set_(name, value):
-                    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
-                        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+                    typed = (dict(type=ParameterType.PARAMETER_BOOL, bool_value=value) if isinstance(value, bool)
+                             else dict(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+                    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(**typed))])
                     fut = client.call_async(req)
                     assert wait_for(fut.done, 10, spin) and fut.result().results[0].successful
                     log.append((name, value))
@@ -237,9 +245,9 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
                 done = lambda status, words: any(r.get("status") == status and words in r.get("detail", "")
                                                  for r in results)
                 assert wait_for(lambda: done("ok", ""), 60, spin)
-                set_("start_tolerance", 1e-9)
+                set_("active", False)
                 assert wait_for(lambda: done("failed", "rejected"), 30, spin)
-                set_("start_tolerance", 0.05)
+                set_("active", True)
                 set_("path_tolerance", 1e-7)
                 assert wait_for(lambda: done("failed", "PATH_TOLERANCE_VIOLATED"), 30, spin)
                 set_("path_tolerance", 0.0)
@@ -249,7 +257,7 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
 
     out, rolls, gen_log = arm_run(tmp_path, env, quick_model, "action", n_updates=3, faults=faults)
     faults.thread.join(timeout=30)
-    assert [n for n, _ in log] == ["start_tolerance", "start_tolerance", "path_tolerance", "path_tolerance"], log
+    assert [n for n, _ in log] == ["active", "active", "path_tolerance", "path_tolerance"], log
     assert len(rolls) == 3 * 3 + 1
     failed = [r for r in rolls if r.status == "failed"]
     assert any("rejected by joint_trajectory_controller/follow_joint_trajectory" in r.detail for r in failed)
@@ -298,3 +306,28 @@ def test_a_simulator_of_another_robot_stops_the_run_with_its_reason_and_no_trace
     from dmp_learning.bags.reader import Bag
     assert Bag(out / "rollouts").counts["/rollouts"] == 4
     assert "not executed" in (out / "summary.md").read_text() and (out / "learning_curve.png").is_file()
+
+
+def test_a_speed_scaled_execution_fails_its_rollout_rather_than_being_paired_with_the_reference(tmp_path, env,
+                                                                                                quick_model):
+    """The arm plays trajectories at 60 % of their speed (a speed-scaled controller: a robot's speed slider).
+    Paired by the wall clock, the executed trajectory would be a stretched copy of the reference; the action
+    feedback shows the controller's own time base, so the rollout fails with that reason (and its goal is not
+    canceled early for running late).  The real controller of this release has no speed scaling."""
+    out = tmp_path / "scaled"
+    arm = Proc("arm", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=250.0",
+                       "-p", "speed_scaling:=0.6"], env, tmp_path)
+    gen = Proc("generator", ["generator", "--ros-args", "-p", f"model:={quick_model}", "-p", "interface:=action",
+                             "-p", "approach_time:=0.5"], env, tmp_path)
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={quick_model}", "-p", f"output:={out}",
+                               "-p", "n_updates:=0", "-p", "max_in_flight:=1", "-p", "max_attempts:=1"], env, tmp_path)
+    try:
+        assert learner.wait(timeout=150) == 1, learner.log() + gen.log()
+    finally:
+        codes = [learner.stop(), gen.stop(), arm.stop()]
+    assert codes == [1, 0, 0], gen.log() + arm.log()
+    from dmp_learning.bags.reader import Bag
+    rolls = [m for *_, m in Bag(out / "rollouts").messages(["/rollouts"])]
+    assert len(rolls) == 1 and rolls[0].status == "failed", [(r.status, r.detail) for r in rolls]
+    assert "played the trajectory at another speed" in rolls[0].detail, rolls[0].detail
+    assert "no result" not in gen.log()                                  # not canceled for running late
