@@ -55,6 +55,7 @@ setup(
             "generator = dmp_learning.nodes.generator:main",
             "learner = dmp_learning.nodes.learner:main",
             "replay = dmp_learning.nodes.replay:main",
+            "player = dmp_learning.nodes.player:main",
         ],
     },
 )

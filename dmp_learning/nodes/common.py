@@ -112,6 +112,16 @@ positive_int = named_check(lambda value, name: validation.count(value, name, low
 non_negative_int = named_check(lambda value, name: validation.count(value, name, low=0), "integer >= 0")
 
 
+def margin_fraction(value):
+    """The safety gate's margin: a fraction of each limit kept clear, in [0, 0.5)."""
+    if not 0 <= float(value) < 0.5:
+        raise ValueError(f"expected a fraction in [0, 0.5), got {value!r}")
+    return float(value)
+
+
+margin_fraction.form = "in [0, 0.5)"
+
+
 def one_of(*options):
     return named_check(lambda value, name: validation.choice(value, name, options), " | ".join(options))
 

@@ -172,3 +172,33 @@ def approach(dmp: Dmp, limits: safety.Limits, q_now, q_start, duration):
 def as_reference(p: Plan):
     """The plan as a :class:`~.reference.Reference` (what the controller clients send)."""
     return Reference(p.t, p.q, p.qd, p.qdd)
+
+
+def request_from_points(joint_names, points, model_joints):
+    """``(goal, start, tau)`` of a plan request given as trajectory points, as other nodes send it.
+
+    ``points`` are ``(positions, time_from_start)`` pairs for the joints ``joint_names`` (a subset of
+    ``model_joints``, any order).  The last point is the goal and its ``time_from_start`` the duration (0: the
+    model's own); with two points, the first is the start.  Joints not named keep the model's values.
+    Returns ``({name: goal}, {name: start} or None, tau or None)``; raises :class:`PlanError`.
+    """
+    names = [str(n) for n in joint_names]
+    unknown = [n for n in names if n not in model_joints]
+    if unknown:
+        raise PlanError(f"joint_names: unknown joint(s) {', '.join(unknown)}; the model's joints are "
+                        f"{', '.join(model_joints)}")
+    if len(set(names)) != len(names):
+        raise PlanError(f"joint_names: each joint once, got {names}")
+    if not 1 <= len(points) <= 2:
+        raise PlanError(f"points: expected 1 (the goal) or 2 (start, goal), got {len(points)}")
+    values = []
+    for k, (positions, _) in enumerate(points):
+        positions = np.asarray(positions, dtype=float)
+        if positions.shape != (len(names),) or not np.all(np.isfinite(positions)):
+            raise PlanError(f"points[{k}].positions: expected {len(names)} finite values (one per joint_names), "
+                            f"got {positions.tolist()}")
+        values.append(dict(zip(names, positions.tolist())))
+    duration = float(points[-1][1])
+    if not (np.isfinite(duration) and duration >= 0):
+        raise PlanError(f"points[{len(points) - 1}].time_from_start: expected a duration >= 0 s, got {duration}")
+    return values[-1], (values[0] if len(points) == 2 else None), (duration or None)

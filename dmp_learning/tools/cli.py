@@ -448,10 +448,13 @@ EPILOG_PLAY = """examples:
   dmp-learning play output/demo/learned.yaml --dry-run
   dmp-learning play learned.yaml --dry-run --goal wam_j1=0.3,wam_j4=1.9 --tau 25
   dmp-learning play learned.yaml --dry-run --goal-xyz 0.45,0.1,0.6 --out plan/
+  dmp-learning play learned.yaml --goal wam_j1=0.3 --controller /arm_controller --record executed/
 
 The plan is the model's movement (its learned weights, both layers) from the start to the goal over --tau s,
 from rest, checked by the same safety gate as learning; a refused plan prints the gate's reason (for speed:
-by which factor it is too fast and the least --tau that passes) and moves nothing.
+by which factor it is too fast and the least --tau that passes) and moves nothing.  Without --dry-run the
+plan starts from the arm's measured state (or, with --start, after a minimum-jerk approach to it) and is
+sent to the controller as one FollowJointTrajectory goal; the command prints the controller's result.
 """
 
 
@@ -475,6 +478,11 @@ def _add_play(sub):
     play.add_argument("--dry-run", action="store_true",
                       help="move nothing: write the plan as a bag and a plot and print what the gate says")
     play.add_argument("--out", default=None, help="folder for --dry-run's plan bag and plot (default output/play_<time>)")
+    play.add_argument("--controller", default="/arm_controller",
+                      help="the joint_trajectory_controller's namespace: FollowJointTrajectory on "
+                           "<controller>/follow_joint_trajectory (the package's sim offers the same)")
+    play.add_argument("--joint-states", default="/joint_states", help="the arm's JointState topic")
+    play.add_argument("--record", default=None, help="a bag folder for the joint states while the arm moves")
     play.set_defaults(func=_cmd_play)
 
 
@@ -489,8 +497,8 @@ def _cmd_play(args):
     plan = play.make_plan(dmp, arm, request)
     print(play.describe(plan))
     if not args.dry_run:
-        raise ValueError("play: only --dry-run is available in this build; execution on the arm needs a "
-                         "controller client (use --dry-run)")
+        print(play.execute(args.model, args.robot, request, args.controller, args.joint_states, args.record))
+        return 0
     out = Path(args.out or time.strftime("output/play_%Y%m%d_%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)
     bag = play.write_plan_bag(plan, out / "plan")

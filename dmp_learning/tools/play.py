@@ -151,3 +151,68 @@ def plot_plan(p, path, executed=None):
     ax_q.set_title(f"plan: {p.duration:.2f} s" + (" (dotted: executed)" if executed is not None else ""))
     ax_q.legend(fontsize=7, ncol=2)
     return _save(fig, path)
+
+
+def request_message(dmp, arm, request):
+    """The request as the ``player`` node takes it: a JointTrajectory with the goal (and the start) as its
+    points and the duration as the last point's ``time_from_start`` (checked here first: a bad request
+    fails before anything starts)."""
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from ..nodes.common import duration_msg
+
+    plan = make_plan(dmp, arm, request)           # every check of --dry-run, from the model's own start
+    points = [plan.goal]
+    if request.start:
+        points.insert(0, plan.start)
+    msg = JointTrajectory(joint_names=list(dmp.joint_names))
+    msg.points = [JointTrajectoryPoint(positions=[float(v) for v in q]) for q in points]
+    msg.points[-1].time_from_start = duration_msg(request.tau or 0.0)
+    return msg
+
+
+def execute(model, robot, request, controller, joint_states, record=None):
+    """Run ``request`` on the arm through the ``player`` node's path (in this process): wait for the arm's
+    joint states, plan from the measured state, execute on ``controller`` and return its result line.
+    ``record``: a bag folder that gets every JointState message on ``joint_states`` meanwhile."""
+    import time as _time
+
+    from ..nodes.common import configure_dds
+
+    dmp, arm = load_model(model, robot)
+    msg = request_message(dmp, arm, request)
+    configure_dds()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ..nodes.player import Player
+    robot = robot or dmp.metadata.get("robot") or "wam7"          # as load_model chose it
+    rclpy.init(args=["play", "--ros-args", "-p", f"model:={model}", "-p", f"robot:={robot}",
+                     "-p", f"controller:={controller}", "-p", f"joint_states:={joint_states}"])
+    bag = None
+    try:
+        node = Player()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        if record:
+            from sensor_msgs.msg import JointState
+
+            from ..bags.writer import BagWriter
+            from ..nodes.common import joint_state_qos
+            bag = BagWriter(record)
+            node.create_subscription(JointState, node.params.joint_states, lambda raw: bag.write_raw(
+                "/joint_states", "sensor_msgs/msg/JointState", raw, _time.time_ns()), joint_state_qos(), raw=True)
+        task = executor.create_task(node.run(msg))    # it waits for fresh joint states of an arm at rest
+        while not task.done():
+            executor.spin_once(timeout_sec=0.05)
+        ok, code, text = task.result()
+        for _ in range(10):                       # the last joint states into the recording
+            executor.spin_once(timeout_sec=0.02)
+        node.destroy_node()
+    finally:
+        if bag is not None:
+            bag.close()
+        rclpy.try_shutdown()
+    if not ok:
+        raise RuntimeError(f"the arm did not execute the plan: {text} (error code {code})")
+    return f"executed on {controller}: SUCCEEDED" + (f"; joint states in {record}" if record else "")
