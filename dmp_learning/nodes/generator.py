@@ -89,7 +89,7 @@ from ..runtime import jtc, safety, wire
 from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
 from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, PublisherWatch, declare_all,
-                     duration_msg, node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg,
+                     duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg,
                      subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
@@ -105,15 +105,6 @@ RESULT_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
 ANNOUNCE_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # the sim's batch topics: reliable, volatile and keep-all (a batch's results arrive together, several MB each)
 SIM_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
-
-
-def _fraction(value):
-    if not 0 <= float(value) < 0.5:
-        raise ValueError(f"expected a fraction in [0, 0.5), got {value!r}")
-    return float(value)
-
-
-_fraction.form = "in [0, 0.5)"
 
 
 @dataclass
@@ -153,7 +144,7 @@ class Generator(Node):
               "gripper); ['']: the model's joints (all of them must be the robot's); the model is put in the "
               "robot's joint order"),
         Param("margin", safety.MARGIN, "fraction kept inside every limit of the gate",
-              check=_fraction, apply=lambda node, v: node.set_limits(margin=v)),
+              check=margin_fraction, apply=lambda node, v: node.set_limits(margin=v)),
         Param("acceleration_limit", safety.ACCELERATION_LIMIT, "rad/s^2 for each joint that joint_limits_file "
               "gives none (URDFs have none); 0: each joint needs its own", check=non_negative,
               apply=lambda node, v: node.set_limits(acceleration_limit=v)),
