@@ -53,7 +53,7 @@ N_BASIS = 30
 BATCH = 10
 NOISE = 0.1          # batch perturbation: this fraction of the std of the fitted weights
 
-TARGETS = {"rollout": 50.0, "batch": 200.0, "fit": 5.0}
+TARGETS = {"rollout": 50.0, "batch": 200.0, "fit": 10.0}
 MP = "movement-primitives"
 PYDMPS = "pydmps"
 

@@ -255,3 +255,26 @@ def test_initial_velocity_is_saved_and_old_files_load_at_rest(fitted, tmp_path, 
     del data["yd0"]                                        # a model file written before yd0 existed
     old = Dmp.from_dict(data)
     assert np.array_equal(old.yd0, np.zeros(3))
+
+
+@pytest.mark.parametrize("window", [5, 25, 101])
+@pytest.mark.parametrize("shape", [(400,), (400, 3), (400, 2, 2)])
+def test_differentiate_is_savitzky_golay_with_interp_ends(window, shape):
+    """Both derivatives equal scipy's Savitzky-Golay filter (mode "interp"), inside and at both ends."""
+    from scipy.signal import savgol_filter
+    rng = np.random.default_rng(window)
+    dt = 0.01
+    y = np.cumsum(rng.standard_normal(shape), axis=0) * 0.01
+    for deriv, est in zip((1, 2), differentiate(y, dt, window)):
+        ref = savgol_filter(y, window, 3, deriv=deriv, delta=dt, axis=0, mode="interp")
+        assert est.shape == y.shape
+        assert np.allclose(est, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+def test_differentiate_clamps_a_window_longer_than_the_samples():
+    from scipy.signal import savgol_filter
+    t = np.linspace(0.0, 1.0, 12)
+    y = np.column_stack([np.sin(3 * t), t**4])
+    yd, ydd = differentiate(y, t[1] - t[0], window=51)
+    assert np.allclose(yd, savgol_filter(y, 11, 3, deriv=1, delta=t[1] - t[0], axis=0, mode="interp"), atol=1e-9)
+    assert np.allclose(ydd, savgol_filter(y, 11, 3, deriv=2, delta=t[1] - t[0], axis=0, mode="interp"), atol=1e-7)

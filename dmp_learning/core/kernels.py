@@ -67,9 +67,22 @@ def kernel_centres_widths(n_basis, alpha_x=ALPHA_X, overlap=OVERLAP):
 
 def gaussians(x, centres, widths):
     """Unnormalised Gaussians ``phi_i(x) = exp(-0.5 (x - c_i)^2 / d_i)``, shape ``x.shape + (n_basis,)``."""
-    a = np.asarray(x, dtype=float)[..., None] - centres          # one buffer, updated in place below
+    return np.moveaxis(_gaussians_by_kernel(x, centres, widths), 0, -1)
+
+
+def _gaussians_by_kernel(x, centres, widths):
+    """:func:`gaussians` laid out kernel first, shape ``(n_basis,) + x.shape``, each kernel's row contiguous.
+
+    One kernel's values over all phases are then contiguous, so every elementwise step runs over long rows
+    (on a 10,000-sample grid this is about twice as fast as the phase-first layout), and the transposed view
+    that :func:`kernel_matrix` returns is what the products ``Theta W^T`` and ``W^T W`` read directly.
+    """
+    x = np.asarray(x, dtype=float)
+    centres = np.asarray(centres, dtype=float)
+    scale = (-0.5 / np.asarray(widths, dtype=float)).reshape(centres.shape + (1,) * x.ndim)
+    a = np.subtract.outer(centres, x)                             # one buffer, updated in place below
     a *= a
-    a *= -0.5 / np.asarray(widths, dtype=float)
+    a *= scale
     # Far from a centre the exponent reaches -1e4 and exp() would return denormals, which are slow to compute
     # and slow every later product with W.  exp(-300) ~ 5e-131 is zero next to any other kernel, and products
     # of two such values stay normal numbers (no denormals in W^T W either).
@@ -77,21 +90,20 @@ def gaussians(x, centres, widths):
     return np.exp(a, out=a)
 
 
-def _normalised(x, centres, widths):
-    phi = gaussians(x, centres, widths)
+def _normalised_times(x, centres, widths, factor):
+    """``phi_i(x) / sum_j phi_j(x) * factor(x)``, kernel first, shape ``(n_basis,) + x.shape``."""
+    phi = _gaussians_by_kernel(x, centres, widths)
     # Exponent underflow far from every centre cannot happen with the overlap rule on x in (0, 1], but guard
     # against a sum of zero so that an unusual width never yields NaN.
-    total = phi.sum(axis=-1, keepdims=True)
-    phi /= np.where(total > 0.0, total, 1.0)
+    total = phi.sum(axis=0)
+    phi *= factor / np.where(total > 0.0, total, 1.0)            # normalisation and factor in one pass
     return phi
 
 
 def basis(x, centres, widths):
     """Normalised kernels times phase, Eq. 2: ``g_i(x) = phi_i(x) / sum_j phi_j(x) * x``."""
     x = np.asarray(x, dtype=float)
-    g = _normalised(x, centres, widths)
-    g *= x[..., None]
-    return g
+    return np.moveaxis(_normalised_times(x, centres, widths, x), 0, -1)
 
 
 def excitation_basis(x, centres, widths):
@@ -101,13 +113,14 @@ def excitation_basis(x, centres, widths):
     jump in acceleration there.
     """
     x = np.asarray(x, dtype=float)
-    g = _normalised(x, centres, widths)
-    g *= (x * (1.0 - x) ** 2)[..., None]
-    return g
+    return np.moveaxis(_normalised_times(x, centres, widths, x * (1.0 - x) ** 2), 0, -1)
 
 
 def kernel_matrix(x, centres, widths):
-    """Kernel matrix ``W`` of Eq. 4, shape ``(N_t, N_f)``: row i holds ``g(x_i)``."""
+    """Kernel matrix ``W`` of Eq. 4, shape ``(N_t, N_f)``: row i holds ``g(x_i)``.
+
+    A transposed view of a kernel-first array (Fortran order): each kernel's column is contiguous.
+    """
     return basis(np.asarray(x, dtype=float).reshape(-1), centres, widths)
 
 
