@@ -30,3 +30,5 @@
                               # those it holds as one batch (sim_learning.launch.py gives each its share of an update)
     max_attempts: 3
     no_worker_timeout: 60.0   # s without any worker before stopping (data saved)
+    rollout_record: full      # what each rollout's record keeps: full | positions (velocities and accelerations
+                              # recomputed on reading) | noise_free (only the noise-free rollouts' trajectories)

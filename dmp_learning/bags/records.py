@@ -9,6 +9,12 @@ Each scored rollout also carries the task's breakdown of its cost into named ter
 one row of immediate costs per term) and the task's distances (``error_names``, ``errors``: metres).  Bags
 written before these fields existed hold their own (older) Rollout definition and are read with it; their
 rollouts simply have no terms and no distances (:func:`rollout_terms` and :func:`rollout_errors` give ``{}``).
+
+What a Rollout record keeps of the executed trajectory is a choice (:data:`RECORD_CHOICES`, the learner's
+``rollout_record`` parameter); every other field (weights, noise, costs, terms, distances) is always kept, so
+PI2's update and a resumed run need nothing more.  A record holding positions but no velocities gets its
+velocities and accelerations from the Savitzky-Golay differentiator on reading
+(:func:`dmp_learning.bags.runs.executed`); a record holding no positions has no trajectory to show.
 """
 from __future__ import annotations
 
@@ -20,6 +26,13 @@ from . import types
 RUN_CONFIG_TOPIC = "/run_config"
 ROLLOUTS_TOPIC = "/rollouts"
 UPDATES_TOPIC = "/updates"
+
+#: What a Rollout record keeps of the executed trajectory: choice -> what it means.
+RECORD_CHOICES = {
+    "full": "times, positions, velocities, accelerations and efforts of every rollout",
+    "positions": "times and positions of every rollout (velocities and accelerations are recomputed on reading)",
+    "noise_free": "the full trajectory of the noise-free rollouts only; explorations keep no trajectory",
+}
 
 
 def _flat(a):
@@ -71,16 +84,37 @@ def rollout_errors(msg):
     return {str(n): float(v) for n, v in zip(names, values)}
 
 
-def rollout_message(job, outcome, strategy, stamp_ns, n_dof):
+def check_record_choice(value, name="rollout_record"):
+    """``value`` if it is one of :data:`RECORD_CHOICES`, else a one-line ValueError naming ``name``."""
+    from ..core.validation import choice
+    return choice(value, name, tuple(RECORD_CHOICES))
+
+
+def kept_trajectory(outcome, noise_free, keep="full"):
+    """``(t, q, qd, qdd, effort)`` of ``outcome`` that a record made with the choice ``keep`` holds (None: not
+    kept); ``noise_free`` says whether the outcome is the noise-free policy's rollout."""
+    check_record_choice(keep, "keep")
+    arrays = (outcome.t, outcome.q, outcome.qd, outcome.qdd, outcome.effort)
+    if keep == "full" or (keep == "noise_free" and noise_free):
+        return arrays
+    if keep == "positions":
+        return arrays[:2] + (None, None, None)
+    return (None,) * 5
+
+
+def rollout_message(job, outcome, strategy, stamp_ns, n_dof, keep="full"):
+    """The Rollout record of ``job``'s ``outcome``; ``keep`` (:data:`RECORD_CHOICES`) says what it keeps of the
+    trajectory.  ``n_steps`` counts the executed steps (the length of ``cost``) whatever is kept."""
     n_steps = 0 if outcome.t is None else len(outcome.t)
     term_names, terms = _terms(outcome)
     error_names, errors = _errors(outcome)
+    t, q, qd, qdd, effort = kept_trajectory(outcome, job.noise_free, keep)
     return types.make(
         types.ROLLOUT, stamp=stamp_ns, update=job.update, index=job.index, strategy=strategy,
         r=job.parameters.shape[0], status=outcome.status, detail=outcome.detail, worker=outcome.worker,
         n_dof=n_dof, n_steps=n_steps, parameters=_flat(job.parameters), noise=_flat(job.noise),
-        theta=_flat(job.theta), theta_e=_flat(job.theta_e), t=_flat(outcome.t), q=_flat(outcome.q),
-        qd=_flat(outcome.qd), qdd=_flat(outcome.qdd), effort=_flat(outcome.effort), cost=_flat(outcome.costs),
+        theta=_flat(job.theta), theta_e=_flat(job.theta_e), t=_flat(t), q=_flat(q), qd=_flat(qd), qdd=_flat(qdd),
+        effort=_flat(effort), cost=_flat(outcome.costs),
         total_cost=float(np.sum(outcome.costs)) if outcome.costs is not None else float("nan"),
         term_names=term_names, terms=terms, error_names=error_names, errors=errors)
 
@@ -99,11 +133,12 @@ def write_run_config(writer, config, stamp_ns):
     writer.write(RUN_CONFIG_TOPIC, types.RUN_CONFIG, msg, stamp_ns)
 
 
-def write_rollouts(writer, jobs, outcomes, strategy, stamp_ns, n_dof):
+def write_rollouts(writer, jobs, outcomes, strategy, stamp_ns, n_dof, keep="full"):
     """Write the rollouts and hand them to the operating system: they survive this process being killed.
-    They reach the disk itself (``fsync``) with the update that uses them, :func:`write_update`."""
+    They reach the disk itself (``fsync``) with the update that uses them, :func:`write_update`.  ``keep``:
+    what each record keeps of the trajectory (:data:`RECORD_CHOICES`)."""
     for job, outcome in zip(jobs, outcomes):
-        writer.write(ROLLOUTS_TOPIC, types.ROLLOUT, rollout_message(job, outcome, strategy, stamp_ns, n_dof),
+        writer.write(ROLLOUTS_TOPIC, types.ROLLOUT, rollout_message(job, outcome, strategy, stamp_ns, n_dof, keep),
                      stamp_ns)
     writer.flush(sync=False)
 

@@ -4,11 +4,16 @@ A run resumed after a crash has several rollout bags (``rollouts``, ``rollouts.1
 finds them all in a run folder.  :func:`load_run` reads the ``/run_config`` and ``/updates`` records (small
 messages, each in its own MCAP chunk), never the rollouts; :func:`rollouts_of` reads one update's rollouts
 through the index.  The replay node, ``dmp-learning analyse`` and ``compare`` read runs with these.
+
+A Rollout record keeps all, part or none of its executed trajectory (``records.RECORD_CHOICES``):
+:func:`executed` gives what it holds, with the velocities and accelerations recomputed from the positions
+when they were not recorded, and :func:`has_trajectory` says whether there is one.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import yaml
@@ -132,10 +137,77 @@ def rollouts_of(run, update):
     return [found[k] for k in sorted(found)]
 
 
-def trajectory(rollout):
-    """``(t, q)`` of an executed rollout record, q of shape (n_steps, n_dof)."""
+class Executed(NamedTuple):
+    """The executed trajectory of a Rollout record, arrays of shape (n_steps, n_dof) (``t``: (n_steps,)).
+
+    ``recomputed`` is True when ``qd`` and ``qdd`` were not in the record but estimated from ``q``
+    (:func:`executed`); ``effort`` is None when the record holds none.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    effort: np.ndarray
+    recomputed: bool
+
+
+def has_trajectory(rollout):
+    """Whether a Rollout record holds its executed times and positions (not when it was not executed, or was
+    recorded without its trajectory: ``rollout_record: noise_free`` keeps only the noise-free rollouts')."""
     n, d = int(rollout.n_steps), int(rollout.n_dof)
-    return np.asarray(rollout.t), np.asarray(rollout.q).reshape(n, d)
+    return n > 0 and np.size(rollout.t) == n and np.size(rollout.q) == n * d
+
+
+def _no_trajectory(rollout):
+    why = ("it was not executed" if rollout.status != "ok" or not int(rollout.n_steps)
+           else "the run recorded the trajectories of its noise-free rollouts only (rollout_record: noise_free)")
+    return ValueError(f"rollout {int(rollout.index)} of update {int(rollout.update)} holds no trajectory: {why}")
+
+
+def trajectory(rollout):
+    """``(t, q)`` of an executed rollout record, q of shape (n_steps, n_dof); ValueError if it holds none."""
+    if not has_trajectory(rollout):
+        raise _no_trajectory(rollout)
+    n, d = int(rollout.n_steps), int(rollout.n_dof)
+    return np.asarray(rollout.t, dtype=float), np.asarray(rollout.q, dtype=float).reshape(n, d)
+
+
+def executed(rollout, window=None):
+    """:class:`Executed` of a Rollout record; ValueError if it holds no trajectory (:func:`has_trajectory`).
+
+    Velocities and accelerations that the record does not hold (``rollout_record: positions``, or a worker
+    that reports positions only) are recomputed from the positions: on a uniform time grid by the
+    Savitzky-Golay differentiator that the fit uses (:func:`dmp_learning.core.dmp.differentiate`, cubic,
+    ``window`` samples, by default the odd number nearest 0.05 s), on a non-uniform one from the cubic spline
+    through the samples.
+    """
+    t, q = trajectory(rollout)
+    n, d = q.shape
+    arrays = [np.asarray(getattr(rollout, name), dtype=float) for name in ("qd", "qdd", "effort")]
+    qd, qdd, effort = (a.reshape(n, d) if a.size == n * d else None for a in arrays)
+    recomputed = qd is None or qdd is None
+    if recomputed:
+        qd_est, qdd_est = derivatives(t, q, window)
+        qd = qd_est if qd is None else qd
+        qdd = qdd_est if qdd is None else qdd
+    return Executed(t, q, qd, qdd, effort, recomputed)
+
+
+def derivatives(t, q, window=None):
+    """Velocities and accelerations (n, d) of positions ``q`` (n, d) sampled at times ``t`` (n,), as
+    :func:`executed` recomputes them."""
+    from scipy.interpolate import CubicSpline
+
+    from ..core.dmp import differentiate
+
+    if t.size < 5:
+        raise ValueError(f"cannot recompute velocities from {t.size} samples: at least 5 are needed")
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if np.max(np.abs(np.diff(t) - dt)) <= 1e-6 * dt:
+        return differentiate(q, dt, window)
+    spline = CubicSpline(t, q, axis=0)
+    return spline(t, 1), spline(t, 2)
 
 
 def noise_free(run, update):

@@ -106,6 +106,10 @@ class LearnerNode(Node):
               apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
         Param("no_worker_timeout", 60.0, "s to wait for a worker before stopping", check=positive,
               apply=lambda node, v: setattr(node, "no_worker_timeout", v)),
+        Param("rollout_record", "full", "what each rollout's record keeps of its trajectory: full | positions "
+              "(velocities and accelerations recomputed on reading) | noise_free (only the noise-free rollouts' "
+              "trajectories); weights, noise and costs are always kept", check=one_of(*records.RECORD_CHOICES),
+              apply=lambda node, v: setattr(node, "rollout_record", v)),
     )
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
@@ -117,6 +121,7 @@ class LearnerNode(Node):
         p = declare_all(self)
         self.robot_name, self.output = p.robot, Path(p.output)
         self.worker_timeout, self.no_worker_timeout = p.worker_timeout, p.no_worker_timeout
+        self.rollout_record = p.rollout_record
         self.dmp, robot = self._load_model(p.model)
         learner = self._make_learner(p)
         self.cfg = learner.config
@@ -200,6 +205,7 @@ class LearnerNode(Node):
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),
                        "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
                        "max_attempts": p.max_attempts, "max_in_flight": p.max_in_flight,
+                       "rollout_record": p.rollout_record,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
@@ -431,7 +437,7 @@ class LearnerNode(Node):
             return
         # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(jid)], [outcome], self.cfg.strategy, self._stamp(),
-                               self.dmp.n_dof)
+                               self.dmp.n_dof, keep=self.rollout_record)
         self.rollouts_done += 1
 
     # ------------------------------------------------------------------------------ external task (costs)

@@ -20,17 +20,14 @@ from .common import Param, ParameterError, declare_all, node_main, non_negative,
 def load_samples(bag_path, topic, update, index):
     """(stamps_ns, names, q, qd, effort) to play: a JointState topic, or one rollout of a learning run."""
     if update >= 0:
-        from ..bags.runs import load_run, rollouts_of, trajectory
+        from ..bags.runs import executed, load_run, rollouts_of
         run = load_run(bag_path)
         match = [r for r in rollouts_of(run, update) if int(r.index) == index]
         if not match:
             raise ValueError(f"rollout {index} of update {update} is not in {bag_path}")
-        r = match[0]
-        t, q = trajectory(r)
-        n, d = q.shape
-        shape = lambda a: np.asarray(a).reshape(n, d) if len(a) == n * d else None
-        names = run.config.get("joint_names") or [f"joint{j + 1}" for j in range(d)]
-        return (t * 1e9).astype(np.int64), names, q, shape(r.qd), shape(r.effort)
+        ex = executed(match[0])             # velocities recomputed when the record kept positions only
+        names = run.config.get("joint_names") or [f"joint{j + 1}" for j in range(ex.q.shape[1])]
+        return (ex.t * 1e9).astype(np.int64), names, ex.q, ex.qd, ex.effort
     stamps, names, q, qd, eff = joint_states(Bag(bag_path), topic or None, absolute=True)
     return stamps, names, q, qd, eff
 

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bags.runs import before_after, load_run, noise_free, rollout_statuses, rollouts_of, trajectory
+from ..bags.runs import (before_after, has_trajectory, load_run, noise_free, rollout_statuses, rollouts_of,
+                         trajectory)
 from ..runtime.summary import before_after_rows, fmt_cost, markdown_table
 
 SIZE = (8.0, 5.0)
@@ -45,7 +46,8 @@ def _log_scale(ax, *arrays):
 
 
 def _executed(record):
-    return record is not None and record.status == "ok" and int(record.n_steps) > 0
+    """An executed rollout whose record holds its trajectory (``rollout_record`` may have left it out)."""
+    return record is not None and record.status == "ok" and has_trajectory(record)
 
 
 def _save(fig, path):
@@ -93,13 +95,18 @@ def exploration_samples(run, path, updates, joint=1, n_samples=5):
     if not _executed(base):
         raise MissingData(f"the initial policy's noise-free rollout (update {int(run.update[0])}) did not execute")
     base_t, base_q = trajectory(base)
-    picked = {}
+    picked, unrecorded = {}, 0
     for u in updates:
         if u in run.update:
-            rolls = [r for r in rollouts_of(run, u) if _executed(r) and np.any(r.noise)
-                     and int(r.n_steps) == base_q.shape[0]][:n_samples]
+            explorations = [r for r in rollouts_of(run, u) if r.status == "ok" and int(r.n_steps) > 0
+                            and np.any(r.noise)]
+            rolls = [r for r in explorations if has_trajectory(r) and int(r.n_steps) == base_q.shape[0]][:n_samples]
+            unrecorded += sum(not has_trajectory(r) for r in explorations)
             if rolls:
                 picked[u] = rolls
+    if not picked and unrecorded:
+        raise MissingData(f"the exploration rollouts of update(s) {', '.join(map(str, updates))} were recorded "
+                          f"without their trajectories (rollout_record: noise_free)")
     if not picked:
         raise MissingData(f"no exploration rollout of update(s) {', '.join(map(str, updates))} executed")
     plt = _plt()
