@@ -47,12 +47,13 @@ $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt
 	$(BENCH)/bin/python -m pip install --quiet --use-pep517 -e . -r benchmarks/requirements.txt
 	touch $(BENCH)/.installed
 
-# All speed and load benchmarks (about 8 minutes; tables printed and written to $(OUT)/bench/*.md).
+# All speed, load and footprint benchmarks (about 9 minutes; tables printed and written to $(OUT)/bench/*.md).
 bench: venv $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bench_dmp.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_sim.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_pipeline.py --updates 8 --out $(OUT)/bench
 	$(PY) benchmarks/bench_analysis.py --out $(OUT)/bench
+	$(PY) benchmarks/bench_footprint.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_soak.py --duration 60 --learner --out $(OUT)/bench
 
 clean:
