@@ -120,6 +120,30 @@ def test_rollouts_reach_the_os_at_once_and_the_disk_with_their_update(tmp_path, 
     assert Bag(tmp_path / "run").counts["/updates"] == 1
 
 
+def test_rollouts_never_wait_for_the_disk_however_long_since_the_last_flush(tmp_path, monkeypatch):
+    """A rollout written after the writer's flush period (a learner gets one every second or so) is handed to
+    the OS without an fsync; other topics' writes still flush with fsync once the period has passed."""
+    import os
+
+    from dmp_learning.bags import records
+    from dmp_learning.runtime.run import Job, Outcome
+
+    synced = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real_fsync(fd))[1])
+    w = BagWriter(tmp_path / "run", flush_period=0.0)          # every write is past the period
+    job = Job("u0_0", 0, 0, np.ones((2, 3)), np.zeros((2, 3)), np.ones((2, 3)), None, False)
+    out = Outcome("ok", worker="/w", t=np.arange(4.0), q=np.zeros((4, 2)), qd=np.zeros((4, 2)),
+                  qdd=np.zeros((4, 2)), effort=np.zeros((4, 2)), costs=np.zeros(4))
+    for _ in range(3):
+        records.write_rollouts(w, [job], [out], "standard", 10**9, 2)
+    assert synced == []
+    records.write_run_config(w, {"a": 1}, 10**9)
+    assert len(synced) == 1
+    w.close()
+    assert Bag(tmp_path / "run").counts["/rollouts"] == 3
+
+
 def test_truncated_mcap_file_reads_complete_chunks(tmp_path):
     bag_path = tmp_path / "bag"
     with BagWriter(bag_path, flush_period=1e9) as w:

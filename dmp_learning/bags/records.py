@@ -139,7 +139,7 @@ def write_rollouts(writer, jobs, outcomes, strategy, stamp_ns, n_dof, keep="full
     what each record keeps of the trajectory (:data:`RECORD_CHOICES`)."""
     for job, outcome in zip(jobs, outcomes):
         writer.write(ROLLOUTS_TOPIC, types.ROLLOUT, rollout_message(job, outcome, strategy, stamp_ns, n_dof, keep),
-                     stamp_ns)
+                     stamp_ns, periodic=False)       # no periodic fsync: every rollout would wait for the disk
     writer.flush(sync=False)
 
 

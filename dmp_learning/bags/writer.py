@@ -54,15 +54,19 @@ class BagWriter:
             self.counts[topic] = 0
         return self._connections[key]
 
-    def write(self, topic, msgtype, msg, stamp_ns):
+    def write(self, topic, msgtype, msg, stamp_ns, periodic=True):
         """Serialise ``msg`` (a typestore message, see :func:`dmp_learning.bags.types.make`) and write it."""
-        self.write_raw(topic, msgtype, typestore().serialize_cdr(msg, msgtype), stamp_ns)
+        self.write_raw(topic, msgtype, typestore().serialize_cdr(msg, msgtype), stamp_ns, periodic)
 
-    def write_raw(self, topic, msgtype, data, stamp_ns):
-        """Write already CDR-serialised bytes (e.g. from an rclpy subscription created with ``raw=True``)."""
+    def write_raw(self, topic, msgtype, data, stamp_ns, periodic=True):
+        """Write already CDR-serialised bytes (e.g. from an rclpy subscription created with ``raw=True``).
+
+        ``periodic``: flush (with ``fsync``) if ``flush_period`` has passed since the last flush; a caller that
+        flushes right after the write itself, as :func:`dmp_learning.bags.records.write_rollouts` does without
+        ``fsync``, passes False and so never waits for the disk on a write."""
         self._writer.write(self.connection(topic, msgtype), int(stamp_ns), data)
         self.counts[topic] += 1
-        if time.monotonic() - self._last_flush >= self.flush_period:
+        if periodic and time.monotonic() - self._last_flush >= self.flush_period:
             self.flush()
 
     def flush(self, sync=True):
