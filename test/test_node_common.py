@@ -139,3 +139,26 @@ def test_joint_state_qos_matches_best_effort_publishers():
         assert compatible.name != "ERROR", why
     # what the recorder subscribed with before: refused by a sensor-data publisher
     assert qos_check_compatible(qos_profile_sensor_data, reliable)[0].name == "ERROR"
+
+
+def test_nodes_keep_freed_memory_so_trajectory_sized_buffers_do_not_fault_again():
+    """A node asks the allocator to keep freed memory (node_main): a trajectory-sized buffer allocated, filled
+    and freed again and again is served from memory already mapped, not faulted in page by page."""
+    import subprocess
+    import sys
+
+    script = """
+import resource, numpy as np
+from dmp_learning.nodes.common import keep_freed_memory
+assert keep_freed_memory()
+def cycle():
+    a = np.empty(2**20); a.fill(1.0)          # 8 MB, every page touched, then a copy of it as bytes
+    b = bytes(memoryview(a)); del a, b
+cycle()
+r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(20): cycle()
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0) / 20)
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout) < 100, out.stdout        # without it: thousands of faults per 16 MB cycle
