@@ -77,6 +77,46 @@ def test_generator_sends_the_references_of_requests_that_came_together_as_one_si
     assert single.id == "r3" and "ids" not in single.meta and single.group("q").shape == q[0].shape
 
 
+def test_a_request_marked_last_sends_what_the_generator_holds_at_once(ros, short_model, monkeypatch):
+    """The learner marks a worker's last request of a burst (last=1): the generator sends the batch then,
+    without waiting for the quiet time that tells it nothing more is coming."""
+    from dmp_learning.core.dmp import Dmp
+    from dmp_learning.nodes.generator import Generator
+
+    gen = ros(Generator, f"model:={short_model}", "controller:=/w")
+    sent = []
+    monkeypatch.setattr(gen.to_sim, "publish", sent.append)
+    monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
+    dmp = Dmp.load(short_model)
+    _, msgs = requests(dmp, gen.id, 2)
+    gen.on_request(msgs[0])
+    assert sent == []
+    rng = np.random.default_rng(1)
+    last = wire.encode(wire.pack("rollout_request", "r9", {"theta": (dmp.theta + rng.standard_normal(
+        dmp.theta.shape)).reshape(1, -1)}, list(dmp.joint_names), worker=gen.id, last=1))
+    gen.on_request(msgs[1])
+    gen.on_request(last)
+    assert len(sent) == 1 and wire.batch_ids(wire.decode(sent[0])) == ["r0", "r1", "r9"]
+    gen.last_request -= 1.0
+    gen.send_batch()
+    assert len(sent) == 1 and gen.to_batch == []       # nothing was left waiting for the timer
+
+
+def test_the_learner_marks_each_workers_last_request_of_a_tick(ros, short_model, tmp_path, monkeypatch):
+    from dmp_learning.nodes.learner import LearnerNode
+
+    node = ros(LearnerNode, f"model:={short_model}", f"output:={tmp_path / 'out'}")
+    try:
+        sent = []
+        monkeypatch.setattr(node, "send", lambda jid, worker, last=True: sent.append((jid, worker, last)))
+        monkeypatch.setattr(node.dispatcher, "assign", lambda now: [("a", "w1"), ("b", "w2"), ("c", "w1")])
+        monkeypatch.setattr(node.dispatcher, "unacknowledged", lambda now, timeout: [("d", "w2")])
+        node.dispatch(0.0)
+        assert sent == [("a", "w1", False), ("b", "w2", False), ("c", "w1", True), ("d", "w2", True)]
+    finally:
+        node.close()
+
+
 def test_sim_simulates_a_batch_request_in_one_call_and_answers_every_id(ros, short_model, monkeypatch):
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.sim import Sim
@@ -112,6 +152,23 @@ def test_sim_simulates_a_batch_request_in_one_call_and_answers_every_id(ros, sho
     errors = [wire.decode(m) for m in sim.outbox]
     assert [e.id for e in errors] == ["r0", "r1"] and all(e.meta["status"] == "error" for e in errors)
     assert "share one time grid" in errors[0].meta["detail"]
+
+
+def test_the_sim_wakes_to_flush_only_while_results_wait_for_their_reader(ros, monkeypatch):
+    from dmp_learning.nodes.sim import Sim
+
+    sim = ros(Sim, "mode:=batch")
+    assert sim.flush_timer.is_canceled()               # idle: nothing to flush, no wake-ups
+    readers, published = [0], []
+    monkeypatch.setattr(sim.result_pub, "get_subscription_count", lambda: readers[0])
+    monkeypatch.setattr(sim.result_pub, "publish", published.append)
+    sim.on_batch(b"not a request")                     # answered with an error, which must wait for a reader
+    assert len(sim.outbox) == 1 and not sim.flush_timer.is_canceled()
+    sim.flush()
+    assert published == [] and not sim.flush_timer.is_canceled()
+    readers[0] = 1
+    sim.flush()
+    assert len(published) == 1 and not sim.outbox and sim.flush_timer.is_canceled()
 
 
 def test_batch_packets_round_trip_and_bad_ones_say_why():

@@ -8,7 +8,8 @@ Learner side (relative names, shared by the learner and every generator):
                      it hears and addresses each request to one id.
 ``rollout/request``  kind=rollout_request addressed to this generator's id: the DMP weights (``theta[,
                      theta_e]``).  A request id is executed at most once; one addressed to another id (for
-                     example to this generator's previous process) is ignored.
+                     example to this generator's previous process) is ignored.  ``last=1`` says that no other
+                     request follows it for now (the learner marks each worker's last one of a burst).
 ``rollout/result``   kind=rollout_result with the request's id: ``status=accepted`` at once, then ``ok`` with
                      the executed ``t, q, qd, qdd, effort`` and the commanded ``q_cmd, qd_cmd, qdd_cmd``, or
                      ``refused`` (safety gate) / ``failed`` / ``lost`` with the reason.
@@ -17,9 +18,9 @@ Robot side, by ``interface``:
 
 ``batch``   the simulator ``sim`` in batch mode, faster than real time: ``<controller>/batch/request`` and
             ``<controller>/batch/result`` (``controller`` is the sim's namespace).  The references of
-            requests that arrive together (sent once ``BATCH_QUIET`` s pass without a new request) go to the
-            sim as one request, which it simulates as one batch; the learner's ``max_in_flight`` sets how
-            many a worker holds.
+            requests that arrive together (sent at once after a request marked ``last=1``, else once
+            ``BATCH_QUIET`` s pass without a new request) go to the sim as one request, which it simulates as
+            one batch; the learner's ``max_in_flight`` sets how many a worker holds.
 ``action``  a ros2_control joint_trajectory_controller (or ``sim`` in realtime mode): the whole reference as a
             ``control_msgs/action/FollowJointTrajectory`` goal to ``<controller>/follow_joint_trajectory``.
 ``topic``   the same controller through ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory),
@@ -283,7 +284,10 @@ class Generator(Node):
             self.in_sim[pkt.id] = ref
             self.to_batch.append(pkt.id)
             self.last_request = time.monotonic()
-            self.batch_timer.reset()
+            if pkt.meta.get("last") == "1":               # nothing else is coming: no need to wait and see
+                self.send_batch(wait=False)
+            else:
+                self.batch_timer.reset()
         else:
             self.queue.append(RobotRollout(pkt.id, ref))
 
@@ -293,10 +297,10 @@ class Generator(Node):
         self.answer(rid, "ok", groups=groups, **meta)
 
     # ------------------------------------------------------------------------------------------ batch sim
-    def send_batch(self):
-        """Send the waiting references once no request has come for ``BATCH_QUIET`` s: those of one time grid
-        as one request (one batch in the sim)."""
-        if self.to_batch and time.monotonic() - self.last_request < BATCH_QUIET:
+    def send_batch(self, wait=True):
+        """Send the waiting references once no request has come for ``BATCH_QUIET`` s (at once without
+        ``wait``): those of one time grid as one request (one batch in the sim)."""
+        if wait and self.to_batch and time.monotonic() - self.last_request < BATCH_QUIET:
             return                                         # fired early (the node clock is not wall time)
         self.batch_timer.cancel()
         groups = {}
@@ -329,7 +333,7 @@ class Generator(Node):
         except ValueError as exc:
             self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
             return
-        meta = {k: pkt.meta[k] for k in ("compute_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
+        meta = {k: pkt.meta[k] for k in ("compute_ms", "compute_cpu_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
         self.send_executed(pkt.id, ref, *executed, **meta)
 
     # -------------------------------------------------------------------------------------- robot (JTC)

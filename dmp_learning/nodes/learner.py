@@ -36,6 +36,7 @@ from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
+TICK_PERIOD = 0.1      # s between runs of the loop when no message comes (timeouts are checked this often)
 
 
 def _coordination(value):
@@ -133,7 +134,9 @@ class LearnerNode(Node):
         self._create_interfaces()
         self._track_workers(p)
         self._start_clock()
-        self.create_timer(0.02, self.tick)
+        # every result and announcement runs the loop at once (tick); the timer catches what only time brings
+        # (timeouts, resends, discovery), so it need not wake the executor often
+        self.create_timer(TICK_PERIOD, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
         self.get_logger().info(f"{what}: {self.cfg.strategy} exploration, coordination {p.coordination} "
                                f"(r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
@@ -323,16 +326,26 @@ class LearnerNode(Node):
             self.exit_code, self.done = 1, True
         return True
 
-    def send(self, jid, worker):
+    def send(self, jid, worker, last=True):
+        """Publish the request for ``jid`` to ``worker``; ``last``: no other request follows it to that worker in
+        this tick, so a batch worker may start on what it holds at once (``last=1``)."""
         job = self.run.job(jid)
         groups = {"theta": job.theta.reshape(1, -1)}
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
         rid = f"{jid}.{self.dispatcher.attempt(jid)}"
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
-                                                    worker=worker)))
+                                                    worker=worker, **({"last": 1} if last else {}))))
 
     # ------------------------------------------------------------------------------------------------ loop
+    def dispatch(self, now):
+        """Send what the dispatcher assigns now and the requests to send again; each worker's last one is
+        marked, so a batch worker starts on what it holds without waiting for more."""
+        sends = self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT)
+        final = {worker: i for i, (_, worker) in enumerate(sends)}
+        for i, (jid, worker) in enumerate(sends):
+            self.send(jid, worker, last=final[worker] == i)
+
     def tick(self):
         if self.done:
             return
@@ -375,8 +388,7 @@ class LearnerNode(Node):
             self.reusable = {}
             self.dispatcher.submit(fresh)
             self.update_started = now
-        for jid, worker in self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT):
-            self.send(jid, worker)
+        self.dispatch(now)
         for jid, worker, gave_up in self.dispatcher.expire(now):
             self.get_logger().warning(f"rollout {jid} timed out on {worker}; "
                                       + ("giving up" if gave_up else "retrying elsewhere"))
@@ -389,6 +401,10 @@ class LearnerNode(Node):
             self.complete_update(now)
 
     def on_result(self, msg):
+        self.take_result(msg)
+        self.tick()            # the next rollout goes out (or the update completes) now, not at the next timer
+
+    def take_result(self, msg):
         try:
             pkt = wire.decode(msg)
         except ValueError as exc:
@@ -475,6 +491,7 @@ class LearnerNode(Node):
         except ValueError as exc:
             outcome.status, outcome.detail = "failed", f"external task: {exc}"
         self.scored(label, outcome)
+        self.tick()
 
     def expire_costs(self, now):
         for jid, (outcome, deadline) in list(self.awaiting.items()):

@@ -160,7 +160,8 @@ class Sim(Node):
             self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
             self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable, raw=True)
             self.outbox = deque()                           # results waiting for their reader to be matched
-            self.create_timer(0.05, self.flush)
+            # runs only while results wait: an idle executor wake-up costs about a millisecond of processor
+            self.flush_timer = self.create_timer(0.05, self.flush, autostart=False)
             self.create_timer(1.0, self.publish_state)
             return ""
         if self.mode == "realtime":
@@ -214,9 +215,10 @@ class Sim(Node):
             if pkt.joints and pkt.joints != self.joints:
                 raise ValueError(f"joints {pkt.joints} are not this robot's {self.joints}")
             t, q, qd, qdd = wire.split_batch(pkt, ("q", "qd", "qdd"))
-            start = time.perf_counter()                   # compute time of the simulation itself, not node timing
+            start, cpu = time.perf_counter(), time.process_time()  # the simulation itself, not node timing
             res = self.sim.run(t, q, qd, qdd)
             compute_ms = 1e3 * (time.perf_counter() - start)
+            compute_cpu_ms = 1e3 * (time.process_time() - cpu)
         except (ValueError, KeyError) as exc:
             self.get_logger().error(f"rejected batch request {','.join(ids)}: {exc}")
             for rid in ids:
@@ -229,7 +231,8 @@ class Sim(Node):
             groups = {"t": res.t, "q": res.q[k], "qd": res.qd[k], "qdd": res.qdd[k], "effort": res.effort[k]}
             self.outbox.append(wire.encode(wire.pack(
                 "trajectory_result", rid, groups, self.joints, status="ok", saturated=int(res.saturated[k]),
-                limit_hits=int(res.limit_hits[k]), compute_ms=f"{compute_ms / len(ids):.3f}", batch=len(ids))))
+                limit_hits=int(res.limit_hits[k]), compute_ms=f"{compute_ms / len(ids):.3f}",
+                compute_cpu_ms=f"{compute_cpu_ms / len(ids):.3f}", batch=len(ids))))
         self.flush()
 
     def flush(self):
@@ -237,6 +240,11 @@ class Sim(Node):
         before DDS matched its reader is lost)."""
         while self.outbox and self.result_pub.get_subscription_count() > 0:
             self.result_pub.publish(self.outbox.popleft())
+        if self.outbox:
+            if self.flush_timer.is_canceled():
+                self.flush_timer.reset()
+        else:
+            self.flush_timer.cancel()
 
     # ------------------------------------------------------------------------------ realtime: the controller
     def _start_controller(self, name, tolerances):

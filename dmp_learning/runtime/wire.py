@@ -15,9 +15,11 @@ percent-encoded.  Kinds used by the package:
                         request ids in ``ids=<id1>,<id2>,...`` (:func:`pack_batch`), and are simulated as
                         one batch
 ``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured), one
-                        per request id; a batch-mode sim adds ``compute_ms``, its share of the wall time of
-                        the simulation itself, and ``batch``, the number of references simulated with it
-``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major)
+                        per request id; a batch-mode sim adds ``compute_ms`` and ``compute_cpu_ms``, its
+                        share of the wall and processor time of the simulation itself, and ``batch``, the
+                        number of references simulated with it
+``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major);
+                        ``last=1`` on the last request of a burst to one worker
 ``rollout_result``      generator -> learner: the trajectory_result, or status=refused with a detail
 """
 from __future__ import annotations
