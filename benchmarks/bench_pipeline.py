@@ -9,7 +9,10 @@
    two hops on its way back, and the last one also carries the commanded ``q_cmd, qd_cmd, qdd_cmd``.  The sim
    reports the wall time of its simulation (``compute_ms``, passed through by the generator), so the
    pipeline's own cost per rollout (messages, serialisation, logging) is measured directly as round trip +
-   logging - the sim's simulation time - the reference's time.  The difference between the round trip and
+   logging - the sim's simulation time - the reference's time.  The processor time of the three processes
+   (all threads, ``/proc/<pid>/task/*/schedstat``) is measured over each round trip too, with the sim's own
+   processor time of the simulation (``compute_cpu_ms``): on a machine shared with other work it is less
+   inflated than wall time.  The difference between the round trip and
    the in-process run is shown too; it also contains the process-to-process spread of the simulation's own
    speed.
 2. The learner node with one and with two batch workers (sim + generator each) for ``--updates`` updates of
@@ -36,6 +39,7 @@ BIN = Path(sys.executable).parent
 from nodes import isolated_env, start, start_batch_worker, stop  # noqa: E402  (benchmarks/nodes.py)
 
 TIMEOUT = 60.0      # s to wait for the worker, and for each result, before giving up
+IDLE_WINDOW = 3.0   # s over which the processes' idle processor time is measured before the round trips
 
 
 def make_model(path):
@@ -47,8 +51,20 @@ def make_model(path):
     return robot, dmp
 
 
+def cpu_seconds(pid):
+    """Processor time (s) used so far by every thread of process ``pid`` (``/proc/<pid>/task/*/schedstat``,
+    nanoseconds): what a round trip costs whatever else the machine runs."""
+    total = 0
+    for stat in Path(f"/proc/{pid}/task").glob("*/schedstat"):
+        try:
+            total += int(stat.read_text().split()[0])
+        except (OSError, ValueError, IndexError):      # a thread that ended meanwhile
+            pass
+    return total * 1e-9
+
+
 def in_process_runner(robot, dmp):
-    """A function timing one in-process rollout: (reference s, reference + simulation s)."""
+    """A function timing one in-process rollout: (reference s, reference + simulation s, reference CPU s)."""
     from dmp_learning.robot.simulator import ComputedTorqueSim
     from dmp_learning.runtime.reference import ReferenceGenerator
     from dmp_learning.runtime.safety import Limits
@@ -56,20 +72,22 @@ def in_process_runner(robot, dmp):
     sim = ComputedTorqueSim(robot)
 
     def run():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         ref = gen.reference(dmp.theta)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.thread_time()
         sim.run(ref.t, ref.q, ref.qd, ref.qdd)
-        return t1 - t0, time.perf_counter() - t0
+        return t1 - t0, time.perf_counter() - t0, c1 - c0
     return run
 
 
 def _spin_until(ex, predicate, timeout, what):
+    """Spin as a node does (``node_main``: ``spin_once`` returns as soon as a message comes) until
+    ``predicate()``."""
     end = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > end:
             raise RuntimeError(f"no {what} within {timeout:g} s")
-        ex.spin_once(timeout_sec=0.01)
+        ex.spin_once(timeout_sec=0.1)
 
 
 def round_trips(robot, dmp, env, n, tmp):
@@ -85,9 +103,15 @@ def round_trips(robot, dmp, env, n, tmp):
     from dmp_learning.runtime import wire
     from dmp_learning.runtime.run import Job, Outcome
 
+    from dmp_learning.nodes.common import keep_freed_memory
+
+    keep_freed_memory()                         # as every node does at start (nodes/common.py node_main)
     in_process = in_process_runner(robot, dmp)
     procs = start_batch_worker(1, tmp / "model.yaml", env, tmp)
-    rows = []                                   # (in-process ref, in-process total, trip, logging, sim compute)
+    # (in-process ref, in-process total, trip, logging, sim compute, processor time of the three processes
+    #  during trip + logging, the sim's processor time of the simulation, the reference's processor time)
+    rows = []
+    pids = [os.getpid()] + [p.pid for p in procs]
     ctx = node = ex = None
     try:
         ctx = rclpy.Context()
@@ -111,15 +135,20 @@ def round_trips(robot, dmp, env, n, tmp):
         _spin_until(ex, lambda: ready() and pub.get_subscription_count() > 0 and results.get_publisher_count() > 0,
                     TIMEOUT, f"ready worker announced (see the logs in {tmp})")
         worker, name = ready()[0].id, ready()[0].meta.get("name", "")
+        # the three processes' processor time while nothing happens but their timers and middleware threads
+        idle0, w0 = sum(cpu_seconds(pid) for pid in pids), time.perf_counter()
+        _spin_until(ex, lambda: time.perf_counter() - w0 > IDLE_WINDOW, IDLE_WINDOW + 5, "end of the idle window")
+        idle = (sum(cpu_seconds(pid) for pid in pids) - idle0) / (time.perf_counter() - w0)
         bag = BagWriter(tmp / "bag")
         for i in range(n + 1):                                 # the first pair warms up, not counted
-            ref_s, local_s = in_process()
+            ref_s, local_s, ref_cpu = in_process()
             rid = f"b{i}"
             replies.clear()
             final = lambda: [p for p in replies if p.id == rid and p.meta.get("status") != "accepted"]
+            cpu0 = sum(cpu_seconds(pid) for pid in pids)
             t0 = time.perf_counter()
             pub.publish(wire.encode(wire.pack("rollout_request", rid, {"theta": dmp.theta.reshape(1, -1)},
-                                              list(dmp.joint_names), worker=worker)))
+                                              list(dmp.joint_names), worker=worker, last=1)))
             _spin_until(ex, final, TIMEOUT, f"result for {rid}")
             pkt = final()[0]
             t1 = time.perf_counter()
@@ -130,8 +159,10 @@ def round_trips(robot, dmp, env, n, tmp):
                           **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort", "q_cmd", "qd_cmd", "qdd_cmd")})
             records.write_rollouts(bag, [job], [out], "standard", time.time_ns(), 7)
             t2 = time.perf_counter()
+            cpu = sum(cpu_seconds(pid) for pid in pids) - cpu0
             if i:
-                rows.append((ref_s, local_s, t1 - t0, t2 - t1, float(pkt.meta["compute_ms"]) / 1e3))
+                rows.append((ref_s, local_s, t1 - t0, t2 - t1, float(pkt.meta["compute_ms"]) / 1e3, cpu,
+                             float(pkt.meta["compute_cpu_ms"]) / 1e3, ref_cpu, idle * (t2 - t0)))
         bag.close()
     finally:
         if ex is not None:
@@ -168,6 +199,7 @@ def main():
                     "skip the learner runs, time the round trips only)")
     ap.add_argument("--out", default="output/bench")
     args = ap.parse_args()
+    args.load = os.getloadavg()
     if args.rollouts < 1 or args.updates < 0:
         ap.error("--rollouts: expected an integer >= 1; --updates: expected an integer >= 0")
     out = Path(args.out)
@@ -176,10 +208,15 @@ def main():
     env = isolated_env(tmp)
     robot, dmp = make_model(tmp / "model.yaml")
     rows, codes = round_trips(robot, dmp, env, args.rollouts, tmp)
-    ref, local, trips, logging, sim_compute = (np.median(rows[:, k]) for k in range(5))
+    ref, local, trips, logging, sim_compute, cpu_trip, sim_cpu, ref_cpu, idle_cpu = (np.median(rows[:, k])
+                                                                                   for k in range(9))
     direct = np.median(rows[:, 2] + rows[:, 3] - rows[:, 4] - rows[:, 0])   # per pair, then the median
     compute = sim_compute + ref
     difference = trips + logging - local
+    cpu_own = np.median(rows[:, 5] - rows[:, 6] - rows[:, 7])
+    cpu_messages = np.median(rows[:, 5] - rows[:, 6] - rows[:, 7] - rows[:, 8])
+    cpu_compute = sim_cpu + ref_cpu
+    share = lambda ms: f"{100 * ms / (trips + logging):.1f} %"
     walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)} if args.updates else {}
     per_update = {n: w / (args.updates + 1) for n, (w, _) in walls.items()}
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
@@ -187,15 +224,32 @@ def main():
              f"{os.cpu_count()} cores, Python {platform.python_version()})", "",
              f"One rollout: WAM, 20 s at 500 Hz ({dmp.n_steps} samples), simulated at 1 kHz; medians of "
              f"{args.rollouts} alternating in-process / over-DDS pairs.", "",
-             "| step | ms |", "|---|---:|",
-             f"| in-process: safety-gated reference + simulation | {1e3 * local:.1f} |",
-             f"| over DDS: learner -> generator -> sim -> generator -> learner round trip | {1e3 * trips:.1f} |",
-             f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} |",
-             f"| of which the reference (in-process time) | {1e3 * ref:.1f} |",
-             f"| logging the rollout to the MCAP bag (written and handed to the OS) | {1e3 * logging:.1f} |",
+             f"Load average before the run: {args.load[0]:.2f} (1 min), {args.load[1]:.2f} (5 min) on "
+             f"{os.cpu_count()} cores.", "",
+             "| step | ms | share of round trip + logging |", "|---|---:|---:|",
+             f"| in-process: safety-gated reference + simulation | {1e3 * local:.1f} | - |",
+             f"| over DDS: learner -> generator -> sim -> generator -> learner round trip | {1e3 * trips:.1f} | "
+             f"{share(trips)} |",
+             f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} | {share(sim_compute)} |",
+             f"| of which the reference (in-process time) | {1e3 * ref:.1f} | {share(ref)} |",
+             f"| logging the rollout to the MCAP bag (written and handed to the OS) | {1e3 * logging:.1f} | "
+             f"{share(logging)} |",
              f"| **pipeline's own cost: round trip + logging - simulation - reference** | "
-             f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** |",
-             f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) |",
+             f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** | {share(direct)} |",
+             f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) | - |",
+             "",
+             "Processor time of the three processes (this one, the generator, the sim; all their threads) during "
+             "the round trip and the logging, which a loaded machine does not inflate as it does wall time:", "",
+             "| processor time per rollout | ms |", "|---|---:|",
+             f"| all three processes, round trip + logging | {1e3 * cpu_trip:.1f} |",
+             f"| of which the sim's simulation | {1e3 * sim_cpu:.1f} |",
+             f"| of which the reference (in-process) | {1e3 * ref_cpu:.1f} |",
+             f"| **pipeline's own processor time** | **{1e3 * cpu_own:.1f} ({100 * cpu_own / cpu_compute:.1f} % of "
+             f"the computation's)** |",
+             f"| of which the processes' idle activity over the trip's duration (timers, middleware; measured "
+             f"before the trips) | {1e3 * idle_cpu:.1f} |",
+             f"| of which handling the rollout's messages and logging | {1e3 * cpu_messages:.1f} "
+             f"({100 * cpu_messages / cpu_compute:.1f} %) |",
              "",
              "The round trip runs this process (playing the learner) -> the generator's process (the request: "
              "DMP weights; it computes the reference) -> the sim's process (the reference) -> the generator "

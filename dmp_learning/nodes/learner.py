@@ -401,15 +401,16 @@ class LearnerNode(Node):
             self.complete_update(now)
 
     def on_result(self, msg):
-        self.take_result(msg)
-        self.tick()            # the next rollout goes out (or the update completes) now, not at the next timer
+        if self.take_result(msg):
+            self.tick()        # the next rollout goes out (or the update completes) now, not at the next timer
 
     def take_result(self, msg):
+        """Handle one rollout/result message; True when it ended a rollout (not an acknowledgement)."""
         try:
             pkt = wire.decode(msg)
         except ValueError as exc:
             self.get_logger().error(f"malformed rollout result: {exc}")
-            return
+            return False
         jid, _, attempt = pkt.id.rpartition(".")
         worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
         name = self.heard.get(worker, (0, worker))[1]
@@ -417,23 +418,23 @@ class LearnerNode(Node):
         if status == "accepted":
             if current:
                 self.dispatcher.acknowledge(jid, worker)
-            return
+            return False
         if status == "lost":
             if not current:
-                return
+                return False
             if self.dispatcher.lost(jid, worker):
                 self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
             # its robot went away: not used again until it announces itself ready, so the retry goes elsewhere
             self.heard.pop(worker, None)
             self.discover(self.now())
-            return
+            return True
         if not self.dispatcher.complete(jid, worker):
-            return                                  # a late duplicate, or another run's result
+            return False                            # a late duplicate, or another run's result
         if status != "ok":
             detail = pkt.meta.get("detail", "worker error")
             self.get_logger().warning(f"rollout {jid} {status} on {name}: {detail}")
             self.run.record(jid, Outcome("refused" if status == "refused" else "failed", detail, name))
-            return
+            return True
         try:
             outcome = Outcome("ok", worker=name, **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort",
                                                                              "q_cmd", "qd_cmd", "qdd_cmd")})
@@ -442,8 +443,9 @@ class LearnerNode(Node):
             outcome = Outcome("failed", f"unusable result: {exc}", name)
         if self.external and outcome.status == "ok":
             self.ask_for_cost(jid, outcome)
-            return
+            return True
         self.scored(jid, outcome)
+        return True
 
     def scored(self, jid, outcome):
         """Record an executed rollout (scored by the task now, or carrying its external cost) and log it."""
