@@ -100,6 +100,57 @@ def test_a_request_marked_last_sends_what_the_generator_holds_at_once(ros, short
     gen.last_request -= 1.0
     gen.send_batch()
     assert len(sent) == 1 and gen.to_batch == []       # nothing was left waiting for the timer
+    # the sim goes away with them: each is answered lost, and nothing is kept for it
+    assert sorted(gen.commanded) == ["r0", "r1", "r9"]
+    monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 0)
+    gen.announce()
+    assert gen.in_sim == {} and gen.commanded == {}
+    assert sorted(wire.decode(m).id for m in gen.outbox if wire.decode(m).meta["status"] == "lost") == ["r0", "r1", "r9"]
+
+
+@pytest.mark.parametrize("sim_columns", [("t", "q", "qd", "qdd", "effort"), ("t", "q", "effort", "qd", "qdd")])
+def test_the_answer_relays_the_sims_rows_and_the_commanded_reference(ros, short_model, monkeypatch, sim_columns):
+    """What the generator answers for a simulated rollout is the executed t, q, qd, qdd, effort as the sim sent
+    them and the commanded q, qd, qdd, column group by column group, whatever order the sim's columns come in."""
+    from dmp_learning.core.dmp import Dmp
+    from dmp_learning.nodes.generator import Generator
+
+    gen = ros(Generator, f"model:={short_model}", "controller:=/w")
+    to_sim, answers = [], []
+    monkeypatch.setattr(gen.to_sim, "publish", to_sim.append)
+    monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
+    monkeypatch.setattr(gen.results, "publish", answers.append)
+    monkeypatch.setattr(gen.results, "get_subscription_count", lambda: 1)
+    dmp = Dmp.load(short_model)
+    theta = dmp.theta + np.random.default_rng(2).standard_normal(dmp.theta.shape)
+    gen.on_request(wire.encode(wire.pack("rollout_request", "r0", {"theta": theta.reshape(1, -1)},
+                                         list(dmp.joint_names), worker=gen.id, last=1)))
+    t, q_ref, qd_ref, qdd_ref = wire.split_batch(wire.decode(to_sim[0]), ("q", "qd", "qdd"))
+    rng = np.random.default_rng(3)
+    executed = {"t": t, **{name: rng.standard_normal(q_ref.shape[1:]) for name in ("q", "qd", "qdd", "effort")}}
+    gen.on_sim_result(wire.encode(wire.pack("trajectory_result", "r0", {c: executed[c] for c in sim_columns},
+                                            gen.joints, status="ok", compute_ms="12.5", batch=1)))
+    pkt = wire.decode(answers[-1])
+    assert pkt.kind == "rollout_result" and pkt.id == "r0" and pkt.meta["status"] == "ok"
+    assert pkt.meta["compute_ms"] == "12.5" and pkt.meta["worker"] == gen.id
+    for name in ("t", "q", "qd", "qdd", "effort"):
+        assert np.array_equal(pkt.group(name), executed[name]), name
+    for name, ref in (("q_cmd", q_ref[0]), ("qd_cmd", qd_ref[0]), ("qdd_cmd", qdd_ref[0])):
+        assert np.array_equal(pkt.group(name), ref), name
+    assert pkt.columns == ["t", "q", "qd", "qdd", "effort", "q_cmd", "qd_cmd", "qdd_cmd"]
+    assert gen.in_sim == {} and gen.commanded == {}
+
+
+def test_pack_blocks_is_pack_of_the_same_groups():
+    rng = np.random.default_rng(4)
+    joints = ["a", "b"]
+    t, q, qd, extra = np.arange(5.0), rng.standard_normal((5, 2)), rng.standard_normal((5, 2)), rng.standard_normal((5, 3))
+    plain = wire.pack("k", "i", {"t": t, "q": q, "qd": qd, "x": extra}, joints, status="ok")
+    blocks = wire.pack_blocks("k", "i", [(["t", "q"], [1, 2], np.column_stack([t, q])),
+                                         (["qd", "x"], [2, 3], np.hstack([qd, extra]))], joints, status="ok")
+    assert wire.encode(blocks) == wire.encode(plain)
+    with pytest.raises(ValueError, match="do not match an array of 4 columns"):
+        wire.pack_blocks("k", "i", [(["q", "qd"], [2, 3], np.hstack([q, qd]))], joints)
 
 
 def test_the_learner_marks_each_workers_last_request_of_a_tick(ros, short_model, tmp_path, monkeypatch):

@@ -59,6 +59,7 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, duratio
                      now_s, one_of, positive, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
+SIM_COLUMNS = ["t", "q", "qd", "qdd", "effort"]   # a batch sim's result, the first columns of the answer
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
 # reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
@@ -181,6 +182,8 @@ class Generator(Node):
         self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
                                                  else "batch/result", self.on_sim_result, SIM_QOS, raw=True)
         self.in_sim = {}                               # request id -> reference sent to the sim (or about to be)
+        self.commanded = {}                            # request id -> its q, qd, qdd side by side (N, 3 d), for
+        #                                                the answer: stacked while the sim runs, not after
         self.to_batch, self.last_request = [], 0.0     # ids not yet sent; monotonic time of the newest
         # one shot, restarted by every request: fires once BATCH_QUIET s pass without a new one
         self.batch_timer = self.create_timer(BATCH_QUIET, self.send_batch, autostart=False)
@@ -240,6 +243,7 @@ class Generator(Node):
         if self.interface == "batch" and self.in_sim and self.to_sim.get_subscription_count() == 0:
             for rid in list(self.in_sim):                   # the sim went away with these
                 del self.in_sim[rid]
+                self.commanded.pop(rid, None)
                 self.answer(rid, "lost", f"simulator {self.target} went away")
         self.flush()
 
@@ -315,6 +319,9 @@ class Generator(Node):
             items = [(rid, self.in_sim[rid].t, {"q": self.in_sim[rid].q, "qd": self.in_sim[rid].qd,
                                                 "qdd": self.in_sim[rid].qdd}) for rid in ids]
             self.to_sim.publish(wire.encode(wire.pack_batch("trajectory_request", items, self.joints)))
+            for rid in ids:
+                ref = self.in_sim[rid]
+                self.commanded[rid] = np.hstack([ref.q, ref.qd, ref.qdd])
 
     def on_sim_result(self, msg):
         try:
@@ -323,6 +330,7 @@ class Generator(Node):
             self.get_logger().error(f"malformed result from {self.target}: {exc}")
             return
         ref = self.in_sim.pop(pkt.id, None)
+        commanded = self.commanded.pop(pkt.id, None)
         if ref is None:
             return                                          # not ours, or already given up
         if pkt.meta.get("status") != "ok":
@@ -334,6 +342,16 @@ class Generator(Node):
             self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
             return
         meta = {k: pkt.meta[k] for k in ("compute_ms", "compute_cpu_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
+        if (pkt.columns == SIM_COLUMNS and commanded is not None and len(pkt.data) == len(commanded)
+                and np.array_equal(pkt.group("t"), ref.t)):
+            # the sim's rows as they came, then the commanded columns: two block copies, not eight group copies
+            d = len(self.joints)
+            answer = wire.pack_blocks("rollout_result", pkt.id, [(pkt.columns, pkt.widths, pkt.data),
+                                                                 (("q_cmd", "qd_cmd", "qdd_cmd"), (d, d, d), commanded)],
+                                      self.joints, status="ok", worker=self.id, **meta)
+            self.outbox.append(wire.encode(answer))
+            self.flush()
+            return
         self.send_executed(pkt.id, ref, *executed, **meta)
 
     # -------------------------------------------------------------------------------------- robot (JTC)

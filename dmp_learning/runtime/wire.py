@@ -87,6 +87,30 @@ def pack(kind, request_id, groups, joints, **meta):
             "data": data.reshape(-1)}
 
 
+def pack_blocks(kind, request_id, blocks, joints, **meta):
+    """:func:`pack` of column groups that already sit side by side: ``blocks`` = ``[(names, widths, array)]``,
+    each array (N, sum(widths)) holding its groups' columns in order (e.g. a received :class:`Packet`'s
+    ``columns``, ``widths`` and ``data``).  Each block is copied into the rows once, instead of group by group;
+    the result is what :func:`pack` gives for the same groups."""
+    names = [n for block_names, _, _ in blocks for n in block_names]
+    widths = [int(w) for _, block_widths, _ in blocks for w in block_widths]
+    arrays = [np.asarray(a, dtype=float).reshape(len(a), -1) for _, _, a in blocks]
+    for (block_names, block_widths, _), arr in zip(blocks, arrays):
+        if arr.shape[1] != sum(block_widths) or len(block_names) != len(block_widths):
+            raise ValueError(f"column groups {list(block_names)} of widths {list(block_widths)} do not match an "
+                             f"array of {arr.shape[1]} columns")
+    n = arrays[0].shape[0] if arrays else 0
+    if any(arr.shape[0] != n for arr in arrays):
+        raise ValueError(f"column blocks have {[arr.shape[0] for arr in arrays]} rows, expected {n} each")
+    data = np.ascontiguousarray(np.hstack(arrays)) if arrays else np.zeros((0, 0))
+    if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
+        meta["widths"] = ",".join(str(w) for w in widths)
+    words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
+    c = data.shape[1] if data.ndim == 2 else 0
+    return {"dim0": (" ".join(words), n, n * c), "dim1": (f"columns={','.join(names)} joints={','.join(joints)}", c, c),
+            "data": data.reshape(-1)}
+
+
 def pack_batch(kind, items, joints, names=("q", "qd", "qdd")):
     """One packet of K references ``items = [(request_id, t, {name: (N, d)})]`` that share the time grid ``t``:
     the groups stacked row-wise (K N rows, ``t`` repeated) and the ids in ``ids``; :func:`split_batch` undoes
