@@ -8,7 +8,8 @@ Learner side (relative names, shared by the learner and every generator):
                      it hears and addresses each request to one id.
 ``rollout/request``  kind=rollout_request addressed to this generator's id: the DMP weights (``theta[,
                      theta_e]``).  A request id is executed at most once; one addressed to another id (for
-                     example to this generator's previous process) is ignored.
+                     example to this generator's previous process) is ignored.  ``last=1`` says that no other
+                     request follows it for now (the learner marks each worker's last one of a burst).
 ``rollout/result``   kind=rollout_result with the request's id: ``status=accepted`` at once, then ``ok`` with
                      the executed ``t, q, qd, qdd, effort`` and the commanded ``q_cmd, qd_cmd, qdd_cmd``, or
                      ``refused`` (safety gate) / ``failed`` / ``lost`` with the reason, or ``paused``: not
@@ -20,9 +21,9 @@ Robot side, by ``interface``:
 
 ``batch``   the simulator ``sim`` in batch mode, faster than real time: ``<controller>/batch/request`` and
             ``<controller>/batch/result`` (``controller`` is the sim's namespace).  The references of
-            requests that arrive together (sent once ``BATCH_QUIET`` s pass without a new request) go to the
-            sim as one request, which it simulates as one batch; the learner's ``max_in_flight`` sets how
-            many a worker holds.
+            requests that arrive together (sent at once after a request marked ``last=1``, else once
+            ``BATCH_QUIET`` s pass without a new request) go to the sim as one request, which it simulates as
+            one batch; the learner's ``max_in_flight`` sets how many a worker holds.
 ``action``  a ros2_control joint_trajectory_controller (or ``sim`` in realtime mode): the whole reference as a
             ``control_msgs/action/FollowJointTrajectory`` goal to ``<controller>/follow_joint_trajectory``.
 ``topic``   the same controller through ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory);
@@ -93,6 +94,7 @@ from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterErr
                      subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
+SIM_COLUMNS = ["t", "q", "qd", "qdd", "effort"]   # a batch sim's result, the first columns of the answer
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
 LEAD_IN_MARGIN = 0.02          # s: an update period or two between a goal's acceptance and the controller's first sample
@@ -279,6 +281,8 @@ class Generator(Node):
         self.from_sim = self.create_subscription(Float64MultiArray, f"{prefix}/batch/result" if prefix
                                                  else "batch/result", self.on_sim_result, SIM_QOS, raw=True)
         self.in_sim = {}                               # request id -> reference sent to the sim (or about to be)
+        self.commanded = {}                            # request id -> its q, qd, qdd side by side (N, 3 d), for
+        #                                                the answer: stacked while the sim runs, not after
         self.to_batch, self.last_request = [], 0.0     # ids not yet sent; monotonic time of the newest
         # one shot, restarted by every request: fires once BATCH_QUIET s pass without a new one
         self.batch_timer = self.create_timer(BATCH_QUIET, self.send_batch, autostart=False)
@@ -388,6 +392,7 @@ class Generator(Node):
         if self.interface == "batch" and self.in_sim and self.to_sim.get_subscription_count() == 0:
             for rid in list(self.in_sim):                   # the sim went away with these
                 del self.in_sim[rid]
+                self.commanded.pop(rid, None)
                 self.answer(rid, "lost", f"simulator {self.target} went away")
         self.flush()
 
@@ -437,7 +442,10 @@ class Generator(Node):
             self.in_sim[pkt.id] = ref
             self.to_batch.append(pkt.id)
             self.last_request = time.monotonic()
-            self.batch_timer.reset()
+            if pkt.meta.get("last") == "1":               # nothing else is coming: no need to wait and see
+                self.send_batch(wait=False)
+            else:
+                self.batch_timer.reset()
         elif self.paused:
             self.answer(pkt.id, "paused", self.paused)
         else:
@@ -449,10 +457,10 @@ class Generator(Node):
         self.answer(rid, "ok", groups=groups, **meta)
 
     # ------------------------------------------------------------------------------------------ batch sim
-    def send_batch(self):
-        """Send the waiting references once no request has come for ``BATCH_QUIET`` s: those of one time grid
-        as one request (one batch in the sim)."""
-        if self.to_batch and time.monotonic() - self.last_request < BATCH_QUIET:
+    def send_batch(self, wait=True):
+        """Send the waiting references once no request has come for ``BATCH_QUIET`` s (at once without
+        ``wait``): those of one time grid as one request (one batch in the sim)."""
+        if wait and self.to_batch and time.monotonic() - self.last_request < BATCH_QUIET:
             return                                         # fired early (the node clock is not wall time)
         self.batch_timer.cancel()
         groups = {}
@@ -467,6 +475,9 @@ class Generator(Node):
             items = [(rid, self.in_sim[rid].t, {"q": self.in_sim[rid].q, "qd": self.in_sim[rid].qd,
                                                 "qdd": self.in_sim[rid].qdd}) for rid in ids]
             self.to_sim.publish(wire.encode(wire.pack_batch("trajectory_request", items, self.joints)))
+            for rid in ids:
+                ref = self.in_sim[rid]
+                self.commanded[rid] = np.hstack([ref.q, ref.qd, ref.qdd])
 
     def on_sim_result(self, msg):
         try:
@@ -475,6 +486,7 @@ class Generator(Node):
             self.get_logger().error(f"malformed result from {self.target}: {exc}")
             return
         ref = self.in_sim.pop(pkt.id, None)
+        commanded = self.commanded.pop(pkt.id, None)
         if ref is None:
             return                                          # not ours, or already given up
         if pkt.meta.get("status") != "ok":
@@ -485,7 +497,17 @@ class Generator(Node):
         except ValueError as exc:
             self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
             return
-        meta = {k: pkt.meta[k] for k in ("compute_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
+        meta = {k: pkt.meta[k] for k in ("compute_ms", "compute_cpu_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
+        if (pkt.columns == SIM_COLUMNS and commanded is not None and len(pkt.data) == len(commanded)
+                and np.array_equal(pkt.group("t"), ref.t)):
+            # the sim's rows as they came, then the commanded columns: two block copies, not eight group copies
+            d = len(self.joints)
+            answer = wire.pack_blocks("rollout_result", pkt.id, [(pkt.columns, pkt.widths, pkt.data),
+                                                                 (("q_cmd", "qd_cmd", "qdd_cmd"), (d, d, d), commanded)],
+                                      self.joints, status="ok", worker=self.id, **meta)
+            self.outbox.append(wire.encode(answer))
+            self.flush()
+            return
         self.send_executed(pkt.id, ref, *executed, **meta)
 
     # -------------------------------------------------------------------------------------- robot (JTC)

@@ -37,6 +37,7 @@ from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
+TICK_PERIOD = 0.1      # s between runs of the loop when no message comes (timeouts are checked this often)
 
 
 def _coordination(value):
@@ -111,6 +112,10 @@ class LearnerNode(Node):
               apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
         Param("no_worker_timeout", 60.0, "s to wait for a worker before stopping", check=positive,
               apply=lambda node, v: setattr(node, "no_worker_timeout", v)),
+        Param("rollout_record", "full", "what each rollout's record keeps of its trajectory: full | positions "
+              "(velocities and accelerations recomputed on reading) | noise_free (only the noise-free rollouts' "
+              "trajectories); weights, noise and costs are always kept", check=one_of(*records.RECORD_CHOICES),
+              apply=lambda node, v: setattr(node, "rollout_record", v)),
     )
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
@@ -125,6 +130,7 @@ class LearnerNode(Node):
         p = declare_all(self)
         self.robot_name, self.output = p.robot, Path(p.output)
         self.worker_timeout, self.no_worker_timeout = p.worker_timeout, p.no_worker_timeout
+        self.rollout_record = p.rollout_record
         self.dmp, robot = self._load_model(p.model, p.description_timeout)
         learner = self._make_learner(p)
         self.cfg = learner.config
@@ -136,7 +142,9 @@ class LearnerNode(Node):
         self._create_interfaces()
         self._track_workers(p)
         self._start_clock()
-        self.create_timer(0.02, self.tick)
+        # every result and announcement runs the loop at once (tick); the timer catches what only time brings
+        # (timeouts, resends, discovery), so it need not wake the executor often
+        self.create_timer(TICK_PERIOD, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
         self.get_logger().info(f"{what}: {self.cfg.strategy} exploration, coordination {p.coordination} "
                                f"(r = {learner.r}), {self.cfg.n_updates} updates x {self.cfg.n_rollouts} rollouts "
@@ -218,6 +226,7 @@ class LearnerNode(Node):
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),
                        "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
                        "max_attempts": p.max_attempts, "max_in_flight": p.max_in_flight,
+                       "rollout_record": p.rollout_record,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
@@ -349,14 +358,16 @@ class LearnerNode(Node):
             self.exit_code, self.done = 1, True
         return True
 
-    def send(self, jid, worker):
+    def send(self, jid, worker, last=True):
+        """Publish the request for ``jid`` to ``worker``; ``last``: no other request follows it to that worker in
+        this tick, so a batch worker may start on what it holds at once (``last=1``)."""
         job = self.run.job(jid)
         groups = {"theta": job.theta.reshape(1, -1)}
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
         rid = f"{jid}.{self.dispatcher.attempt(jid)}"
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
-                                                    worker=worker)))
+                                                    worker=worker, **({"last": 1} if last else {}))))
 
     # ------------------------------------------------------------------------------------- operator control
     def on_pause(self, request, response):
@@ -407,6 +418,14 @@ class LearnerNode(Node):
         return n
 
     # ------------------------------------------------------------------------------------------------ loop
+    def dispatch(self, now):
+        """Send what the dispatcher assigns now and the requests to send again; each worker's last one is
+        marked, so a batch worker starts on what it holds without waiting for more."""
+        sends = self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT)
+        final = {worker: i for i, (_, worker) in enumerate(sends)}
+        for i, (jid, worker) in enumerate(sends):
+            self.send(jid, worker, last=final[worker] == i)
+
     def tick(self):
         if self.done:
             return
@@ -451,8 +470,7 @@ class LearnerNode(Node):
             self.reusable = {}
             self.dispatcher.submit(fresh)
             self.update_started = now
-        for jid, worker in self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT):
-            self.send(jid, worker)
+        self.dispatch(now)
         for jid, worker, gave_up in self.dispatcher.expire(now):
             self.get_logger().warning(f"rollout {jid} timed out on {worker}; "
                                       + ("giving up" if gave_up else "retrying elsewhere"))
@@ -465,11 +483,16 @@ class LearnerNode(Node):
             self.complete_update(now)
 
     def on_result(self, msg):
+        if self.take_result(msg):
+            self.tick()        # the next rollout goes out (or the update completes) now, not at the next timer
+
+    def take_result(self, msg):
+        """Handle one rollout/result message; True when it ended a rollout (not an acknowledgement)."""
         try:
             pkt = wire.decode(msg)
         except ValueError as exc:
             self.get_logger().error(f"malformed rollout result: {exc}")
-            return
+            return False
         jid, _, attempt = pkt.id.rpartition(".")
         worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
         name = self.heard.get(worker, (0, worker))[1]
@@ -477,7 +500,7 @@ class LearnerNode(Node):
         if status == "accepted":
             if current:
                 self.dispatcher.acknowledge(jid, worker)
-            return
+            return False
         if status == "paused":                          # not executed: its controller is not active
             if current and self.dispatcher.give_back(jid, worker):
                 self.get_logger().info(f"rollout {jid} given back by {name} (paused: {pkt.meta.get('detail', '')}); "
@@ -485,23 +508,23 @@ class LearnerNode(Node):
             entry = self.heard.get(worker)
             if entry is not None:                       # not used until it announces itself ready again
                 self.heard[worker] = (entry[0], entry[1], False, entry[3] or pkt.meta.get("detail", "paused"))
-            return
+            return True
         if status == "lost":
             if not current:
-                return
+                return False
             if self.dispatcher.lost(jid, worker):
                 self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
             # its robot went away: not used again until it announces itself ready, so the retry goes elsewhere
             self.heard.pop(worker, None)
             self.discover(self.now())
-            return
+            return True
         if not self.dispatcher.complete(jid, worker):
-            return                                  # a late duplicate, or another run's result
+            return False                            # a late duplicate, or another run's result
         if status != "ok":
             detail = pkt.meta.get("detail", "worker error")
             self.get_logger().warning(f"rollout {jid} {status} on {name}: {detail}")
             self.run.record(jid, Outcome("refused" if status == "refused" else "failed", detail, name))
-            return
+            return True
         try:
             outcome = Outcome("ok", worker=name, **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort",
                                                                              "q_cmd", "qd_cmd", "qdd_cmd")})
@@ -510,8 +533,9 @@ class LearnerNode(Node):
             outcome = Outcome("failed", f"unusable result: {exc}", name)
         if self.external and outcome.status == "ok":
             self.ask_for_cost(jid, outcome)
-            return
+            return True
         self.scored(jid, outcome)
+        return True
 
     def scored(self, jid, outcome):
         """Record an executed rollout (scored by the task now, or carrying its external cost) and log it."""
@@ -521,7 +545,7 @@ class LearnerNode(Node):
             return
         # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(jid)], [outcome], self.cfg.strategy, self._stamp(),
-                               self.dmp.n_dof)
+                               self.dmp.n_dof, keep=self.rollout_record)
         self.rollouts_done += 1
 
     # ------------------------------------------------------------------------------ external task (costs)
@@ -559,6 +583,7 @@ class LearnerNode(Node):
         except ValueError as exc:
             outcome.status, outcome.detail = "failed", f"external task: {exc}"
         self.scored(label, outcome)
+        self.tick()
 
     def expire_costs(self, now):
         for jid, (outcome, deadline) in list(self.awaiting.items()):

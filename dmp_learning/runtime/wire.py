@@ -15,9 +15,11 @@ percent-encoded.  Kinds used by the package:
                         request ids in ``ids=<id1>,<id2>,...`` (:func:`pack_batch`), and are simulated as
                         one batch
 ``trajectory_result``   simulator -> generator/learner: columns t,q,qd,qdd,effort (executed, measured), one
-                        per request id; a batch-mode sim adds ``compute_ms``, its share of the wall time of
-                        the simulation itself, and ``batch``, the number of references simulated with it
-``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major)
+                        per request id; a batch-mode sim adds ``compute_ms`` and ``compute_cpu_ms``, its
+                        share of the wall and processor time of the simulation itself, and ``batch``, the
+                        number of references simulated with it
+``rollout_request``     learner -> generator: one row, columns theta[,theta_e] (DMP weights, row-major);
+                        ``last=1`` on the last request of a burst to one worker
 ``rollout_result``      generator -> learner: the trajectory_result, or status=refused with a detail
 """
 from __future__ import annotations
@@ -77,6 +79,30 @@ def pack(kind, request_id, groups, joints, **meta):
         widths.append(arr.shape[1])
     data = np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((0, 0))
     n = 0 if n is None else n
+    if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
+        meta["widths"] = ",".join(str(w) for w in widths)
+    words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
+    c = data.shape[1] if data.ndim == 2 else 0
+    return {"dim0": (" ".join(words), n, n * c), "dim1": (f"columns={','.join(names)} joints={','.join(joints)}", c, c),
+            "data": data.reshape(-1)}
+
+
+def pack_blocks(kind, request_id, blocks, joints, **meta):
+    """:func:`pack` of column groups that already sit side by side: ``blocks`` = ``[(names, widths, array)]``,
+    each array (N, sum(widths)) holding its groups' columns in order (e.g. a received :class:`Packet`'s
+    ``columns``, ``widths`` and ``data``).  Each block is copied into the rows once, instead of group by group;
+    the result is what :func:`pack` gives for the same groups."""
+    names = [n for block_names, _, _ in blocks for n in block_names]
+    widths = [int(w) for _, block_widths, _ in blocks for w in block_widths]
+    arrays = [np.asarray(a, dtype=float).reshape(len(a), -1) for _, _, a in blocks]
+    for (block_names, block_widths, _), arr in zip(blocks, arrays):
+        if arr.shape[1] != sum(block_widths) or len(block_names) != len(block_widths):
+            raise ValueError(f"column groups {list(block_names)} of widths {list(block_widths)} do not match an "
+                             f"array of {arr.shape[1]} columns")
+    n = arrays[0].shape[0] if arrays else 0
+    if any(arr.shape[0] != n for arr in arrays):
+        raise ValueError(f"column blocks have {[arr.shape[0] for arr in arrays]} rows, expected {n} each")
+    data = np.ascontiguousarray(np.hstack(arrays)) if arrays else np.zeros((0, 0))
     if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
         meta["widths"] = ",".join(str(w) for w in widths)
     words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
