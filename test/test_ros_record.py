@@ -3,7 +3,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -161,7 +160,10 @@ while True:                        # a driver streams until it is stopped; posit
 def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
     """Issue 12: a driver in another process streams joint states with qos_profile_sensor_data (best-effort).
     The recorder starts on the first one it hears (what came before DDS matched is gone: best-effort keeps
-    no history) and stops on the stamp of the 300th (duration); all 300 must be there, in sequence."""
+    no history) and stops on the first whose stamp is ``duration`` after it, the 300th if none is lost.
+    Best-effort may drop a sample when the machine is loaded, so the check is on what arrived: every
+    recorded sample in sequence and none twice, each stamp the one its sequence number was sent with, and
+    the recording ending on the first sample past the duration."""
     n = 300
     bag = tmp_path / "sensor_bag"
     recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate",
@@ -186,31 +188,51 @@ def test_recorder_hears_a_best_effort_publisher(tmp_path, env):
     assert "matched publisher /sensor_driver on /driver/joint_states (best_effort)" in rec_log, rec_log
     from dmp_learning.bags.reader import Bag, joint_states
     stamps, names, q, _, _ = joint_states(Bag(bag), "/driver/joint_states", ["j1", "j2"], absolute=True)
-    assert names == ["j1", "j2"] and len(q) == n, len(q)
+    assert names == ["j1", "j2"] and 2 <= len(q) <= n, len(q)
     seq = np.rint(q[:, 0] * 1e3).astype(int)
-    assert np.array_equal(seq, seq[0] + np.arange(n)), seq                     # none lost, none reordered
-    assert np.array_equal(np.asarray(stamps) - stamps[0], np.arange(n) * 10_000_000)
+    assert np.all(np.diff(seq) > 0), seq                                       # none reordered, none twice
+    assert np.array_equal(np.asarray(stamps) - stamps[0], (seq - seq[0]) * 10_000_000)
+    # the driver stamps sample i at i * 10 ms: the recording holds samples up to n - 1 after its first, and
+    # stops on the first one that reaches it
+    assert seq[-1] - seq[0] >= n - 1 and seq[-2] - seq[0] < n - 1, (seq[0], seq[-2:])
     assert np.allclose(q[:, 1], -q[:, 0])
 
 
 def test_recorder_sigterm_closes_the_bag(tmp_path, env):
+    """SIGTERM mid-recording closes the bag with everything the recorder took before it.  The test publishes
+    150 joint states (reliable), then one the gate rejects (NaN) on the same publisher: once the recorder has
+    logged that rejection it has handled all 150, whatever the machine's load, and the bag must hold them."""
+    from sensor_msgs.msg import JointState
+
+    n = 150
     bag = tmp_path / "term_bag"
-    sim = Proc("sim", ["sim", "--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=200.0"], env, tmp_path)
     recorder = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={bag}", "-p", "start_mode:=immediate"],
                     env, tmp_path)
     try:
-        assert wait_for(lambda: "recording" in recorder.log() and (bag / "term_bag.mcap").exists(), 20)
-        time.sleep(2.0)
-        import signal
+        with client_node(env, "driver") as (node, spin):
+            pub = node.create_publisher(JointState, "/joint_states", n + 10)
+            assert wait_for(lambda: pub.get_subscription_count() > 0, 20, spin), recorder.log()
+
+            def send(i, value):
+                m = JointState()
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(1_000_000_000 + i * 5_000_000, 1_000_000_000)
+                m.name, m.position = ["j1", "j2"], [value, -value]
+                pub.publish(m)
+
+            for i in range(n):
+                send(i, 1e-3 * i)
+            send(n, float("nan"))
+            assert wait_for(lambda: "NaN or infinite values" in recorder.log(), 30, spin), recorder.log()
         code = recorder.stop(sig=signal.SIGTERM)
     finally:
-        sim_code = sim.stop()
         recorder.stop()
-    assert code == 0 and sim_code == 0, recorder.log()
+    assert code == 0, recorder.log()
     assert (bag / "metadata.yaml").exists()
-    from dmp_learning.bags.reader import Bag
+    from dmp_learning.bags.reader import Bag, joint_states
     b = Bag(bag)
-    assert not b.warnings and b.counts["/joint_states"] > 100      # ~200 Hz for ~2 s
+    assert not b.warnings and b.counts["/joint_states"] == n, (b.warnings, b.counts)
+    _, _, q, _, _ = joint_states(b, "/joint_states", ["j1", "j2"])
+    assert np.allclose(q[:, 0], 1e-3 * np.arange(n)) and np.allclose(q[:, 1], -q[:, 0])
 
 
 def test_existing_bag_path_is_an_error_and_untouched(tmp_path, env):
