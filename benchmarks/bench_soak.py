@@ -6,7 +6,15 @@ the sequence checked for gaps; the recorder's resident memory is sampled every s
 ``--learner`` a learner and two batch workers (each a sim and the generator driving it) run a circle-learning
 job at the same time.
 
-Usage: python benchmarks/bench_soak.py [--duration 60] [--rate 1000] [--learner] [--out output/bench]
+The publisher is reliable and keeps ``--history`` messages (1 s at 1 kHz by default, as a driver would): a
+recorder starved of CPU for longer than that loses the oldest.  ``--history 0`` keeps every message of the
+run, so that nothing can be lost before the recorder reads it, however loaded the machine.  After the last
+message the publisher sends an end marker on the same publisher, a joint state the recorder rejects (NaN):
+once the recorder has logged that rejection it has handled every message before it, and only then is it
+stopped.
+
+Usage: python benchmarks/bench_soak.py [--duration 60] [--rate 1000] [--history 1000] [--learner]
+       [--out output/bench]
 """
 from __future__ import annotations
 
@@ -59,7 +67,9 @@ def publish(args, env, logs, bag, tmp, procs):
     from sensor_msgs.msg import JointState
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = Node("soak_publisher")
-    pub = node.create_publisher(JointState, "/soak/joint_states", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    depth = args.history or int(np.ceil(args.duration * args.rate)) + 10
+    pub = node.create_publisher(JointState, "/soak/joint_states",
+                                QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
     end = time.monotonic() + 30
     while pub.get_subscription_count() == 0 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -86,19 +96,46 @@ def publish(args, env, logs, bag, tmp, procs):
             memory.append((now - t0, rss_mb(procs["recorder"].pid)))
             next_sample += 1.0
         time.sleep(max(0.0, period * 0.5))
-    time.sleep(2.0)                                   # let the last messages arrive
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = "end"
+    msg.position = [float("nan")] * 7
+    pub.publish(msg)
+    handled = wait_for_log(logs / "recorder.log", END_MARKER_SEEN, args.drain_timeout)
     node.destroy_node()
     rclpy.shutdown()
+    if not handled:
+        print(f"warning: the recorder did not reach the end marker within {args.drain_timeout:g} s",
+              file=sys.stderr)
     return sent, memory
+
+
+#: what the recorder logs when it rejects the end marker (the first NaN it meets)
+END_MARKER_SEEN = "NaN or infinite values"
+
+
+def wait_for_log(path, text, timeout):
+    """Whether ``text`` appears in the file ``path`` within ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of publishing (default 60)")
     ap.add_argument("--rate", type=float, default=1000.0, help="joint-state rate in Hz (default 1000)")
+    ap.add_argument("--history", type=int, default=1000,
+                    help="messages the publisher keeps for a slow reader (default 1000); 0: the whole run")
+    ap.add_argument("--drain-timeout", type=float, default=60.0,
+                    help="s to wait for the recorder to handle the last message (default 60)")
     ap.add_argument("--learner", action="store_true", help="also run a learner and 2 workers (sim + generator each)")
     ap.add_argument("--out", default="output/bench")
     args = ap.parse_args(argv)
+    if args.history < 0:
+        ap.error(f"--history: expected a whole number of messages >= 0, got {args.history}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="soak_"))
@@ -121,7 +158,8 @@ def main(argv=None):
     slope = np.polyfit(mem[:, 0], mem[:, 1], 1)[0] * 60 if len(mem) > 2 else float("nan")
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     lines = [f"# Soak ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, {os.cpu_count()} cores)", "",
-             f"Recorder at {args.rate:g} Hz for {args.duration:g} s" + (" with a learner and 2 workers (sim + generator each) running"
+             f"Recorder at {args.rate:g} Hz for {args.duration:g} s, publisher history "
+             f"{args.history or 'the whole run'}" + (" with a learner and 2 workers (sim + generator each) running"
                                                                       if args.learner else "") + ".", "",
              "| quantity | value |", "|---|---:|",
              f"| joint states published | {sent} |",
