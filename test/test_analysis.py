@@ -1,7 +1,6 @@
 """Issue 5: info, analyse, compare, export on bags made with the nodes' own writers, and replay over DDS."""
 import struct
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -163,20 +162,25 @@ def test_truncated_bag_reads_what_it_can(runs, tmp_path):
 
 
 def test_replay_republishes_every_message(runs, tmp_path):
+    """The recorder stops by itself on the stamp of the bag's last message (replayed with its own stamps), so
+    the test waits for that, not for a time, before comparing every message."""
+    from dmp_learning.bags.reader import Bag, joint_states
+
     folder, _ = runs["cmu0"]
+    stamps, _, q_in, _, _ = joint_states(Bag(folder / "demonstration"), absolute=True)
+    steps_ns = np.diff(np.asarray(stamps, dtype=np.int64))
+    duration = float(int(stamps[-1]) - int(stamps[0]) - steps_ns.min() / 2) * 1e-9    # reached by the last stamp only
     env = ros_env(tmp_path, pick_domain_id())
     out = tmp_path / "again"
     rec = Proc("recorder", ["recorder", "--ros-args", "-p", f"output:={out}", "-p", "topic:=/replayed",
-                            "-p", "start_mode:=immediate"], env, tmp_path)
+                            "-p", "start_mode:=immediate", "-p", f"duration:={duration!r}"], env, tmp_path)
     rep = Proc("replay", ["replay", "--ros-args", "-p", f"bag:={folder / 'demonstration'}", "-p",
                           "output_topic:=/replayed", "-p", "speed:=4.0", "-p", "restamp:=false"], env, tmp_path)
     try:
         assert rep.wait(timeout=60) == 0, rep.log()
-        time.sleep(1.0)
+        assert rec.wait(timeout=60) == 0, rec.log()
     finally:
         codes = rep.stop(), rec.stop()
     assert codes == (0, 0), rec.log()
-    from dmp_learning.bags.reader import Bag, joint_states
-    _, _, q_in, _, _ = joint_states(Bag(folder / "demonstration"))
     _, _, q_out, _, _ = joint_states(Bag(out))
     assert q_out.shape == q_in.shape and np.array_equal(q_out, q_in)
