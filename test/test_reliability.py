@@ -1,7 +1,6 @@
 """Resume after SIGKILL, worker faults (a sim or a generator killed, a late worker), bags under SIGKILL, and a
 fuzzed safety gate."""
 import signal
-import time
 from collections import Counter
 
 import numpy as np
@@ -36,10 +35,16 @@ def learner(tmp_path, env, model, out, name, updates=6, **params):
 def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path, short_model):
     """The check: with noise-free simulators a rollout depends only on its weights, so a resumed run must
     reproduce the uninterrupted run's noise-free cost at every update and its learned weights exactly
-    (to rounding), and every (update, rollout) must be logged exactly once across the bag segments."""
+    (to rounding), and every (update, rollout) must be logged exactly once across the bag segments.  The kill
+    comes when the first result of update 3 is on the wire (the others are still to come), not after a time,
+    so it falls inside update 3 however fast or loaded the machine is."""
+    from std_msgs.msg import Float64MultiArray
+
     from dmp_learning.bags.reader import Bag
     from dmp_learning.bags.runs import load_run
     from dmp_learning.core.dmp import Dmp
+    from dmp_learning.nodes.generator import RESULT_QOS
+    from dmp_learning.runtime import wire
 
     env = ros_env(tmp_path, pick_domain_id())
     workers = start_workers(tmp_path, env, short_model)
@@ -48,20 +53,29 @@ def test_sigkill_mid_update_then_resume_gives_the_uninterrupted_result(tmp_path,
         assert ref.wait(timeout=120) == 0, ref.log()
         ref.stop()
         crash_out = tmp_path / "crash"
-        first = learner(tmp_path, env, short_model, crash_out, "first")
-        assert wait_for(lambda: "update 2/6" in first.log(), 90), first.log()
-        time.sleep(0.3)                                      # somewhere inside update 3
+        with client_node(env, "spy") as (node, spin):
+            results = []
+            node.create_subscription(Float64MultiArray, "/rollout/result", lambda m: results.append(
+                wire.from_msg(m)), RESULT_QOS)
+            assert wait_for(lambda: node.count_publishers("/rollout/result") > 0, 30, spin)
+            first = learner(tmp_path, env, short_model, crash_out, "first")
+            # job ids are <run>-u<update>-k<rollout>, request ids <job id>.<attempt>
+            in_update_3 = lambda: any("-u3-" in r.id and r.meta.get("status") == "ok" for r in results)
+            assert wait_for(in_update_3, 90, spin), first.log()
         first.popen.send_signal(signal.SIGKILL)
         first.popen.wait()
         first.stop()
         assert not (crash_out / "rollouts" / "metadata.yaml").exists()   # the bag was never closed
-        second = learner(tmp_path, env, short_model, crash_out, "second")
-        assert second.wait(timeout=120) == 0, second.log()
+        # what the killed learner had in flight is sent again as new requests, executed at once: none waits
+        # for the rollout timeout (set far above any rollout's time, so only a request never executed reaches it)
+        second = learner(tmp_path, env, short_model, crash_out, "second", rollout_timeout=120.0)
+        assert second.wait(timeout=240) == 0, second.log()
         second.stop()
     finally:
         codes = stop_all(workers)
     assert codes == [0, 0]
     assert "resuming at update" in second.log()
+    assert "timed out" not in second.log(), second.log()
     a, b = load_run(tmp_path / "ref"), load_run(crash_out)
     assert list(b.update) == list(a.update) == list(range(7))
     assert np.allclose(b.cost, a.cost, rtol=1e-9, atol=0), (a.cost, b.cost)

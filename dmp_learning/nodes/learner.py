@@ -13,6 +13,7 @@ Parameters: see ``config/learner.yaml``.
 """
 from __future__ import annotations
 
+import secrets
 import time
 from pathlib import Path
 
@@ -123,6 +124,10 @@ class LearnerNode(Node):
         self.task, settings = self._make_task(p, robot)
         self.external = bool(getattr(self.task, "asynchronous", False))
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
+        # A request id is <job id>.<this process's token>-<attempt>.  A resumed run keeps its job ids, and a
+        # generator takes each request id once (a resend must not execute twice): without the token, what a
+        # killed learner had in flight would be taken as resends and never executed for its successor.
+        self.token = secrets.token_hex(4)
         self._resume()
         self._open_bag(p, settings)
         self._create_interfaces()
@@ -322,7 +327,7 @@ class LearnerNode(Node):
         groups = {"theta": job.theta.reshape(1, -1)}
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
-        rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+        rid = f"{jid}.{self.token}-{self.dispatcher.attempt(jid)}"
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
                                                     worker=worker)))
 
@@ -391,7 +396,8 @@ class LearnerNode(Node):
         jid, _, attempt = pkt.id.rpartition(".")
         worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
         name = self.heard.get(worker, (0, worker))[1]
-        current = attempt == str(self.dispatcher.attempt(jid))     # not a late reply to an earlier try
+        # not a late reply to an earlier try, or to another process's
+        current = attempt == f"{self.token}-{self.dispatcher.attempt(jid)}"
         if status == "accepted":
             if current:
                 self.dispatcher.acknowledge(jid, worker)
