@@ -3,16 +3,16 @@
     ros2 launch dmp_learning record.launch.py topic:=/joint_states output:=circle_demo start_mode:=motion
 
 Arguments (``--show-args``): topic, output, robot, start_mode, duration, recorder_params (the installed
-config/recorder.yaml by default).  With start_mode service, start and stop it with
+config/recorder.yaml by default), blas_threads.  With start_mode service, start and stop it with
 ``ros2 service call /recorder/start std_srvs/srv/Trigger`` (and ``/recorder/stop``).
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.tools.launching import stop_with
+from dmp_learning.tools.launching import BLAS_THREADS_ARG, blas_threads, stop_with
 
 ARGS = {
     "topic": ("joint_states", "sensor_msgs/JointState topic to record (any joint order, QoS or extra joints)"),
@@ -22,6 +22,7 @@ ARGS = {
     "duration": ("0.0", "s after the start to stop; 0: no limit"),
     "recorder_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "recorder.yaml"]),
                         "parameter file for the recorder"),
+    "blas_threads": BLAS_THREADS_ARG,
 }
 
 
@@ -33,4 +34,4 @@ def generate_launch_description():
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]
-        + [recorder, stop_with(recorder, "the recorder")])
+        + [OpaqueFunction(function=blas_threads), recorder, stop_with(recorder, "the recorder")])

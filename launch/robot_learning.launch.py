@@ -10,7 +10,7 @@ also starts ``sim`` in realtime mode as that controller, so the same file runs w
 
 Arguments (``--show-args``): robot (named once for every node), joints, model, controller, interface,
 joint_states, simulate, task, task_params, task_file, n_updates, n_rollouts, output, approach_time,
-rollout_timeout, learner_params.
+rollout_timeout, learner_params, blas_threads (BLAS/OpenMP threads of each node, default 1).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -19,7 +19,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.tools.launching import given, joint_list, stop_with
+from dmp_learning.tools.launching import BLAS_THREADS_ARG, blas_threads, given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
@@ -40,6 +40,7 @@ ARGS = {
     "rollout_timeout": ("120.0", "s the learner waits for a rollout (more than approach_time + the movement)"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
+    "blas_threads": BLAS_THREADS_ARG,
 }
 
 
@@ -68,4 +69,4 @@ def generate_launch_description():
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]
-        + [OpaqueFunction(function=nodes)])
+        + [OpaqueFunction(function=blas_threads), OpaqueFunction(function=nodes)])

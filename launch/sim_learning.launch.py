@@ -7,7 +7,7 @@ Arguments (``ros2 launch dmp_learning sim_learning.launch.py --show-args``): rob
 node), joints, model, task, task_params, task_file, workers, n_updates, n_rollouts, output, max_in_flight (the
 rollouts each worker holds, one batch in its sim; by default its share of an update, which overrides the
 parameter file's), learner_params (a parameter file for the learner; the installed config/learner.yaml by
-default).
+default), blas_threads (BLAS/OpenMP threads of each node, default 1).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -15,7 +15,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.tools.launching import given, joint_list, stop_with
+from dmp_learning.tools.launching import BLAS_THREADS_ARG, blas_threads, given, joint_list, stop_with
 
 ARGS = {
     "robot": ("wam7", "wam7, an example-robot-data name or a URDF path: the same for every node"),
@@ -33,6 +33,7 @@ ARGS = {
                       "update, ceil((n_rollouts + 1) / workers))"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
+    "blas_threads": BLAS_THREADS_ARG,
 }
 
 
@@ -88,4 +89,5 @@ def generate_launch_description():
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]
-        + [OpaqueFunction(function=workers), OpaqueFunction(function=learner)])
+        + [OpaqueFunction(function=blas_threads), OpaqueFunction(function=workers),
+           OpaqueFunction(function=learner)])

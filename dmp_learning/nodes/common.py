@@ -26,6 +26,7 @@ from types import SimpleNamespace
 from typing import Any, Callable, Optional, Union
 
 from ..core import validation
+from ..runtime import threads
 
 DISCOVERY_DEFAULT = "LOCALHOST"
 SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
@@ -263,6 +264,9 @@ def help_text(node_class):
     if interfaces:
         lines += ["", "topics and services (remap with --ros-args -r NAME:=NEW_NAME):"]
         lines += [f"  {line}" for line in interfaces]
+    lines += ["", "environment:",
+              f"  {threads.VARIABLE}  BLAS/OpenMP threads of this process (default: {threads.DEFAULT}, unless "
+              f"OPENBLAS_NUM_THREADS, OMP_NUM_THREADS, ... are set; 0: the libraries' own, one per core)"]
     lines += ["", f"example: ros2 run dmp_learning {name} --ros-args -p name:=value -p use_sim_time:=true",
               f"         ros2 param list /{name}; ros2 param set /{name} NAME VALUE"]
     return "\n".join(lines)

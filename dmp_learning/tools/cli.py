@@ -115,6 +115,14 @@ def _positive_int(text):
     return value
 
 
+def _threads(text):
+    from ..runtime.threads import parse_threads
+    try:
+        return parse_threads(text, "value")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="dmp-learning", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -340,6 +348,9 @@ def _add_demo(sub):
     demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
     demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
     demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--blas-threads", type=_threads, default=1, metavar="N",
+                      help="BLAS/OpenMP threads of each node process (default 1: the processes share the cores); "
+                           "0: the libraries' own choice (OPENBLAS_NUM_THREADS etc., else one per core)")
     demo.set_defaults(func=_cmd_demo)
 
 
@@ -349,7 +360,8 @@ def _cmd_demo(args):
     from . import demo
     out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
     return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
-                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task)
+                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task,
+                    blas_threads=args.blas_threads)
 
 
 # ------------------------------------------------------------------------------------------- bags and runs

@@ -14,17 +14,19 @@ processes.
    for it to finish.
 5. Stop every process it started -- on success, on error and on Ctrl-C -- and print the summary.
 
-All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else one that nothing else on this machine
-uses (:func:`~dmp_learning.runtime.processes.pick_domain_id`, printed), with discovery on this machine only.  Everything lands in one output folder.
+Each node process runs ``blas_threads`` BLAS/OpenMP threads (default 1), since they share the cores
+(:mod:`dmp_learning.runtime.threads`).  All processes share one DDS domain: ``ROS_DOMAIN_ID`` if set, else
+one that nothing else on this machine uses (:func:`~dmp_learning.runtime.processes.pick_domain_id`, printed),
+with discovery on this machine only.  Everything lands in one output folder.
 """
 from __future__ import annotations
 
-import os
 import signal
 import time
 from pathlib import Path
 
 from ..runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
+from ..runtime.threads import child_env
 from .fit import fit_bag
 
 DEFAULT_UPDATES = 130
@@ -76,7 +78,7 @@ def viapoint_task_file(model, robot_name, path):
 
 
 def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard", seed=0, robot="wam7",
-        task="circle", echo=print):
+        task="circle", blas_threads=1, echo=print):
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
@@ -85,12 +87,14 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     from ..robot.model import load_robot
     load_robot(robot)                                  # a one-line error now rather than in every node
     (out / "logs").mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
+    env = child_env(blas_threads)
     if "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(pick_domain_id())
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_HOME", str(out / "logs" / "ros"))
-    echo(f"demo in {out} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']})")
+    threads = blas_threads or "the libraries' own choice"
+    echo(f"demo in {out} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}, "
+         f"BLAS threads per process: {threads})")
     procs = Processes(env, out / "logs")
     previous = signal.signal(signal.SIGTERM, _interrupt)        # SIGTERM stops the demo like Ctrl-C
     started = time.monotonic()

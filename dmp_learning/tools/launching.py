@@ -3,7 +3,8 @@ nodes and commands do not).
 
 :func:`stop_with` ends a launch when its main node ends, and makes ``ros2 launch`` exit non-zero when that
 node failed (``ros2 launch`` otherwise returns 0 whatever its processes did).  :func:`given` and
-:func:`joint_list` pass optional arguments on only when they are set.
+:func:`joint_list` pass optional arguments on only when they are set.  :func:`blas_threads` gives every node
+of a launch the thread count of its ``blas_threads`` argument.
 """
 from __future__ import annotations
 
@@ -21,6 +22,26 @@ def stop_with(node, what):
         return [EmitEvent(event=Shutdown(reason=f"{what} finished"))]
 
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+#: the launch argument every launch file declares for :func:`blas_threads`
+BLAS_THREADS_ARG = ("1", "BLAS/OpenMP threads of each node process (default 1: the nodes share the cores); 0: the "
+                         "libraries' own choice (OPENBLAS_NUM_THREADS etc., else one per core)")
+
+
+def blas_threads(context, name="blas_threads"):
+    """For an OpaqueFunction placed before the nodes: ``DMP_LEARNING_BLAS_THREADS`` from the launch argument
+    ``name``, checked, for every process started after it (:mod:`dmp_learning.runtime.threads`)."""
+    from launch.actions import SetEnvironmentVariable
+    from launch.substitutions import LaunchConfiguration
+
+    from ..runtime.threads import VARIABLE, parse_threads
+
+    try:
+        n = parse_threads(LaunchConfiguration(name).perform(context), name)
+    except ValueError as exc:
+        raise RuntimeError(str(exc)) from None
+    return [SetEnvironmentVariable(VARIABLE, str(n))]
 
 
 def given(context, *names):
