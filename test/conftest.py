@@ -14,6 +14,28 @@ def env(tmp_path):
     return ros_env(tmp_path, pick_domain_id())
 
 
+@pytest.fixture
+def ros(env, monkeypatch):
+    """A node class built in this process: ``ros(NodeClass, "name:=value", ...)`` starts rclpy's default
+    context in the test's own DDS domain with those parameters and returns the node (callbacks are called by
+    the test, not spun); every node is destroyed and the context shut down afterwards."""
+    import rclpy
+
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
+        monkeypatch.setenv(key, env[key])
+    nodes = []
+
+    def start(node_class, *params):
+        rclpy.init(args=["node", "--ros-args", *[a for p in params for a in ("-p", p)]])
+        nodes.append(node_class())
+        return nodes[-1]
+
+    yield start
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
+
+
 @pytest.fixture(scope="module")
 def short_model(tmp_path_factory):
     """A 4 s taught circle fitted at 50 Hz with 15 kernels: the pipeline of the demo, but quick."""
@@ -22,11 +44,12 @@ def short_model(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def colcon_workspace(tmp_path_factory):
-    """dmp_learning built by ``colcon build`` into a temporary workspace (once per session): a
-    :class:`ros2ws.Workspace` with ``.install`` and ``.env`` (after ``. install/setup.bash``)."""
+    """dmp_learning built by ``colcon build`` into a temporary workspace (once per test run, also when
+    pytest-xdist runs it in several processes): a :class:`ros2ws.Workspace` with ``.install`` and ``.env``
+    (after ``. install/setup.bash``).  Tests must not change it."""
     if shutil.which("colcon", path=str(BIN)) is None:
         pytest.fail("colcon is not installed in the test environment (make venv installs it)")
-    return Workspace(tmp_path_factory.mktemp("colcon_ws")).build()
+    return Workspace.built_once(tmp_path_factory)
 
 
 @pytest.fixture(scope="session")

@@ -8,26 +8,6 @@ import pytest
 from dmp_learning.runtime import wire
 
 
-@pytest.fixture
-def ros(env, monkeypatch):
-    """rclpy's default context in the test's own DDS domain, with ``args`` for the node's parameters."""
-    import rclpy
-
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
-        monkeypatch.setenv(key, env[key])
-    nodes = []
-
-    def start(node_class, *params):
-        rclpy.init(args=["node", "--ros-args", *[a for p in params for a in ("-p", p)]])
-        nodes.append(node_class())
-        return nodes[-1]
-
-    yield start
-    for node in nodes:
-        node.destroy_node()
-    rclpy.try_shutdown()
-
-
 def requests(dmp, worker, n):
     """``n`` rollout requests of slightly different weights, as the learner sends them (serialized)."""
     rng = np.random.default_rng(0)

@@ -60,6 +60,9 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, duratio
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
+# s a finished rollout waits for the joint states up to its end: they come on another DDS reader than the
+# controller's answer, and on a loaded machine the last ones arrive after it
+STATE_MARGIN = 5.0
 # reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
 # an update accepted and refused at once) is held until the reader has it, never overwritten
 REQUEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
@@ -92,6 +95,7 @@ class RobotRollout:
     goal: object = None                     # action: the future of the goal handle
     handle: object = None                   # action: the accepted goal's handle
     result: object = None                   # action: the future of its result
+    ended: object = None                    # node-clock time the controller said the rollout was over
 
 
 class Generator(Node):
@@ -354,6 +358,10 @@ class Generator(Node):
         elif cur.phase == "approach":
             self._send(cur, cur.ref, now + self.start_delay, "rollout")
         else:
+            cur.ended = now if cur.ended is None else cur.ended
+            latest = self.states.latest
+            if (latest is None or latest[0] < cur.t0 + float(cur.ref.t[-1])) and now - cur.ended < STATE_MARGIN:
+                return                                      # the states up to the end are still on their way
             self._collect(cur)
 
     def _begin(self, cur, now):
