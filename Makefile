@@ -37,8 +37,15 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: venv
 	$(VENV)/bin/dmp-learning demo
 
+# The tests run in TEST_JOBS processes (pytest-xdist; auto: one per core): most of them wait on the nodes they
+# started, each in a DDS domain and ROS_HOME of its own.  Tests marked xdist_group(name) share one process.
+# The wall time is printed at the end (CI's log shows it).
+TEST_JOBS ?= auto
 test: venv
-	$(PY) -m pytest -q test
+	@start=$$(date +%s); status=0; \
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup test || status=$$?; \
+	echo "make test: $$(( $$(date +%s) - start )) s wall time for the tests (pytest -n $(TEST_JOBS), $$(nproc) cores)"; \
+	exit $$status
 
 # The libraries we compare against are installed only into a separate venv, never as our dependencies.
 $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt

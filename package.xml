@@ -41,6 +41,7 @@
   <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-colcon-common-extensions</test_depend>
   <test_depend>ros2cli</test_depend>

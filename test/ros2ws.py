@@ -91,11 +91,38 @@ class Workspace:
                               capture_output=True, text=True, timeout=600)
         if proc.returncode != 0:
             raise RuntimeError(f"colcon build failed:\n{proc.stdout}\n{proc.stderr}")
+        return self.load()
+
+    def load(self):
+        """The environment of an install space already built: ``env`` after ``. install/setup.bash``."""
+        base = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}")
         base["AMENT_PREFIX_PATH"] = os.pathsep.join(p for p in (sys.prefix, base.get("AMENT_PREFIX_PATH")) if p)
         out = subprocess.run(["bash", "-c", f". {self.install}/setup.bash && env -0"], env=base,
                              capture_output=True, check=True, timeout=60).stdout
         self.env = dict(item.split("=", 1) for item in out.decode().split("\0") if "=" in item)
         return self
+
+    @classmethod
+    def built_once(cls, tmp_path_factory, name="colcon_ws"):
+        """The workspace of this test run, built once however many processes run the tests.
+
+        Alone, pytest builds it in its own temporary folder.  Under pytest-xdist every worker is a session of its
+        own, so the first worker that needs it builds it in the run's common temporary folder while holding a
+        lock, and the others wait for that lock and load what it built (a build that failed is tried again)."""
+        if "PYTEST_XDIST_WORKER" not in os.environ:
+            return cls(tmp_path_factory.mktemp(name)).build()
+        import fcntl
+
+        root = tmp_path_factory.getbasetemp().parent / name          # shared by the workers of this run only
+        root.mkdir(exist_ok=True)
+        with open(root.parent / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)                          # released when the file is closed
+            done = root / "built"
+            if done.exists():
+                return cls(root).load()
+            ws = cls(root).build()
+            done.write_text("colcon build succeeded\n")
+            return ws
 
     def ros2_path(self):
         """The ros2 command this workspace's environment finds, or None."""
