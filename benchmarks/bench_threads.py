@@ -148,8 +148,8 @@ def main(argv=None):
              f"{os.cpu_count()} cores)", "",
              f"The demo (`dmp-learning demo`, {args.demo_updates or DEFAULT_UPDATES} updates) and a learning run "
              f"(learner + {N_WORKERS} batch workers, built-in 20 s / 500 Hz circle, {args.updates} updates of "
-             f"{N_ROLLOUTS} rollouts), alternating the settings. CPU: user + system time of every process started. Load: the "
-             "1-minute load average before -> after (other processes share the cores).", "",
+             f"{N_ROLLOUTS} rollouts), alternating the settings. CPU: user + system time of every process "
+             "started. Load: the 1-minute load average before -> after (other processes share the cores).", "",
              "| run | BLAS threads per process | rep | wall (s) | learning (s) | s per update | CPU (s) | load |",
              "|---|---|---:|---:|---:|---:|---:|---|"]
     for what, n, rep, r in rows:
