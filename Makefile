@@ -37,9 +37,9 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: venv
 	$(VENV)/bin/dmp-learning demo
 
-# The tests run in TEST_JOBS processes (pytest-xdist; auto: one per core): most of them wait on the nodes they
-# started, each in a DDS domain and ROS_HOME of its own.  Tests marked xdist_group(name) share one process.
-# The wall time is printed at the end (CI's log shows it).
+# The tests run in TEST_JOBS processes (pytest-xdist; auto: one more than the cores, see test/conftest.py):
+# most of them wait on the nodes they started, each in a DDS domain and ROS_HOME of its own.  Tests marked
+# xdist_group(name) share one process.  The wall time is printed at the end (CI's log shows it).
 TEST_JOBS ?= auto
 test: venv
 	@start=$$(date +%s); status=0; \
