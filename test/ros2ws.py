@@ -106,9 +106,10 @@ class Workspace:
     def built_once(cls, tmp_path_factory, name="colcon_ws"):
         """The workspace of this test run, built once however many processes run the tests.
 
-        Alone, pytest builds it in its own temporary folder.  Under pytest-xdist every worker is a session of its
-        own, so the first worker that needs it builds it in the run's common temporary folder while holding a
-        lock, and the others wait for that lock and load what it built (a build that failed is tried again)."""
+        Alone, pytest builds it in its own temporary folder.  Under pytest-xdist every worker process has
+        fixtures of its own, so the first worker that needs it builds it in the run's common temporary folder
+        while holding a lock, and the others wait for that lock and load what it built (a build that failed is
+        tried again)."""
         if "PYTEST_XDIST_WORKER" not in os.environ:
             return cls(tmp_path_factory.mktemp(name)).build()
         import fcntl
