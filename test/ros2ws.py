@@ -1,7 +1,7 @@
 """The package built by ``colcon build`` into a temporary workspace, and the real ``ros2`` CLI, for tests that
 use dmp_learning the way a Jazzy user does (``ros2 run``, ``ros2 param``, ``ros2 launch``).
 
-The fixtures are in conftest.py: ``colcon_workspace`` (built once per session; needs only colcon) and
+The fixtures are in conftest.py: ``colcon_workspace`` (built once per test run; needs only colcon) and
 ``ros2_workspace`` (the same workspace, skipped with the reason where the ros2 CLI is not installed).
 Processes are started in their own session and stopped by process group (``ros2 run`` does not pass SIGINT
 on to the node it started).
