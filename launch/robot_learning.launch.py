@@ -19,7 +19,8 @@ inclusion from a bringup) ends only this file's nodes when learning ends, not th
 
 Arguments (``--show-args``): robot (named once for every node), joints, model, controller, controller_manager,
 interface, joint_states, simulate, namespace, use_sim_time, shutdown_when_done, task, task_params, task_file,
-n_updates, n_rollouts, output, approach_time, rollout_timeout, generator_params, learner_params.
+n_updates, n_rollouts, output, approach_time, rollout_timeout, generator_params, learner_params,
+blas_threads (BLAS/OpenMP threads of each node, default 1).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -28,7 +29,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from dmp_learning.tools.launching import end_with, given, joint_list, true_or_false
+from dmp_learning.tools.launching import BLAS_THREADS_ARG, blas_threads, end_with, given, joint_list, true_or_false
 
 ARGS = {
     "robot": ("", "wam7, an example-robot-data name, a .urdf or .xacro path: the same for every node; '': the "
@@ -59,6 +60,7 @@ ARGS = {
                          "arguments above override it"),
     "learner_params": (PathJoinSubstitution([FindPackageShare("dmp_learning"), "config", "learner.yaml"]),
                        "parameter file for the learner"),
+    "blas_threads": BLAS_THREADS_ARG,
 }
 
 
@@ -96,4 +98,4 @@ def generate_launch_description():
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=text)
          for name, (default, text) in ARGS.items()]
-        + [OpaqueFunction(function=nodes)])
+        + [OpaqueFunction(function=blas_threads), OpaqueFunction(function=nodes)])

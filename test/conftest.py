@@ -1,5 +1,7 @@
 """Fixtures shared by test files: the package built with colcon into a temporary workspace; an isolated DDS
-environment; a short taught model."""
+environment; a node built in-process; a short taught model.  And how many processes ``pytest -n auto``
+(pytest-xdist, as ``make test`` runs it) starts."""
+import os
 import shutil
 
 import pytest
@@ -9,10 +11,39 @@ from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
 from rosproc import pick_domain_id, ros_env, taught_model
 
 
+def pytest_xdist_auto_num_workers(config):
+    """One test process more than there are cores: most tests spend their time waiting on the nodes they
+    started (run one at a time, the suite kept 0.6 of a core busy on average), and each test has its own DDS
+    domain and ROS_HOME, so they can run side by side."""
+    return (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1) + 1
+
+
 @pytest.fixture
 def env(tmp_path):
     """The environment for a test's processes: a DDS domain of its own, loopback discovery, ROS_HOME in tmp."""
     return ros_env(tmp_path, pick_domain_id())
+
+
+@pytest.fixture
+def ros(env, monkeypatch):
+    """A node class built in this process: ``ros(NodeClass, "name:=value", ...)`` starts rclpy's default
+    context in the test's own DDS domain with those parameters and returns the node (callbacks are called by
+    the test, not spun); every node is destroyed and the context shut down afterwards."""
+    import rclpy
+
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
+        monkeypatch.setenv(key, env[key])
+    nodes = []
+
+    def start(node_class, *params):
+        rclpy.init(args=["node", "--ros-args", *[a for p in params for a in ("-p", p)]])
+        nodes.append(node_class())
+        return nodes[-1]
+
+    yield start
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 @pytest.fixture(scope="module")
@@ -23,11 +54,12 @@ def short_model(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def colcon_workspace(tmp_path_factory):
-    """dmp_learning built by ``colcon build`` into a temporary workspace (once per session): a
-    :class:`ros2ws.Workspace` with ``.install`` and ``.env`` (after ``. install/setup.bash``)."""
+    """dmp_learning built by ``colcon build`` into a temporary workspace (once per test run, also when
+    pytest-xdist runs it in several processes): a :class:`ros2ws.Workspace` with ``.install`` and ``.env``
+    (after ``. install/setup.bash``).  Tests must not change it."""
     if shutil.which("colcon", path=str(BIN)) is None:
         pytest.fail("colcon is not installed in the test environment (make venv installs it)")
-    return Workspace(tmp_path_factory.mktemp("colcon_ws")).build()
+    return Workspace.built_once(tmp_path_factory)
 
 
 @pytest.fixture(scope="session")

@@ -100,6 +100,9 @@ RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered 
 LEAD_IN_MARGIN = 0.02          # s: an update period or two between a goal's acceptance and the controller's first sample
 STATE_WAIT = 3.0               # s a rollout waits for fresh joint states, the arm at rest or at its start
 VERDICT_WAIT = 2.0             # s a failed goal waits for the controller's state (paused or failed?)
+# s a finished rollout waits for the joint states up to its end: they come on another DDS reader than the
+# controller's answer, and on a loaded machine the last ones arrive after it
+STATE_MARGIN = 5.0
 # reliable and volatile (never replayed to a restarted node), and keep-all: a burst of answers (every rollout of
 # an update accepted and refused at once) is held until the reader has it, never overwritten
 REQUEST_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
@@ -132,6 +135,7 @@ class RobotRollout:
     poll: int = 0                           # verdict phase: controller_manager answers seen before it
     waiting: str = ""                       # why it waits (logged once)
     lead_from: tuple = None                 # rollout: (q, qd) measured when it was sent
+    ended: object = None                    # node-clock time the controller said the rollout was over
 
 
 class Generator(Node):
@@ -594,6 +598,10 @@ class Generator(Node):
         elif cur.phase == "approach":
             cur.phase, cur.since = "ready", now
         else:
+            cur.ended = now if cur.ended is None else cur.ended
+            latest = self.states.latest
+            if (latest is None or latest[0] < cur.t0 + float(cur.ref.t[-1])) and now - cur.ended < STATE_MARGIN:
+                return                                      # the states up to the end are still on their way
             self._collect(cur)
 
     # ---- before a goal: the controller free, the arm at rest (and at the rollout's start)
