@@ -69,10 +69,22 @@ def controllers_yaml(joints, controller="arm_controller", rate=100, extra=None):
 
 
 class ManagerClient:
-    """``switch()`` and ``states()`` through the controller_manager's services (cm_client.py, run in the tree's
+    """``run()`` a command in the arm's environment; ``switch()`` and ``states()`` through the controller_manager's services (cm_client.py, run in the tree's
     environment, which has controller_manager_msgs)."""
 
     _client = None
+
+    def run(self, args, timeout=60):
+        """A command in the tree's environment; CompletedProcess with text output (killed after ``timeout``)."""
+        proc = subprocess.Popen(args, env=self.env, cwd=self.cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True, start_new_session=True)
+        try:
+            out, _ = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, _ = proc.communicate()
+            out += f"\n[killed after {timeout} s]"
+        return subprocess.CompletedProcess(args, proc.returncode, out, "")
 
     def _start_client(self, manager="/controller_manager"):
         self._client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cm_client.py")), manager],
@@ -153,18 +165,6 @@ class MockArm(ManagerClient):
         pub = self._rsp.create_publisher(String, "/robot_description",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         pub.publish(String(data=self.urdf))
-
-    def run(self, args, timeout=60):
-        """A command in the tree's environment; CompletedProcess with text output (killed after ``timeout``)."""
-        proc = subprocess.Popen(args, env=self.env, cwd=self.cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, start_new_session=True)
-        try:
-            out, _ = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-            out += f"\n[killed after {timeout} s]"
-        return subprocess.CompletedProcess(args, proc.returncode, out, "")
 
     def spawn(self, *names, inactive=False):
         """Load, configure and (unless ``inactive``) activate controllers with the controller_manager's spawner."""

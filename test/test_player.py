@@ -75,18 +75,30 @@ def test_the_player_plans_and_executes_with_the_ros2_cli(mock_arm, brief_model, 
         proc.stop()
 
 
-def test_dmp_learning_play_executes_and_records(mock_arm, brief_model, tmp_path):
+@pytest.fixture(params=["jtc", "sim"])
+def arm(request, ros2_control, env, tmp_path):
+    """The real controller on mock hardware, or the package's sim in realtime mode: the same interface."""
+    from ros2control import MockArm, SimArm
+
+    arm = (MockArm if request.param == "jtc" else SimArm)(env, tmp_path)
+    yield arm
+    arm.stop()
+
+
+def test_dmp_learning_play_executes_and_records(arm, brief_model, tmp_path):
     from dmp_learning.bags.reader import Bag, joint_states as bag_joint_states
 
     out = tmp_path / "executed"
-    run = mock_arm.run([sys.executable, "-m", "dmp_learning.tools.cli", "play", str(brief_model), "--goal",
+    run = arm.run([sys.executable, "-m", "dmp_learning.tools.cli", "play", str(brief_model), "--goal",
                         "wam_j2=0.7", "--tau", "5", "--controller", CONTROLLER, "--record", str(out)], timeout=180)
     assert run.returncode == 0 and "SUCCEEDED" in run.stdout, run.stdout
     t, names, q, _, _ = bag_joint_states(Bag(out), "/joint_states", ["wam_j2"])
     assert t.size > 50 and np.all(np.diff(t) > 0)
     assert abs(q[-1, 0] - 0.7) <= 0.05, q[-1]
     # a refused request moves nothing and says why in one line
-    bad = mock_arm.run([sys.executable, "-m", "dmp_learning.tools.cli", "play", str(brief_model), "--goal",
-                        "wam_j9=0.7", "--controller", CONTROLLER], timeout=120)
+    before = joint_states(arm.env)
+    bad = arm.run([sys.executable, "-m", "dmp_learning.tools.cli", "play", str(brief_model), "--goal",
+                   "wam_j9=0.7", "--controller", CONTROLLER], timeout=120)
     assert bad.returncode == 2 and re.search(r"unknown joint 'wam_j9'", bad.stdout), bad.stdout
-    assert mock_arm.log().count("Received new action goal") == 1
+    after = joint_states(arm.env)
+    assert max(abs(after[j] - before[j]) for j in before) < 1e-3
