@@ -27,6 +27,19 @@ ros2-tools-missing:
 	@echo "note: $(ROS2_TOOLS) not found: no ros2 CLI, launch or control_msgs in $(VENV); the tests that need them are skipped"
 endif
 
+# The real ros2_control (controller_manager, mock hardware, joint_trajectory_controller; prebuilt, not on PyPI)
+# comes from ../shared/ros2-control in the same way, into $(VENV)/opt/ros2_control_jazzy; the tests that drive
+# the real controller skip with the reason without it.  Its spawner needs ros2param, from ros2-tools.
+ROS2_CONTROL := ../shared/ros2-control
+ROS2_CONTROL_STAMP := $(VENV)/.ros2-control
+ifneq ($(wildcard $(ROS2_CONTROL)/install.sh),)
+venv: $(ROS2_CONTROL_STAMP)
+$(ROS2_CONTROL_STAMP): $(STAMP) $(ROS2_CONTROL)/install.sh $(wildcard $(ROS2_CONTROL)/ros2-control-jazzy.tar.*) \
+		| $(if $(wildcard $(ROS2_TOOLS)/install.sh),$(ROS2_STAMP))
+	$(ROS2_CONTROL)/install.sh $(VENV)
+	touch $(ROS2_CONTROL_STAMP)
+endif
+
 # Re-installs only when the package definition changed; otherwise make sees the stamp and does nothing.
 $(STAMP): setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -37,8 +50,15 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: venv
 	$(VENV)/bin/dmp-learning demo
 
+# The tests run in TEST_JOBS processes (pytest-xdist; auto: one more than the cores, see test/conftest.py):
+# most of them wait on the nodes they started, each in a DDS domain and ROS_HOME of its own.  Tests marked
+# xdist_group(name) share one process.  The wall time is printed at the end (CI's log shows it).
+TEST_JOBS ?= auto
 test: venv
-	$(PY) -m pytest -q test
+	@start=$$(date +%s); status=0; \
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup test || status=$$?; \
+	echo "make test: $$(( $$(date +%s) - start )) s wall time for the tests (pytest -n $(TEST_JOBS), $$(nproc) cores)"; \
+	exit $$status
 
 # The libraries we compare against are installed only into a separate venv, never as our dependencies.
 $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt
@@ -47,12 +67,13 @@ $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt
 	$(BENCH)/bin/python -m pip install --quiet --use-pep517 -e . -r benchmarks/requirements.txt
 	touch $(BENCH)/.installed
 
-# All speed and load benchmarks (about 8 minutes; tables printed and written to $(OUT)/bench/*.md).
+# All speed, load and footprint benchmarks (about 9 minutes; tables printed and written to $(OUT)/bench/*.md).
 bench: venv $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bench_dmp.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_sim.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_pipeline.py --updates 8 --out $(OUT)/bench
 	$(PY) benchmarks/bench_analysis.py --out $(OUT)/bench
+	$(PY) benchmarks/bench_footprint.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_soak.py --duration 60 --learner --out $(OUT)/bench
 
 clean:

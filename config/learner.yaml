@@ -2,7 +2,8 @@
 /**:
   ros__parameters:
     model: ""                 # required: DMP model from `dmp-learning fit`
-    robot: wam7
+    robot: ""                 # "": the URDF on robot_description (saved in output); or wam7, a name, a .urdf/.xacro
+    description_timeout: 30.0 # s to wait for robot_description when robot is ""
     task: circle              # circle (Sec. IV-B) | viapoint | track | external | package.module:Name
     task_params: ""           # the task's settings: "{timeout: 30.0}" here; on the command line timeout=30.0
     task_file: ""             # or a YAML file of them (task_params entries override the file's)
@@ -10,6 +11,7 @@
     n_explore: 5              # relevant directions M, or second-layer kernels, per DoF
     coordination: cmu         # none | cmu (Algorithm 1) | model (K_co stored by fit --coordination) | r
     optimizer: pi2            # pi2 (with cma: PI2-CMA) | pibb | cmaes (CMA-ES ignores eliteness, cma, decay)
+    off_span: project         # weights outside span(K_co): project (Eq. 7, dropped) | keep (fixed offset)
     variance: 1.0             # initial exploration variance (the paper gives none for this task)
     eliteness: 10.0           # h in P = exp(-h S_hat) (the paper's 1/lambda)
     cma: true                 # PI2-CMA covariance adaptation, as the paper uses for this task
@@ -31,3 +33,5 @@
                               # those it holds as one batch (sim_learning.launch.py gives each its share of an update)
     max_attempts: 3
     no_worker_timeout: 60.0   # s without any worker before stopping (data saved)
+    rollout_record: full      # what each rollout's record keeps: full | positions (velocities and accelerations
+                              # recomputed on reading) | noise_free (only the noise-free rollouts' trajectories)

@@ -26,6 +26,7 @@ from types import SimpleNamespace
 from typing import Any, Callable, Optional, Union
 
 from ..core import validation
+from ..runtime import threads
 
 DISCOVERY_DEFAULT = "LOCALHOST"
 SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
@@ -41,6 +42,30 @@ def configure_dds(environ=os.environ):
         if profile.is_file():
             environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
     return environ
+
+
+# The bulk messages are trajectory-sized (a 20 s, 500 Hz rollout result is 3.8 MB) and every one passes through
+# several fresh buffers (packing, serialisation, the middleware, the bag).  glibc's malloc gives freed blocks of
+# that size back to the operating system, so each message maps and faults its pages in again, thousands of page
+# faults per rollout and each one slow on a virtual machine.  Keeping freed memory (up to this much) for reuse
+# removes them; a process's resident size then stays at its peak.
+KEEP_FREED_BYTES = 256 * 2**20
+_MMAP_THRESHOLD_MAX = 32 * 2**20      # glibc's largest M_MMAP_THRESHOLD on 64-bit systems
+
+
+def keep_freed_memory(limit=KEEP_FREED_BYTES):
+    """Tell glibc's allocator to keep up to ``limit`` bytes of freed memory (``M_TRIM_THRESHOLD``) and to serve
+    blocks up to 32 MB from it (``M_MMAP_THRESHOLD``) instead of mapping each anew.  Returns whether it
+    applied (False where the C library is not glibc)."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(mallopt(m_trim_threshold, int(limit))) and bool(mallopt(m_mmap_threshold,
+                                                                        min(int(limit), _MMAP_THRESHOLD_MAX)))
 
 
 class ParameterError(ValueError):
@@ -59,6 +84,7 @@ def node_main(node_class, args=None):
         print(help_text(node_class))
         return 0
     configure_dds()
+    keep_freed_memory()
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -110,6 +136,16 @@ positive = named_check(validation.positive, "> 0")
 non_negative = named_check(validation.non_negative, ">= 0")
 positive_int = named_check(lambda value, name: validation.count(value, name, low=1), "integer > 0")
 non_negative_int = named_check(lambda value, name: validation.count(value, name, low=0), "integer >= 0")
+
+
+def margin_fraction(value):
+    """The safety gate's margin: a fraction of each limit kept clear, in [0, 0.5)."""
+    if not 0 <= float(value) < 0.5:
+        raise ValueError(f"expected a fraction in [0, 0.5), got {value!r}")
+    return float(value)
+
+
+margin_fraction.form = "in [0, 0.5)"
 
 
 def one_of(*options):
@@ -263,6 +299,9 @@ def help_text(node_class):
     if interfaces:
         lines += ["", "topics and services (remap with --ros-args -r NAME:=NEW_NAME):"]
         lines += [f"  {line}" for line in interfaces]
+    lines += ["", "environment:",
+              f"  {threads.VARIABLE}  BLAS/OpenMP threads of this process (default: {threads.DEFAULT}, unless "
+              f"OPENBLAS_NUM_THREADS, OMP_NUM_THREADS, ... are set; 0: the libraries' own, one per core)"]
     lines += ["", f"example: ros2 run dmp_learning {name} --ros-args -p name:=value -p use_sim_time:=true",
               f"         ros2 param list /{name}; ros2 param set /{name} NAME VALUE"]
     return "\n".join(lines)
@@ -384,3 +423,75 @@ class JointStateSource:
         self.reliability = want
         self.node.get_logger().info(f"subscribed to {self.topic_name} {want.replace('_', '-')} "
                                     f"(publishers: {', '.join(f'{w} {r}' for w, r in sorted(publishers.items()))})")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The robot's own description (robot_state_publisher's robot_description topic)
+
+DESCRIPTION_TOPIC = "robot_description"
+DESCRIPTION_TIMEOUT = 30.0     # s a node without robot:= waits for the description before it refuses to start
+
+
+def description_qos():
+    """robot_state_publisher's QoS for ``robot_description``: reliable and transient-local, depth 1, so a
+    node that starts later still gets the description published once."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def robot_argument(node, robot, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):
+    """``(robot, label)``: the ``robot`` parameter if given, else the URDF text published on ``topic``.
+
+    ``robot`` is what :func:`~dmp_learning.robot.model.load_robot` takes; ``label`` names it in logs.  Without
+    ``robot`` this waits up to ``timeout`` s (wall time, so also under ``use_sim_time``) for one
+    std_msgs/String on ``topic``, spinning ``node``; none: ParameterError saying what to start or set.
+    """
+    if robot:
+        return robot, robot
+    text, name = wait_for_description(node, topic, timeout)
+    if not text.lstrip().startswith("<"):
+        raise ParameterError(f"robot: {name} holds no URDF (it starts with {text[:40]!r}); give robot:=...")
+    from ..robot.model import urdf_robot_name
+    return text, f"{urdf_robot_name(text)} (URDF from {name})"
+
+
+def wait_for_description(node, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):
+    """``(text, resolved topic)`` of the first std_msgs/String on ``topic`` within ``timeout`` s."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    name = node.resolve_topic_name(topic)
+    got = []
+    qos = description_qos()
+    sub = node.create_subscription(String, name, lambda msg: got.append(msg.data), qos)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        hint = "" if got else _publisher_hint(node, name, qos)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_subscription(sub)
+    if not got:
+        raise ParameterError(f"robot: none given, and no robot description on {name} within {timeout:g} s"
+                             f"{hint}; start robot_state_publisher (it publishes the URDF there, reliable and "
+                             f"transient-local), or give robot:= wam7, an example-robot-data name, or a .urdf or "
+                             f".xacro file")
+    return got[0], name
+
+
+def _publisher_hint(node, name, qos):
+    """Why the publishers of ``name`` were not heard, if any are there (e.g. a volatile one)."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    reasons = []
+    for info in node.get_publishers_info_by_topic(name):
+        compatible, why = qos_check_compatible(info.qos_profile, qos)
+        if compatible == QoSCompatibility.ERROR:
+            reasons.append(f"{info.node_namespace.rstrip('/')}/{info.node_name}: {why}")
+    return f" (publishers there that cannot be heard: {'; '.join(reasons)})" if reasons else ""

@@ -13,6 +13,7 @@ Parameters: see ``config/learner.yaml``.
 """
 from __future__ import annotations
 
+import secrets
 import time
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from ..bags import records
 from ..bags.writer import BagWriter
 from ..core.dmp import Dmp
+from ..core.exploration import OFF_SPAN
 from ..core.learning import LearnConfig, Learner
 from ..core.updaters import OPTIMIZERS
 from ..core.validation import joint_difference
@@ -31,12 +33,13 @@ from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoi
 from ..runtime.dispatch import Dispatcher
 from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
-from .common import (Param, ParameterError, declare_all, duration_msg, node_main, non_negative_int, now_s, one_of,
-                     positive, positive_int)
+from .common import (DESCRIPTION_TIMEOUT, Param, ParameterError, declare_all, duration_msg, node_main,
+                     non_negative_int, now_s, one_of, positive, positive_int, robot_argument)
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
+TICK_PERIOD = 0.1      # s between runs of the loop when no message comes (timeouts are checked this often)
 
 
 def _coordination(value):
@@ -69,8 +72,10 @@ class LearnerNode(Node):
     NODE_NAME = "learner"
     PARAMETERS = (
         Param("model", "", "DMP model file from dmp-learning fit (required)"),
-        Param("robot", "wam7", "robot the task's forward kinematics uses (wam7, an example-robot-data name, or a "
-              "URDF path)"),
+        Param("robot", "", "robot the task's forward kinematics uses (wam7, an example-robot-data name, a .urdf or "
+              ".xacro file); '': the URDF on robot_description, saved as <output>/robot_description.urdf"),
+        Param("description_timeout", DESCRIPTION_TIMEOUT, "s to wait for robot_description when robot is ''",
+              check=positive),
         Param("task", "circle", "circle (Sec. IV-B) | viapoint | track | external (costs from your node on "
               "task/cost) | package.module:Name (your own Task class)", check=_task_spec),
         Param("task_params", "", "the task's settings: name=value pairs (\"timeout=30.0, cost_topic=/score\"), or "
@@ -90,6 +95,8 @@ class LearnerNode(Node):
         Param("floor", -1.0 if _D.floor is None else float(_D.floor), "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
               "model) | r (PCA, Eqs. 8-9)", check=_coordination),
+        Param("off_span", _D.off_span, "the model's weights outside span(K_co): project (Eq. 7: dropped, also at "
+              "a CMU drop) | keep (a fixed offset: every r executes the whole model)", check=one_of(*OFF_SPAN)),
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
         Param("alpha", float(_D.alpha), "CMU filter weight, in (0, 1]", check=positive),
         Param("r_min", _D.r_min, "CMU never goes below this r", check=positive_int),
@@ -110,10 +117,17 @@ class LearnerNode(Node):
               apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
         Param("no_worker_timeout", 60.0, "s to wait for a worker before stopping", check=positive,
               apply=lambda node, v: setattr(node, "no_worker_timeout", v)),
+        Param("rollout_record", "full", "what each rollout's record keeps of its trajectory: full | positions "
+              "(velocities and accelerations recomputed on reading) | noise_free (only the noise-free rollouts' "
+              "trajectories); weights, noise and costs are always kept", check=one_of(*records.RECORD_CHOICES),
+              apply=lambda node, v: setattr(node, "rollout_record", v)),
     )
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
         "rollout/request -> rollout/result: DMP weights to one worker, commanded + executed trajectories back",
+        "robot_description (sub, std_msgs/String, transient-local): the robot when robot is ''",
+        "~/pause, ~/resume (std_srvs/Trigger): stop sending rollouts (those under way finish), and go on",
+        "~/stop (std_srvs/Trigger): cancel the rollouts under way and end the run, everything done so far saved",
     )
 
     def __init__(self):
@@ -121,18 +135,25 @@ class LearnerNode(Node):
         p = declare_all(self)
         self.robot_name, self.output = p.robot, Path(p.output)
         self.worker_timeout, self.no_worker_timeout = p.worker_timeout, p.no_worker_timeout
-        self.dmp, robot = self._load_model(p.model)
+        self.rollout_record = p.rollout_record
+        self.dmp, robot = self._load_model(p.model, p.description_timeout)
         learner = self._make_learner(p)
         self.cfg = learner.config
         self.task, settings = self._make_task(p, robot)
         self.external = bool(getattr(self.task, "asynchronous", False))
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
+        # A request id is <job id>.<this process's token>-<attempt>.  A resumed run keeps its job ids, and a
+        # generator takes each request id once (a resend must not execute twice): without the token, what a
+        # killed learner had in flight would be taken as resends and never executed for its successor.
+        self.token = secrets.token_hex(4)
         self._resume()
         self._open_bag(p, settings)
         self._create_interfaces()
         self._track_workers(p)
         self._start_clock()
-        self.create_timer(0.02, self.tick)
+        # every result and announcement runs the loop at once (tick); the timer catches what only time brings
+        # (timeouts, resends, discovery), so it need not wake the executor often
+        self.create_timer(TICK_PERIOD, self.tick)
         what = f"resuming at update {self.run.update}" if self.resumed else "starting"
         self.get_logger().info(f"{what}: {self.cfg.optimizer}, {self.cfg.strategy} exploration, coordination "
                                f"{p.coordination} (r = {learner.r}), {self.cfg.n_updates} updates x "
@@ -140,14 +161,19 @@ class LearnerNode(Node):
         self.get_logger().info(f"task {self.task.describe()}")
 
     # ------------------------------------------------------------------------------------------- start-up
-    def _load_model(self, model):
-        """The model file's DMP in the robot's joint order, and the robot (its other joints, a gripper's, locked)."""
+    def _load_model(self, model, description_timeout):
+        """The model file's DMP in the robot's joint order, and the robot (its other joints, a gripper's, locked).
+        A robot from robot_description is kept in ``self.description`` (written into the output folder)."""
         if not model:
             raise ParameterError("model: a DMP model file is required (make one with dmp-learning fit)")
+        robot_arg, label = robot_argument(self, self.robot_name, timeout=description_timeout)
+        self.description = None if self.robot_name else robot_arg
+        if self.description is not None:
+            self.get_logger().info(f"robot: {label}")
         try:
             from ..robot.model import load_robot_for_model
             dmp = Dmp.load(model)
-            robot = load_robot_for_model(self.robot_name, dmp.joint_names)
+            robot = load_robot_for_model(robot_arg, dmp.joint_names)
             return dmp.reordered(robot.joint_names), robot      # the robot's joint order, as every generator's
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
@@ -157,7 +183,8 @@ class LearnerNode(Node):
         model."""
         raw = dict(optimizer=p.optimizer, strategy=p.strategy, n_explore=p.n_explore, variance=p.variance,
                    eliteness=p.eliteness, cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha,
-                   r_min=p.r_min, n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed, coordination=p.coordination)
+                   r_min=p.r_min, n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed,
+                   coordination=p.coordination, off_span=p.off_span)
         k_co = None
         try:
             if p.coordination == "model":
@@ -200,11 +227,16 @@ class LearnerNode(Node):
     def _open_bag(self, p, settings):
         """Open a new rollouts bag in ``output`` and write the run's configuration into it first."""
         self.bag = BagWriter(self._new_bag_path())
+        if self.description is not None:                 # the run names a robot file that reports can load
+            path = self.output / "robot_description.urdf"
+            path.write_text(self.description)
+            self.robot_name = str(path)
         self.config = {"model": str(p.model), "robot": self.robot_name, "task": p.task,
                        "task_settings": settings, "task_description": self.task.describe(),
                        **self.cfg.to_dict(), "coordination_param": str(p.coordination),
                        "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
                        "max_attempts": p.max_attempts, "max_in_flight": p.max_in_flight,
+                       "rollout_record": p.rollout_record,
                        "resumed_at_update": self.run.update if self.resumed else None,
                        "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
         records.write_run_config(self.bag, self.config, self.get_clock().now().nanoseconds)
@@ -215,6 +247,11 @@ class LearnerNode(Node):
         self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
                                                 raw=True)
         self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
+        from std_srvs.srv import Trigger
+        self.operator_paused = False
+        self.create_service(Trigger, "~/pause", self.on_pause)
+        self.create_service(Trigger, "~/resume", self.on_resume)
+        self.create_service(Trigger, "~/stop", self.on_stop)
         self.awaiting = {}                                # external task: job id -> (outcome, deadline)
         self.no_scorer_since = None
         if self.external:
@@ -229,6 +266,7 @@ class LearnerNode(Node):
         self.heard = {}                                   # worker id -> (last heard, node name, ready)
         self.ready_names, self.listed_wait_over = set(), False
         self.refused_workers = set()
+        self.paused_workers = {}                          # worker id -> why it is paused
         self.dispatcher = Dispatcher(timeout=p.rollout_timeout, max_attempts=p.max_attempts,
                                      max_in_flight=p.max_in_flight)
 
@@ -273,15 +311,23 @@ class LearnerNode(Node):
                 self.get_logger().error(f"worker {name} ({pkt.id}) drives joints {pkt.joints}, not the model's "
                                         f"{list(self.dmp.joint_names)} ({differ}): not used")
             return
-        self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1")
+        self.heard[pkt.id] = (self.now(), name, pkt.meta.get("ready") == "1", pkt.meta.get("paused", ""))
 
     def discover(self, now):
-        """Workers that announced themselves within ``worker_timeout``, have their robot ready, and that our
-        requests and their results can reach."""
+        """Workers that announced themselves within ``worker_timeout``, have their robot ready (or are paused:
+        their controller is not active), and that our requests and their results can reach."""
         reachable = self.requests.get_subscription_count() > 0 and self.results.get_publisher_count() > 0
-        names = {wid for wid, (heard, _, ready) in self.heard.items()
-                 if ready and reachable and now - heard < self.worker_timeout}
-        back, gave_up = self.dispatcher.set_workers(names)
+        recent = {wid: entry for wid, entry in self.heard.items() if reachable and now - entry[0] < self.worker_timeout}
+        names = {wid for wid, (_, _, ready, paused) in recent.items() if ready and not paused}
+        paused = {wid: (name, why) for wid, (_, name, _, why) in recent.items() if why}
+        for wid, (name, why) in paused.items():
+            if self.paused_workers.get(wid) != why:
+                self.get_logger().warning(f"worker {name} paused: {why}; it gets no rollout until it resumes")
+        for wid in set(self.paused_workers) - set(paused):
+            if wid in names:
+                self.get_logger().info(f"worker {self.heard[wid][1]} resumed")
+        self.paused_workers = {wid: why for wid, (_, why) in paused.items()}
+        back, gave_up = self.dispatcher.set_workers(names, paused=set(paused))
         if back:
             self.get_logger().warning(f"worker(s) lost; {len(back)} rollout(s) will run elsewhere")
         for jid in gave_up:
@@ -289,7 +335,7 @@ class LearnerNode(Node):
                                       f"giving up")
             self.run.record(jid, Outcome("failed", "lost with its worker on every try"))
         self.ready_names = {self.heard[w][1] for w in names}
-        return names
+        return names | set(paused)
 
     def waiting_for_listed(self, now):
         """Before the first update, with ``workers`` listed: wait until every one of them is ready (at most
@@ -322,16 +368,74 @@ class LearnerNode(Node):
             self.exit_code, self.done = 1, True
         return True
 
-    def send(self, jid, worker):
+    def send(self, jid, worker, last=True):
+        """Publish the request for ``jid`` to ``worker``; ``last``: no other request follows it to that worker in
+        this tick, so a batch worker may start on what it holds at once (``last=1``)."""
         job = self.run.job(jid)
         groups = {"theta": job.theta.reshape(1, -1)}
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
-        rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+        rid = f"{jid}.{self.token}-{self.dispatcher.attempt(jid)}"
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
-                                                    worker=worker)))
+                                                    worker=worker, **({"last": 1} if last else {}))))
+
+    # ------------------------------------------------------------------------------------- operator control
+    def on_pause(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        in_flight = self.dispatcher.in_flight
+        self.operator_paused = True
+        response.success = True
+        response.message = (f"paused at update {self.run.update}: no rollout is sent until ~/resume; "
+                            f"{in_flight} under way finish")
+        self.get_logger().info(f"~/pause: {response.message}")
+        return response
+
+    def on_resume(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        response.success = self.operator_paused
+        response.message = "resumed" if self.operator_paused else "not paused"
+        self.operator_paused = False
+        self.get_logger().info(f"~/resume: {response.message}")
+        return response
+
+    def on_stop(self, request, response):
+        if self.done:
+            response.success, response.message = False, "the run is over"
+            return response
+        canceled = self.cancel_in_flight("the learner was stopped (~/stop)")
+        response.success = True
+        response.message = (f"stopped at update {self.run.update}, {canceled} rollout(s) under way canceled; "
+                            f"everything done so far is saved in {self.output}")
+        self.get_logger().warning(f"~/stop: {response.message}")
+        self.write_summary()
+        self.done = True
+        return response
+
+    def cancel_in_flight(self, why):
+        """Ask every worker to cancel the rollouts it holds (their goals are canceled, the arm holds); returns how
+        many."""
+        n = 0
+        for worker in self.dispatcher.workers.values():
+            for jid in list(worker.in_flight):
+                rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+                self.requests.publish(wire.encode(wire.pack("rollout_cancel", rid, {}, list(self.dmp.joint_names),
+                                                            worker=worker.name, detail=why)))
+                n += 1
+        return n
 
     # ------------------------------------------------------------------------------------------------ loop
+    def dispatch(self, now):
+        """Send what the dispatcher assigns now and the requests to send again; each worker's last one is
+        marked, so a batch worker starts on what it holds without waiting for more."""
+        sends = self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT)
+        final = {worker: i for i, (_, worker) in enumerate(sends)}
+        for i, (jid, worker) in enumerate(sends):
+            self.send(jid, worker, last=final[worker] == i)
+
     def tick(self):
         if self.done:
             return
@@ -356,6 +460,8 @@ class LearnerNode(Node):
         if self.run.done:
             self.finish()
             return
+        if self.operator_paused:
+            return
         if self.update_started is None and self.waiting_for_listed(now):
             return
         if self.update_started is None and self.waiting_for_scorer(now):
@@ -374,8 +480,7 @@ class LearnerNode(Node):
             self.reusable = {}
             self.dispatcher.submit(fresh)
             self.update_started = now
-        for jid, worker in self.dispatcher.assign(now) + self.dispatcher.unacknowledged(now, ACK_TIMEOUT):
-            self.send(jid, worker)
+        self.dispatch(now)
         for jid, worker, gave_up in self.dispatcher.expire(now):
             self.get_logger().warning(f"rollout {jid} timed out on {worker}; "
                                       + ("giving up" if gave_up else "retrying elsewhere"))
@@ -388,35 +493,49 @@ class LearnerNode(Node):
             self.complete_update(now)
 
     def on_result(self, msg):
+        if self.take_result(msg):
+            self.tick()        # the next rollout goes out (or the update completes) now, not at the next timer
+
+    def take_result(self, msg):
+        """Handle one rollout/result message; True when it ended a rollout (not an acknowledgement)."""
         try:
             pkt = wire.decode(msg)
         except ValueError as exc:
             self.get_logger().error(f"malformed rollout result: {exc}")
-            return
+            return False
         jid, _, attempt = pkt.id.rpartition(".")
         worker, status = pkt.meta.get("worker", ""), pkt.meta.get("status")
         name = self.heard.get(worker, (0, worker))[1]
-        current = attempt == str(self.dispatcher.attempt(jid))     # not a late reply to an earlier try
+        # not a late reply to an earlier try, or to another process's
+        current = attempt == f"{self.token}-{self.dispatcher.attempt(jid)}"
         if status == "accepted":
             if current:
                 self.dispatcher.acknowledge(jid, worker)
-            return
+            return False
+        if status == "paused":                          # not executed: its controller is not active
+            if current and self.dispatcher.give_back(jid, worker):
+                self.get_logger().info(f"rollout {jid} given back by {name} (paused: {pkt.meta.get('detail', '')}); "
+                                       f"it runs once a worker is ready, at no cost to its tries")
+            entry = self.heard.get(worker)
+            if entry is not None:                       # not used until it announces itself ready again
+                self.heard[worker] = (entry[0], entry[1], False, entry[3] or pkt.meta.get("detail", "paused"))
+            return True
         if status == "lost":
             if not current:
-                return
+                return False
             if self.dispatcher.lost(jid, worker):
                 self.run.record(jid, Outcome("failed", f"lost on every try; last: {pkt.meta.get('detail', '')}", name))
             # its robot went away: not used again until it announces itself ready, so the retry goes elsewhere
             self.heard.pop(worker, None)
             self.discover(self.now())
-            return
+            return True
         if not self.dispatcher.complete(jid, worker):
-            return                                  # a late duplicate, or another run's result
+            return False                            # a late duplicate, or another run's result
         if status != "ok":
             detail = pkt.meta.get("detail", "worker error")
             self.get_logger().warning(f"rollout {jid} {status} on {name}: {detail}")
             self.run.record(jid, Outcome("refused" if status == "refused" else "failed", detail, name))
-            return
+            return True
         try:
             outcome = Outcome("ok", worker=name, **{g: pkt.group(g) for g in ("t", "q", "qd", "qdd", "effort",
                                                                              "q_cmd", "qd_cmd", "qdd_cmd")})
@@ -425,8 +544,9 @@ class LearnerNode(Node):
             outcome = Outcome("failed", f"unusable result: {exc}", name)
         if self.external and outcome.status == "ok":
             self.ask_for_cost(jid, outcome)
-            return
+            return True
         self.scored(jid, outcome)
+        return True
 
     def scored(self, jid, outcome):
         """Record an executed rollout (scored by the task now, or carrying its external cost) and log it."""
@@ -436,7 +556,7 @@ class LearnerNode(Node):
             return
         # logged at once (handed to the OS): a crash before the update ends loses no executed rollout
         records.write_rollouts(self.bag, [self.run.job(jid)], [outcome], self.cfg.strategy, self._stamp(),
-                               self.dmp.n_dof)
+                               self.dmp.n_dof, keep=self.rollout_record)
         self.rollouts_done += 1
 
     # ------------------------------------------------------------------------------ external task (costs)
@@ -474,6 +594,7 @@ class LearnerNode(Node):
         except ValueError as exc:
             outcome.status, outcome.detail = "failed", f"external task: {exc}"
         self.scored(label, outcome)
+        self.tick()
 
     def expire_costs(self, now):
         for jid, (outcome, deadline) in list(self.awaiting.items()):
@@ -550,6 +671,8 @@ class LearnerNode(Node):
         self.done = True
 
     def close(self):
+        if not self.done and self.cancel_in_flight("the learner stopped"):
+            time.sleep(0.3)                          # the cancel requests leave before the node goes
         self.bag.close()
 
 

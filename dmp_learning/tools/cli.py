@@ -133,6 +133,14 @@ def _positive_int(text):
     return value
 
 
+def _threads(text):
+    from ..runtime.threads import parse_threads
+    try:
+        return parse_threads(text, "value")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="dmp-learning", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -265,6 +273,9 @@ def _add_circle(sub):
     circ.add_argument("--eta", type=float, default=None, help="CMU threshold on sigma_1 / sigma_r (default 20)")
     circ.add_argument("--eta-sweep", type=_positive_floats, nargs="?", const="5,10,20,40,80", default=None,
                       metavar="ETA,...", help="also run cmu with each of these thresholds (default list 5,10,20,40,80)")
+    circ.add_argument("--off-span", choices=("project", "keep"), default=None,
+                      help="the model's weights outside span(K_co): project (Eq. 7; default) drops them for fixed "
+                           "r and at CMU drops alike, keep holds them as a fixed offset")
     circ.add_argument("--mismatch", action="store_true",
                       help="also run r=7 and the best CMU combination on a plant with an unmodelled payload at the "
                            "wrist and viscous friction")
@@ -315,6 +326,8 @@ def _cmd_circle(args):
         s.mismatch_variants = args.mismatch_variants
     if args.together is not None:
         s.together = args.together
+    if args.off_span is not None:
+        s.off_span = args.off_span
     if args.payload is not None:
         s.payload = args.payload
     if args.friction_share is not None:
@@ -342,7 +355,7 @@ def _add_fit(sub):
     """``fit``: a DMP from a demonstration in a bag."""
     fit = sub.add_parser("fit", help="fit a DMP to a demonstration recorded in a bag",
                          epilog=EPILOG_FIT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3) or .mcap file with sensor_msgs/JointState")
+    fit.add_argument("bag", help="rosbag2 folder (MCAP or sqlite3), .mcap or .db3 file with sensor_msgs/JointState")
     fit.add_argument("-o", "--output", required=True, help="model file to write (.yaml or .npz)")
     fit.add_argument("--topic", default=None, help="JointState topic (default: /joint_states or the only one)")
     fit.add_argument("--joints", default=None,
@@ -390,6 +403,9 @@ def _add_demo(sub):
     demo.add_argument("--coordination", default="cmu", help="none | cmu | r (default cmu)")
     demo.add_argument("--strategy", default="standard", choices=("standard", "relevant", "dual"))
     demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--blas-threads", type=_threads, default=1, metavar="N",
+                      help="BLAS/OpenMP threads of each node process (default 1: the processes share the cores); "
+                           "0: the libraries' own choice (OPENBLAS_NUM_THREADS etc., else one per core)")
     demo.set_defaults(func=_cmd_demo)
 
 
@@ -399,7 +415,8 @@ def _cmd_demo(args):
     from . import demo
     out = args.out or time.strftime("output/demo_%Y%m%d_%H%M%S")
     return demo.run(out, n_updates=args.updates or demo.DEFAULT_UPDATES, coordination=args.coordination,
-                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task)
+                    strategy=args.strategy, seed=args.seed, robot=args.robot, task=args.task,
+                    blas_threads=args.blas_threads)
 
 
 # ------------------------------------------------------------------------------------------- bags and runs
@@ -410,7 +427,7 @@ def _add_info(sub):
                           epilog="examples:\n  dmp-learning info output/demo_20261214_170124\n"
                                  "  dmp-learning info output/demo_20261214_170124/demonstration",
                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    info.add_argument("bag", help="a bag folder, an .mcap file, or a learning run's output folder")
+    info.add_argument("bag", help="a bag folder, an .mcap or .db3 file, or a learning run's output folder")
     info.set_defaults(func=_cmd_info)
 
 
@@ -491,10 +508,13 @@ EPILOG_PLAY = """examples:
   dmp-learning play output/demo/learned.yaml --dry-run
   dmp-learning play learned.yaml --dry-run --goal wam_j1=0.3,wam_j4=1.9 --tau 25
   dmp-learning play learned.yaml --dry-run --goal-xyz 0.45,0.1,0.6 --out plan/
+  dmp-learning play learned.yaml --goal wam_j1=0.3 --controller /arm_controller --record executed/
 
 The plan is the model's movement (its learned weights, both layers) from the start to the goal over --tau s,
 from rest, checked by the same safety gate as learning; a refused plan prints the gate's reason (for speed:
-by which factor it is too fast and the least --tau that passes) and moves nothing.
+by which factor it is too fast and the least --tau that passes) and moves nothing.  Without --dry-run the
+plan starts from the arm's measured state (or, with --start, after a minimum-jerk approach to it) and is
+sent to the controller as one FollowJointTrajectory goal; the command prints the controller's result.
 """
 
 
@@ -518,6 +538,11 @@ def _add_play(sub):
     play.add_argument("--dry-run", action="store_true",
                       help="move nothing: write the plan as a bag and a plot and print what the gate says")
     play.add_argument("--out", default=None, help="folder for --dry-run's plan bag and plot (default output/play_<time>)")
+    play.add_argument("--controller", default="/arm_controller",
+                      help="the joint_trajectory_controller's namespace: FollowJointTrajectory on "
+                           "<controller>/follow_joint_trajectory (the package's sim offers the same)")
+    play.add_argument("--joint-states", default="/joint_states", help="the arm's JointState topic")
+    play.add_argument("--record", default=None, help="a bag folder for the joint states while the arm moves")
     play.set_defaults(func=_cmd_play)
 
 
@@ -532,8 +557,8 @@ def _cmd_play(args):
     plan = play.make_plan(dmp, arm, request)
     print(play.describe(plan))
     if not args.dry_run:
-        raise ValueError("play: only --dry-run is available in this build; execution on the arm needs a "
-                         "controller client (use --dry-run)")
+        print(play.execute(args.model, args.robot, request, args.controller, args.joint_states, args.record))
+        return 0
     out = Path(args.out or time.strftime("output/play_%Y%m%d_%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)
     bag = play.write_plan_bag(plan, out / "plan")
