@@ -345,7 +345,7 @@ def test_learn_config_defaults_are_the_learner_nodes():
                 expected = -1.0
             assert value == expected, f"{key}: learner.yaml says {value!r}, LearnConfig {expected!r}"
             compared += 1
-    assert compared == 15                 # every field of LearnConfig
+    assert compared == 16                 # every field of LearnConfig
 
 
 @pytest.mark.parametrize("strategy", ["standard", "dual"])
