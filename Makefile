@@ -37,13 +37,15 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: venv
 	$(VENV)/bin/dmp-learning demo
 
-# The tests run in TEST_JOBS processes (pytest-xdist; auto: one more than the cores, see test/conftest.py):
-# most of them wait on the nodes they started, each in a DDS domain and ROS_HOME of its own.  Tests marked
-# xdist_group(name) share one process.  The wall time is printed at the end (CI's log shows it).
+# The tests run in TEST_JOBS processes (pytest-xdist; auto: one per core): most of them wait on the nodes they
+# started, each in a DDS domain and ROS_HOME of its own.  A test file is the unit handed to a process
+# (--dist loadscope; a class inside a file is one too), so a file's module fixtures are built once and its
+# real-time tests never overlap each other; tests that must share a process belong in one file.  The wall
+# time is printed at the end (CI's log shows it).
 TEST_JOBS ?= auto
 test: venv
 	@start=$$(date +%s); status=0; \
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup test || status=$$?; \
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadscope test || status=$$?; \
 	echo "make test: $$(( $$(date +%s) - start )) s wall time for the tests (pytest -n $(TEST_JOBS), $$(nproc) cores)"; \
 	exit $$status
 

@@ -1,20 +1,11 @@
 """Fixtures shared by test files: the package built with colcon into a temporary workspace; an isolated DDS
-environment; a node built in-process; a short taught model.  And how many processes ``pytest -n auto``
-(pytest-xdist, as ``make test`` runs it) starts."""
-import os
+environment; a node built in-process; a short taught model."""
 import shutil
 
 import pytest
 
 from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
 from rosproc import pick_domain_id, ros_env, taught_model
-
-
-def pytest_xdist_auto_num_workers(config):
-    """One test process more than there are cores: most tests spend their time waiting on the nodes they
-    started (run one at a time, the suite kept 0.6 of a core busy on average), and each test has its own DDS
-    domain and ROS_HOME, so they can run side by side."""
-    return (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1) + 1
 
 
 @pytest.fixture
