@@ -204,7 +204,7 @@ def test_learner_checks_rollout_record_at_start_and_at_run_time(tmp_path):
     from dmp_learning.nodes.learner import LearnerNode
 
     model = taught_model(tmp_path / "m.yaml")
-    common = ["-p", f"model:={model}", "-p", "no_worker_timeout:=1.0"]
+    common = ["-p", f"model:={model}", "-p", "no_worker_timeout:=1.0", "-p", "robot:=wam7"]
     rclpy.init(args=["learner", "--ros-args", *common, "-p", f"output:={tmp_path / 'bad'}",
                      "-p", "rollout_record:=everything"], domain_id=pick_domain_id())
     try:

@@ -2,6 +2,14 @@
 joint states, which travel on another DDS reader than the controller's answer.  The node is built in-process
 and its timer callback called directly, so what is checked does not depend on timing."""
 import numpy as np
+import pytest
+
+try:                                    # the topic interface confirms execution from the controller's state type
+    from control_msgs.msg import JointTrajectoryControllerState  # noqa: F401
+except ImportError:
+    pytestmark = pytest.mark.skip(reason="the topic interface needs control_msgs' JointTrajectoryControllerState, "
+                                         "which the venv's three-type control_msgs lacks (the full one is in the "
+                                         "ros2_control tree's environment)")
 
 
 def finished_rollout(ros, model):
@@ -9,7 +17,7 @@ def finished_rollout(ros, model):
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import Generator, RobotRollout
 
-    gen = ros(Generator, f"model:={model}", "interface:=topic", "settle_time:=0.0")
+    gen = ros(Generator, f"model:={model}", "interface:=topic", "settle_time:=0.0", "robot:=wam7")
     dmp = Dmp.load(model).reordered(gen.joints)
     ref = gen.gen.reference(dmp.theta)
     end = float(ref.t[-1])

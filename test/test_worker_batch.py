@@ -63,7 +63,7 @@ def test_a_request_marked_last_sends_what_the_generator_holds_at_once(ros, short
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import Generator
 
-    gen = ros(Generator, f"model:={short_model}", "controller:=/w")
+    gen = ros(Generator, f"model:={short_model}", "controller:=/w", "robot:=wam7")
     sent = []
     monkeypatch.setattr(gen.to_sim, "publish", sent.append)
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
@@ -95,7 +95,7 @@ def test_the_answer_relays_the_sims_rows_and_the_commanded_reference(ros, short_
     from dmp_learning.core.dmp import Dmp
     from dmp_learning.nodes.generator import Generator
 
-    gen = ros(Generator, f"model:={short_model}", "controller:=/w")
+    gen = ros(Generator, f"model:={short_model}", "controller:=/w", "robot:=wam7")
     to_sim, answers = [], []
     monkeypatch.setattr(gen.to_sim, "publish", to_sim.append)
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
@@ -136,7 +136,7 @@ def test_pack_blocks_is_pack_of_the_same_groups():
 def test_the_learner_marks_each_workers_last_request_of_a_tick(ros, short_model, tmp_path, monkeypatch):
     from dmp_learning.nodes.learner import LearnerNode
 
-    node = ros(LearnerNode, f"model:={short_model}", f"output:={tmp_path / 'out'}")
+    node = ros(LearnerNode, f"model:={short_model}", f"output:={tmp_path / 'out'}", "robot:=wam7")
     try:
         sent = []
         monkeypatch.setattr(node, "send", lambda jid, worker, last=True: sent.append((jid, worker, last)))
