@@ -167,6 +167,9 @@ def test_a_trajectory_played_at_another_speed_is_told_from_one_played_on_its_tim
     assert jtc.time_base_mismatch(spline, jitter, spline.sample(stamps)[0]) is None
     slow = jtc.time_base_mismatch(spline, stamps, spline.sample(0.7 * stamps)[0])  # 70 % speed scaling
     assert slow is not None and "another speed" in slow
+    assert jtc.time_base_mismatch(spline, stamps, spline.sample(0.9 * stamps)[0]) is not None    # 90 %
+    late = stamps + 0.05                                # stamps 50 ms behind our clock: load, not scaling
+    assert jtc.time_base_mismatch(spline, late, spline.sample(stamps)[0]) is None
 
 
 def test_a_goal_stamped_ahead_is_reached_from_the_state_measured_when_it_was_first_sampled():

@@ -376,8 +376,10 @@ def result_outcome(status, error_code, error_string):
     return False, f"{status_name}, error code {code}{text}"
 
 
-#: s either side of the nominal time within which the controller's sampled reference must match ours.
-TIME_BASE_SLACK = 0.03
+#: s either side of the nominal time within which the controller's sampled reference must match ours: its stamps
+#: and our clock drift apart by tens of ms on a loaded machine, while a speed-scaled execution drifts by a
+#: growing fraction of the elapsed time (10 % over 2 s: 0.2 s).
+TIME_BASE_SLACK = 0.1
 #: rad the controller's sampled reference may differ from ours at the same time (numerics, one update period).
 TIME_BASE_TOLERANCE = 1e-3
 
