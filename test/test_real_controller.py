@@ -319,3 +319,22 @@ def test_the_topic_interface_counts_nothing_the_controller_did_not_play(mock_arm
     assert len(rolls) == 3 and all(r.status == "failed" and "did not report the controller following" in r.detail
                                    for r in rolls), [(r.status, r.detail) for r in rolls]
     assert "nothing to learn from" in lrn.log()
+
+
+def test_the_workers_tolerances_go_in_every_goal_and_the_controllers_abort_fails_the_rollout(mock_arm, brief_model,
+                                                                                              tmp_path):
+    """path_tolerance is set in each goal: the controller (whose own path tolerance is 0, unchecked) aborts a
+    goal the arm cannot follow that closely; the rollout fails with the controller's status, code and text."""
+    out = tmp_path / "run"
+    gen = generator(mock_arm, brief_model, tmp_path, "-p", "path_tolerance:=1e-6")
+    lrn = learner(mock_arm, brief_model, out, tmp_path, 1, 2)
+    try:
+        assert lrn.wait(timeout=120) == 1, lrn.log()
+    finally:
+        codes = stop_all(lrn, gen)
+    assert codes == [1, 0]
+    rolls, _ = bag_of(out)
+    assert len(rolls) == 3 and all(
+        r.status == "failed" and "ABORTED, error code PATH_TOLERANCE_VIOLATED (-4): Aborted due to path tolerance "
+        "violation" in r.detail for r in rolls), [(r.status, r.detail) for r in rolls]
+    assert "Aborted due to state tolerance violation" in mock_arm.log()        # the controller's own word

@@ -83,6 +83,7 @@ from .common import (Param, ParameterError, PublisherWatch, declare_all, duratio
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
+ROBOT_TICK = 0.02              # s between steps of a robot rollout (light on the executor, which also takes the states)
 LEAD_IN_MARGIN = 0.02          # s: an update period or two between a goal's acceptance and the controller's first sample
 STATE_WAIT = 3.0               # s a rollout waits for fresh joint states, the arm at rest or at its start
 VERDICT_WAIT = 2.0             # s a failed goal waits for the controller's state (paused or failed?)
@@ -289,7 +290,7 @@ class Generator(Node):
             self.state_sub = self.create_subscription(JointTrajectoryControllerState, self.state_topic,
                                                       self.on_controller_state, QoSProfile(depth=100))
         self._connect_manager(manager)
-        self.create_timer(0.01, self.on_robot_tick)
+        self.create_timer(ROBOT_TICK, self.on_robot_tick)
 
     def _connect_manager(self, manager):
         """The controller_manager's list_controllers, polled every announcement (not checked without
@@ -526,7 +527,8 @@ class Generator(Node):
         if cur.phase == "verdict":
             self._verdict(cur, now)
             return
-        if self.paused:
+        answered = self.interface == "action" and cur.result is not None and cur.result.done()
+        if self.paused and not answered:
             # a deactivated controller may never answer the goal it held (in Jazzy's release its cancel is an
             # invalid transition of the goal's state): give the rollout back now
             self._stop_motion(cur)
@@ -607,7 +609,9 @@ class Generator(Node):
             except safety.Refused as exc:
                 self._fail(f"approach: the move to the start is unsafe ({exc})", status="refused")
                 return
-            self._send(cur, approach, 0.0, "approach")
+            # on the topic nothing says when the controller starts a trajectory stamped "now": stamp it ahead,
+            # so its controller_state can be checked against it
+            self._send(cur, approach, now + self.start_delay if self.interface == "topic" else 0.0, "approach")
             return
         ref = cur.ref
         cur.cmd = jtc.at_rest(ref.t, ref.q, ref.qd, ref.qdd, self.settle_segment)

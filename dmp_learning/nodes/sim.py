@@ -79,9 +79,9 @@ class Execution:
     """The trajectory the simulated controller is following: its spline, start time and tolerances, and the
     action goal it answers (None for a trajectory from the topic)."""
 
-    def __init__(self, spline, t0, tol, goal_handle=None, tau=0.0):
+    def __init__(self, spline, t0, tol, goal_handle=None):
         self.spline, self.t0, self.tol, self.goal_handle = spline, t0, tol, goal_handle
-        self.tau = tau                           # trajectory time (s from t0) reached so far; slower when scaled
+        self.tau = None                          # trajectory time (s from t0) simulated so far; slower when scaled
         self.verdict = None
         self.done = None                         # a Future the action's execute callback awaits
         self.last_feedback = -np.inf
@@ -380,8 +380,7 @@ class Sim(Node):
         if t0 + points.t[-1] < now:
             raise jtc.GoalError(jtc.OLD_HEADER_TIMESTAMP, f"the trajectory ended {now - t0 - points.t[-1]:.3f} s "
                                 "ago (header.stamp in the past)")
-        return Execution(jtc.Spline(points, self.q_meas, self.qd, t_before=now - t0), t0, tolerances, goal_handle,
-                         tau=now - t0)
+        return Execution(jtc.Spline(points, self.q_meas, self.qd, t_before=now - t0), t0, tolerances, goal_handle)
 
     def _goal_tolerances(self, goal):
         entries = lambda tols: [(t.name, t.position, t.velocity) for t in tols]
@@ -453,7 +452,7 @@ class Sim(Node):
         cancels it with an empty result: that is what its client gets, here too."""
         if self.execution is not None and self.execution.goal_handle is not None:
             self._finish(jtc.Verdict(jtc.SUCCESSFUL, "", canceled=True))
-        for dropped in self._unanswered:
+        for dropped in self._unanswered:                  # goals a deactivation left unanswered are dropped now
             if not dropped.done():
                 dropped.set_result(jtc.Verdict(jtc.SUCCESSFUL, "", canceled=True))
         self._unanswered = []
@@ -502,6 +501,8 @@ class Sim(Node):
             q_ref = np.repeat(self.hold[None], steps + 1, axis=0)
             qd_ref = qdd_ref = np.zeros_like(q_ref)
         else:
+            if ex.tau is None:                            # from the simulated time it starts at (it may lag the clock)
+                ex.tau = float(times[0] - ex.t0)
             tau = ex.tau + grid * self.speed_scaling     # the trajectory's own time, slower when speed-scaled
             ex.tau = float(tau[-1])
             q_ref, qd_ref, qdd_ref = ex.spline.sample(tau)

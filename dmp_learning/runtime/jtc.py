@@ -376,10 +376,12 @@ def result_outcome(status, error_code, error_string):
     return False, f"{status_name}, error code {code}{text}"
 
 
-#: s either side of the nominal time within which the controller's sampled reference must match ours.
-TIME_BASE_SLACK = 0.03
-#: rad the controller's sampled reference may differ from ours at the same time (numerics, one update period).
-TIME_BASE_TOLERANCE = 1e-3
+#: s either side of the nominal time within which the controller's sampled reference must match ours: the
+#: stamps' jitter and a late first sample on a loaded machine; a speed slider at 90 % lags 0.1 s a second.
+TIME_BASE_SLACK = 0.05
+#: rad the controller's sampled reference may differ from ours at the same time (numerics, its lead-in from the
+#: measured state within the start tolerance).
+TIME_BASE_TOLERANCE = 2e-3
 
 
 def time_base_mismatch(spline, times, desired, slack=TIME_BASE_SLACK, tol=TIME_BASE_TOLERANCE):
