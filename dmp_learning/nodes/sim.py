@@ -133,7 +133,9 @@ class Sim(Node):
     INTERFACES = (
         "batch:    batch/request -> batch/result (std_msgs/Float64MultiArray, dmp_learning.runtime.wire layout)",
         "realtime: <controller_name>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory),",
-        "          <controller_name>/joint_trajectory (trajectory_msgs/JointTrajectory)",
+        "          <controller_name>/joint_trajectory (trajectory_msgs/JointTrajectory),",
+        "          <controller_name>/controller_state (control_msgs/msg/JointTrajectoryControllerState),",
+        "          <controller_manager>/list_controllers, switch_controller (controller_manager_msgs)",
         "all:      joint_states (sensor_msgs/JointState)",
     )
 
