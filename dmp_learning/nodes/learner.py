@@ -375,7 +375,7 @@ class LearnerNode(Node):
         groups = {"theta": job.theta.reshape(1, -1)}
         if job.theta_e is not None:
             groups["theta_e"] = job.theta_e.reshape(1, -1)
-        rid = f"{jid}.{self.token}-{self.dispatcher.attempt(jid)}"
+        rid = self.request_id(jid)
         self.requests.publish(wire.encode(wire.pack("rollout_request", rid, groups, list(self.dmp.joint_names),
                                                     worker=worker, **({"last": 1} if last else {}))))
 
@@ -415,13 +415,17 @@ class LearnerNode(Node):
         self.done = True
         return response
 
+    def request_id(self, jid):
+        """The id of job ``jid``'s current request: ``<job id>.<this process's token>-<attempt>``."""
+        return f"{jid}.{self.token}-{self.dispatcher.attempt(jid)}"
+
     def cancel_in_flight(self, why):
         """Ask every worker to cancel the rollouts it holds (their goals are canceled, the arm holds); returns how
         many."""
         n = 0
         for worker in self.dispatcher.workers.values():
             for jid in list(worker.in_flight):
-                rid = f"{jid}.{self.dispatcher.attempt(jid)}"
+                rid = self.request_id(jid)
                 self.requests.publish(wire.encode(wire.pack("rollout_cancel", rid, {}, list(self.dmp.joint_names),
                                                             worker=worker.name, detail=why)))
                 n += 1
