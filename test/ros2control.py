@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rosproc import wait_for
+from rosproc import run_command, wait_for
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "ros2-control"
@@ -75,16 +75,8 @@ class ManagerClient:
     _client = None
 
     def run(self, args, timeout=60):
-        """A command in the tree's environment; CompletedProcess with text output (killed after ``timeout``)."""
-        proc = subprocess.Popen(args, env=self.env, cwd=self.cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, start_new_session=True)
-        try:
-            out, _ = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-            out += f"\n[killed after {timeout} s]"
-        return subprocess.CompletedProcess(args, proc.returncode, out, "")
+        """A command in the tree's environment, to completion (:func:`rosproc.run_command`)."""
+        return run_command(args, self.env, self.cwd, timeout)
 
     def _start_client(self, manager="/controller_manager"):
         self._client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cm_client.py")), manager],

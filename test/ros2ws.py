@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from dmp_learning.runtime.processes import NodeProcess
-from rosproc import pick_domain_id, ros_env
+from rosproc import pick_domain_id, ros_env, run_command
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -138,17 +138,8 @@ class Workspace:
         return env
 
     def run(self, args, env, timeout=120, cwd=None):
-        """Run a command (``["ros2", "param", "get", ...]``) to completion; CompletedProcess with text output.
-        A command that outlives ``timeout`` is killed with its process group."""
-        proc = subprocess.Popen(args, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, start_new_session=True)
-        try:
-            out, _ = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-            out += f"\n[killed after {timeout} s]"
-        return subprocess.CompletedProcess(args, proc.returncode, out, "")
+        """Run a command (``["ros2", "param", "get", ...]``) to completion (:func:`rosproc.run_command`)."""
+        return run_command(args, env, cwd, timeout)
 
     def start(self, name, args, env, cwd):
         """Start ``args`` (e.g. ``["ros2", "run", "dmp_learning", "recorder", ...]`` or ``["ros2", "launch",

@@ -53,6 +53,24 @@ def client_node(env, name="tester"):
         rclpy.try_shutdown(context=ctx)
 
 
+def run_command(args, env, cwd=None, timeout=120):
+    """Run a command to completion in its own process group; CompletedProcess with text output (stdout and
+    stderr together).  A command that outlives ``timeout`` is killed with its process group."""
+    import os
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen(args, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        out += f"\n[killed after {timeout} s]"
+    return subprocess.CompletedProcess(args, proc.returncode, out, "")
+
+
 def wait_for(predicate, timeout, spin=None, step=0.05):
     """Poll ``predicate`` (spinning ``spin`` if given) until it holds or ``timeout`` s have passed.  The
     timeout only stops a test from hanging; a test asserts the predicate's property, never the time taken."""
