@@ -77,14 +77,7 @@ def pack(kind, request_id, groups, joints, **meta):
         blocks.append(arr)
         names.append(name)
         widths.append(arr.shape[1])
-    data = np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((0, 0))
-    n = 0 if n is None else n
-    if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
-        meta["widths"] = ",".join(str(w) for w in widths)
-    words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
-    c = data.shape[1] if data.ndim == 2 else 0
-    return {"dim0": (" ".join(words), n, n * c), "dim1": (f"columns={','.join(names)} joints={','.join(joints)}", c, c),
-            "data": data.reshape(-1)}
+    return _layout(kind, request_id, names, widths, blocks, 0 if n is None else n, joints, meta)
 
 
 def pack_blocks(kind, request_id, blocks, joints, **meta):
@@ -102,7 +95,13 @@ def pack_blocks(kind, request_id, blocks, joints, **meta):
     n = arrays[0].shape[0] if arrays else 0
     if any(arr.shape[0] != n for arr in arrays):
         raise ValueError(f"column blocks have {[arr.shape[0] for arr in arrays]} rows, expected {n} each")
-    data = np.ascontiguousarray(np.hstack(arrays)) if arrays else np.zeros((0, 0))
+    return _layout(kind, request_id, names, widths, arrays, n, joints, meta)
+
+
+def _layout(kind, request_id, names, widths, blocks, n, joints, meta):
+    """The packet of column groups ``names`` (``widths`` columns each) held by ``blocks`` of ``n`` rows, placed
+    side by side: labels, sizes and flat data (what :func:`pack` returns)."""
+    data = np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((0, 0))
     if any(w != (1 if c in GROUP_WIDTH_ONE else len(joints)) for c, w in zip(names, widths)):
         meta["widths"] = ",".join(str(w) for w in widths)
     words = [f"kind={kind}", f"id={request_id}"] + [f"{k}={_enc(v)}" for k, v in meta.items()]
