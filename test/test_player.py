@@ -45,8 +45,10 @@ def test_the_player_plans_and_executes_with_the_ros2_cli(mock_arm, brief_model, 
     proc = player(mock_arm, brief_model, tmp_path)
     try:
         assert wait_for(lambda: "player for" in proc.log(), 60), proc.log()
-        # plan only: a topic message in, the gated plan and its status out (transient-local: echo after pub)
-        pub = mock_arm.run(["ros2", "topic", "pub", "--once", "-w", "1", "/player/plan_request",
+        # plan only: a topic message in, the gated plan and its status out (transient-local: echo after pub).
+        # -w waits for the player's subscription as the publisher sees it; --keep-alive keeps the publisher up
+        # until the player has matched it too, so the reliable sample is resent rather than lost at exit.
+        pub = mock_arm.run(["ros2", "topic", "pub", "--once", "-w", "1", "--keep-alive", "3", "/player/plan_request",
                             "trajectory_msgs/msg/JointTrajectory", REQUEST % (goal["wam_j1"], goal["wam_j4"])])
         assert pub.returncode == 0, pub.stdout
         status = mock_arm.run(["ros2", "topic", "echo", "--once", "/player/plan_status", "std_msgs/msg/String",

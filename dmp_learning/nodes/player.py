@@ -148,8 +148,10 @@ class Player(Node):
             return
         self.last_plan = p
         self.plan_pub.publish(self.trajectory(p.t, p.q, p.qd, p.qdd))
-        self.status_pub.publish(String(data=f"planned: {p.duration:.3f} s, {p.t.size} points, goal "
-                                            f"({', '.join(f'{v:.4f}' for v in p.goal)}) rad"))
+        status = (f"planned: {p.duration:.3f} s, {p.t.size} points, goal "
+                  f"({', '.join(f'{v:.4f}' for v in p.goal)}) rad")
+        self.status_pub.publish(String(data=status))
+        self.get_logger().info(status)
 
     def trajectory(self, t, q, qd, qdd):
         msg = JointTrajectory(joint_names=self.joints)
