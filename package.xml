@@ -46,6 +46,7 @@
   <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-colcon-common-extensions</test_depend>
+  <test_depend>python3-ruff-pip</test_depend>
   <test_depend>ros2cli</test_depend>
   <test_depend>ros2run</test_depend>
   <test_depend>ros2param</test_depend>

@@ -53,10 +53,12 @@ def write_run(folder, updates, rollouts):
             jobs = run.start_update()
             for job in jobs:
                 q, qd, qdd = dmp.rollout(job.theta)
-                run.record(job.id, Outcome("ok", worker="/sim1", t=dmp.times(), q=q + 1e-4 * rng.standard_normal(q.shape),
-                                           qd=qd, qdd=qdd, effort=qdd, q_cmd=q, qd_cmd=qd, qdd_cmd=qdd))
+                noisy = q + 1e-4 * rng.standard_normal(q.shape)
+                run.record(job.id, Outcome("ok", worker="/sim1", t=dmp.times(), q=noisy, qd=qd, qdd=qdd, effort=qdd,
+                                           q_cmd=q, qd_cmd=qd, qdd_cmd=qdd))
             stamp += 1_000_000_000
-            rec = run.finish_update(before_tell=lambda j, o, s=stamp: records.write_rollouts(bag, j, o, "standard", s, 7))
+            rec = run.finish_update(
+                before_tell=lambda j, o, s=stamp: records.write_rollouts(bag, j, o, "standard", s, 7))
             records.write_update(bag, rec, stamp)
     return dmp
 
@@ -85,11 +87,13 @@ def main():
     n = args.updates * (args.rollouts + 1) + 1
     t_info = timed("info", folder)
     t_analyse = timed("analyse", folder, "--out", tmp / "analysis")
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     text = "\n".join([
-        f"# info / analyse speed ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, {os.cpu_count()} cores)",
+        f"# info / analyse speed ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
+        f"{os.cpu_count()} cores)",
         "", f"A run of {args.updates} updates x {args.rollouts} rollouts (+1 noise-free each): {n} rollouts of "
-        f"{dmp.duration:.0f} s at {1 / dmp.dt:.0f} Hz, 7 joints; bag {size / 1e9:.2f} GB (written in {t_write:.0f} s).",
+        f"{dmp.duration:.0f} s at {1 / dmp.dt:.0f} Hz, 7 joints; bag {size / 1e9:.2f} GB "
+        f"(written in {t_write:.0f} s).",
         "", "| command | wall time (s) |", "|---|---:|",
         f"| dmp-learning info | {t_info:.2f} |", f"| dmp-learning analyse (6 figures + report) | {t_analyse:.2f} |",
         "", "Both include starting Python and importing numpy, rosbags and (analyse) matplotlib and Pinocchio."])

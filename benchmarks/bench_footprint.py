@@ -149,7 +149,7 @@ def main(argv=None):
         noise_free = next((j, o) for j, o in outcomes.values() if j.noise_free)
         per_update = args.rollouts + 1
         rows, full_bag = [], None
-        for keep, meaning in records.RECORD_CHOICES.items():
+        for keep, _meaning in records.RECORD_CHOICES.items():
             b_exp = record_bytes(*explore, keep, dmp.n_dof)
             b_nf = record_bytes(*noise_free, keep, dmp.n_dof)
             bag = sum(f.stat().st_size for f in (folders[keep] / "rollouts").glob("*.mcap"))

@@ -144,7 +144,7 @@ def round_trips(robot, dmp, env, n, tmp):
             ref_s, local_s, ref_cpu = in_process()
             rid = f"b{i}"
             replies.clear()
-            final = lambda: [p for p in replies if p.id == rid and p.meta.get("status") != "accepted"]
+            final = lambda rid=rid: [p for p in replies if p.id == rid and p.meta.get("status") != "accepted"]
             cpu0 = sum(cpu_seconds(pid) for pid in pids)
             t0 = time.perf_counter()
             pub.publish(wire.encode(wire.pack("rollout_request", rid, {"theta": dmp.theta.reshape(1, -1)},
@@ -220,7 +220,7 @@ def main():
     share = lambda ms: f"{100 * ms / (trips + logging):.1f} %"
     walls = {n: learner_wall_time(n, args.updates, env, tmp) for n in (1, 2)} if args.updates else {}
     per_update = {n: w / (args.updates + 1) for n, (w, _) in walls.items()}
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     lines = [f"# ROS pipeline overhead ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
              f"{os.cpu_count()} cores, Python {platform.python_version()})", "",
              f"One rollout: WAM, 20 s at 500 Hz ({dmp.n_steps} samples), simulated at 1 kHz; medians of "
@@ -231,13 +231,15 @@ def main():
              f"| in-process: safety-gated reference + simulation | {1e3 * local:.1f} | - |",
              f"| over DDS: learner -> generator -> sim -> generator -> learner round trip | {1e3 * trips:.1f} | "
              f"{share(trips)} |",
-             f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} | {share(sim_compute)} |",
+             f"| of which the sim's simulation (reported by the sim) | {1e3 * sim_compute:.1f} | "
+             f"{share(sim_compute)} |",
              f"| of which the reference (in-process time) | {1e3 * ref:.1f} | {share(ref)} |",
              f"| logging the rollout to the MCAP bag (written and handed to the OS) | {1e3 * logging:.1f} | "
              f"{share(logging)} |",
              f"| **pipeline's own cost: round trip + logging - simulation - reference** | "
              f"**{1e3 * direct:.1f} ({100 * direct / compute:.1f} % of the computation)** | {share(direct)} |",
-             f"| round trip + logging - in-process run | {1e3 * difference:.1f} ({100 * difference / local:.1f} %) | - |",
+             f"| round trip + logging - in-process run | {1e3 * difference:.1f} "
+             f"({100 * difference / local:.1f} %) | - |",
              "",
              "Processor time of the three processes (this one, the generator, the sim; all their threads) during "
              "the round trip and the logging, which a loaded machine does not inflate as it does wall time:", "",
@@ -263,7 +265,7 @@ def main():
         lines += [f"Learner node, {args.updates} updates x 10 rollouts (+1 noise-free each), same task; each worker "
                   f"is a sim and the generator driving it:", "",
                   "| workers | wall time (s) | per update (s) | 200 updates, scaled (min) |", "|---:|---:|---:|---:|"]
-        for n, (w, c) in walls.items():
+        for n, (w, _c) in walls.items():
             lines.append(f"| {n} | {w:.1f} | {per_update[n]:.2f} | {200 * per_update[n] / 60:.1f} |")
         lines += ["", f"Speed-up with two workers: {per_update[1] / per_update[2]:.2f}x "
                   f"(2 cores shared by the sims, the generators and the learner).", ""]

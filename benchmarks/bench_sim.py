@@ -188,7 +188,8 @@ def main(argv=None):
         ("trajectory", f"WAM 7-DOF, {args.duration:g} s, reference {args.ref_rate:g} Hz, control {args.rate:g} Hz "
                        f"({steps} steps, semi-implicit Euler, 1 substep)"),
         ("K = 1: wall time", f"{per_step * steps:.3f} s"),
-        ("K = 1: real-time factor", f"{rtf:.0f}x (target >= {TARGET_RTF:g}x: {'met' if rtf >= TARGET_RTF else 'NOT met'})"),
+        ("K = 1: real-time factor",
+         f"{rtf:.0f}x (target >= {TARGET_RTF:g}x: {'met' if rtf >= TARGET_RTF else 'NOT met'})"),
         ("K = 1: cost per control step", us(per_step)),
         (f"K = {n_traj}: one batch, wall time", f"{per_robot_step * steps * n_traj:.3f} s"),
         (f"K = {n_traj}: {n_traj} single runs in a row, wall time",

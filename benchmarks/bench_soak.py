@@ -157,7 +157,7 @@ def main(argv=None):
     first = mem[: max(len(mem) // 10, 1), 1].mean()
     last = mem[-max(len(mem) // 10, 1):, 1].mean()
     slope = np.polyfit(mem[:, 0], mem[:, 1], 1)[0] * 60 if len(mem) > 2 else float("nan")
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     lines = [f"# Soak ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, {os.cpu_count()} cores)", "",
              f"Recorder at {args.rate:g} Hz for {args.duration:g} s, publisher history "
              f"{args.history or 'the whole run'}" + (" with a learner and 2 workers (sim + generator each) running"

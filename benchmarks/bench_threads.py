@@ -142,7 +142,7 @@ def main(argv=None):
                       f"{result['cpu']:.1f} s CPU, load {result['load'][0]:.1f} -> {result['load'][1]:.1f}",
                       flush=True)
 
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     label = lambda n: f"{n}" if n else f"libraries' own ({os.cpu_count()} per process here)"
     lines = [f"# BLAS threads per process ({datetime.datetime.now().isoformat(timespec='seconds')}, {cpu}, "
              f"{os.cpu_count()} cores)", "",

@@ -67,7 +67,7 @@ def costs(theta, theta_e=None):
 learner = Learner(dmp, LearnConfig(coordination="cmu", variance=1.0, n_updates=args.updates, n_rollouts=10,
                                    seed=0))
 curve = [costs(dmp.theta).sum()]
-for update in range(args.updates):
+for _update in range(args.updates):
     eps = learner.ask()                                      # exploration noise of the 10 rollouts
     learner.tell(eps, costs(*learner.weights(learner.mean + eps)))
     curve.append(costs(*learner.weights()).sum())

@@ -45,7 +45,8 @@ def mock_description(urdf_text, joints, initial):
     """The URDF with a ``<ros2_control>`` system of ``mock_components/GenericSystem``: a position command and
     position + velocity states per joint, starting at ``initial``."""
     lines = ['  <ros2_control name="MockArm" type="system">',
-             '    <hardware><plugin>mock_components/GenericSystem</plugin><param name="calculate_dynamics">true</param></hardware>']
+             '    <hardware><plugin>mock_components/GenericSystem</plugin>'
+             '<param name="calculate_dynamics">true</param></hardware>']
     for name, q0 in zip(joints, initial):
         lines += [f'    <joint name="{name}">', '      <command_interface name="position"/>',
                   f'      <state_interface name="position"><param name="initial_value">{float(q0)!r}</param>'
@@ -69,8 +70,8 @@ def controllers_yaml(joints, controller="arm_controller", rate=100, extra=None):
 
 
 class ManagerClient:
-    """``run()`` a command in the arm's environment; ``switch()`` and ``states()`` through the controller_manager's services (cm_client.py, run in the tree's
-    environment, which has controller_manager_msgs)."""
+    """``run()`` a command in the arm's environment; ``switch()`` and ``states()`` through the controller_manager's
+    services (cm_client.py, run in the tree's environment, which has controller_manager_msgs)."""
 
     _client = None
 

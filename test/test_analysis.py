@@ -115,7 +115,8 @@ def test_compare_groups_repetitions(runs, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert png_size(tmp_path / "c" / "compare.png") == (800, 500)
     table = (tmp_path / "c" / "compare.md").read_text()
-    assert "| cmu | 2 |" in table and f"| r=4 | 1 | {rc.noise_free_costs[0]:.4g} | {rc.noise_free_costs[-1]:.4g} |" in table
+    assert "| cmu | 2 |" in table
+    assert f"| r=4 | 1 | {rc.noise_free_costs[0]:.4g} | {rc.noise_free_costs[-1]:.4g} |" in table
     assert f"{np.median([ra.noise_free_costs[-1], rb.noise_free_costs[-1]]):.4g}" in table
     bad = cli("compare", a, b, "--labels", "x", "--out", tmp_path / "c2")
     assert bad.returncode == 2 and "--labels must name each" in bad.stderr
@@ -127,7 +128,8 @@ def test_export_csv_and_npz(runs, tmp_path):
     assert proc.returncode == 0, proc.stderr
     z = np.load(tmp_path / "u.npz")
     assert np.allclose(z["noise_free_cost"], run.noise_free_costs) and list(z["update"]) == list(range(5))
-    proc = cli("export", folder / "demonstration", "--topic", "/joint_states", "--format", "csv", "-o", tmp_path / "q.csv")
+    proc = cli("export", folder / "demonstration", "--topic", "/joint_states", "--format", "csv",
+               "-o", tmp_path / "q.csv")
     assert proc.returncode == 0, proc.stderr
     rows = (tmp_path / "q.csv").read_text().splitlines()
     from dmp_learning.bags.reader import Bag

@@ -199,7 +199,8 @@ def service_event_payload():
     store.register({**get_types_from_msg("int64 a\nint64 b\n", "example_interfaces/msg/AddTwoInts_Request"),
                     **get_types_from_msg("int64 sum\n", "example_interfaces/msg/AddTwoInts_Response"),
                     **get_types_from_msg("service_msgs/msg/ServiceEventInfo info\nAddTwoInts_Request[<=1] request\n"
-                                         "AddTwoInts_Response[<=1] response\n", "example_interfaces/msg/AddTwoInts_Event")})
+                                         "AddTwoInts_Response[<=1] response\n",
+                                         "example_interfaces/msg/AddTwoInts_Event")})
     t = store.types
     info = t["service_msgs/msg/ServiceEventInfo"](event_type=1, stamp=types.time_msg(55_000_000),
                                                   client_gid=np.arange(16, dtype=np.uint8), sequence_number=1)
@@ -211,8 +212,8 @@ def service_event_payload():
 
 def test_topic_with_unparseable_service_event_schema_is_skipped(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import get_types_from_msg
-    with pytest.raises(Exception):                # the fixture's schema is one rosbags cannot parse
+    from rosbags.typesys import TypesysError, get_types_from_msg
+    with pytest.raises(TypesysError):             # the fixture's schema is one rosbags cannot parse
         get_types_from_msg(SRV_EVENT_SCHEMA, SRV_EVENT_TYPE)
     store = types.typestore()
     payload, rihs01 = service_event_payload()
@@ -363,7 +364,8 @@ def test_idl_definitions_are_read_and_a_topic_whose_hash_disagrees_is_skipped(tm
     path = tmp_path / "foreign"
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         js = w.add_connection("/joint_states", types.JOINT_STATE, typestore=store)
-        ix = w.add_connection("/sample", "test_msgs/msg/Sample", msgdef="=" * 80 + "\nIDL: test_msgs/msg/Sample\n" + idl,
+        ix = w.add_connection("/sample", "test_msgs/msg/Sample",
+                              msgdef="=" * 80 + "\nIDL: test_msgs/msg/Sample\n" + idl,
                               rihs01=idl_store.hash_rihs01("test_msgs/msg/Sample"))
         bad = w.add_connection("/other_joint_states", types.JOINT_STATE, msgdef=jazzy_def,
                                rihs01="RIHS01_" + "0" * 64)

@@ -407,7 +407,7 @@ def test_progress_throttles_lines_but_always_prints_the_last():
     prog = Progress(3, "x", stream=stream, min_interval=10.0, clock=lambda: next(t))
     for _ in range(3):
         prog.step()
-    assert [l.split(",")[0] for l in stream.getvalue().splitlines()] == ["x 1/3", "x 3/3"]
+    assert [ln.split(",")[0] for ln in stream.getvalue().splitlines()] == ["x 1/3", "x 3/3"]
 
 
 # ------------------------------------------------------------------------------------------ settings, variants
@@ -444,7 +444,7 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
                    "--mismatch", "--eta-sweep", "40", "--jobs", "1", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     # one progress line per run with an ETA, although stderr is a pipe
-    progress = [l for l in proc.stderr.splitlines() if l.startswith("circle ") and "ETA" in l]
+    progress = [ln for ln in proc.stderr.splitlines() if ln.startswith("circle ") and "ETA" in ln]
     assert len(progress) == 5 and progress[-1].startswith("circle 5/5 runs")
 
     header, rows = read_csv(tmp_path / "circle.csv")
@@ -473,7 +473,7 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
                     "## CMU threshold eta"):
         assert section in md
     summary = md.split("## All runs")[1].split("\n## ")[0]
-    table = [l for l in summary.splitlines() if l.startswith(("| r=7 | nominal |", "| cmu+dual | nominal |"))]
+    table = [ln for ln in summary.splitlines() if ln.startswith(("| r=7 | nominal |", "| cmu+dual | nominal |"))]
     assert len(table) == 2
     for line in table:
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -486,7 +486,7 @@ def test_bench_circle_smoke_writes_tables_with_mm(tmp_path):
     # the paper's runs (here r=7 alone) were also written on their own as soon as they were in, with their time
     assert "the paper's protocol (1 runs) took" in proc.stdout and "the paper's protocol (1 runs) was done" in md
     fig5 = (tmp_path / "fig5" / "circle.md").read_text()
-    assert "| r=7 | nominal |" in fig5 and not any(l.startswith("| cmu") for l in fig5.splitlines())
+    assert "| r=7 | nominal |" in fig5 and not any(ln.startswith("| cmu") for ln in fig5.splitlines())
     _, fig5_rows = read_csv(tmp_path / "fig5" / "circle.csv")
     assert fig5_rows == [r for r in rows if r[:3] == ["r=7", "", "nominal"]]
 
@@ -577,7 +577,7 @@ def test_bench_viapoint_kernel_list(tmp_path):
     assert {(r[0], r[1]) for r in rows} == {(k, s) for k in ("10", "30") for s in ("standard", "relevant")}
     md = (tmp_path / "viapoint.md").read_text()
     assert "| kernels | strategy |" in md
-    assert sum(l.startswith("| 30 | ") for l in md.splitlines()) == 2
+    assert sum(ln.startswith("| 30 | ") for ln in md.splitlines()) == 2
     for k in (10, 30):
         assert (tmp_path / f"viapoint_k{k}.png").stat().st_size > 1000
     assert not (tmp_path / "viapoint.png").exists()

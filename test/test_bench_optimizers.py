@@ -182,13 +182,13 @@ def test_bench_viapoint_optimizers_smoke(tmp_path):
                     "## Tests between optimisers: updates to level"):
         assert section in md
     comparison = md.split("## Comparison")[1].split("\n## ")[0]
-    assert sum(l.startswith(("| pi2 | ", "| cmaes | ")) for l in comparison.splitlines()) == 4
+    assert sum(ln.startswith(("| pi2 | ", "| cmaes | ")) for ln in comparison.splitlines()) == 4
     # the comparison ran each pair at the variance its sweep found best (the sweep table's last column)
-    sweep_rows = [l for l in md.split("## Sweep")[1].split("\n## ")[0].splitlines() if l.startswith("| pi2 | dual")]
+    sweep_rows = [ln for ln in md.split("## Sweep")[1].split("\n## ")[0].splitlines() if ln.startswith("| pi2 | dual")]
     cells = [c.strip() for c in sweep_rows[0].strip("|").split("|")]
     best, finals = cells[-1], [float(c) for c in cells[2:-1]]
     assert finals[[f"{v:.3g}" for v in opt.GRID].index(best)] == min(finals)     # the lowest median final
-    assert any(l.startswith(f"| pi2 | dual | {best} |") for l in comparison.splitlines())
+    assert any(ln.startswith(f"| pi2 | dual | {best} |") for ln in comparison.splitlines())
     assert (tmp_path / "viapoint_optimisers.png").stat().st_size > 5000
     assert "runs in" in md.splitlines()[2] and "s CPU" in md.splitlines()[2]
 

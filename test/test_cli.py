@@ -32,7 +32,7 @@ def test_bench_viapoint_writes_csv_plot_and_table(tmp_path):
     # the printed table's final medians are those of the CSV
     for strategy in ("standard", "dual"):
         finals = [float(r[3]) for r in body if r[0] == strategy and r[2] == "5"]
-        line = next(l for l in proc.stdout.splitlines() if l.startswith(f"| {strategy} |"))
+        line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"| {strategy} |"))
         assert float(line.split("|")[3]) == float(f"{np.median(finals):.4g}")
     assert png_size(tmp_path / "viapoint.png") == (700, 450)
     assert (tmp_path / "viapoint.md").read_text().count("| coordinated |") == 1

@@ -225,7 +225,8 @@ def test_equality_compares_every_field(fitted, tmp_path):
     theta = dmp.theta.copy()
     theta[1, 4] += 1e-12
     changed = [replace(dmp, theta=theta), replace(dmp, theta_e=dmp.theta_e + 1.0), replace(dmp, y0=dmp.y0 + 0.1),
-               replace(dmp, yd0=dmp.yd0 + 0.1), replace(dmp, tau=2 * dmp.tau), replace(dmp, joint_names=["a", "b", "x"]),
+               replace(dmp, yd0=dmp.yd0 + 0.1), replace(dmp, tau=2 * dmp.tau),
+               replace(dmp, joint_names=["a", "b", "x"]),
                replace(dmp, metadata={"robot": "other", "k": [1, 2]}), replace(dmp, alpha_z=20.0)]
     for other in changed:
         assert other != dmp and not (other == dmp)

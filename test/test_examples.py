@@ -144,8 +144,9 @@ def test_read_run_bag_of_a_learner_node_run(tmp_path, env, short_model):
 
     run = tmp_path / "run"
     worker = batch_worker(1, short_model, env, tmp_path)
-    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={run}", "-p", "robot:=wam7",
-                               "-p", "workers:=[/generator_1]", "-p", "n_updates:=2", "-p", "seed:=1"],
+    learner = Proc("learner", ["learner", "--ros-args", "-p", f"model:={short_model}", "-p", f"output:={run}",
+                               "-p", "robot:=wam7", "-p", "workers:=[/generator_1]", "-p", "n_updates:=2",
+                               "-p", "seed:=1"],
                    env, tmp_path)
     try:
         assert learner.wait(timeout=180) == 0, learner.log()

@@ -82,5 +82,5 @@ def test_bad_task_settings_are_one_line_errors(tmp_path, env, short_model):
     learn = learner(env, tmp_path, short_model, tmp_path / "run", "task_params:=timeout=-1")
     assert learn.wait(timeout=30) == 2
     learn.stop()
-    lines = [l for l in learn.log().splitlines() if "invalid parameter" in l]
+    lines = [ln for ln in learn.log().splitlines() if "invalid parameter" in ln]
     assert lines and "timeout" in lines[0] and "positive" in lines[0], learn.log()

@@ -184,7 +184,8 @@ def test_replay_plays_recomputed_velocities_and_refuses_a_rollout_without_trajec
     assert np.array_equal(q, outcomes[1, 0].q) and effort is None and len(names) == 7
     assert np.abs(qd - outcomes[1, 0].qd).max() < VELOCITY_TOLERANCE * np.abs(outcomes[1, 0].qd).max()
     with pytest.raises(ValueError, match="rollout 0 of update 1 holds no trajectory: the run recorded the "
-                                         r"trajectories of its noise-free rollouts only \(rollout_record: noise_free\)"):
+                                         r"trajectories of its noise-free rollouts only "
+                                         r"\(rollout_record: noise_free\)"):
         load_samples(folders["noise_free"], "", 1, 0)
     n = max(i for _, i in outcomes)
     assert np.array_equal(load_samples(folders["noise_free"], "", 1, n)[3], outcomes[1, n].qd)

@@ -140,7 +140,7 @@ def test_a_reference_not_ending_at_rest_gets_a_settle_segment_that_stops_it():
 
 def test_the_lead_in_to_the_first_point_is_what_the_gate_sees():
     q_now, q_first = np.array([0.0, 1.0]), np.array([0.01, 1.0])
-    for t, q, qd, qdd in jtc.lead_in(q_now, None, q_first, 0.1, 0.02):
+    for _t, q, qd, qdd in jtc.lead_in(q_now, None, q_first, 0.1, 0.02):
         np.testing.assert_allclose(q[0], q_now)
         np.testing.assert_allclose(q[-1], q_first, atol=1e-12)
         np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-12)

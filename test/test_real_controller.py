@@ -33,7 +33,8 @@ def generator(arm, model, cwd, *args, interface="action"):
 
 def learner(arm, model, out, cwd, n_updates=1, n_rollouts=2, *args):
     return Proc("learner", ["learner", "--ros-args", "-p", f"model:={model}", "-p", f"output:={out}",
-                            "-p", f"n_updates:={n_updates}", "-p", f"n_rollouts:={n_rollouts}", "-p", "max_in_flight:=1",
+                            "-p", f"n_updates:={n_updates}", "-p", f"n_rollouts:={n_rollouts}",
+                            "-p", "max_in_flight:=1",
                             "-p", "variance:=4.0", "-p", "coordination:=none", *args], arm.env, cwd)
 
 
@@ -74,7 +75,8 @@ class StateWatch:
         def spin():
             with client_node(env, "state_watch") as (node, spin_once):
                 node.create_subscription(JointState, "/joint_states", lambda m: self.samples.append(
-                    (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, np.array(m.position), np.array(m.velocity))), 100)
+                    (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, np.array(m.position),
+                     np.array(m.velocity))), 100)
                 self._ready.set()
                 while not self._stop.is_set():
                     spin_once(0.05)

@@ -102,7 +102,7 @@ def demonstration_bag(path, nan_rows):
     y[nan_rows, 0] = np.nan
     store = types.typestore()
     with BagWriter(path, flush_period=1e9) as w:
-        for i, (t_i, q_i) in enumerate(zip(t, y)):
+        for _i, (t_i, q_i) in enumerate(zip(t, y)):
             stamp = int(round(t_i * 1e9)) + 10**9
             header = store.types["std_msgs/msg/Header"](stamp=types.time_msg(stamp), frame_id="")
             msg = types.make(types.JOINT_STATE, header=header, name=NAMES, position=q_i, velocity=np.zeros(0),

@@ -360,7 +360,8 @@ def test_safe_weights_pass_and_unsafe_ones_are_refused(gate):
     """Both sides of the gate on weight sets whose verdict is known in advance."""
     gen, dmp, urdf = gate
     t = dmp.times()
-    assert clearly_safe(t, dmp.rollout(from_rest=True)[0], urdf), usage(t, dmp.rollout(from_rest=True)[0], urdf)   # the demonstration
+    demonstration = dmp.rollout(from_rest=True)[0]
+    assert clearly_safe(t, demonstration, urdf), usage(t, demonstration, urdf)
     rng = np.random.default_rng(0)
     per_joint = np.abs(dmp.theta).max(axis=1, keepdims=True)
     safe = [dmp.theta] + [dmp.theta + 0.02 * per_joint * rng.uniform(-1, 1, dmp.theta.shape) for _ in range(40)]

@@ -3,7 +3,7 @@ over real DDS."""
 import numpy as np
 import pytest
 
-from rosproc import Proc, batch_worker, client_node, taught_model, wait_for, wait_for_workers
+from rosproc import Proc, batch_worker, client_node, taught_model, wait_for
 
 
 def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
@@ -123,7 +123,8 @@ def test_learner_without_workers_stops_cleanly(tmp_path, env, short_model):
     code = learner.wait(timeout=30)
     learner.stop()
     assert code == 1
-    assert "no generator has announced itself" in learner.log() and "stopping with everything done so far saved" in learner.log()
+    assert "no generator has announced itself" in learner.log()
+    assert "stopping with everything done so far saved" in learner.log()
     assert (out / "rollouts" / "metadata.yaml").is_file()          # the bag was closed cleanly
 
 

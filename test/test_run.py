@@ -380,7 +380,7 @@ def test_a_checkpoint_without_the_fixed_parts_rebuilds_them_from_the_model():
     kept, its fixed part comes from the model, the second layer is the model's own plus what was learned."""
     dmp = demo_dmp()
     for strategy in ("standard", "dual"):
-        def make():
+        def make(strategy=strategy):
             return LearningRun(Learner(dmp, config(strategy=strategy, coordination="cmu", eta=1.0, n_updates=2)),
                                ReachTask())
         run = make().drive(DmpExecutor(dmp))

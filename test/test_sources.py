@@ -1,10 +1,16 @@
-"""Every Python source of the repository compiles with warnings as errors.
+"""Every Python source of the repository compiles with warnings as errors and passes the linter.
 
 An invalid escape sequence in a string or docstring (``"\\ "``) is a DeprecationWarning in Python 3.11 and a
 SyntaxWarning from 3.12, printed at every import that compiles the file; with warnings as errors, compiling
 raises a SyntaxError naming the file and line.  The sources are compiled from their text, so no cached bytecode
 hides a warning.
+
+The linter is ruff with the repository's ``ruff.toml`` (line length, rule set and the reasons for what it
+leaves out), as ament_python packages run flake8 from their tests.
 """
+import importlib.util
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -35,3 +41,12 @@ def test_every_source_compiles_without_warnings():
             except SyntaxError as exc:
                 errors.append(f"{path.relative_to(REPO)}:{exc.lineno}: {exc.msg}")
     assert not errors, "\n".join(errors)
+
+
+def test_every_source_passes_the_linter():
+    if importlib.util.find_spec("ruff") is None:
+        import pytest
+        pytest.skip("ruff is not installed (it comes with the package's test extra: pip install -e '.[test]')")
+    proc = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--config", str(REPO / "ruff.toml"),
+                           *[str(p) for p in sources()]], cwd=REPO, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

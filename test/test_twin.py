@@ -5,10 +5,11 @@ Each scenario is what a client sees over control_msgs/action/FollowJointTrajecto
 /joint_states and the controller_manager's services: a goal accepted and executed; a last point that moves
 rejected; a cancel (CANCELED, empty result, the arm holds); an abort by the goal's path tolerance; the
 controller deactivated mid-goal (its goal left unanswered: this release's controller cannot cancel it) and
-inactive (goals rejected); a new goal while one runs (the old one CANCELED, empty result); a topic message during a goal (the trajectory replaced, the goal kept) and an
-empty one (ignored); the joint states stopped with their broadcaster.  One arm of each kind serves the module
-(in a DDS domain of its own); every scenario leaves it active and at rest.  Speed scaling, which the real
-controller of this release lacks, is checked on the simulator alone (test_ros_learning.py).
+inactive (goals rejected); a new goal while one runs (the old one CANCELED, empty result); a topic message
+during a goal (the trajectory replaced, the goal kept) and an empty one (ignored); the joint states stopped
+with their broadcaster.  One arm of each kind serves the module (in a DDS domain of its own); every scenario
+leaves it active and at rest.  Speed scaling, which the real controller of this release lacks, is checked on the
+simulator alone (test_ros_learning.py).
 """
 import numpy as np
 import pytest

@@ -7,7 +7,8 @@ from dmp_learning.runtime import wire
 
 def packet(n=50, joints=("a", "b", "c")):
     rng = np.random.default_rng(1)
-    groups = {"t": np.linspace(0, 1, n), "q": rng.normal(size=(n, len(joints))), "qd": rng.normal(size=(n, len(joints)))}
+    d = len(joints)
+    groups = {"t": np.linspace(0, 1, n), "q": rng.normal(size=(n, d)), "qd": rng.normal(size=(n, d))}
     return wire.pack("trajectory_result", "r1-u0-k3.2", groups, list(joints), status="ok", detail="a b/c")
 
 

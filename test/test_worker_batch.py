@@ -85,7 +85,8 @@ def test_a_request_marked_last_sends_what_the_generator_holds_at_once(ros, short
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 0)
     gen.announce()
     assert gen.in_sim == {} and gen.commanded == {}
-    assert sorted(wire.decode(m).id for m in gen.outbox if wire.decode(m).meta["status"] == "lost") == ["r0", "r1", "r9"]
+    lost = sorted(wire.decode(m).id for m in gen.outbox if wire.decode(m).meta["status"] == "lost")
+    assert lost == ["r0", "r1", "r9"]
 
 
 @pytest.mark.parametrize("sim_columns", [("t", "q", "qd", "qdd", "effort"), ("t", "q", "effort", "qd", "qdd")])
@@ -124,7 +125,8 @@ def test_the_answer_relays_the_sims_rows_and_the_commanded_reference(ros, short_
 def test_pack_blocks_is_pack_of_the_same_groups():
     rng = np.random.default_rng(4)
     joints = ["a", "b"]
-    t, q, qd, extra = np.arange(5.0), rng.standard_normal((5, 2)), rng.standard_normal((5, 2)), rng.standard_normal((5, 3))
+    t, q, qd = np.arange(5.0), rng.standard_normal((5, 2)), rng.standard_normal((5, 2))
+    extra = rng.standard_normal((5, 3))
     plain = wire.pack("k", "i", {"t": t, "q": q, "qd": qd, "x": extra}, joints, status="ok")
     blocks = wire.pack_blocks("k", "i", [(["t", "q"], [1, 2], np.column_stack([t, q])),
                                          (["qd", "x"], [2, 3], np.hstack([qd, extra]))], joints, status="ok")

@@ -90,15 +90,15 @@ from ..runtime import jtc, safety, wire
 from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
 from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, PublisherWatch, declare_all,
-                     duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg,
-                     subscribe_joint_states)
+                     duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive, robot_argument,
+                     stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 SIM_COLUMNS = ["t", "q", "qd", "qdd", "effort"]   # a batch sim's result, the first columns of the answer
 BATCH_QUIET = 0.003            # s without a new request after which the waiting references go to the sim together
 RESULT_MARGIN = 10.0           # s past a trajectory's end before an unanswered goal counts as lost
 ROBOT_TICK = 0.02              # s between steps of a robot rollout (light on the executor, which also takes the states)
-LEAD_IN_MARGIN = 0.02          # s: an update period or two between a goal's acceptance and the controller's first sample
+LEAD_IN_MARGIN = 0.02          # s: an update period or two from a goal's acceptance to the controller's first sample
 STATE_WAIT = 3.0               # s a rollout waits for fresh joint states, the arm at rest or at its start
 VERDICT_WAIT = 2.0             # s a failed goal waits for the controller's state (paused or failed?)
 # s a finished rollout waits for the joint states up to its end: they come on another DDS reader than the
@@ -218,7 +218,8 @@ class Generator(Node):
         self.approach_time, self.start_delay, self.settle_time = p.approach_time, p.start_delay, p.settle_time
         self.settle_segment, self.path_tolerance = p.settle_segment, p.path_tolerance
         self.goal_tolerance, self.goal_time_tolerance = p.goal_tolerance, p.goal_time_tolerance
-        self.state_timeout, self.start_tolerance, self.rest_velocity = p.state_timeout, p.start_tolerance, p.rest_velocity
+        self.state_timeout, self.start_tolerance = p.state_timeout, p.start_tolerance
+        self.rest_velocity = p.rest_velocity
         self.busy_timeout = p.busy_timeout
         dmp = self._make_generator(p)
         self.joints = list(self.robot.joint_names)
@@ -502,14 +503,15 @@ class Generator(Node):
         except ValueError as exc:
             self.answer(pkt.id, "failed", f"unusable simulator result: {exc}")
             return
-        meta = {k: pkt.meta[k] for k in ("compute_ms", "compute_cpu_ms", "saturated", "limit_hits", "batch") if k in pkt.meta}
+        meta = {k: pkt.meta[k] for k in ("compute_ms", "compute_cpu_ms", "saturated", "limit_hits", "batch")
+                if k in pkt.meta}
         if (pkt.columns == SIM_COLUMNS and commanded is not None and len(pkt.data) == len(commanded)
                 and np.array_equal(pkt.group("t"), ref.t)):
             # the sim's rows as they came, then the commanded columns: two block copies, not eight group copies
             d = len(self.joints)
-            answer = wire.pack_blocks("rollout_result", pkt.id, [(pkt.columns, pkt.widths, pkt.data),
-                                                                 (("q_cmd", "qd_cmd", "qdd_cmd"), (d, d, d), commanded)],
-                                      self.joints, status="ok", worker=self.id, **meta)
+            blocks = [(pkt.columns, pkt.widths, pkt.data), (("q_cmd", "qd_cmd", "qdd_cmd"), (d, d, d), commanded)]
+            answer = wire.pack_blocks("rollout_result", pkt.id, blocks, self.joints, status="ok", worker=self.id,
+                                      **meta)
             self.outbox.append(wire.encode(answer))
             self.flush()
             return
@@ -623,8 +625,9 @@ class Generator(Node):
         foreign = [u for u, status in self.running_goals.items() if u not in self.own_goals]
         if not foreign:
             return ""
-        return (f"another client's goal ({uuid.UUID(bytes=foreign[0])}, {jtc.STATUS_NAMES[self.running_goals[foreign[0]]]}) "
-                f"runs on {self.target}; it is not preempted")
+        status = jtc.STATUS_NAMES[self.running_goals[foreign[0]]]
+        return (f"another client's goal ({uuid.UUID(bytes=foreign[0])}, {status}) runs on {self.target}; "
+                f"it is not preempted")
 
     def _measured(self, now):
         """``(q, qd, why)``: the newest joint state and, if it cannot start a goal, why (stale, or moving)."""
@@ -731,7 +734,8 @@ class Generator(Node):
         from unique_identifier_msgs.msg import UUID
         goal_id = uuid.uuid4().bytes
         self.own_goals.add(goal_id)
-        cur.goal = self.client.send_goal_async(self._goal(msg), feedback_callback=lambda fb, c=cur: self.on_feedback(c, fb),
+        cur.goal = self.client.send_goal_async(self._goal(msg),
+                                               feedback_callback=lambda fb, c=cur: self.on_feedback(c, fb),
                                                goal_uuid=UUID(uuid=list(goal_id)))
 
     def on_feedback(self, cur, msg):

@@ -92,7 +92,8 @@ class LearnerNode(Node):
         Param("eliteness", float(_D.eliteness), "PI2 / PIBB eliteness h", check=positive),
         Param("cma", bool(_D.cma), "covariance adaptation (PI2-CMA; PIBB's too)"),
         Param("decay", float(_D.decay), "exploration decay gamma_e, in (0, 1] (PI2, PIBB)", check=positive),
-        Param("floor", -1.0 if _D.floor is None else float(_D.floor), "minimum exploration variance; < 0: 1 % of variance"),
+        Param("floor", -1.0 if _D.floor is None else float(_D.floor),
+              "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
               "model) | r (PCA, Eqs. 8-9)", check=_coordination),
         Param("off_span", _D.off_span, "the model's weights outside span(K_co): project (Eq. 7: dropped, also at "
@@ -669,9 +670,9 @@ class LearnerNode(Node):
         path = self.write_summary()
         costs = self.run.noise_free_costs
         first, last = self.first_noise_free, self.last_noise_free
+        errors = error_line(getattr(first, "errors", None), getattr(last, "errors", None))
         self.get_logger().info(f"done: cost {fmt_cost(costs[0])} -> {fmt_cost(costs[-1])}, r {self.run.dims[0]} -> "
-                               f"{self.run.dims[-1]}; {error_line(getattr(first, 'errors', None), getattr(last, 'errors', None))}; "
-                               f"summary in {path}")
+                               f"{self.run.dims[-1]}; {errors}; summary in {path}")
         self.done = True
 
     def close(self):

@@ -76,7 +76,7 @@ def logged_outcomes(folder, update, n_dof):
             # qd, qdd, effort may be absent (a worker that reports positions only, or a record that keeps
             # positions only), and t and q too (a record without its trajectory): None, as the record holds them;
             # the outcome is reused with its logged costs, never scored again
-            shape = lambda a: np.asarray(a, dtype=float).reshape(n, n_dof) if np.size(a) else None
+            shape = lambda a, n=n: np.asarray(a, dtype=float).reshape(n, n_dof) if np.size(a) else None
             outcome = Outcome("ok", m.detail, m.worker, t=np.asarray(m.t, dtype=float) if np.size(m.t) else None,
                               q=shape(m.q),
                               qd=shape(m.qd), qdd=shape(m.qdd), effort=shape(m.effort),

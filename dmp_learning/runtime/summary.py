@@ -48,7 +48,8 @@ def write_summary(output, run, config, elapsed, errors=None, terms=None):
     lines = ["# Learning run", "",
              f"- model: `{config.get('model')}`, robot: {config.get('robot')}, task: {config.get('task')}",
              *([f"- the task as built: {config['task_description']}"] if config.get("task_description") else []),
-             f"- optimizer: {config.get('optimizer', 'pi2')}, strategy: {config.get('strategy')}, coordination: {config.get('coordination_param')}, "
+             f"- optimizer: {config.get('optimizer', 'pi2')}, strategy: {config.get('strategy')}, "
+             f"coordination: {config.get('coordination_param')}, "
              f"variance {config.get('variance')}, CMA {config.get('cma')}",
              f"- updates completed: {max(run.update - 1, 0)} of {run.n_updates}; wall time {elapsed / 60:.1f} min",
              cost_line,

@@ -259,8 +259,8 @@ def to_msg(packet_dict):
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=l, size=int(s), stride=int(st))
-                      for l, s, st in (packet_dict["dim0"], packet_dict["dim1"])]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=int(s), stride=int(st))
+                      for label, s, st in (packet_dict["dim0"], packet_dict["dim1"])]
     # rclpy copies a numpy array into the field element by element (19 ms for a 20 s, 500 Hz result); an
     # array.array filled from the buffer is a memcpy (0.4 ms) and the setter takes it as it is.
     data = array.array("d")

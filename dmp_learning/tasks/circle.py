@@ -59,7 +59,8 @@ ACCEL_WEIGHT = 4.0
 #: Default share of the acceleration term in the demonstration's cost, for :meth:`CircleTask.from_demonstration`.
 ACCEL_SHARE = 0.2
 MODES = ("time", "nearest")
-#: Default limit of :func:`~dmp_learning.core.geometry.circle_shape`'s residual: RMS distance of the path from its circle / radius.
+#: Default limit of :func:`~dmp_learning.core.geometry.circle_shape`'s residual: RMS distance of the path from
+#: its circle / radius.
 MAX_RESIDUAL = 0.08
 #: Default least angle (degrees) the path must sweep about the fitted centre.
 MIN_SWEEP_DEG = 270.0
@@ -80,7 +81,8 @@ def smooth_angles(angles, dt, smoothing=0.5):
 
 
 def check_circle(points, max_residual=MAX_RESIDUAL, min_sweep_deg=MIN_SWEEP_DEG, what="the tool path"):
-    """:func:`~dmp_learning.core.geometry.circle_shape` of ``points``, or a one-line ValueError saying why they are not close to a circle.
+    """:func:`~dmp_learning.core.geometry.circle_shape` of ``points``, or a one-line ValueError saying why they are
+    not close to a circle.
 
     Refused: a residual above ``max_residual`` (a fraction of the radius) or a sweep below ``min_sweep_deg``
     (degrees), or points on one line.  The message gives the measured values and the limits.

@@ -71,7 +71,7 @@ def export(bag_path, topic, fmt, out):
     if topic not in bag.types:
         raise ValueError(f"topic {topic!r} not in {bag.path}; it has: {', '.join(bag.topics)}")
     fields, rows = None, []
-    for _, msgtype, stamp, msg in bag.messages([topic]):
+    for _, _msgtype, stamp, msg in bag.messages([topic]):
         flat = {"stamp_ns": stamp}
         flat.update(_flatten(msg))
         rows.append(flat)

@@ -440,7 +440,8 @@ def _cmd_info(args):
 def _add_export(sub):
     """``export``: one topic's data as plain arrays."""
     exp = sub.add_parser("export", help="one topic's data as plain arrays (CSV or npz)",
-                         epilog="examples:\n  dmp-learning export demo_bag --topic /joint_states --format csv -o q.csv\n"
+                         epilog="examples:\n"
+                                "  dmp-learning export demo_bag --topic /joint_states --format csv -o q.csv\n"
                                 "  dmp-learning export run/rollouts --topic /updates --format npz -o updates.npz",
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     exp.add_argument("bag")
@@ -496,7 +497,7 @@ def _add_compare(sub):
 
 def _cmd_compare(args):
     from .plots import compare
-    labels = [l.strip() for l in args.labels.split(",")] if args.labels else None
+    labels = [ln.strip() for ln in args.labels.split(",")] if args.labels else None
     print(compare(args.bags, labels, args.out))
     print(f"wrote {args.out}/compare.png and compare.md")
     return 0
@@ -537,7 +538,8 @@ def _add_play(sub):
                       help="duration in s (default: the model's); the movement is replayed at that speed")
     play.add_argument("--dry-run", action="store_true",
                       help="move nothing: write the plan as a bag and a plot and print what the gate says")
-    play.add_argument("--out", default=None, help="folder for --dry-run's plan bag and plot (default output/play_<time>)")
+    play.add_argument("--out", default=None,
+                      help="folder for --dry-run's plan bag and plot (default output/play_<time>)")
     play.add_argument("--controller", default="/arm_controller",
                       help="the joint_trajectory_controller's namespace: FollowJointTrajectory on "
                            "<controller>/follow_joint_trajectory (the package's sim offers the same)")

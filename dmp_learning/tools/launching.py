@@ -3,9 +3,9 @@ nodes and commands do not).
 
 :func:`stop_with` ends a launch when its main node ends, and makes ``ros2 launch`` exit non-zero when that
 node failed (``ros2 launch`` otherwise returns 0 whatever its processes did); :func:`end_with` chooses between
-that and ending only some of the launch's nodes (a file included from a user's bringup must not end it).  :func:`given` and
-:func:`joint_list` pass optional arguments on only when they are set.  :func:`blas_threads` gives every node
-of a launch the thread count of its ``blas_threads`` argument.
+that and ending only some of the launch's nodes (a file included from a user's bringup must not end it).
+:func:`given` and :func:`joint_list` pass optional arguments on only when they are set.  :func:`blas_threads`
+gives every node of a launch the thread count of its ``blas_threads`` argument.
 """
 from __future__ import annotations
 
@@ -39,7 +39,8 @@ def end_with(node, what, shutdown=True, also=()):
     from launch.events.process import SignalProcess
 
     def on_exit(event, context):
-        verdict = "finished" if event.returncode == 0 else f"exited with code {event.returncode} (its log above says why)"
+        verdict = ("finished" if event.returncode == 0
+                   else f"exited with code {event.returncode} (its log above says why)")
         # SIGINT (what Ctrl-C sends), which each node answers by stopping cleanly; launch's ShutdownProcess would
         # also arm its escalation timers, which fire even after a clean exit and hold the launch up
         running = [a for a in also if a.process_details is not None]

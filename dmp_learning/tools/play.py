@@ -109,7 +109,8 @@ def write_plan_bag(p, path, stamp_ns=0):
     from ..bags.writer import BagWriter
 
     names = list(p.joint_names)
-    points = [types.make("trajectory_msgs/msg/JointTrajectoryPoint", positions=np.ascontiguousarray(p.q[i]), velocities=np.ascontiguousarray(p.qd[i]),
+    points = [types.make("trajectory_msgs/msg/JointTrajectoryPoint", positions=np.ascontiguousarray(p.q[i]),
+                         velocities=np.ascontiguousarray(p.qd[i]),
                          accelerations=np.ascontiguousarray(p.qdd[i]), effort=np.zeros(0),
                          time_from_start=_duration(p.t[i]))
               for i in range(p.t.size)]

@@ -692,7 +692,7 @@ CLAIM_HEADER = ("claim (paper, Sec. IV-B)", "test (one value per run)", "A: medi
 def best_fixed_level(groups):
     """The lowest final median cost of the fixed-r nominal variants, and its variant."""
     best = (np.inf, None)
-    for (variant, eta, mismatch), runs in groups.items():
+    for (variant, _eta, mismatch), runs in groups.items():
         if not mismatch and not uses_cmu(variant) and parse_variant(variant)[0] == "standard":
             level = _med(stack(runs, "costs")[:, -1])
             if np.isfinite(level) and level < best[0]:
@@ -778,7 +778,7 @@ DISCONTINUITY_NOTE = (
 def mismatch_rows(groups, default_eta):
     """Cost and wrist distance (mm) before and after learning, on the nominal and the mismatched plant."""
     rows = []
-    for g, runs in groups.items():
+    for g, _runs in groups.items():
         if not g[2]:
             continue
         for plant, key in (("nominal", (g[0], g[1], False)), ("mismatch", g)):
