@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 BENCH  := .venv-bench
 OUT    ?= output
 
-.PHONY: venv demo test bench clean ros2-tools-missing
+.PHONY: venv demo test test-fast lint bench clean ros2-tools-missing
 
 venv: $(STAMP)
 
@@ -61,6 +61,14 @@ test: venv
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadscope test || status=$$?; \
 	echo "make test: $$(( $$(date +%s) - start )) s wall time for the tests (pytest -n $(TEST_JOBS), $$(nproc) cores)"; \
 	exit $$status
+
+# The unit tier alone: no process, no DDS (test/unit/conftest.py refuses both); under a minute.
+test-fast: venv
+	$(PY) -m pytest -q -n $(TEST_JOBS) test/unit
+
+# The linter with the repository's rules (ruff.toml); `make test` runs it too (test/integration/test_lint.py).
+lint: venv
+	$(PY) -m ruff check .
 
 # The libraries we compare against are installed only into a separate venv, never as our dependencies.
 $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt

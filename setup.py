@@ -23,7 +23,7 @@ EXTRAS = {
     "bags": ["rosbags>=0.10", "mcap>=1.1", "mcap-ros2-support>=0.5"],
     "plot": ["matplotlib>=3.6"],
     # pytest-xdist: `make test` runs the tests in parallel (each test has its own DDS domain and ROS_HOME)
-    # ruff: the lint test (test/test_sources.py) with the rules of ruff.toml
+    # ruff: the lint test (test/integration/test_lint.py) with the rules of ruff.toml
     "test": ["pytest>=7", "pytest-xdist>=3.2", "hypothesis>=6", "colcon-common-extensions", "ruff>=0.5"],
 }
 EXTRAS["all"] = sorted({req for name in ("ros", "robot", "bags", "plot") for req in EXTRAS[name]})

@@ -1,7 +1,7 @@
 """dmp_learning: learn a movement from demonstration with DMPs, improve it with PI2 (Colome & Torras).
 
 The subpackages are layers, lowest first; a module imports only its own layer and lower ones
-(``test/test_layers.py`` checks it):
+(``test/unit/test_layers.py`` checks it):
 
 ``core``     the paper's mathematics: kernels, the DMP, exploration strategies, PI2, coordination (numpy, scipy)
 ``robot``    robot models and a batch computed-torque simulator (Pinocchio)

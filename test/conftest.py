@@ -1,8 +1,16 @@
-"""Fixtures shared by test files: the package built with colcon into a temporary workspace; an isolated DDS
-environment; a node built in-process; a short taught model."""
+"""Fixtures shared by both tiers: the package built with colcon into a temporary workspace; an isolated DDS
+environment; a node built in-process; a short taught model.
+
+The tests are in two tiers: ``unit/`` (no process started, no DDS: ``make test-fast``) and ``integration/``
+(nodes, the ros2 CLI, the real ros2_control, colcon).  The helper modules both use are in ``support/``.
+"""
 import shutil
+import sys
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 
 import ros2control
 from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
@@ -85,3 +93,15 @@ def mock_arm(ros2_control, env, tmp_path):
     arm = ros2control.MockArm(env, tmp_path)
     yield arm
     arm.stop()
+
+
+@pytest.fixture(scope="module")
+def panda():
+    from dmp_learning.robot.model import load_robot
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    from dmp_learning.robot.model import load_robot
+    return load_robot("ur5")
