@@ -183,14 +183,16 @@ def test_another_clients_running_goal_is_seen_by_every_client_on_the_action_stat
     goal on ``<controller>/follow_joint_trajectory/_action/status`` as EXECUTING under the sender's goal id, and
     then its end (CANCELED) when the sender cancels it."""
     from action_msgs.msg import GoalStatusArray
+    from rclpy.qos import qos_profile_action_status_default
 
     executing = 2
     with client_node(client.arm.env, "observer") as (node, spin):
         heard = []
         node.create_subscription(GoalStatusArray, f"/{client.arm.controller}/follow_joint_trajectory/_action/status",
                                  lambda m: heard.append({bytes(s.goal_info.goal_id.uuid): s.status
-                                                         for s in m.status_list}), 10)
+                                                         for s in m.status_list}), qos_profile_action_status_default)
         both = lambda dt: (client.spin(dt / 2), spin(dt / 2))
+        # transient local, as every action client subscribes: a late match still gets the latest status
         handle = client.send(client.trajectory([0.3] * 7, 3.0))
         assert handle.accepted
         goal_id = bytes(handle.goal_id.uuid)
