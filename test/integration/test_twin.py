@@ -44,7 +44,8 @@ class Client:
         self.arm, self.node, self.spin, self.type = arm, node, spin, FollowJointTrajectory
         self.states = []
         node.create_subscription(JointState, "/joint_states", lambda m: self.states.append(
-            (dict(zip(m.name, m.position)), dict(zip(m.name, m.velocity)))), 100)
+            (dict(zip(m.name, m.position)), dict(zip(m.name, m.velocity)),
+             m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), 100)
         self.action = ActionClient(node, FollowJointTrajectory, f"/{arm.controller}/follow_joint_trajectory")
         self.topic = node.create_publisher(JointTrajectory, f"/{arm.controller}/joint_trajectory", 10)
         assert wait_for(lambda: self.states and self.action.server_is_ready(), 60, spin), arm.log()[-2000:]
@@ -110,11 +111,19 @@ def client(twin):
 
 
 def test_a_goal_is_accepted_and_executed(client):
-    target = client.q + 0.05
+    start, heard = client.q, len(client.states)
+    target = start + 0.05
     status, code, text = client.result(client.send(client.trajectory([0.05] * 7, 1.0)))
     assert (status, code) == (SUCCEEDED, 0), text
     client.settle()
     assert np.max(np.abs(client.q - target)) < 1e-3
+    # along the trajectory on its times, not in a jump at its end nor faster: by the states' own stamps, the arm
+    # took most of the 0.62 s a minimum-jerk move of 1 s takes from 5 % to 95 % of the way (a jump: about 0.14 s)
+    way = [(np.min((np.array([p[j] for j in client.arm.joints]) - start) / 0.05), stamp)
+           for p, _, stamp in client.states[heard:]]
+    left = next(stamp for f, stamp in way if f > 0.05)
+    arrived = next(stamp for f, stamp in way if f > 0.95)
+    assert arrived - left > 0.4, (left, arrived)
 
 
 def test_a_last_point_that_moves_is_rejected(client):
