@@ -197,15 +197,19 @@ def test_another_clients_running_goal_is_seen_by_every_client_on_the_action_stat
     executing = 2
     with client_node(client.arm.env, "observer") as (node, spin):
         heard = []
-        node.create_subscription(GoalStatusArray, f"/{client.arm.controller}/follow_joint_trajectory/_action/status",
-                                 lambda m: heard.append({bytes(s.goal_info.goal_id.uuid): s.status
-                                                         for s in m.status_list}), qos_profile_action_status_default)
+        status = node.create_subscription(
+            GoalStatusArray, f"/{client.arm.controller}/follow_joint_trajectory/_action/status",
+            lambda m: heard.append({bytes(s.goal_info.goal_id.uuid): s.status for s in m.status_list}),
+            qos_profile_action_status_default)
         both = lambda dt: (client.spin(dt / 2), spin(dt / 2))
-        # transient local, as every action client subscribes: a late match still gets the latest status
+        # transient local, as every action client subscribes: a late match still gets the latest status; but a match
+        # after the goal's end (discovery on a loaded machine) would hear only that end, so the goal waits for it
+        assert wait_for(lambda: status.get_publisher_count() > 0, 30, spin)
         handle = client.send(client.trajectory([0.3] * 7, 3.0))
         assert handle.accepted
         goal_id = bytes(handle.goal_id.uuid)
-        assert wait_for(lambda: heard and heard[-1].get(goal_id) == executing, 10, both), heard[-3:]
+        assert wait_for(lambda: heard and heard[-1].get(goal_id) == executing, 10, both), \
+            (len(heard), [h.get(goal_id) for h in heard[-3:]])
         cancel = handle.cancel_goal_async()
         assert wait_for(cancel.done, 10, both)
         assert wait_for(lambda: heard[-1].get(goal_id) == CANCELED, 10, both), heard[-3:]
