@@ -408,7 +408,7 @@ class Sim(Node):
         return Execution(jtc.Spline(points, self.q_meas, self.qd, t_before=now - t0), t0, tolerances, goal_handle)
 
     def _goal_tolerances(self, goal):
-        entries = lambda tols: [(t.name, t.position, t.velocity) for t in tols]
+        entries = lambda tols: [(t.name, t.position, t.velocity, t.acceleration) for t in tols]
         gt = goal.goal_time_tolerance.sec + 1e-9 * goal.goal_time_tolerance.nanosec
         return self.tolerances.overridden(self.joints, entries(goal.path_tolerance), entries(goal.goal_tolerance), gt)
 

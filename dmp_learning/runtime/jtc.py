@@ -24,7 +24,9 @@ Tolerances (:class:`Tolerances`)
     and ``goal_time_tolerance`` override the controller's per joint: > 0 sets it, -1 turns the check off, 0 keeps
     the controller's value; an entry for an unknown joint, or another negative value, makes the goal run with
     the controller's tolerances throughout.  (Velocity errors are the controller's only where it commands
-    velocity or effort, as the simulator does; a position-commanded controller checks positions only.)
+    velocity or effort, as the simulator does; a position-commanded controller checks positions only.  An
+    entry's acceleration is read, and an illegal one voids the goal's tolerances, but never enforced: the
+    controller computes acceleration errors only with acceleration state and command interfaces.)
 The result codes are ``control_msgs/action/FollowJointTrajectory``'s.
 """
 from __future__ import annotations
@@ -217,7 +219,9 @@ class Tolerances:
 
     def overridden(self, joint_names, path_entries=(), goal_entries=(), goal_time=None):
         """These tolerances with a goal's entries applied, as the controller does: each entry
-        ``(name, position[, velocity])``; an unknown joint or an illegal value: these tolerances unchanged."""
+        ``(name, position[, velocity[, acceleration]])``; an unknown joint or an illegal value: these tolerances
+        unchanged.  An acceleration is only checked for being legal: the controller computes no acceleration error
+        without acceleration state and command interfaces, so it never enforces one here."""
         joint_names = list(joint_names)
         out = Tolerances(self.path.copy(), self.goal.copy(), self.goal_time, self.path_velocity.copy(),
                          self.goal_velocity.copy())
@@ -231,6 +235,8 @@ class Tolerances:
                     pos[i] = _resolve(pos[i], values[0])
                     if len(values) > 1:
                         vel[i] = _resolve(vel[i], values[1])
+                    if len(values) > 2:
+                        _resolve(0.0, values[2])
         except ValueError:
             return self
         return out

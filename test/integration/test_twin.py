@@ -2,15 +2,15 @@
 mock hardware (``jtc``) and against ``sim`` in realtime mode (``sim``), expecting the same outcomes.
 
 Each scenario is what a client sees over control_msgs/action/FollowJointTrajectory, the trajectory topic,
-/joint_states and the controller_manager's services: a goal accepted and executed; a last point that moves
-rejected; a cancel (CANCELED, empty result, the arm holds); an abort by the goal's path tolerance; the
-controller deactivated mid-goal (its goal left unanswered: this release's controller cannot cancel it) and
-inactive (goals rejected); a new goal while one runs (the old one CANCELED, empty result); another client's
-goal running (seen by every client on the action's status topic, then its end); a topic message
-during a goal (the trajectory replaced, the goal kept) and an empty one (ignored); the joint states stopped
-with their broadcaster.  One arm of each kind serves the module (in a DDS domain of its own); every scenario
-leaves it active and at rest.  Speed scaling, which the real controller of this release lacks, is checked on the
-simulator alone (test_ros_learning.py).
+/joint_states and the controller_manager's services: a goal accepted and executed; a last point that moves rejected;
+a cancel (CANCELED, empty result, the arm holds); an abort by the goal's path tolerance, and none when an illegal
+acceleration tolerance makes the goal's tolerances void; the controller deactivated mid-goal (its goal left
+unanswered: this release's controller cannot cancel it) and inactive (goals rejected); a new goal while one runs
+(the old one CANCELED, empty result); another client's goal running (seen by every client on the action's status
+topic, then its end); a topic message during a goal (the trajectory replaced, the goal kept) and an empty one
+(ignored); the joint states stopped with their broadcaster.  One arm of each kind serves the module (in a DDS domain
+of its own); every scenario leaves it active and at rest.  Speed scaling, which the real controller of this release
+lacks, is checked on the simulator alone (test_ros_learning.py).
 """
 import numpy as np
 import pytest
@@ -150,6 +150,17 @@ def test_the_goals_path_tolerance_aborts_it(client):
     tight = [JointTolerance(name=j, position=1e-7) for j in client.arm.joints]
     status, code, _ = client.result(client.send(client.trajectory([0.1] * 7, 1.0), path_tolerance=tight))
     assert (status, code) == (ABORTED, -4)                                    # PATH_TOLERANCE_VIOLATED
+
+
+def test_an_illegal_acceleration_tolerance_makes_the_goal_run_with_the_controllers_tolerances(client):
+    """A goal's tolerance entry with an illegal value (negative, not -1) in any field, acceleration too, makes the
+    controller drop all of the goal's tolerances: the tight position tolerance beside it is not applied (the
+    controller's own path tolerance, unset here, is)."""
+    from control_msgs.msg import JointTolerance
+
+    tight = [JointTolerance(name=j, position=1e-7, acceleration=-2.0) for j in client.arm.joints]
+    status, code, text = client.result(client.send(client.trajectory([0.1] * 7, 1.0), path_tolerance=tight))
+    assert (status, code) == (SUCCEEDED, 0), text
 
 
 def test_deactivating_the_controller_leaves_its_goal_unanswered_and_it_rejects_goals_until_active(client):

@@ -104,10 +104,14 @@ def test_path_and_goal_tolerances():
     assert jtc.judge(spline, loose, JOINTS, t, off).code is None
     assert jtc.judge(spline, loose, JOINTS, [1.6], [[1.0, 1.02]]).code == jtc.SUCCESSFUL
     assert loose.path[0] == 0.05
-    # one bad entry (an unknown joint, an illegal negative value): the controller's tolerances throughout
-    for bad in ([("b", -1.0), ("c", 0.5)], [("b", -1.0), ("a", -0.5)]):
+    # one bad entry (an unknown joint, an illegal negative value, an acceleration's too): the controller's
+    # tolerances throughout
+    for bad in ([("b", -1.0), ("c", 0.5)], [("b", -1.0), ("a", -0.5)], [("b", -1.0, 0.0, -2.0)]):
         fallback = tol.overridden(JOINTS, path_entries=bad)
         assert jtc.judge(spline, fallback, JOINTS, t, off).code == jtc.PATH_TOLERANCE_VIOLATED
+    # a legal acceleration leaves the entry applied (and is not enforced: nothing measures accelerations)
+    assert jtc.judge(spline, tol.overridden(JOINTS, path_entries=[("b", -1.0, 0.0, 1e-9)]), JOINTS, t, off).code \
+        is None
     # velocity tolerances: on the path (from a goal's entry) and at the goal (stopped velocity)
     fast = jtc.Tolerances.uniform(2, stopped_velocity=0.01).overridden(JOINTS, path_entries=[("a", 0.0, 0.2)])
     qd_path = spline.sample(t)[1] + [[0.0, 0.0], [0.3, 0.0]]
