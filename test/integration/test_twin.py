@@ -2,15 +2,15 @@
 mock hardware (``jtc``) and against ``sim`` in realtime mode (``sim``), expecting the same outcomes.
 
 Each scenario is what a client sees over control_msgs/action/FollowJointTrajectory, the trajectory topic,
-/joint_states and the controller_manager's services: a goal accepted and executed; a last point that moves
-rejected; a cancel (CANCELED, empty result, the arm holds); an abort by the goal's path tolerance; the
-controller deactivated mid-goal (its goal left unanswered: this release's controller cannot cancel it) and
-inactive (goals rejected); a new goal while one runs (the old one CANCELED, empty result); another client's
-goal running (seen by every client on the action's status topic, then its end); a topic message
-during a goal (the trajectory replaced, the goal kept) and an empty one (ignored); the joint states stopped
-with their broadcaster.  One arm of each kind serves the module (in a DDS domain of its own); every scenario
-leaves it active and at rest.  Speed scaling, which the real controller of this release lacks, is checked on the
-simulator alone (test_ros_learning.py).
+/joint_states and the controller_manager's services: a goal accepted and executed; a last point that moves rejected;
+a cancel (CANCELED, empty result, the arm holds); an abort by the goal's path tolerance, and none when an illegal
+acceleration tolerance makes the goal's tolerances void; the controller deactivated mid-goal (its goal left
+unanswered: this release's controller cannot cancel it) and inactive (goals rejected); a new goal while one runs
+(the old one CANCELED, empty result); another client's goal running (seen by every client on the action's status
+topic, then its end); a topic message during a goal (the trajectory replaced, the goal kept) and an empty one
+(ignored); the joint states stopped with their broadcaster.  One arm of each kind serves the module (in a DDS domain
+of its own); every scenario leaves it active and at rest.  Speed scaling, which the real controller of this release
+lacks, is checked on the simulator alone (test_ros_learning.py).
 """
 import numpy as np
 import pytest
@@ -44,7 +44,8 @@ class Client:
         self.arm, self.node, self.spin, self.type = arm, node, spin, FollowJointTrajectory
         self.states = []
         node.create_subscription(JointState, "/joint_states", lambda m: self.states.append(
-            (dict(zip(m.name, m.position)), dict(zip(m.name, m.velocity)))), 100)
+            (dict(zip(m.name, m.position)), dict(zip(m.name, m.velocity)),
+             m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), 100)
         self.action = ActionClient(node, FollowJointTrajectory, f"/{arm.controller}/follow_joint_trajectory")
         self.topic = node.create_publisher(JointTrajectory, f"/{arm.controller}/joint_trajectory", 10)
         assert wait_for(lambda: self.states and self.action.server_is_ready(), 60, spin), arm.log()[-2000:]
@@ -110,11 +111,19 @@ def client(twin):
 
 
 def test_a_goal_is_accepted_and_executed(client):
-    target = client.q + 0.05
+    start, heard = client.q, len(client.states)
+    target = start + 0.05
     status, code, text = client.result(client.send(client.trajectory([0.05] * 7, 1.0)))
     assert (status, code) == (SUCCEEDED, 0), text
     client.settle()
     assert np.max(np.abs(client.q - target)) < 1e-3
+    # along the trajectory on its times, not in a jump at its end nor faster: by the states' own stamps, the arm
+    # took most of the 0.62 s a minimum-jerk move of 1 s takes from 5 % to 95 % of the way (a jump: about 0.14 s)
+    way = [(np.min((np.array([p[j] for j in client.arm.joints]) - start) / 0.05), stamp)
+           for p, _, stamp in client.states[heard:]]
+    left = next(stamp for f, stamp in way if f > 0.05)
+    arrived = next(stamp for f, stamp in way if f > 0.95)
+    assert arrived - left > 0.4, (left, arrived)
 
 
 def test_a_last_point_that_moves_is_rejected(client):
@@ -141,6 +150,17 @@ def test_the_goals_path_tolerance_aborts_it(client):
     tight = [JointTolerance(name=j, position=1e-7) for j in client.arm.joints]
     status, code, _ = client.result(client.send(client.trajectory([0.1] * 7, 1.0), path_tolerance=tight))
     assert (status, code) == (ABORTED, -4)                                    # PATH_TOLERANCE_VIOLATED
+
+
+def test_an_illegal_acceleration_tolerance_makes_the_goal_run_with_the_controllers_tolerances(client):
+    """A goal's tolerance entry with an illegal value (negative, not -1) in any field, acceleration too, makes the
+    controller drop all of the goal's tolerances: the tight position tolerance beside it is not applied (the
+    controller's own path tolerance, unset here, is)."""
+    from control_msgs.msg import JointTolerance
+
+    tight = [JointTolerance(name=j, position=1e-7, acceleration=-2.0) for j in client.arm.joints]
+    status, code, text = client.result(client.send(client.trajectory([0.1] * 7, 1.0), path_tolerance=tight))
+    assert (status, code) == (SUCCEEDED, 0), text
 
 
 def test_deactivating_the_controller_leaves_its_goal_unanswered_and_it_rejects_goals_until_active(client):
@@ -188,15 +208,19 @@ def test_another_clients_running_goal_is_seen_by_every_client_on_the_action_stat
     executing = 2
     with client_node(client.arm.env, "observer") as (node, spin):
         heard = []
-        node.create_subscription(GoalStatusArray, f"/{client.arm.controller}/follow_joint_trajectory/_action/status",
-                                 lambda m: heard.append({bytes(s.goal_info.goal_id.uuid): s.status
-                                                         for s in m.status_list}), qos_profile_action_status_default)
+        status = node.create_subscription(
+            GoalStatusArray, f"/{client.arm.controller}/follow_joint_trajectory/_action/status",
+            lambda m: heard.append({bytes(s.goal_info.goal_id.uuid): s.status for s in m.status_list}),
+            qos_profile_action_status_default)
         both = lambda dt: (client.spin(dt / 2), spin(dt / 2))
-        # transient local, as every action client subscribes: a late match still gets the latest status
+        # transient local, as every action client subscribes: a late match still gets the latest status; but a match
+        # after the goal's end (discovery on a loaded machine) would hear only that end, so the goal waits for it
+        assert wait_for(lambda: status.get_publisher_count() > 0, 30, spin)
         handle = client.send(client.trajectory([0.3] * 7, 3.0))
         assert handle.accepted
         goal_id = bytes(handle.goal_id.uuid)
-        assert wait_for(lambda: heard and heard[-1].get(goal_id) == executing, 10, both), heard[-3:]
+        assert wait_for(lambda: heard and heard[-1].get(goal_id) == executing, 10, both), \
+            (len(heard), [h.get(goal_id) for h in heard[-3:]])
         cancel = handle.cancel_goal_async()
         assert wait_for(cancel.done, 10, both)
         assert wait_for(lambda: heard[-1].get(goal_id) == CANCELED, 10, both), heard[-3:]
