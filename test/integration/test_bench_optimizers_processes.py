@@ -82,3 +82,33 @@ def test_bench_circle_with_cmaes_smoke(tmp_path):
     assert len(rows) == 3 and all(math.isfinite(float(r[5])) for r in rows)
     md = (tmp_path / "circle.md").read_text()
     assert "cmaes" in md.splitlines()[0]
+
+
+def test_the_benchmarks_pool_is_safe_from_a_caller_with_threads():
+    """A thread of the caller holds a lock when the pool starts its worker (as rclpy's or DDS's threads may): a
+    forked worker would inherit the lock held and wait forever; the benchmarks' workers start clean."""
+    import multiprocessing
+    import threading
+    from concurrent.futures import TimeoutError as Timeout
+
+    from samples import HELD, held_lock_value
+
+    from dmp_learning.tools.experiments.pool import process_pool
+
+    taken, release = threading.Event(), threading.Event()
+    holder = threading.Thread(target=lambda: (HELD.acquire(), taken.set(), release.wait(), HELD.release()))
+    holder.start()
+    pool = process_pool(1)
+    try:
+        assert taken.wait(10)
+        try:
+            value = pool.submit(held_lock_value).result(timeout=60)
+        except Timeout:
+            value = "the worker waited for a lock its caller's thread held"
+        assert value == 1
+    finally:
+        release.set()
+        holder.join()
+        for child in multiprocessing.active_children():        # a worker stuck on the lock never ends itself
+            child.kill()
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -73,3 +73,14 @@ def config(module):
 def panda_urdf():
     """The URDF file of example-robot-data's panda."""
     return _example_robot_data_dir() / EXAMPLE_ROBOT_DATA["panda"][0]
+
+
+#: A lock a test holds in a thread of its own while a pool's worker needs it (see held_lock_value).
+HELD = __import__("threading").Lock()
+
+
+def held_lock_value():
+    """1, once :data:`HELD` can be taken: at once in a fresh process; never in a fork of a process where
+    another thread holds it."""
+    with HELD:
+        return 1

@@ -24,7 +24,7 @@ import os
 import time
 import warnings
 import zlib
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ...runtime.summary import markdown_table, plot_curves
+from .pool import process_pool
 from .report import (Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, plot_lines, sign_test,
                      signed_rank)
 
@@ -440,7 +441,7 @@ def execute(s, progress_stream=None, echo=print, on_paper_done=None):
          f"time in each")
     prog = Progress(total, "circle", stream=progress_stream, unit="runs")
     results = {}
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    pool = process_pool(jobs)
 
     def submit(specs):
         return {pool.submit(run_runs, (group, s)): group for group in batches(specs, s.together)}

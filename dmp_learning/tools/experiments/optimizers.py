@@ -32,7 +32,6 @@ from __future__ import annotations
 import csv
 import itertools
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -42,6 +41,7 @@ from ...core.learning import Learner
 from ...runtime.run import learn
 from ...runtime.summary import markdown_table
 from ...tasks.viapoint import ViaPointTask
+from .pool import process_pool
 from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney
 from .viapoint_bench import N_BASIS, STRATEGIES, config_for, demonstration_dmp, run_seed
 
@@ -155,7 +155,7 @@ def run_groups(groups, s, progress=None, jobs=1):
         for a in args:
             take(_group(a))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with process_pool(jobs) as pool:
             for result in pool.map(_group, args):
                 take(result)
     return out, cpu
