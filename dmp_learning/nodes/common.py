@@ -333,6 +333,20 @@ def duration_msg(seconds):
 JOINT_STATE_DEPTH = 10000
 
 
+def set_tolerances(goal, joints, path=0.0, goal_position=0.0, goal_time=0.0):
+    """Set a FollowJointTrajectory goal's position tolerances (rad, the same for every joint) on its path and at
+    its end, and its goal time tolerance (s), each where > 0 (0 leaves the controller's own); returns the goal."""
+    if path > 0 or goal_position > 0:
+        from control_msgs.msg import JointTolerance
+        if path > 0:
+            goal.path_tolerance = [JointTolerance(name=j, position=path) for j in joints]
+        if goal_position > 0:
+            goal.goal_tolerance = [JointTolerance(name=j, position=goal_position) for j in joints]
+    if goal_time > 0:
+        goal.goal_time_tolerance = duration_msg(goal_time)
+    return goal
+
+
 def joint_state_qos(depth=JOINT_STATE_DEPTH):
     """QoS that matches every joint-state publisher: best-effort (a reliable publisher serves a best-effort
     subscriber; the reverse is refused by DDS), volatile (which matches volatile and transient-local ones)."""

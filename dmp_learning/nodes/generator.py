@@ -91,7 +91,7 @@ from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
 from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, PublisherWatch, declare_all,
                      duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive, robot_argument,
-                     stamp_msg, subscribe_joint_states)
+                     set_tolerances, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 SIM_COLUMNS = ["t", "q", "qd", "qdd", "effort"]   # a batch sim's result, the first columns of the answer
@@ -631,24 +631,7 @@ class Generator(Node):
 
     def _measured(self, now):
         """``(q, qd, why)``: the newest joint state and, if it cannot start a goal, why (stale, or moving)."""
-        newest = self.states.newest
-        if newest is None:
-            return None, None, f"no joint_states on {self.states_topic} (matched by the names {self.joints})"
-        stamp, q, qd, _ = newest
-        age = now - stamp
-        if age > self.state_timeout:
-            return q, qd, (f"the newest joint state on {self.states_topic} is {age:.3f} s old (state_timeout "
-                           f"{self.state_timeout:g} s)")
-        # the velocities published, and those the positions of the last 50 ms show (hardware that reports no
-        # velocity, or zeros: a mock system without dynamics)
-        t, qs, _, _ = self.states.window(now - 0.05, now)
-        moved = (qs[-1] - qs[0]) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else np.zeros_like(q)
-        qd = moved if qd is None else np.where(np.abs(qd) >= np.abs(moved), qd, moved)
-        j = int(np.argmax(np.abs(qd)))
-        if abs(qd[j]) > self.rest_velocity:
-            return q, qd, (f"the arm is moving: {self.joints[j]} at {qd[j]:.3g} rad/s (rest_velocity "
-                           f"{self.rest_velocity:g} rad/s)")
-        return q, qd, ""
+        return self.states.start_state(now, self.state_timeout, self.rest_velocity, self.states_topic)
 
     def _prepare(self, cur, now):
         """Phase start (before the approach) or ready (after it): send the approach or the rollout once the
@@ -702,16 +685,8 @@ class Generator(Node):
 
     def _goal(self, traj):
         """A FollowJointTrajectory goal with this worker's tolerances set (0: the controller's own)."""
-        goal = self.action_type.Goal(trajectory=traj)
-        if self.path_tolerance > 0 or self.goal_tolerance > 0:
-            from control_msgs.msg import JointTolerance
-            if self.path_tolerance > 0:
-                goal.path_tolerance = [JointTolerance(name=j, position=self.path_tolerance) for j in self.joints]
-            if self.goal_tolerance > 0:
-                goal.goal_tolerance = [JointTolerance(name=j, position=self.goal_tolerance) for j in self.joints]
-        if self.goal_time_tolerance > 0:
-            goal.goal_time_tolerance = duration_msg(self.goal_time_tolerance)
-        return goal
+        return set_tolerances(self.action_type.Goal(trajectory=traj), self.joints, self.path_tolerance,
+                              self.goal_tolerance, self.goal_time_tolerance)
 
     def _send(self, cur, traj, start, phase):
         now = self.now()

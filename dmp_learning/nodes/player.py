@@ -34,7 +34,7 @@ from ..runtime import jtc, play, safety
 from ..runtime.reference import Reference
 from ..runtime.streaming import StateBuffer
 from .common import (Param, ParameterError, declare_all, description_qos, duration_msg, margin_fraction, node_main,
-                     non_negative, now_s, positive, robot_argument, subscribe_joint_states)
+                     non_negative, now_s, positive, robot_argument, set_tolerances, subscribe_joint_states)
 
 #: s a goal waits for fresh joint states of an arm at rest before it fails with the reason.
 STATE_WAIT = 5.0
@@ -113,17 +113,9 @@ class Player(Node):
 
     def measured(self):
         """``(q, why)``: the newest joint positions and why a goal cannot start from them ('' if it can)."""
-        newest = self.states.newest
-        if newest is None:
-            return None, f"no joint_states on {self.params.joint_states} with the joints {', '.join(self.joints)}"
-        stamp, q, qd, _ = newest
-        age = now_s(self) - stamp
-        if age > self.params.state_timeout:
-            return q, f"the newest joint state is {age:.3f} s old (state_timeout {self.params.state_timeout:g} s)"
-        if qd is not None and np.max(np.abs(qd)) > self.params.rest_velocity:
-            j = int(np.argmax(np.abs(qd)))
-            return q, f"the arm is moving: {self.joints[j]} at {qd[j]:.3g} rad/s"
-        return q, ""
+        q, _, why = self.states.start_state(now_s(self), self.params.state_timeout, self.params.rest_velocity,
+                                            self.params.joint_states)
+        return q, why
 
     # ------------------------------------------------------------------------------------------------- plans
     def plan(self, msg):
@@ -222,11 +214,8 @@ class Player(Node):
         self.last_plan = p
         if not self.client.wait_for_server(timeout_sec=2.0):
             return False, jtc.INVALID_GOAL, f"no action server {self.client._action_name}"
-        goal = self.action_type.Goal(trajectory=self.trajectory(t, q, qd, qdd))
-        if self.params.goal_tolerance > 0:
-            from control_msgs.msg import JointTolerance
-            goal.goal_tolerance = [JointTolerance(name=j, position=self.params.goal_tolerance) for j in self.joints]
-        goal.goal_time_tolerance = duration_msg(self.params.goal_time_tolerance)
+        goal = set_tolerances(self.action_type.Goal(trajectory=self.trajectory(t, q, qd, qdd)), self.joints,
+                              goal_position=self.params.goal_tolerance, goal_time=self.params.goal_time_tolerance)
         self.get_logger().info(f"executing: {t[-1]:.2f} s ({p.duration:.2f} s plan) to goal "
                                f"({', '.join(f'{v:.3f}' for v in p.goal)}) rad")
         sent = await self.client.send_goal_async(goal)

@@ -82,6 +82,30 @@ class StateBuffer:
         stack = lambda k: None if not rows or any(s[k] is None for s in rows) else np.array([s[k] for s in rows])
         return t, stack(1), stack(2), stack(3)
 
+    def start_state(self, now, state_timeout, rest_velocity, topic="joint_states"):
+        """``(q, qd, why)``: the newest state and, if a goal cannot start from it, why ('' if it can).
+
+        A goal starts only from a fresh state (at most ``state_timeout`` s old at ``now``) of an arm at rest (no
+        joint faster than ``rest_velocity``).  The speed is the larger of the published velocity and what the
+        positions of the last 50 ms show, so hardware that reports no velocity, or zeros (a mock system without
+        dynamics), is not taken to be at rest while it moves.
+        """
+        if not self.samples:
+            return None, None, f"no joint_states on {topic} (matched by the names {self.joint_names})"
+        stamp, q, qd, _ = self.samples[-1]
+        age = now - stamp
+        if age > state_timeout:
+            return q, qd, (f"the newest joint state on {topic} is {age:.3f} s old (state_timeout "
+                           f"{state_timeout:g} s)")
+        t, qs, _, _ = self.window(now - 0.05, now)
+        moved = (qs[-1] - qs[0]) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else np.zeros_like(q)
+        qd = moved if qd is None else np.where(np.abs(qd) >= np.abs(moved), qd, moved)
+        j = int(np.argmax(np.abs(qd)))
+        if abs(qd[j]) > rest_velocity:
+            return q, qd, (f"the arm is moving: {self.joint_names[j]} at {qd[j]:.3g} rad/s (rest_velocity "
+                           f"{rest_velocity:g} rad/s)")
+        return q, qd, ""
+
 
 def executed_on_reference_grid(t_states, q, qd, effort, t_ref):
     """The executed trajectory at the times ``t_ref`` (both measured from the start of the reference).

@@ -47,3 +47,26 @@ def test_states_that_do_not_cover_the_execution_are_refused(t_states, words):
     t_states = np.asarray(t_states, dtype=float)
     with pytest.raises(ValueError, match=words):
         executed_on_reference_grid(t_states, np.zeros((t_states.size, 1)), None, None, np.linspace(0, 1, 11))
+
+
+def test_a_goal_starts_only_from_a_fresh_state_of_an_arm_at_rest():
+    """start_state: no state, a stale one, a joint moving by its published velocity, one moving by its positions
+    while the hardware publishes zero velocities (1 rad/s: 0.01 rad every 10 ms), and an arm at rest."""
+    names = ["a", "b"]
+    buf = StateBuffer(names)
+    q, qd, why = buf.start_state(1.0, 0.1, 0.01, "/js")
+    assert q is None and "no joint_states on /js" in why
+    buf.add(0.0, names, [0.0, 0.0], [0.0, 0.0])
+    assert "0.500 s old" in buf.start_state(0.5, 0.1, 0.01)[2]
+    buf.add(0.5, ["b", "a"], [0.0, 0.0], [0.5, 0.0])                                  # b at 0.5 rad/s, by name
+    assert "the arm is moving: b at 0.5 rad/s" in buf.start_state(0.5, 0.1, 0.01)[2]
+    still = StateBuffer(names)
+    for i in range(11):
+        still.add(1.0 + 0.01 * i, names, [0.2, 0.01 * i], [0.0, 0.0])
+    q, qd, why = still.start_state(1.1, 0.1, 0.01)
+    assert "the arm is moving: b at 1 rad/s" in why and abs(qd[1] - 1.0) < 1e-9 and qd[0] == 0.0
+    rest = StateBuffer(names)
+    for i in range(11):
+        rest.add(1.0 + 0.01 * i, names, [0.2, 0.3], [0.0, 0.0])
+    q, qd, why = rest.start_state(1.1, 0.1, 0.01)
+    assert why == "" and list(q) == [0.2, 0.3]
