@@ -1,25 +1,11 @@
 """The benchmarks' command lines as a user runs them: a smoke run writes its tables with mm, the kernel list of
 the via-point bench, bad arguments exit 2 in one line (the statistics: unit/test_bench_circle.py)."""
-import csv
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 
 from dmp_learning.tools.experiments import circle_bench as circle
+from samples import read_csv, run_cli
 
-CLI = str(Path(sys.executable).parent / "dmp-learning")
-
-
-def run_cli(*args):
-    return subprocess.run([CLI, *args], capture_output=True, text=True, timeout=300)
-
-
-def read_csv(path):
-    with open(path) as fh:
-        rows = list(csv.reader(fh))
-    return rows[0], rows[1:]
 
 
 # ---------------------------------------------------------------------------------------- Mann-Whitney U test

@@ -1,26 +1,12 @@
 """The optimiser comparison run as commands (smoke runs of the via-point and circle benchmarks, bad arguments)
 and in one or two processes (the statistics on hand-made curves: unit/test_bench_optimizers.py)."""
-import csv
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 
 from dmp_learning.tools.experiments import optimizers as opt
+from samples import read_csv, run_cli
 
-CLI = str(Path(sys.executable).parent / "dmp-learning")
-
-
-def run_cli(*args):
-    return subprocess.run([CLI, *args], capture_output=True, text=True, timeout=600)
-
-
-def read_csv(path):
-    with open(path) as fh:
-        rows = list(csv.reader(fh))
-    return rows[0], rows[1:]
 
 
 def settings(**kw):

@@ -1,5 +1,8 @@
 """What tests of both tiers build: a probe node class, a WAM model, renamed robot descriptions, the config
-files, example-robot-data paths."""
+files, example-robot-data paths; the package's command line run as a user runs it, and the CSV it writes."""
+import csv
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +12,7 @@ from dmp_learning.core.dmp import Dmp, minimum_jerk
 from dmp_learning.robot.model import EXAMPLE_ROBOT_DATA, _example_robot_data_dir, load_robot
 
 REPO = Path(__file__).resolve().parents[2]
+CLI = str(Path(sys.executable).parent / "dmp-learning")
 WAM = [f"wam_j{i}" for i in range(1, 8)]
 
 
@@ -84,3 +88,15 @@ def held_lock_value():
     another thread holds it."""
     with HELD:
         return 1
+
+
+def run_cli(*args, timeout=600):
+    """``dmp-learning ARGS`` as its own process: the CompletedProcess, with text output."""
+    return subprocess.run([CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def read_csv(path):
+    """``(header, rows)`` of a CSV file."""
+    with open(path) as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
