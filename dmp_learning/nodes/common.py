@@ -155,6 +155,11 @@ def one_of(*options):
 # ---------------------------------------------------------------------------------------------------------------
 # Parameters declared from one table
 
+#: ``Param(..., apply=SETS_ATTRIBUTE)``: a value set at run time is stored in the node's attribute of the
+#: parameter's name, which the node reads where it uses it.
+SETS_ATTRIBUTE = object()
+
+
 @dataclass(frozen=True)
 class Param:
     """One node parameter.
@@ -163,7 +168,8 @@ class Param:
     with a one-line message saying what was expected; the parameter's name is put in front of it.  A check
     made by :func:`named_check` (:func:`positive`, :func:`one_of`, ...) is called as ``check(value, name)``
     and names the parameter itself.  ``apply`` names the node method (or is a callable
-    ``f(node, value)``) that puts a value set at run time into use; without it the parameter is read-only.
+    ``f(node, value)``, or :data:`SETS_ATTRIBUTE` for the node's attribute of the parameter's name) that puts a
+    value set at run time into use; without it the parameter is read-only.
     """
     name: str
     default: Any
@@ -235,7 +241,12 @@ def declare_all(node, table=None):
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         for p, value in todo:
-            hook = getattr(node, p.apply) if isinstance(p.apply, str) else (lambda v, f=p.apply: f(node, v))
+            if p.apply is SETS_ATTRIBUTE:
+                hook = lambda v, n=p.name: setattr(node, n, v)
+            elif isinstance(p.apply, str):
+                hook = getattr(node, p.apply)
+            else:
+                hook = lambda v, f=p.apply: f(node, v)
             try:
                 hook(value)
             except (TypeError, ValueError) as exc:

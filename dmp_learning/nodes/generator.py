@@ -89,9 +89,9 @@ from ..robot.model import load_robot_for_model
 from ..runtime import jtc, safety, wire
 from ..runtime.reference import ReferenceGenerator
 from ..runtime.streaming import StateBuffer, executed_on_reference_grid
-from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, PublisherWatch, declare_all,
-                     duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive, robot_argument,
-                     set_tolerances, stamp_msg, subscribe_joint_states)
+from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, SETS_ATTRIBUTE, Param, ParameterError, PublisherWatch,
+                     declare_all, duration_msg, margin_fraction, node_main, non_negative, now_s, one_of, positive,
+                     robot_argument, set_tolerances, stamp_msg, subscribe_joint_states)
 
 ANNOUNCE_PERIOD = 0.5          # s between announcements on rollout/workers
 SIM_COLUMNS = ["t", "q", "qd", "qdd", "effort"]   # a batch sim's result, the first columns of the answer
@@ -170,34 +170,34 @@ class Generator(Node):
               "name ('': joint_trajectory_controller)"),
         Param("joint_states", "joint_states", "action/topic: the robot's sensor_msgs/JointState topic"),
         Param("approach_time", 2.0, "action/topic: s of the minimum-jerk move to each rollout's start",
-              check=positive, apply=lambda node, v: setattr(node, "approach_time", v)),
+              check=positive, apply=SETS_ATTRIBUTE),
         Param("start_delay", 0.2, "action/topic: s between sending a rollout and its stamped start (the "
               "controller moves from its measured state to the first point in that time, which is gated)",
-              check=positive, apply=lambda node, v: setattr(node, "start_delay", v)),
+              check=positive, apply=SETS_ATTRIBUTE),
         Param("settle_time", 0.1, "topic: s after a trajectory's end before it counts as done",
-              check=non_negative, apply=lambda node, v: setattr(node, "settle_time", v)),
+              check=non_negative, apply=SETS_ATTRIBUTE),
         Param("settle_segment", 0.2, "action/topic: s of the segment that brings a rollout not ending at rest to "
               "rest (executed and gated, not scored)", check=positive,
-              apply=lambda node, v: setattr(node, "settle_segment", v)),
+              apply=SETS_ATTRIBUTE),
         Param("path_tolerance", 0.0, "action: rad off the path that aborts a rollout, set in every goal (0: the "
-              "controller's own)", check=non_negative, apply=lambda node, v: setattr(node, "path_tolerance", v)),
+              "controller's own)", check=non_negative, apply=SETS_ATTRIBUTE),
         Param("goal_tolerance", 0.05, "action/topic: rad from the last point the arm must end within, set in every "
               "goal (0: the controller's own)", check=non_negative,
-              apply=lambda node, v: setattr(node, "goal_tolerance", v)),
+              apply=SETS_ATTRIBUTE),
         Param("goal_time_tolerance", 1.0, "action: s after the last point's time to get within goal_tolerance, set "
               "in every goal (0: the controller's own)", check=non_negative,
-              apply=lambda node, v: setattr(node, "goal_time_tolerance", v)),
+              apply=SETS_ATTRIBUTE),
         Param("state_timeout", 0.1, "action/topic: joint states older than this (s) are stale: no goal is sent on "
-              "them", check=positive, apply=lambda node, v: setattr(node, "state_timeout", v)),
+              "them", check=positive, apply=SETS_ATTRIBUTE),
         Param("start_tolerance", 0.01, "action/topic: rad the arm may be from a rollout's first point when it "
-              "starts", check=positive, apply=lambda node, v: setattr(node, "start_tolerance", v)),
+              "starts", check=positive, apply=SETS_ATTRIBUTE),
         Param("rest_velocity", 0.01, "action/topic: rad/s below which every joint must be before a goal is sent "
-              "(the arm at rest)", check=positive, apply=lambda node, v: setattr(node, "rest_velocity", v)),
+              "(the arm at rest)", check=positive, apply=SETS_ATTRIBUTE),
         Param("controller_manager", "controller_manager", "action/topic: the controller_manager whose "
               "list_controllers says whether the controller is active ('': not checked)"),
         Param("busy_timeout", 10.0, "action: s to wait while another client's goal runs on the controller before "
               "failing the rollout (it is never preempted)", check=positive,
-              apply=lambda node, v: setattr(node, "busy_timeout", v)),
+              apply=SETS_ATTRIBUTE),
     )
     INTERFACES = (
         "rollout/request (sub), rollout/result, rollout/workers (std_msgs/Float64MultiArray): the learner",

@@ -33,7 +33,7 @@ from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoi
 from ..runtime.dispatch import Dispatcher
 from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
-from .common import (DESCRIPTION_TIMEOUT, Param, ParameterError, declare_all, duration_msg, node_main,
+from .common import (DESCRIPTION_TIMEOUT, SETS_ATTRIBUTE, Param, ParameterError, declare_all, duration_msg, node_main,
                      non_negative_int, now_s, one_of, positive, positive_int, robot_argument)
 from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
 
@@ -108,7 +108,7 @@ class LearnerNode(Node):
         Param("workers", ["auto"], "generator node names to use (e.g. [/generator_1]; the run starts once all "
               "are ready), or [auto]: every generator that announces itself"),
         Param("worker_timeout", 3.0, "s of silence after which a worker counts as gone", check=positive,
-              apply=lambda node, v: setattr(node, "worker_timeout", v)),
+              apply=SETS_ATTRIBUTE),
         Param("rollout_timeout", 30.0, "s before a rollout is retried on another worker", check=positive,
               apply=lambda node, v: setattr(node.dispatcher, "timeout", v)),
         Param("max_in_flight", 2, "rollouts sent to one worker at a time (1 for a robot; a batch worker "
@@ -117,11 +117,11 @@ class LearnerNode(Node):
         Param("max_attempts", 3, "tries per rollout before it counts as failed", check=positive_int,
               apply=lambda node, v: setattr(node.dispatcher, "max_attempts", v)),
         Param("no_worker_timeout", 60.0, "s to wait for a worker before stopping", check=positive,
-              apply=lambda node, v: setattr(node, "no_worker_timeout", v)),
+              apply=SETS_ATTRIBUTE),
         Param("rollout_record", "full", "what each rollout's record keeps of its trajectory: full | positions "
               "(velocities and accelerations recomputed on reading) | noise_free (only the noise-free rollouts' "
               "trajectories); weights, noise and costs are always kept", check=one_of(*records.RECORD_CHOICES),
-              apply=lambda node, v: setattr(node, "rollout_record", v)),
+              apply=SETS_ATTRIBUTE),
     )
     INTERFACES = (
         "rollout/workers (sub): generators announce themselves (std_msgs/Float64MultiArray)",
