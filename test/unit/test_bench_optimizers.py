@@ -3,6 +3,7 @@ benchmark's optimiser option: statistics on hand-made curves, seed streams, and 
 
 The full comparison (4 optimisers x 4 strategies, a sweep and 10 repetitions) is a benchmark: never run here.
 """
+import dataclasses
 import itertools
 
 import numpy as np
@@ -109,7 +110,7 @@ def test_pi2_runs_are_the_via_point_benchmarks_and_other_optimizers_draw_their_o
     assert not np.array_equal(sweep, pi2)                    # the comparison measures on fresh seeds
 
 
-def test_a_best_variance_at_the_end_of_the_grid_is_searched_beyond_it(tmp_path, monkeypatch):
+def test_a_best_variance_at_the_end_of_the_grid_is_searched_beyond_it(tmp_path):
     """Curves made up so that pibb's best variance is 1 (two half decades below the grid) and cmaes's 1e6 (its
     top): the sweep goes on below the grid for pibb until the value past its best is worse, stops at the
     top for cmaes after EXTEND half decades above, and each is compared at its best."""
@@ -124,9 +125,9 @@ def test_a_best_variance_at_the_end_of_the_grid_is_searched_beyond_it(tmp_path, 
             out[o, st, v, stream] = np.column_stack([np.full(s.reps, 5.0), np.full(s.reps, final)])
         return out, {o: 1.0 for o, *_ in groups}
 
-    monkeypatch.setattr(opt, "run_groups", fake)
     s = settings(optimizers=("pibb", "cmaes"), reps=3, updates=1, sweep=True)
-    curves, variances, text = opt.main(s, tmp_path, echo=lambda *_: None)
+    bench = dataclasses.replace(opt.VIAPOINT, run_groups=fake)
+    curves, variances, text = opt.main(s, tmp_path, echo=lambda *_: None, bench=bench)
     assert variances["pibb", "standard"] == pytest.approx(1.0)
     assert variances["cmaes", "standard"] == pytest.approx(1e6 * opt.STEP**opt.EXTEND)
     assert len(calls) == 1 + opt.EXTEND + 1                         # the grid, EXTEND extensions, the comparison

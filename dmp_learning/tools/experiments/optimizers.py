@@ -34,6 +34,7 @@ import itertools
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -162,12 +163,19 @@ def run_groups(groups, s, progress=None, jobs=1):
 
 
 # ---------------------------------------------------------------------------------------------- statistics
-def levels(curves, strategies):
+def final_median(curves):
+    """The median final cost of a group of runs; a run whose last noise-free rollout did not execute (NaN)
+    counts as the worst, so a setting under which runs stall never looks best."""
+    finals = np.asarray(curves, dtype=float)[:, -1]
+    return float(np.median(np.where(np.isnan(finals), np.inf, finals)))
+
+
+def levels(curves, strategies, reference=REFERENCE):
     """Per strategy: :data:`LEVEL_FACTOR` x the reference optimiser's median final cost (NaN if it did not run)."""
     out = {}
     for strategy in strategies:
-        ref = curves.get((REFERENCE, strategy))
-        out[strategy] = LEVEL_FACTOR * float(np.median(ref[:, -1])) if ref is not None else float("nan")
+        ref = curves.get((reference, strategy))
+        out[strategy] = LEVEL_FACTOR * final_median(ref) if ref is not None else float("nan")
     return out
 
 
@@ -200,9 +208,13 @@ def summary_rows(curves, variances, s, lv):
     return rows
 
 
-SUMMARY_HEADER = ("optimizer", "strategy", "exploration", "initial cost", "final cost (median)",
-                  "final [q1, q3]", "level (1.1 x pi2 final)", "updates to level (median)", "runs reaching",
-                  "rollouts to level (median)")
+def summary_header(reference=REFERENCE, key="strategy"):
+    return ("optimizer", key, "exploration", "initial cost", "final cost (median)", "final [q1, q3]",
+            f"level ({LEVEL_FACTOR:g} x {reference} final)", "updates to level (median)", "runs reaching",
+            "rollouts to level (median)")
+
+
+SUMMARY_HEADER = summary_header()
 
 
 def verdict(p_holm, effect, alpha=ALPHA):
@@ -245,7 +257,7 @@ TEST_HEADER = ("strategy", "A vs B", "A: median", "B: median", "U", "U / (n_A n_
 
 
 # --------------------------------------------------------------------------------------------- the outputs
-def plot_optimizers(curves, s, variances, path, title):
+def plot_optimizers(curves, s, variances, path, title, ylabel="cost of the noise-free policy"):
     """One panel per strategy: per optimiser the median noise-free cost over the reps (line) and its quartiles
     (band), against the number of exploration rollouts (``update * rollouts``), on a log cost axis."""
     import matplotlib
@@ -269,7 +281,7 @@ def plot_optimizers(curves, s, variances, path, title):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, title="optimizer (variance)", title_fontsize=8)
     for ax in axes[:, 0]:
-        ax.set_ylabel("cost of the noise-free policy")
+        ax.set_ylabel(ylabel)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
@@ -289,10 +301,37 @@ def write_curves_csv(curves, path, key_columns):
     return path
 
 
-def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", jobs=1):
+@dataclass(frozen=True)
+class Benchmark:
+    """The task an optimiser comparison runs on: how to run groups of runs, and how to name them.
+
+    ``run_groups(groups, s, progress, jobs)`` takes (optimiser, strategy, variance, stream) tuples and returns
+    ({group: curves of shape (runs, updates + 1)}, {optimiser: CPU seconds}); ``describe(s)`` is the title line
+    of the report.  :func:`main` does the sweep, the comparison, the tests and the report for any of them.
+    """
+
+    name: str                    # stem of the files written
+    title: str                   # the task's name in the report, e.g. "Via-point task (Fig. 4)"
+    reference: str               # the optimiser whose median final cost sets each strategy's level
+    run_groups: Callable
+    describe: Callable
+    key: str = "strategy"        # what the second part of a pair is called in the tables
+
+
+def _describe_viapoint(s):
+    return (f"{s.reps} reps x {s.updates} updates x {s.rollouts} rollouts per (optimiser, strategy), "
+            f"{s.n_basis} kernels per DoF")
+
+
+VIAPOINT = Benchmark("viapoint_optimisers", "Via-point task (Fig. 4)", REFERENCE, run_groups, _describe_viapoint)
+
+
+def main(s, out, echo=print, progress_stream=None, name=None, jobs=1, bench=VIAPOINT):
     """Sweep (if ``s.sweep``), compare, and write ``<name>.csv``, ``<name>_sweep.csv``, ``<name>.md`` and
-    ``<name>.png`` into ``out``; returns (curves, variances, Markdown text)."""
+    ``<name>.png`` into ``out`` (``name``: the benchmark's own by default); returns (curves, variances, Markdown
+    text)."""
     s.validate()
+    name = name or bench.name
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -301,33 +340,33 @@ def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", j
     if s.sweep:
         prog = Progress(len(pairs) * len(s.grid) * s.reps, "sweep", stream=progress_stream, unit="runs",
                         min_interval=5)
-        done, cpu = run_groups([(o, st, v, "sweep") for o, st in pairs for v in s.grid], s, prog, jobs)
+        done, cpu = bench.run_groups([(o, st, v, "sweep") for o, st in pairs for v in s.grid], s, prog, jobs)
         prog.close()
         sweep_curves = {(o, st, v): done[o, st, v, "sweep"] for o, st in pairs for v in s.grid}
         tried = {pair: list(s.grid) for pair in pairs}
         extended = []
         for _ in range(EXTEND):
-            finals = {key: float(np.median(c[:, -1])) for key, c in sweep_curves.items()}
+            finals = {key: final_median(c) for key, c in sweep_curves.items()}
             variances = {(o, st): min(tried[o, st], key=lambda v: finals[o, st, v]) for o, st in pairs}
             beyond = [(o, st, variances[o, st] / STEP if variances[o, st] == min(tried[o, st])
                        else variances[o, st] * STEP, "sweep")
                       for o, st in pairs if variances[o, st] in (min(tried[o, st]), max(tried[o, st]))]
             if not beyond:
                 break
-            done, more = run_groups(beyond, s, None, jobs)
+            done, more = bench.run_groups(beyond, s, None, jobs)
             for o, st, v, _ in beyond:
                 sweep_curves[o, st, v] = done[o, st, v, "sweep"]
                 tried[o, st].append(v)
                 extended.append((o, st, v))
             cpu = {k: cpu.get(k, 0.0) + more.get(k, 0.0) for k in set(cpu) | set(more)}
-        finals = {key: float(np.median(c[:, -1])) for key, c in sweep_curves.items()}
+        finals = {key: final_median(c) for key, c in sweep_curves.items()}
         variances = {(o, st): min(tried[o, st], key=lambda v: finals[o, st, v]) for o, st in pairs}
-        write_curves_csv(sweep_curves, out / f"{name}_sweep.csv", ("optimizer", "strategy", "exploration"))
+        write_curves_csv(sweep_curves, out / f"{name}_sweep.csv", ("optimizer", bench.key, "exploration"))
         rows = [(o, st) + tuple(f"{finals[o, st, v]:.3g}" for v in s.grid) + (f"{variances[o, st]:.3g}",)
                 for o, st in pairs]
         edge = [f"{o} {st}" for o, st in pairs if variances[o, st] in (min(tried[o, st]), max(tried[o, st]))]
         sections.append("## Sweep: final median cost by initial exploration variance (seed stream `sweep`)\n\n"
-                        + markdown_table(("optimizer", "strategy") + tuple(f"{v:.3g}" for v in s.grid) + ("best",),
+                        + markdown_table(("optimizer", bench.key) + tuple(f"{v:.3g}" for v in s.grid) + ("best",),
                                          rows)
                         + ("\n\nBeyond the grid (a best value at its end): "
                            + ", ".join(f"{o} {st} {v:.3g}: {finals[o, st, v]:.3g}" for o, st, v in extended)
@@ -337,31 +376,34 @@ def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", j
         variances = {(o, st): float(s.exploration[st]) for o, st in pairs}
     sweep_seconds = time.perf_counter() - t0
     prog = Progress(len(pairs) * s.reps, "compare", stream=progress_stream, unit="runs", min_interval=5)
-    done, cpu_compare = run_groups([(o, st, variances[o, st], "compare") for o, st in pairs], s, prog, jobs)
+    done, cpu_compare = bench.run_groups([(o, st, variances[o, st], "compare") for o, st in pairs], s, prog, jobs)
     prog.close()
     curves = {(o, st): done[o, st, variances[o, st], "compare"] for o, st in pairs}
     cpu = {o: cpu.get(o, 0.0) + cpu_compare.get(o, 0.0) for o in s.optimizers}
     elapsed = time.perf_counter() - t0
-    write_curves_csv(curves, out / f"{name}.csv", ("optimizer", "strategy"))
-    lv = levels(curves, s.strategies)
-    per_opt = {o: s.reps * (len(s.strategies) + (sum(len(tried[o, st]) for st in s.strategies) if s.sweep else 0))
-               for o in s.optimizers}                                                # runs per optimiser
+    write_curves_csv(curves, out / f"{name}.csv", ("optimizer", bench.key))
+    lv = levels(curves, s.strategies, bench.reference)
+    per_opt = {o: sum(c.shape[0] for (oo, *_), c in list(curves.items()) + list(sweep_curves.items()) if oo == o)
+               for o in s.optimizers} if s.sweep else {o: s.reps * len(s.strategies) for o in s.optimizers}
     timing = ", ".join(f"{o} {cpu[o]:.0f} s CPU ({1e3 * cpu[o] / per_opt[o]:.0f} ms per run)" for o in s.optimizers)
-    head = (f"# Via-point task (Fig. 4) with {len(s.optimizers)} optimisers: {s.reps} reps x {s.updates} updates x "
-            f"{s.rollouts} rollouts per (optimiser, strategy), {s.n_basis} kernels per DoF\n\n"
+    plural = "s" if len(s.optimizers) > 1 else ""
+    head = (f"# {bench.title} with {len(s.optimizers)} optimiser{plural}: {bench.describe(s)}\n\n"
             f"{sum(per_opt.values())} runs in {elapsed / 60:.1f} min wall on {jobs} process(es) "
             f"({sweep_seconds / 60:.1f} min of it the sweep); {timing}.")
     sections.insert(0, head)
     sections.append("## Comparison on fresh seeds (seed stream `compare`), each at its best exploration\n\n"
-                    + markdown_table(SUMMARY_HEADER, summary_rows(curves, variances, s, lv))
-                    + f"\n\nLevel: {LEVEL_FACTOR:g} x the median final cost of {REFERENCE} at the same strategy; a "
-                      f"run that never reaches it counts as {s.updates + 1} updates.")
+                    + markdown_table(summary_header(bench.reference, bench.key),
+                                     summary_rows(curves, variances, s, lv))
+                    + f"\n\nLevel: {LEVEL_FACTOR:g} x the median final cost of {bench.reference} at the same "
+                      f"{bench.key}; a run that never reaches it counts as {s.updates + 1} updates.")
     for measure, rows in pair_tests(curves, s, lv).items():
+        if not rows:                       # one optimiser: nothing to compare it with
+            continue
         sections.append(f"## Tests between optimisers: {measure} (two-sided Mann-Whitney U, one value per run, "
-                        f"Holm over the {len(rows)} rows)\n\n" + markdown_table(TEST_HEADER, rows))
+                        f"Holm over the {len(rows)} rows)\n\n" + markdown_table((bench.key,) + TEST_HEADER[1:], rows))
     picture = f"{name}.png"
     plot_optimizers(curves, s, variances, out / picture,
-                    f"Via-point task: median and quartiles of {s.reps} runs (exploration variance in brackets)")
+                    f"{bench.title}: median and quartiles of {s.reps} runs (exploration variance in brackets)")
     sections.append(f"Files: `{name}.csv` (every run's curve)" + (f", `{name}_sweep.csv`" if s.sweep else "")
                     + f", ![{picture}]({picture})")
     text = "\n\n".join(sections) + "\n"
