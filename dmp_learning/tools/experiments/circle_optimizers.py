@@ -208,7 +208,7 @@ def combination_report(curves, dims, reference_curves, s, label="r=7"):
                      (", ".join(f"{np.median([d[k] for d in drops if len(d) > k]):g}"
                                 for k in range(max((len(d) for d in drops), default=0))) or "none")
                      if uses_cmu(v) else "-",
-                     f"{int(np.median(end_dim))}" if end_dim else "-"])
+                     f"{np.median(end_dim):g}" if end_dim else "-"])
     for row, p in zip(rows, holm(ps)):
         row[9] = format_p(p)
     header = ("variant", f"median cost at update {half}", "final median", "final [q1, q3]",

@@ -1,0 +1,99 @@
+"""The optimiser and combination comparisons on the circle (dmp_learning.tools.experiments.circle_optimizers):
+settings, seed streams, the sweep's choice when runs stall, the combinations' report on hand-made curves, and
+the runs' dimension file.  The protocols themselves (an hour each) are benchmarks: never run here."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dmp_learning.tools.experiments import circle_bench as circle
+from dmp_learning.tools.experiments import circle_optimizers as co
+from dmp_learning.tools.experiments import optimizers as opt
+
+
+def test_the_comparisons_runs_are_the_circle_benchmarks_and_the_sweep_draws_other_seeds():
+    s = co.CircleOptimizerSettings(optimizers=("pi2-cma", "pibb"))
+    compare = s.circle("pi2-cma", "cmu", 1.0, "compare")
+    sweep = s.circle("pi2-cma", "cmu", 1.0, "sweep")
+    spec = circle.RunSpec("cmu", 4)
+    # the comparison's PI2-CMA runs at variance 1 learn exactly as `bench circle`'s do
+    assert circle.learn_config(spec, compare) == circle.learn_config(spec, circle.CircleSettings())
+    assert circle.learn_config(spec, sweep).seed != circle.learn_config(spec, compare).seed
+    assert (sweep.updates, sweep.reps, compare.updates, compare.reps) == (50, 2, 200, 10)
+    pibb = s.circle("pibb", "cmu+dual", 3.16, "compare")
+    cfg = circle.learn_config(spec._replace(variant="cmu+dual"), pibb)
+    assert (cfg.optimizer, cfg.strategy, cfg.coordination, cfg.variance) == ("pibb", "dual", "cmu", 3.16)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("optimizers", ("pi2", "adam"), "optimizer must be one of"),
+    ("strategies", ("cmu", "r=9x"), "variant must be r=<rank> or cmu"),
+    ("strategies", ("cmu", "cmu"), "variants must be distinct"),
+    ("sweep_updates", 0, "sweep_updates"),
+    ("rollouts", 1, "rollouts"),
+])
+def test_bad_settings_name_the_field(field, value, message):
+    s = co.CircleOptimizerSettings(**{field: value})
+    with pytest.raises(ValueError, match=message):
+        s.validate()
+
+
+def test_a_variance_under_which_runs_stall_is_never_picked(tmp_path):
+    """Variance 3.16 has the lowest finite finals, but two of its three runs stalled (NaN at the end): the
+    median counts them as the worst, so 1 is picked."""
+    def fake(groups, s, progress=None, jobs=1):
+        out = {}
+        for o, v_name, v, stream in groups:
+            final = {0.316: 3.0, 1.0: 2.0, 3.16: 1.0}.get(round(v, 3), 9.0)
+            c = np.column_stack([np.full(3, 5.0), np.full(3, final)])
+            if np.isclose(v, 3.16):
+                c[1:, -1] = np.nan
+            out[o, v_name, v, stream] = c
+        return out, {o: 1.0 for o, *_ in groups}
+
+    s = co.CircleOptimizerSettings(optimizers=("pi2-cma",), reps=3, updates=1)
+    bench = dataclasses.replace(co.CIRCLE, run_groups=fake)
+    _, variances, text = opt.main(s, tmp_path, echo=lambda *_: None, bench=bench)
+    assert variances["pi2-cma", "cmu"] == pytest.approx(1.0)
+    assert "| pi2-cma | cmu | 3 | 2 | inf | 1 |" in text
+    assert "Tests between optimisers" not in text                      # one optimiser: nothing to compare
+
+
+def test_drops_are_the_updates_where_the_dimension_fell():
+    assert co.drop_updates([7, 7, 6, 6, 6, 4, 4]) == [2, 5]
+    assert co.drop_updates([7, 7, 7]) == []
+
+
+def test_the_combinations_report_counts_runs_reaching_the_fixed_r_level_by_half_the_updates():
+    updates = 10
+    fixed = np.tile(np.linspace(10.0, 4.0, updates + 1), (4, 1))           # median final 4.0: the level
+    fast = np.tile(np.r_[10.0, np.full(updates, 3.0)], (4, 1))             # at the level from update 1
+    slow = np.tile(np.linspace(10.0, 4.0, updates + 1), (4, 1))
+    slow[:2, -1] = 4.5                                                     # two of four never reach it
+    curves = {("pi2-cma", "r=7"): fixed, ("pi2-cma", "cmu+dual"): fast, ("pi2-cma", "r=7+dual"): slow}
+    dims = {"cmu+dual": [np.r_[np.full(3, 7), np.full(8, 5)], np.r_[np.full(5, 7), np.full(6, 6)]]}
+    s = co.CircleOptimizerSettings(optimizers=("pi2-cma",), strategies=("r=7", "cmu+dual", "r=7+dual"),
+                                   updates=updates, reps=4)
+    text = co.combination_report(curves, dims, fixed, s)
+    rows = {}
+    for line in text.splitlines():
+        if line.startswith("| r=7") or line.startswith("| cmu"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows[cells[0]] = cells
+    assert "Level: the median final cost of the best fixed-r runs (r=7" in text and ": 4.  Half" in text
+    assert rows["cmu+dual"][4:7] == ["4/4", "4/4", "1"]
+    assert rows["r=7"][4:7] == ["0/4", "4/4", "10"] and rows["r=7"][7] == "-"      # not tested against itself
+    assert rows["r=7+dual"][4:7] == ["0/4", "2/4", "10"]
+    assert rows["cmu+dual"][10] == "4" and rows["cmu+dual"][11] == "5.5"       # one drop each, at 3 and 5
+
+
+def test_the_dimension_file_reads_back_per_variant(tmp_path):
+    co.LAST_RUNS.clear()
+    res = circle.RunResult(circle.RunSpec("cmu", 0), np.zeros(3), np.array([7.0, 6.0, np.nan]), np.zeros(3))
+    co.LAST_RUNS["pi2-cma", "cmu", 1.0, "compare"] = [res, dataclasses.replace(res, spec=circle.RunSpec("cmu", 1))]
+    co.LAST_RUNS["pi2-cma", "cmu", 1.0, "sweep"] = [res]
+    path = co.write_dims_csv(tmp_path / "dims.csv")
+    back = co.read_dims_csv(path)
+    assert list(back) == ["cmu"] and len(back["cmu"]) == 2
+    np.testing.assert_array_equal(back["cmu"][0], [7.0, 6.0, np.nan])
+    co.LAST_RUNS.clear()
