@@ -97,3 +97,22 @@ def test_the_dimension_file_reads_back_per_variant(tmp_path):
     assert list(back) == ["cmu"] and len(back["cmu"]) == 2
     np.testing.assert_array_equal(back["cmu"][0], [7.0, 6.0, np.nan])
     co.LAST_RUNS.clear()
+
+
+def test_the_combinations_report_is_rebuilt_from_a_finished_runs_files(tmp_path):
+    rng = np.random.default_rng(3)
+    curves = {("pi2-cma", v): np.sort(rng.uniform(1, 9, (3, 6)), axis=1)[:, ::-1] for v in ("r=7", "cmu+dual")}
+    opt.write_curves_csv(curves, tmp_path / "circle_combinations.csv", ("optimizer", "variant"))
+    co.LAST_RUNS.clear()
+    for v in ("r=7", "cmu+dual"):
+        dims = np.array([7, 7, 6, 6, 5, 5], dtype=float) if v == "cmu+dual" else np.full(6, 7.0)
+        co.LAST_RUNS["pi2-cma", v, 3.16, "compare"] = [
+            circle.RunResult(circle.RunSpec(v, rep), curves["pi2-cma", v][rep], dims, np.zeros(6)) for rep in range(3)]
+    co.write_dims_csv(tmp_path / "circle_combinations_dims.csv")
+    co.LAST_RUNS.clear()
+    s = co.combination_settings(strategies=("r=7", "cmu+dual"), reps=3, updates=5)
+    drops = {"cmu+dual": [np.array([7, 7, 6, 6, 5, 5.0])] * 3, "r=7": [np.full(6, 7.0)] * 3}
+    want = co.combination_report(curves, drops, curves["pi2-cma", "r=7"], s)
+    assert co.combinations_report_from(tmp_path, echo=lambda *_: None) == want
+    assert (tmp_path / "circle_combinations_curves.png").stat().st_size > 0
+    assert "| cmu+dual |" in want and "2, 4" in want

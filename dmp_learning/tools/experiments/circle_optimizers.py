@@ -25,6 +25,7 @@ from __future__ import annotations
 import time
 import zlib
 from concurrent.futures import FIRST_COMPLETED, wait
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -246,6 +247,43 @@ def combinations_main(s, out, echo=print, progress_stream=None, jobs=1):
     (out / f"{COMBINATIONS.name}.md").write_text(text)
     echo(text)
     return curves, variances, text
+
+
+def read_curves_csv(path):
+    """{(optimiser, variant): costs (runs, updates + 1)} of an ``optimizers.write_curves_csv`` file."""
+    import csv
+
+    cells = {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            cells.setdefault((row["optimizer"], row["variant"]), {})[int(row["rep"]), int(row["update"])] = \
+                float(row["cost"])
+    out = {}
+    for key, values in cells.items():
+        reps = 1 + max(r for r, _ in values)
+        n = 1 + max(u for _, u in values)
+        out[key] = np.array([[values[r, u] for u in range(n)] for r in range(reps)])
+    return out
+
+
+def combinations_report_from(out, s=None, echo=print):
+    """Rebuild the combinations' question and its plot from a finished run's files in ``out`` (runs nothing);
+    returns the Markdown of the question."""
+    import csv
+
+    out = Path(out)
+    s = s or combination_settings()
+    curves = read_curves_csv(out / f"{COMBINATIONS.name}.csv")
+    dims = read_dims_csv(out / f"{COMBINATIONS.name}_dims.csv")
+    with open(out / f"{COMBINATIONS.name}_dims.csv", newline="") as fh:
+        variances = {(r["optimizer"], r["variant"]): float(r["exploration"]) for r in csv.DictReader(fh)
+                     if r["stream"] == "compare"}
+    s = dataclasses.replace(s, strategies=tuple(v for _, v in curves), reps=next(iter(curves.values())).shape[0],
+                            updates=next(iter(curves.values())).shape[1] - 1)
+    text = combination_report(curves, dims, curves[REFERENCE, FIXED_R], s, label=FIXED_R)
+    plot_variants(curves, s, variances, out / f"{COMBINATIONS.name}_curves.png")
+    echo(text)
+    return text
 
 
 def plot_variants(curves, s, variances, path, optimizer=REFERENCE):

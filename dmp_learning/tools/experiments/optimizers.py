@@ -338,8 +338,8 @@ def main(s, out, echo=print, progress_stream=None, name=None, jobs=1, bench=VIAP
     pairs = list(itertools.product(s.optimizers, s.strategies))
     sections, cpu, tried = [], {}, {}
     if s.sweep:
-        prog = Progress(len(pairs) * len(s.grid) * s.reps, "sweep", stream=progress_stream, unit="runs",
-                        min_interval=5)
+        prog = Progress(len(pairs) * len(s.grid) * getattr(s, "sweep_reps", s.reps), "sweep", stream=progress_stream,
+                        unit="runs", min_interval=5)
         done, cpu = bench.run_groups([(o, st, v, "sweep") for o, st in pairs for v in s.grid], s, prog, jobs)
         prog.close()
         sweep_curves = {(o, st, v): done[o, st, v, "sweep"] for o, st in pairs for v in s.grid}
