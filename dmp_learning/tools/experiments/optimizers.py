@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import textwrap
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -284,7 +285,7 @@ def plot_optimizers(curves, s, variances, path, title, ylabel="cost of the noise
         ax.set_ylabel(ylabel)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    fig.suptitle(title)
+    fig.suptitle(textwrap.fill(title, 60 * cols), fontsize=11)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
