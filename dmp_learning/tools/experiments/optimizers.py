@@ -29,7 +29,6 @@ table's family (all pairs and strategies of one measure), and a verdict from the
 """
 from __future__ import annotations
 
-import csv
 import itertools
 import time
 from dataclasses import dataclass, field, replace
@@ -42,7 +41,7 @@ from ...runtime.run import learn
 from ...runtime.summary import markdown_table
 from ...tasks.viapoint import ViaPointTask
 from .pool import process_pool
-from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney
+from .report import Progress, curve_stats, first_reaching, format_p, holm, mann_whitney, write_curves
 from .viapoint_bench import N_BASIS, STRATEGIES, config_for, demonstration_dmp, run_seed
 
 #: The optimisers by name: (LearnConfig.optimizer, LearnConfig.cma).
@@ -279,16 +278,6 @@ def plot_optimizers(curves, s, variances, path, title):
     return path
 
 
-def write_curves_csv(curves, path, key_columns):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(list(key_columns) + ["rep", "update", "cost"])
-        for key, c in curves.items():
-            for rep, upd in itertools.product(range(c.shape[0]), range(c.shape[1])):
-                w.writerow(list(key) + [rep, upd, repr(float(c[rep, upd]))])
-    return path
-
-
 def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", jobs=1):
     """Sweep (if ``s.sweep``), compare, and write ``<name>.csv``, ``<name>_sweep.csv``, ``<name>.md`` and
     ``<name>.png`` into ``out``; returns (curves, variances, Markdown text)."""
@@ -322,7 +311,7 @@ def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", j
             cpu = {k: cpu.get(k, 0.0) + more.get(k, 0.0) for k in set(cpu) | set(more)}
         finals = {key: float(np.median(c[:, -1])) for key, c in sweep_curves.items()}
         variances = {(o, st): min(tried[o, st], key=lambda v: finals[o, st, v]) for o, st in pairs}
-        write_curves_csv(sweep_curves, out / f"{name}_sweep.csv", ("optimizer", "strategy", "exploration"))
+        write_curves(out / f"{name}_sweep.csv", ("optimizer", "strategy", "exploration"), sweep_curves)
         rows = [(o, st) + tuple(f"{finals[o, st, v]:.3g}" for v in s.grid) + (f"{variances[o, st]:.3g}",)
                 for o, st in pairs]
         edge = [f"{o} {st}" for o, st in pairs if variances[o, st] in (min(tried[o, st]), max(tried[o, st]))]
@@ -342,7 +331,7 @@ def main(s, out, echo=print, progress_stream=None, name="viapoint_optimisers", j
     curves = {(o, st): done[o, st, variances[o, st], "compare"] for o, st in pairs}
     cpu = {o: cpu.get(o, 0.0) + cpu_compare.get(o, 0.0) for o in s.optimizers}
     elapsed = time.perf_counter() - t0
-    write_curves_csv(curves, out / f"{name}.csv", ("optimizer", "strategy"))
+    write_curves(out / f"{name}.csv", ("optimizer", "strategy"), curves)
     lv = levels(curves, s.strategies)
     per_opt = {o: s.reps * (len(s.strategies) + (sum(len(tried[o, st]) for st in s.strategies) if s.sweep else 0))
                for o in s.optimizers}                                                # runs per optimiser

@@ -1,9 +1,12 @@
-"""Shared pieces of the benchmarks' reports: progress lines with an ETA, learning-curve statistics, tests and
-line plots.  Every test takes one value per run: runs are the independent units of a benchmark, the updates of
-one run are not.  The learning-curve plot, the cost / distance formats and Markdown tables are those of the learner's
-summary, :mod:`dmp_learning.runtime.summary`."""
+"""Shared pieces of the benchmarks' reports: progress lines with an ETA, learning-curve statistics, tests, the
+number formats of their tables, the CSV file of learning curves and line plots.  Every test takes one value per
+run: runs are the independent units of a benchmark, the updates of one run are not.  The learning-curve plot,
+the cost / distance formats and Markdown tables are those of the learner's summary,
+:mod:`dmp_learning.runtime.summary`."""
 from __future__ import annotations
 
+import csv
+import itertools
 import math
 import sys
 import time
@@ -223,6 +226,49 @@ def format_p(p):
     if not np.isfinite(p):
         return "-"
     return f"{p:.1e}" if p < 1e-3 else f"{p:.2g}"
+
+
+def finite_median(values):
+    """The median of the finite values (NaN if there is none): a run whose noise-free rollout failed is left out."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else float("nan")
+
+
+def format_quartiles(values):
+    """``median [q1, q3]`` of the finite values (e.g. distances in mm), ``-`` if there is none."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return "-"
+    q1, med, q3 = np.percentile(v, [25, 50, 75])
+    return f"{med:.3g} [{q1:.3g}, {q3:.3g}]"
+
+
+def format_number(x, spec=".4g"):
+    """``x`` in the format ``spec``, ``-`` if it is not finite."""
+    return "-" if not np.isfinite(x) else format(x, spec)
+
+
+def format_percent(x):
+    """A relative change as a signed percentage (``+12.5 %``), ``-`` if it is not finite."""
+    return "-" if not np.isfinite(x) else f"{100 * x:+.1f} %"
+
+
+def write_curves(path, key_columns, curves):
+    """CSV of learning curves: the ``key_columns`` of each curve's key, then ``rep, update, cost`` per sample.
+
+    ``curves`` maps a key (a value, or a tuple matching ``key_columns``) to an array (reps, updates + 1); the
+    costs are written with ``repr`` so that reading them back gives the same floats.
+    """
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(key_columns) + ["rep", "update", "cost"])
+        for key, c in curves.items():
+            key = list(key) if isinstance(key, tuple) else [key]
+            for rep, upd in itertools.product(range(c.shape[0]), range(c.shape[1])):
+                w.writerow(key + [rep, upd, repr(float(c[rep, upd]))])
+    return path
 
 
 

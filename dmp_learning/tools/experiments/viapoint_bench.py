@@ -10,8 +10,6 @@ is off, as the paper uses it only for the circle task; :func:`config_for` passes
 """
 from __future__ import annotations
 
-import csv
-import itertools
 import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -23,7 +21,7 @@ from ...core.learning import LearnConfig, Learner
 from ...runtime.run import learn
 from ...runtime.summary import markdown_table, plot_curves
 from ...tasks.viapoint import ViaPointTask
-from .report import Progress, first_reaching, quartiles
+from .report import Progress, first_reaching, quartiles, write_curves
 
 N_BASIS = 10
 STRATEGIES = ("standard", "relevant", "dual", "coordinated")
@@ -116,21 +114,6 @@ def summary_rows(curves):
 
 
 TABLE_HEADER = ("strategy", "initial cost", "final median", "final IQR", "first update <= 1.1 x standard final")
-
-
-def write_curves(path, key_columns, curves):
-    """CSV of learning curves: the ``key_columns`` of each curve's key, then ``rep, update, cost`` per sample.
-
-    ``curves`` maps a key (a value, or a tuple matching ``key_columns``) to an array (reps, updates + 1).
-    """
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(list(key_columns) + ["rep", "update", "cost"])
-        for key, c in curves.items():
-            key = list(key) if isinstance(key, tuple) else [key]
-            for rep, upd in itertools.product(range(c.shape[0]), range(c.shape[1])):
-                w.writerow(key + [rep, upd, repr(float(c[rep, upd]))])
-    return path
 
 
 def write_csv(curves, path):
