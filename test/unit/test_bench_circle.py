@@ -20,8 +20,9 @@ from dmp_learning.tools.experiments import circle_bench as circle
 from dmp_learning.tools.experiments.circle_bench import (CircleSettings, RunResult, RunSpec, claim_rows, claim_tests,
                                              discontinuities, drop_updates, groups_of, parse_variant,
                                              relative_changes, summary_rows)
-from dmp_learning.tools.experiments.report import (Progress, curve_stats, format_duration, holm, mann_whitney,
-                                                   sign_test, signed_rank)
+from dmp_learning.tools.experiments.report import (Progress, curve_stats, finite_median, format_duration,
+                                                   format_number, format_percent, format_quartiles, holm,
+                                                   mann_whitney, sign_test, signed_rank, write_curves)
 
 # ---------------------------------------------------------------------------------------- Mann-Whitney U test
 def exact_two_sided_p(x, y):
@@ -149,6 +150,21 @@ def test_curve_stats_ignore_nan_per_update():
     assert math.isnan(st.median[2])
 
 
+def test_table_formats_leave_out_missing_values(tmp_path):
+    assert finite_median([np.nan, 3.0, 1.0, np.inf]) == 2.0 and math.isnan(finite_median([np.nan]))
+    assert format_quartiles([4.0, np.nan, 1.0, 2.0, 3.0, 5.0]) == "3 [2, 4]" and format_quartiles([np.nan]) == "-"
+    assert format_number(1234.567) == "1235" and format_number(0.5, "g") == "0.5" and format_number(np.nan) == "-"
+    assert format_percent(0.125) == "+12.5 %" and format_percent(-0.5) == "-50.0 %" and format_percent(np.inf) == "-"
+    # the curves' CSV: a tuple key fills several columns, a plain key one; costs read back as the same floats
+    third = 1.0 / 3.0
+    path = write_curves(tmp_path / "c.csv", ["optimizer", "strategy"], {("pi2", "dual"): np.array([[third, 2.0]])})
+    assert path.read_text().splitlines() == ["optimizer,strategy,rep,update,cost", f"pi2,dual,0,0,{third!r}",
+                                             "pi2,dual,0,1,2.0"]
+    write_curves(tmp_path / "d.csv", ["strategy"], {"standard": np.array([[1.0], [np.nan]])})
+    assert (tmp_path / "d.csv").read_text().splitlines() == ["strategy,rep,update,cost", "standard,0,0,1.0",
+                                                             "standard,1,0,nan"]
+
+
 # ------------------------------------------------------------------------------- CMU's discontinuities, claims
 def result(variant, rep, costs, dims=None, mm=None, eta=None, mismatch=False):
     costs = np.asarray(costs, dtype=float)
@@ -234,6 +250,18 @@ def synthetic_groups():
             out[RunSpec(v, rep, 20.0 if v == "cmu" else None)] = result(v, rep, c, dims, eta=20.0 if v == "cmu"
                                                                         else None)
     return out
+
+
+def test_runs_are_grouped_by_variant_eta_and_plant_in_order_of_appearance():
+    results = {r.spec: r for r in (result("cmu", 1, [3.0], eta=20.0), result("r=7", 0, [2.0], mismatch=True),
+                                   result("cmu", 0, [1.0], eta=20.0), result("cmu", 0, [4.0], eta=40.0))}
+    groups = groups_of(results)
+    assert list(groups) == [("cmu", 20.0, False), ("r=7", None, True), ("cmu", 40.0, False)]
+    first = next(iter(groups))
+    assert (first.variant, first.eta, first.mismatch) == ("cmu", 20.0, False)
+    assert [r.spec.rep for r in groups[first]] == [0, 1]
+    assert list(groups)[1].on_nominal_plant() == ("r=7", None, False)
+    assert [circle.group_label(g, 20.0) for g in groups] == ["cmu", "r=7 mismatch", "cmu eta=40"]
 
 
 def test_claim_rows_test_the_papers_claims_on_the_final_costs():

@@ -29,7 +29,7 @@ from .files import (RUNS_COLUMNS, STATS_COLUMNS, read_runs_csv, report, settings
 from .runner import batches, bench, best_combination, execute, learn_config, run_runs
 from .specification import (ALL_VARIANTS, ALPHA, COMBINATIONS, DEMO_RATE, ETA_GRID, FRICTION_SHARE,
                             MISMATCH_PAYLOAD, MISMATCH_VARIANTS, N_BASIS, N_EXPLORE, OPTIMIZER, SIM_RATE, TOGETHER,
-                            VARIANCE, VARIANTS, CircleSettings, RunGroup, RunResult, RunSpec, execute_plan,
+                            VARIANCE, VARIANTS, CircleSettings, RunGroup, RunResult, RunSpec, Variant, execute_plan,
                             group_label, jobs_of, mismatch_specs, nominal_specs, optimizer_seed, paper_specs,
                             parse_variant, run_seed, sim_seed, sweep_specs, uses_cmu, validate)
 from .statistics import (CLAIMS, CONTROL, JUMP_CLAIM, SLOWER_CLAIM, Claim, Discontinuities, best_fixed_level,
@@ -45,7 +45,7 @@ __all__ = [
     "DISCONTINUITY_NOTE", "ETA_GRID", "FRICTION_SHARE", "JUMP_CLAIM", "MISMATCH_HEADER", "MISMATCH_PAYLOAD",
     "MISMATCH_VARIANTS", "N_BASIS", "N_EXPLORE", "OPTIMIZER", "RUNS_COLUMNS", "SIM_RATE", "SLOWER_CLAIM",
     "STATS_COLUMNS", "SUMMARY_HEADER", "TOGETHER", "VARIANCE", "VARIANTS",
-    "CircleSettings", "CircleSetup", "Claim", "Discontinuities", "RunGroup", "RunResult", "RunSpec",
+    "CircleSettings", "CircleSetup", "Claim", "Discontinuities", "RunGroup", "RunResult", "RunSpec", "Variant",
     "batches", "bench", "best_combination", "best_fixed_level", "builtin_dmp", "checkpoints",
     "circle_setup", "circle_task", "claim_rows", "claim_tests", "discontinuities", "discontinuity_rows",
     "drop_updates", "drops_text", "eta_guide", "eta_header", "eta_rows", "execute", "execute_plan", "group_label",

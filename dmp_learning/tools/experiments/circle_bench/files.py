@@ -188,7 +188,7 @@ def write_results(results, s, out, elapsed=float("nan"), jobs=1, echo=print, pap
                         f"controller\n\n" + markdown_table(MISMATCH_HEADER, mismatch_rows(groups, eta0)))
     eta = eta_rows(groups, s) if sweep else []
     if eta:
-        finals = {row[0]: float(row[2]) for row in eta}       # eta -> final median cost, as the table prints them
+        finals = {eta_text: float(final) for eta_text, _reps, final, *_ in eta}   # as the table prints them
         sections.append("## CMU threshold eta\n\n" + markdown_table(eta_header(s.updates), eta)
                         + f"\n\nLowest final median cost at eta = {min(finals, key=finals.get)}.  " + eta_guide(s))
     sections.append("Files: `circle.csv` (every run's curves), `circle_stats.csv` (median and quartiles per "

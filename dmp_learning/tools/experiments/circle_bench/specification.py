@@ -41,8 +41,16 @@ ALPHA = 0.05
 OPTIMIZER = "pi2-cma"
 
 
+class Variant(NamedTuple):
+    """What a variant name says: the exploration strategy and the coordination (a PCA rank, or ``"cmu"``)."""
+
+    strategy: str
+    coordination: object
+
+
 def parse_variant(name):
-    """``(strategy, coordination)`` of a variant name: ``r=<k>`` or ``cmu``, optionally ``+dual``/``+relevant``.
+    """The :class:`Variant` ``(strategy, coordination)`` of a variant name: ``r=<k>`` or ``cmu``, optionally
+    ``+dual``/``+relevant``.
 
     ``r=4`` is standard exploration on a PCA coordination matrix of rank 4 (Sec. III-B), ``cmu`` standard
     exploration with CMU (Algorithm 1), ``cmu+dual`` CMU with dual-layer exploration (Eq. 5), ``cmu+relevant``
@@ -62,11 +70,11 @@ def parse_variant(name):
     if coordination is None or strategy not in STRATEGIES:
         raise ValueError(f"variant must be r=<rank> or cmu, optionally followed by +dual or +relevant "
                          f"(e.g. r=4, cmu, cmu+dual), got {name!r}")
-    return strategy, coordination
+    return Variant(strategy, coordination)
 
 
 def uses_cmu(variant):
-    return parse_variant(variant)[1] == "cmu"
+    return parse_variant(variant).coordination == "cmu"
 
 
 @dataclass
@@ -197,7 +205,7 @@ def validate(s):
     if len(set(s.variants)) != len(s.variants):
         raise ValueError(f"variants must be distinct, got {','.join(s.variants)}")
     for v in tuple(s.variants) + tuple(m for m in (s.mismatch_variants if s.mismatch else ()) if m != "best"):
-        _, coordination = parse_variant(v)
+        coordination = parse_variant(v).coordination
         if coordination != "cmu" and coordination > nq:
             raise ValueError(f"variant {v} asks for rank {coordination}, but the WAM has {nq} joints (r=1..{nq})")
     from ..optimizers import check_optimizer

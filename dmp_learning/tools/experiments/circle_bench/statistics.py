@@ -205,10 +205,11 @@ def claim_tests(groups, default_eta, alpha=ALPHA):
 
 def best_fixed_level(groups):
     """The lowest final median cost of the fixed-r nominal variants, and its variant."""
-    level, variant = np.inf, None
+    level, best = np.inf, None
     for group, runs in groups.items():
-        if not group.mismatch and not uses_cmu(group.variant) and parse_variant(group.variant)[0] == "standard":
+        variant = parse_variant(group.variant)
+        if not group.mismatch and variant.coordination != "cmu" and variant.strategy == "standard":
             final = finite_median(stack(runs, "costs")[:, -1])
             if np.isfinite(final) and final < level:
-                level, variant = final, group.variant
-    return level, variant
+                level, best = final, group.variant
+    return level, best
