@@ -9,6 +9,7 @@ import pytest
 from dmp_learning.tools.experiments import circle_bench as circle
 from dmp_learning.tools.experiments import circle_optimizers as co
 from dmp_learning.tools.experiments import optimizers as opt
+from dmp_learning.tools.experiments.report import write_curves
 
 
 def test_the_comparisons_runs_are_the_circle_benchmarks_and_the_sweep_draws_other_seeds():
@@ -102,7 +103,7 @@ def test_the_dimension_file_reads_back_per_variant(tmp_path):
 def test_the_combinations_report_is_rebuilt_from_a_finished_runs_files(tmp_path):
     rng = np.random.default_rng(3)
     curves = {("pi2-cma", v): np.sort(rng.uniform(1, 9, (3, 6)), axis=1)[:, ::-1] for v in ("r=7", "cmu+dual")}
-    opt.write_curves_csv(curves, tmp_path / "circle_combinations.csv", ("optimizer", "variant"))
+    write_curves(tmp_path / "circle_combinations.csv", ("optimizer", "variant"), curves)
     co.LAST_RUNS.clear()
     for v in ("r=7", "cmu+dual"):
         dims = np.array([7, 7, 6, 6, 5, 5], dtype=float) if v == "cmu+dual" else np.full(6, 7.0)

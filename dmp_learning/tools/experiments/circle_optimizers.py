@@ -250,7 +250,7 @@ def combinations_main(s, out, echo=print, progress_stream=None, jobs=1):
 
 
 def read_curves_csv(path):
-    """{(optimiser, variant): costs (runs, updates + 1)} of an ``optimizers.write_curves_csv`` file."""
+    """{(optimiser, variant): costs (runs, updates + 1)} of a ``report.write_curves`` file."""
     import csv
 
     cells = {}
