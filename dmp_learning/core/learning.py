@@ -45,7 +45,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import coordination as coord
-from .exploration import OFF_SPAN, make_policy, strategy_class
+from .exploration import OFF_SPAN, make_policy, split_layers, strategy_class
 from .pi2 import DECAY, ELITENESS
 from .updaters import OPTIMIZERS, make_updater
 from .validation import choice, count, positive
@@ -154,6 +154,48 @@ class Learner:
             self.updater.remap(self.policy.reassign(res.k_co, self.mean))
             self.last_cmu = res
         return probs
+
+    def state(self):
+        """Everything :meth:`restore` needs to continue this learner where it is, as a dict (copies).
+
+        ``optimizer`` names the updater and ``updater`` holds its own state (mean, covariance, update count, the
+        random generator's state, and what else it keeps: CMA-ES's paths and step size).  ``k_co`` is the
+        coordination matrix, ``theta0`` / ``theta0_e`` the latent weights of the two layers and ``offset`` /
+        ``offset_e`` their fixed parts outside span(K_co); ``f_co`` is the filtered excitation CMU carries from
+        one update to the next (Algorithm 1).
+        """
+        p = self.policy
+        return {"optimizer": self.config.optimizer, "updater": self.updater.state(), "k_co": p.k_co.copy(),
+                "theta0": p.theta0.copy(), "theta0_e": p.theta0_e.copy(), "offset": p.offset.copy(),
+                "offset_e": p.offset_e.copy(), "f_co": self.f_co.copy()}
+
+    def restore(self, state):
+        """Continue from a :meth:`state` of a learner of the same model, strategy and optimiser.
+
+        A state without the fixed parts (``theta0_e``, ``offset``, ``offset_e``) keeps its ``theta0`` and takes
+        the main layer's fixed part as :func:`make_policy` builds it for the saved K_co, and the model's own
+        second layer.  ``ValueError`` (nothing changed) for a state of another model, strategy or optimiser.
+        """
+        mean, k_co = np.asarray(state["updater"]["mean"]), np.asarray(state["k_co"])
+        if k_co.shape[0] != self.policy.k_co.shape[0] or mean.ndim != 2 or mean.shape[1] != self.mean.shape[1]:
+            raise ValueError(f"the saved state belongs to a run with another model or strategy: its parameters "
+                             f"have shape {mean.shape}, this run's {self.mean.shape}")
+        saved = state.get("optimizer", "pi2")          # states saved before there was a choice: PI2's
+        if saved != self.config.optimizer:
+            raise ValueError(f"optimizer: the checkpoint was written by a {saved!r} run, this run uses "
+                             f"{self.config.optimizer!r}")
+        policy = self.policy
+        policy.k_co = np.array(k_co)
+        if "offset" in state:
+            for name in ("theta0", "theta0_e", "offset", "offset_e"):
+                setattr(policy, name, np.array(state[name]))
+        else:
+            policy.theta0 = np.array(state["theta0"])
+            policy.offset = split_layers(policy.dmp, policy.k_co, policy.off_span)[2]
+            policy.theta0_e = np.zeros((policy.r, policy.dmp.n_exc))
+            policy.offset_e = policy.dmp.theta_e
+        self.f_co = np.array(state["f_co"])
+        self.updater.restore(state["updater"])
 
     def weights(self, parameters=None):
         """Full-space DMP weights ``(theta, theta_e)`` of ``parameters`` (default: the current mean)."""
