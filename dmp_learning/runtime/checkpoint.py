@@ -1,8 +1,9 @@
 """Checkpoints of a learning run: written atomically after every update, read back to resume (ROS-free).
 
-The file is a NumPy ``.npz`` (no pickles): the arrays of :meth:`dmp_learning.runtime.run.LearningRun.state` plus its
-JSON metadata.  It is written to a temporary file in the same folder and renamed over the old one, so a
-crash leaves either the previous checkpoint or the new one, never half of one.
+The file is a NumPy ``.npz`` (no pickles): the arrays of :meth:`dmp_learning.runtime.run.LearningRun.state` (the
+learner's own state, :meth:`dmp_learning.core.learning.Learner.state`, and the run's curves) plus its JSON
+metadata.  It is written to a temporary file in the same folder and renamed over the old one, so a crash leaves
+either the previous checkpoint or the new one, never half of one.
 
 Resuming also reuses the rollouts of the interrupted update that are already in the run's bags
 (:func:`logged_outcomes`).
@@ -17,7 +18,7 @@ import numpy as np
 from ..bags import records
 from ..bags.reader import Bag
 from ..bags.runs import run_bags
-from .run import Outcome
+from .jobs import Outcome
 
 
 def save_checkpoint(path, run):
@@ -44,12 +45,10 @@ def load_checkpoint(path, run):
                if k not in arrays]
     if missing:
         raise ValueError(f"{path} is not a dmp_learning checkpoint: it lacks {', '.join(missing)}")
-    # r may have shrunk under CMU; the DoF and the parameters per latent DoF must be those of this run
-    if (arrays["k_co"].shape[0] != run.learner.policy.k_co.shape[0]
-            or arrays["mean"].shape[1] != run.learner.mean.shape[1]):
-        raise ValueError(f"{path} belongs to a run with another model or strategy: its parameters have shape "
-                         f"{arrays['mean'].shape}, this run's {run.learner.mean.shape}")
-    run.restore(arrays, meta)
+    try:                # the learner refuses a state of another model, strategy or optimiser (r may differ)
+        run.restore(arrays, meta)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
     return run
 
 

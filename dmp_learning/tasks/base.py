@@ -102,6 +102,8 @@ class Evaluation:
         Distances in metres (for a joint-space task: radians, with ``" (rad)"`` in the name), e.g.
         ``{"via 1": 0.004, "goal": 0.001}`` or ``{"rms": ..., "max": ...}``: what summaries and ``analyse``
         report in mm next to the cost.
+
+    ``terms`` and ``errors`` are None in the evaluation of a :class:`CostsTask`, which has neither.
     """
 
     costs: np.ndarray
@@ -182,3 +184,37 @@ class Task:
     def describe(self):
         """One line for logs and summaries."""
         return self.name
+
+
+class CostsTask(Task):
+    """The task of an object that only gives immediate costs, ``source.costs(y, yd, ydd) -> (..., N)``.
+
+    A learning run adapts such an object once, when it is built (:func:`as_task`), so that it scores every task
+    the same way, with :meth:`evaluate`.  The costs are those of the executed positions ``q`` and the commanded
+    velocities and accelerations (``qd_cmd``, ``qdd_cmd``), a batch in one call; the evaluation carries no terms
+    and no distances (None: nothing to log).
+    """
+
+    batched = True           # ``costs`` takes arrays with a leading rollout axis, as Task.costs does
+
+    def __init__(self, source):
+        self.source = source
+        self.name = str(getattr(source, "name", type(source).__name__))
+
+    def evaluate(self, rollout):
+        return Evaluation(costs=self.source.costs(rollout.q, rollout.qd_cmd, rollout.qdd_cmd), terms=None,
+                          errors=None)
+
+    def describe(self):
+        describe = getattr(self.source, "describe", None)
+        return describe() if callable(describe) else self.name
+
+
+def as_task(task):
+    """``task`` itself if it has ``evaluate``, else a :class:`CostsTask` of it if it has ``costs``."""
+    if callable(getattr(task, "evaluate", None)):
+        return task
+    if callable(getattr(task, "costs", None)):
+        return CostsTask(task)
+    raise ValueError(f"task: expected a Task (with evaluate(rollout)) or an object with costs(y, yd, ydd), "
+                     f"got {type(task).__name__}")
