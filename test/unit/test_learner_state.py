@@ -1,4 +1,6 @@
 """What a learner gives for a checkpoint (``Learner.state``) and takes back (``Learner.restore``)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -98,6 +100,7 @@ def test_a_state_of_another_optimiser_or_model_is_refused_and_changes_nothing(dm
 def test_a_state_without_the_fixed_parts_takes_them_from_the_model(dmp):
     """A state saved before the fixed parts were: the main layer's latent weights are the saved ones, its fixed
     part and the second layer the model's (``off_span="project"``: a projection has no fixed part)."""
+    dmp = replace(dmp, theta_e=np.random.default_rng(5).normal(size=(3, 4)))      # a second layer of its own
     learner = trained(dmp, off_span="project")
     state = {k: v for k, v in learner.state().items() if k not in ("theta0_e", "offset", "offset_e")}
     back = Learner(dmp, learner.config)
@@ -105,4 +108,4 @@ def test_a_state_without_the_fixed_parts_takes_them_from_the_model(dmp):
     assert np.array_equal(back.policy.theta0, learner.policy.theta0)
     model = back.policy.dmp                                 # the model with the second layer the strategy explores
     assert not np.any(back.policy.offset) and back.policy.theta0_e.shape == (learner.r, model.n_exc)
-    assert np.array_equal(back.policy.offset_e, model.theta_e)
+    assert np.any(model.theta_e) and np.array_equal(back.policy.offset_e, model.theta_e)
