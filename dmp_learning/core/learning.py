@@ -5,7 +5,7 @@ anywhere (in-process here, on simulator workers over ROS in ``dmp_learning.nodes
 per-timestep costs with a task, and ``tell`` updates the parameters (and the coordination matrix when
 ``coordination == "cmu"``).  The loop around it is :class:`dmp_learning.runtime.run.LearningRun`, the same for the
 node and in-process; :func:`dmp_learning.runtime.run.learn` drives it with a
-:class:`~dmp_learning.runtime.run.DmpExecutor` for a task that scores DMP rollouts.
+:class:`~dmp_learning.runtime.executors.DmpExecutor` for a task that scores DMP rollouts.
 
 Defaults
     :class:`LearnConfig` holds every learner default, and the ``learner`` node declares its parameters from
