@@ -18,6 +18,7 @@ import pytest
 import wam_published as published
 
 from dmp_learning.robot import model as model_module
+from dmp_learning.robot.model import _kinematics
 from dmp_learning.robot.model import (EXAMPLE_ROBOT_DATA, RobotModel, available_robots, forward_kinematics,
                                       frame_position, load_robot)
 
@@ -337,7 +338,7 @@ def _random_q(model, rng, size, scale=1.0):
 @pytest.fixture
 def numpy_only(monkeypatch):
     """Every batch, even one configuration, through the numpy path (not pinocchio's loop for small batches)."""
-    monkeypatch.setattr(model_module, "_VECTORISED_FROM", 1)
+    monkeypatch.setattr(_kinematics, "_VECTORISED_FROM", 1)         # the module frame_position reads it in
 
 
 def _assert_matches_pinocchio(robot, q):
