@@ -39,7 +39,7 @@ def _srdf_postures(full, srdf):
 
 
 def _default_posture(name, full, model, srdf):
-    """``(q_default, source, postures)``; see the module docstring."""
+    """``(q_default, source, postures)``; see the docstring of :mod:`dmp_learning.robot.model`."""
     if name == "wam7" and model.nq == WAM7_Q_WORK.size:
         return WAM7_Q_WORK.copy(), "WAM working configuration q_c", {}
     mid = _mid_range(model)

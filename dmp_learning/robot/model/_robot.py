@@ -39,8 +39,9 @@ class RobotModel:
         The URDF text the model was built from, when it was not read from a ``.urdf`` file (URDF text, an
         expanded xacro file); :attr:`urdf_text` gives it in every case.
     q_default : ndarray, shape (nq,)
-        Default posture, inside the position limits (see the module docstring): where the simulator starts and
-        where the taught circle of a robot other than the WAM is centred.  Default: the middle of the limits.
+        Default posture, inside the position limits (see :mod:`dmp_learning.robot.model`): where the simulator
+        starts and where the taught circle of a robot other than the WAM is centred.  Default: the middle of the
+        limits.
     q_default_source : str
         Where :attr:`q_default` comes from, for logs (e.g. ``"SRDF group state 'default'"``).
     locked : dict
