@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
@@ -79,6 +80,34 @@ def viapoint_task_file(model, robot_name, path):
 
 def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard", seed=0, robot="wam7",
         task="circle", blas_threads=1, echo=print):
+    """The demo's steps 1-5 (module docstring) into the new folder ``out``; returns the exit code (130 when
+    interrupted).  Bad arguments are a ValueError before anything starts; a failed step a RuntimeError."""
+    job = _Demo(_new_folder(out, task, robot), n_updates, coordination, strategy, seed, robot, task, echo)
+    procs = Processes(_node_env(job.out, blas_threads, echo), job.out / "logs")
+    previous = signal.signal(signal.SIGTERM, _interrupt)        # SIGTERM stops the demo like Ctrl-C
+    started = time.monotonic()
+    try:
+        workers = job.workers()
+        for (name, args), _ in workers:                      # the simulators start now, their generators
+            procs.start(name, *args)                         # once the model is fitted
+        job.record(procs)
+        task_args = job.fit()
+        job.learn(procs, workers, task_args)
+    except KeyboardInterrupt:
+        echo("interrupted: stopping every process")
+        codes = procs.stop_all()
+        echo("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
+        return 130
+    finally:
+        codes = procs.stop_all()
+        signal.signal(signal.SIGTERM, previous)
+    job.report(codes, started)
+    return 0
+
+
+def _new_folder(out, task, robot):
+    """``out`` as a Path, once it is known to be new (or empty), ``task`` one of :data:`TASKS` and ``robot``
+    loadable; with its ``logs`` folder made."""
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
@@ -87,6 +116,11 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     from ..robot.model import load_robot
     load_robot(robot)                                  # a one-line error now rather than in every node
     (out / "logs").mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _node_env(out, blas_threads, echo):
+    """The node processes' environment: ``blas_threads`` BLAS threads, one DDS domain on this machine only."""
     env = child_env(blas_threads)
     if "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(pick_domain_id())
@@ -95,27 +129,50 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
     threads = blas_threads or "the libraries' own choice"
     echo(f"demo in {out} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}, "
          f"BLAS threads per process: {threads})")
-    procs = Processes(env, out / "logs")
-    previous = signal.signal(signal.SIGTERM, _interrupt)        # SIGTERM stops the demo like Ctrl-C
-    started = time.monotonic()
-    try:
-        model = out / "demonstration.yaml"
-        workers = [batch_worker_commands(i, model, sim_args=("-p", f"seed:={i}", "-p", "noise_std:=1e-4",
-                                                             "-p", f"robot:={robot}"),
-                                         generator_args=("-p", f"robot:={robot}"))
-                   for i in range(1, N_WORKERS + 1)]
-        for (name, args), _ in workers:                      # the simulators start now, their generators
-            procs.start(name, *args)                         # once the model is fitted
-        bag = out / "demonstration"
-        recorder = procs.start("recorder", "recorder", "--ros-args", "-p", f"output:={bag}",
+    return env
+
+
+@dataclass(frozen=True)
+class _Demo:
+    """One demo's settings and its steps: record (1), fit (2, 3), learn (4), report (5)."""
+
+    out: Path
+    n_updates: int
+    coordination: str
+    strategy: str
+    seed: int
+    robot: str
+    task: str
+    echo: object
+
+    @property
+    def model(self):
+        return self.out / "demonstration.yaml"
+
+    @property
+    def bag(self):
+        return self.out / "demonstration"
+
+    def workers(self):
+        """``[((sim name, sim args), (generator name, generator args))]`` of the :data:`N_WORKERS` workers."""
+        robot = self.robot
+        return [batch_worker_commands(i, self.model, sim_args=("-p", f"seed:={i}", "-p", "noise_std:=1e-4",
+                                                               "-p", f"robot:={robot}"),
+                                      generator_args=("-p", f"robot:={robot}"))
+                for i in range(1, N_WORKERS + 1)]
+
+    def record(self, procs):
+        """Step 1: the teaching sim and the recorder, until the recorder stops by itself (or 120 s)."""
+        out, robot = self.out, self.robot
+        recorder = procs.start("recorder", "recorder", "--ros-args", "-p", f"output:={self.bag}",
                                "-p", "topic:=/teacher/joint_states", "-p", "start_mode:=motion",
                                "-p", "motion_threshold:=0.01", "-p", "still_time:=1.5", "-p", "rate:=500.0",
                                "-p", "no_data_timeout:=60.0", "-p", f"robot:={robot}")
-        teach_s = TEACH_DURATION[task]
+        teach_s = TEACH_DURATION[self.task]
         teacher = procs.start("teacher", "sim", "--ros-args", "-r", "__ns:=/teacher", "-p", "mode:=teach",
-                              "-p", "teach_tail:=3.0", "-p", f"teach_seed:={seed}", "-p", f"robot:={robot}",
+                              "-p", "teach_tail:=3.0", "-p", f"teach_seed:={self.seed}", "-p", f"robot:={robot}",
                               "-p", f"teach_duration:={teach_s}")
-        echo(f"1/3 recording a taught loop of the {robot}'s tool (about {teach_s + 5:.0f} s) ...")
+        self.echo(f"1/3 recording a taught loop of the {robot}'s tool (about {teach_s + 5:.0f} s) ...")
         deadline = time.monotonic() + 120.0
         while recorder.poll() is None and time.monotonic() < deadline:
             if teacher.poll() not in (None, 0):          # e.g. an arm the taught circle cannot be drawn on
@@ -127,28 +184,36 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
         procs.stop("recorder")
         procs.stop("teacher")
 
+    def fit(self):
+        """Steps 2 and 3: the fitted model, and for the via-point task its ``task.yaml``; returns the learner's
+        extra arguments for the task."""
+        echo, out = self.echo, self.out
         echo("2/3 fitting the demonstration ...")
         try:
-            fit_bag(bag, model, robot=robot, n_basis=30, rate=100.0, echo=echo)
+            fit_bag(self.bag, self.model, robot=self.robot, n_basis=30, rate=100.0, echo=echo)
         except ValueError as exc:
             raise RuntimeError(f"fitting the demonstration failed: {exc}") from exc
-        task_args = []
-        if task == "viapoint":
-            settings = viapoint_task_file(model, robot, out / "task.yaml")
-            echo("   via-point task (task.yaml): " + "; ".join(
-                f"{name} {', '.join(f'{v:.3f}' for v in point)} m" for name, point in
-                [(f"t = {t:g} s", p) for t, p in zip(settings["times"], settings["points"])]
-                + [("goal", settings["goal"])]))
-            # the loop's weights move the tool by cm, not mm: explore more than the circle's variance of 1
-            task_args = ["-p", f"task_file:={out / 'task.yaml'}", "-p", f"variance:={VIAPOINT_VARIANCE}"]
+        if self.task != "viapoint":
+            return []
+        settings = viapoint_task_file(self.model, self.robot, out / "task.yaml")
+        echo("   via-point task (task.yaml): " + "; ".join(
+            f"{name} {', '.join(f'{v:.3f}' for v in point)} m" for name, point in
+            [(f"t = {t:g} s", p) for t, p in zip(settings["times"], settings["points"])]
+            + [("goal", settings["goal"])]))
+        # the loop's weights move the tool by cm, not mm: explore more than the circle's variance of 1
+        return ["-p", f"task_file:={out / 'task.yaml'}", "-p", f"variance:={VIAPOINT_VARIANCE}"]
 
-        echo(f"3/3 learning the {task} task: {n_updates} updates of {N_ROLLOUTS} rollouts on {N_WORKERS} workers ...")
+    def learn(self, procs, workers, task_args):
+        """Step 4: the generators, then the learner, whose progress lines are echoed until it exits."""
+        out = self.out
+        self.echo(f"3/3 learning the {self.task} task: {self.n_updates} updates of {N_ROLLOUTS} rollouts on "
+                  f"{N_WORKERS} workers ...")
         for _, (name, args) in workers:
             procs.start(name, *args)
-        learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={model}",
-                              "-p", f"output:={out}", "-p", f"n_updates:={n_updates}",
-                              "-p", f"coordination:={coordination}", "-p", f"strategy:={strategy}",
-                              "-p", f"seed:={seed}", "-p", f"robot:={robot}", "-p", f"task:={task}",
+        learner = procs.start("learner", "learner", "--ros-args", "-p", f"model:={self.model}",
+                              "-p", f"output:={out}", "-p", f"n_updates:={self.n_updates}",
+                              "-p", f"coordination:={self.coordination}", "-p", f"strategy:={self.strategy}",
+                              "-p", f"seed:={self.seed}", "-p", f"robot:={self.robot}", "-p", f"task:={self.task}",
                               # each worker takes its share of an update at once: one batch in its sim
                               "-p", f"n_rollouts:={N_ROLLOUTS}",
                               "-p", f"max_in_flight:={-(-(N_ROLLOUTS + 1) // N_WORKERS)}", *task_args)
@@ -159,23 +224,18 @@ def run(out, n_updates=DEFAULT_UPDATES, coordination="cmu", strategy="standard",
             lines = log.read_text().splitlines()
             for line in lines[shown:]:
                 if "update" in line or "done" in line or "WARN" in line or "ERROR" in line:
-                    echo("   " + line.split("]: ", 1)[-1])
+                    self.echo("   " + line.split("]: ", 1)[-1])
             shown = len(lines)
         if learner.returncode != 0:
             raise RuntimeError(f"the learner exited with {learner.returncode} (see {log})")
-    except KeyboardInterrupt:
-        echo("interrupted: stopping every process")
-        codes = procs.stop_all()
-        echo("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
-        return 130
-    finally:
-        codes = procs.stop_all()
-        signal.signal(signal.SIGTERM, previous)
-    bad = {n: c for n, c in codes.items() if c not in (0, None)}
-    echo("")
-    echo((out / "summary.md").read_text())
-    echo(f"all done in {(time.monotonic() - started) / 60:.1f} min; processes stopped"
-         + (f" (non-zero exits: {bad})" if bad else " cleanly"))
-    echo(f"outputs in {out}: demonstration/ (bag), demonstration.yaml, rollouts/ (bag), learned.yaml, "
-         f"learning_curve.png, summary.md" + (", task.yaml" if task == "viapoint" else ""))
-    return 0
+
+    def report(self, codes, started):
+        """Step 5: the run's summary and how every process ended."""
+        echo, out = self.echo, self.out
+        bad = {n: c for n, c in codes.items() if c not in (0, None)}
+        echo("")
+        echo((out / "summary.md").read_text())
+        echo(f"all done in {(time.monotonic() - started) / 60:.1f} min; processes stopped"
+             + (f" (non-zero exits: {bad})" if bad else " cleanly"))
+        echo(f"outputs in {out}: demonstration/ (bag), demonstration.yaml, rollouts/ (bag), learned.yaml, "
+             f"learning_curve.png, summary.md" + (", task.yaml" if self.task == "viapoint" else ""))
