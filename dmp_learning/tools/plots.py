@@ -234,73 +234,117 @@ def analyse(path, out, demo=None):
     A run that has not finished an update, or whose rollouts never executed, still gets a report: it says
     what is missing and why (the rollouts' statuses and reasons).
     """
-    from ..bags.reader import Bag, joint_states
-    from ..core.dmp import Dmp
-
     run = load_run(path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    c = run.config
-    figures, missing = {}, []
     head = [f"# Learning run: {path}", ""]
     if not run.update.size:
-        lines = head + [f"No update finished: the bag holds the run configuration but no update record "
-                        f"({run.logged_rollouts} rollout(s) logged).", ""]
-        if run.logged_rollouts:
-            lines += ["Rollouts logged so far:", "", _status_table(rollout_statuses(run)), ""]
-        return _write_report(out, lines, figures, ["every figure: no update finished"], run.warnings)
-
-    def attempt(name, draw, *args):
-        try:
-            figures[name] = draw(*args)
-        except MissingData as exc:
-            missing.append(f"{name}: {exc}")
-
-    attempt("learning curve", learning_curve, run, out / "learning_curve.png")
+        return _write_report(out, head + _no_update_lines(run), {}, ["every figure: no update finished"],
+                             run.warnings)
+    drawn = _Drawn()
+    drawn.attempt("learning curve", learning_curve, run, out / "learning_curve.png")
     last = int(run.update[-1])
-    attempt("exploration samples", exploration_samples, run, out / "exploration.png",
-            sorted({int(run.update[0]), last // 2, max(last - 1, 0)}))
-    demo_bag = Path(demo) if demo else Path(path) / "demonstration"
-    demo_q = demo_t = None
-    if demo_bag.exists():
-        try:
-            demo_t, _, demo_q, _, _ = joint_states(Bag(demo_bag), joints=c.get("joint_names"))
-        except ValueError as exc:
-            missing.append(f"DMP fit: the demonstration {demo_bag} cannot be read ({exc})")
-    dmp = Dmp.load(c["model"]) if c.get("model") and Path(c["model"]).is_file() else None
-    lines = []
-    if c.get("task") == "circle":                  # only the circle task is scored against a fitted circle
-        if dmp is None:
-            missing.append(f"wrist paths: the model file {c.get('model')!r} is not there")
-        else:
-            from ..robot.model import load_robot_for_model
-            try:
-                robot = load_robot_for_model(c.get("robot", "wam7"), dmp.joint_names)
-                dmp = dmp.reordered(robot.joint_names)       # the learner's order, that of the logged rollouts
-                errs = wrist_paths(run, out / "wrist_paths.png", robot, dmp, demo_q)
-                figures["wrist paths"] = out / "wrist_paths.png"
-                lines += ["## Tracking of the circle", "",
-                          markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),
-                                         [(n, f"{1e3 * r:.2f}", f"{1e3 * m:.2f}") for n, (r, m) in errs.items()]),
-                          ""]
-            except MissingData as exc:
-                missing.append(f"wrist paths: {exc}")
+    drawn.attempt("exploration samples", exploration_samples, run, out / "exploration.png",
+                  sorted({int(run.update[0]), last // 2, max(last - 1, 0)}))
+    demo_t, demo_q = _demonstration(Path(demo) if demo else Path(path) / "demonstration", run.config, drawn)
+    dmp = _model(run.config)
+    tracking = []
+    if run.config.get("task") == "circle":       # only the circle task is scored against a fitted circle
+        dmp, tracking = _circle_tracking(run, out, dmp, demo_q, drawn)
     if dmp is not None and demo_q is not None:
-        figures["DMP fit"] = dmp_fit(demo_t - demo_t[0], demo_q, dmp, out / "dmp_fit.png")
-    if len(set(run.r)) > 1 or c.get("coordination") == "cmu":
-        figures["coordination"] = coordination(run, out / "coordination.png")
-    attempt("exploration covariance", covariance, run, out / "covariance.png")
+        drawn.figures["DMP fit"] = dmp_fit(demo_t - demo_t[0], demo_q, dmp, out / "dmp_fit.png")
+    if len(set(run.r)) > 1 or run.config.get("coordination") == "cmu":
+        drawn.figures["coordination"] = coordination(run, out / "coordination.png")
+    drawn.attempt("exploration covariance", covariance, run, out / "covariance.png")
+    lines = (head + [markdown_table(("quantity", "value"), _summary_rows(run)), ""] + _before_after_lines(run)
+             + tracking)
+    return _write_report(out, lines, drawn.figures, drawn.missing, run.warnings)
 
+
+class _Drawn:
+    """The figures of a report drawn so far (name -> file) and those that could not be, with why."""
+
+    def __init__(self):
+        self.figures, self.missing = {}, []
+
+    def attempt(self, name, draw, *args):
+        """``draw(*args)`` as figure ``name``, or the reason it cannot be drawn (:class:`MissingData`)."""
+        try:
+            self.figures[name] = draw(*args)
+        except MissingData as exc:
+            self.missing.append(f"{name}: {exc}")
+
+
+def _no_update_lines(run):
+    """The report of a run without an update record: what the bag holds, and the rollouts' statuses."""
+    lines = [f"No update finished: the bag holds the run configuration but no update record "
+             f"({run.logged_rollouts} rollout(s) logged).", ""]
+    if run.logged_rollouts:
+        lines += ["Rollouts logged so far:", "", _status_table(rollout_statuses(run)), ""]
+    return lines
+
+
+def _demonstration(demo_bag, config, drawn):
+    """``(t, q)`` of the demonstration bag in the run's joint order; ``(None, None)`` if there is none or it cannot
+    be read (then noted as the reason the DMP fit is not drawn)."""
+    from ..bags.reader import Bag, joint_states
+
+    if not demo_bag.exists():
+        return None, None
+    try:
+        demo_t, _, demo_q, _, _ = joint_states(Bag(demo_bag), joints=config.get("joint_names"))
+    except ValueError as exc:
+        drawn.missing.append(f"DMP fit: the demonstration {demo_bag} cannot be read ({exc})")
+        return None, None
+    return demo_t, demo_q
+
+
+def _model(config):
+    """The run's initial model (its ``model`` file), or None if the file is not there."""
+    from ..core.dmp import Dmp
+
+    return Dmp.load(config["model"]) if config.get("model") and Path(config["model"]).is_file() else None
+
+
+def _circle_tracking(run, out, dmp, demo_q, drawn):
+    """The wrist paths against the fitted circle: ``(dmp, lines)``, the model in the robot's joint order (that
+    of the logged rollouts) and the report's tracking table (none if the figure cannot be drawn)."""
+    c = run.config
+    if dmp is None:
+        drawn.missing.append(f"wrist paths: the model file {c.get('model')!r} is not there")
+        return dmp, []
+    from ..robot.model import load_robot_for_model
+    try:
+        robot = load_robot_for_model(c.get("robot", "wam7"), dmp.joint_names)
+        dmp = dmp.reordered(robot.joint_names)       # the learner's order, that of the logged rollouts
+        errs = wrist_paths(run, out / "wrist_paths.png", robot, dmp, demo_q)
+    except MissingData as exc:
+        drawn.missing.append(f"wrist paths: {exc}")
+        return dmp, []
+    drawn.figures["wrist paths"] = out / "wrist_paths.png"
+    return dmp, ["## Tracking of the circle", "",
+                 markdown_table(("path", "RMS distance to the circle (mm)", "max (mm)"),
+                                [(n, f"{1e3 * r:.2f}", f"{1e3 * m:.2f}") for n, (r, m) in errs.items()]),
+                 ""]
+
+
+def _summary_rows(run):
+    """The report's table of the run: settings, costs, coordination dimension, rollouts."""
+    c = run.config
     finite = np.isfinite(run.cost)
     best = (f"{run.cost[int(np.nanargmin(run.cost))]:.4g} (update {int(run.update[int(np.nanargmin(run.cost))])})"
             if finite.any() else "not executed")
-    summary = [("updates", str(run.n_updates)), ("task", str(c.get("task"))), ("strategy", str(c.get("strategy"))),
-               ("coordination", str(c.get("coordination_param", c.get("coordination")))),
-               ("initial cost", fmt_cost(run.cost[0])), ("final cost", fmt_cost(run.cost[-1])),
-               ("best cost", best),
-               ("r", f"{int(run.r_policy[0])} -> {int(run.r_policy[-1])}"),
-               ("DoF dropped (update: new r)", ", ".join(f"{u}: {r}" for u, r in run.drops) or "none"),
-               ("exploration rollouts", str(sum(len(x) for x in run.rollout_costs)))]
+    return [("updates", str(run.n_updates)), ("task", str(c.get("task"))), ("strategy", str(c.get("strategy"))),
+            ("coordination", str(c.get("coordination_param", c.get("coordination")))),
+            ("initial cost", fmt_cost(run.cost[0])), ("final cost", fmt_cost(run.cost[-1])),
+            ("best cost", best),
+            ("r", f"{int(run.r_policy[0])} -> {int(run.r_policy[-1])}"),
+            ("DoF dropped (update: new r)", ", ".join(f"{u}: {r}" for u, r in run.drops) or "none"),
+            ("exploration rollouts", str(sum(len(x) for x in run.rollout_costs)))]
+
+
+def _before_after_lines(run):
+    """The report's noise-free policy before and after learning, with notes, and why nothing was learned if so."""
     first, final = before_after(run)
     rows = before_after_rows((first["cost"], final["cost"]), (first["terms"], final["terms"]),
                              (first["errors"], final["errors"]))
@@ -314,11 +358,10 @@ def analyse(path, out, demo=None):
                           f"after {final['update']} update(s)"), rows), ""] + [f"- {n}" for n in notes]
     if notes:
         ba.append("")
-    if not finite.any():
+    if not np.isfinite(run.cost).any():
         ba += ["## Why nothing was learned", "", "No noise-free rollout executed. The run's rollouts:", "",
                _status_table(rollout_statuses(run)), ""]
-    lines = head + [markdown_table(("quantity", "value"), summary), ""] + ba + lines
-    return _write_report(out, lines, figures, missing, run.warnings)
+    return ba
 
 
 def _what(entry):
