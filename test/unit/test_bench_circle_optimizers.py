@@ -117,3 +117,23 @@ def test_the_combinations_report_is_rebuilt_from_a_finished_runs_files(tmp_path)
     assert co.combinations_report_from(tmp_path, echo=lambda *_: None) == want
     assert (tmp_path / "circle_combinations_curves.png").stat().st_size > 0
     assert "| cmu+dual |" in want and "2, 4" in want
+
+
+def test_the_command_line_runs_the_comparison_and_rebuilds_the_combinations_report(tmp_path, capsys):
+    from dmp_learning.tools.cli import main
+
+    small = ["--reps", "2", "--updates", "1", "--rollouts", "2", "--sweep-updates", "1", "--sweep-reps", "1",
+             "--jobs", "1"]
+    assert main(["bench", "circle", "--optimizers", "pi2-cma", "--grid", "1", "--out", str(tmp_path / "o")]
+                + small) == 0
+    text = (tmp_path / "o" / "circle_optimisers.md").read_text()
+    assert "| optimizer | variant | 1 | best |" in text and "1 optimiser: 2 reps x 1 updates x 2 rollouts" in text
+    assert "| 2/2 |" in text.split("## Comparison on fresh seeds")[1]                  # both runs at its best
+    out = tmp_path / "c"
+    assert main(["bench", "circle", "--combinations", "--variants", "r=7,cmu+dual", "--grid", "1", "--out", str(out)]
+                + small) == 0
+    written = (out / "circle_combinations.md").read_text()
+    capsys.readouterr()
+    assert main(["bench", "circle", "--combinations", "--report-from", str(out)] + small) == 0
+    rebuilt = capsys.readouterr().out
+    assert "## Does CMU + dual layer reach" in rebuilt and rebuilt.strip() in written

@@ -14,12 +14,18 @@ EPILOG_CIRCLE = """examples:
   dmp-learning bench circle --variants cmu --eta-sweep 5,10,20,40,80
   dmp-learning bench circle --variants r=7,cmu,cmu+dual,cmu+relevant --mismatch
   dmp-learning bench circle --optimizer cmaes --variance 0.3     # Fig. 5 with CMA-ES instead of PI2-CMA
+  dmp-learning bench circle --optimizers pi2,pi2-cma,pibb,cmaes  # CMU with each optimiser at its best variance
+  dmp-learning bench circle --combinations                  # cmu+dual, cmu+relevant, r=7, r=7+dual at their best
 
 --full = --variants r=3,r=4,r=5,r=6,r=7,cmu,cmu+dual,cmu+relevant --mismatch --eta-sweep 5,10,20,40,80.
 The more-kernels Fig. 4 is the via-point benchmark: dmp-learning bench viapoint --n-basis 10,20,30
 Progress: one line per finished run with the elapsed time and an ETA on stderr.  Files in --out: circle.csv,
 circle_stats.csv, circle.md and circle*.png; with more than the paper's runs, also fig5/ (the paper's runs alone,
 written as soon as they are in).
+--optimizers and --combinations sweep the initial variance on seeds of their own (--sweep-reps runs of
+--sweep-updates updates per value of --grid, going on past an end of the grid while the best is there), then
+run --reps runs of --updates updates per (optimiser, variant) at its best on the benchmark's seeds; files:
+circle_optimisers.* or circle_combinations.* in --out.
 """
 
 
@@ -66,11 +72,52 @@ def add_circle(sub):
     circ.add_argument("--report-from", default=None, metavar="CSV",
                       help="run nothing: rebuild circle.md, the statistics and the pictures from a finished run's "
                            "circle.csv (give --eta, --variance, --rollouts if they were not the defaults)")
+    circ.add_argument("--optimizers", type=arg.optimizers, default=None, metavar="NAME[,NAME...]",
+                      help="compare these optimisers on --variants (default cmu), each at its best variance")
+    circ.add_argument("--combinations", action="store_true",
+                      help="compare cmu+dual and cmu+relevant with r=7 and r=7+dual (PI2-CMA), each at its best "
+                           "variance: does cmu+dual reach r=7's final cost in half the updates?")
+    circ.add_argument("--grid", type=arg.positive_floats, default=None, metavar="V,...",
+                      help="variances the sweep of --optimizers / --combinations starts from (default 0.316,1,3.16; "
+                           "1,3.16,10 for --combinations)")
+    circ.add_argument("--sweep-updates", type=arg.positive_int, default=50, help="updates of a sweep run (default 50)")
+    circ.add_argument("--sweep-reps", type=arg.positive_int, default=2, help="runs per swept variance (default 2)")
     circ.add_argument("--out", default="output/circle", help="output folder (default output/circle)")
     circ.set_defaults(func=cmd_circle)
 
 
+def cmd_circle_comparison(args):
+    """``--optimizers`` and ``--combinations``: :mod:`~dmp_learning.tools.experiments.circle_optimizers`."""
+    import os
+
+    from ..experiments import circle_optimizers as co
+    if args.optimizers and args.combinations:
+        raise ValueError("--optimizers and --combinations are two comparisons: give one")
+    kw = dict(reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed,
+              sweep_updates=args.sweep_updates, sweep_reps=args.sweep_reps)
+    for name in ("n_explore", "together", "off_span"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
+    if args.grid:
+        kw["grid"] = tuple(args.grid)
+    if args.variants:
+        kw["strategies"] = tuple(args.variants)
+    jobs = args.jobs or os.cpu_count() or 1
+    if args.combinations:
+        s = co.combination_settings(**kw)
+        if args.report_from:
+            co.combinations_report_from(args.report_from, s)
+        else:
+            co.combinations_main(s, args.out, jobs=jobs)
+    else:
+        s = co.CircleOptimizerSettings(optimizers=tuple(args.optimizers), **kw)
+        co.main(s, args.out, jobs=jobs)
+    return 0
+
+
 def cmd_circle(args):
+    if args.optimizers or args.combinations:
+        return cmd_circle_comparison(args)
     from ..experiments import circle_bench as circle
     s = (circle.CircleSettings.full if args.full else circle.CircleSettings)(
         reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed, eta=args.eta, jobs=args.jobs)
