@@ -127,10 +127,10 @@ def test_the_learner_marks_each_workers_last_request_of_a_tick(ros, short_model,
     node = ros(LearnerNode, f"model:={short_model}", f"output:={tmp_path / 'out'}", "robot:=wam7")
     try:
         sent = []
-        monkeypatch.setattr(node, "send", lambda jid, worker, last=True: sent.append((jid, worker, last)))
+        monkeypatch.setattr(node.remote, "request", lambda jid, worker, last=True: sent.append((jid, worker, last)))
         monkeypatch.setattr(node.dispatcher, "assign", lambda now: [("a", "w1"), ("b", "w2"), ("c", "w1")])
         monkeypatch.setattr(node.dispatcher, "unacknowledged", lambda now, timeout: [("d", "w2")])
-        node.dispatch(0.0)
+        node.remote.dispatch(0.0)
         assert sent == [("a", "w1", False), ("b", "w2", False), ("c", "w1", True), ("d", "w2", True)]
     finally:
         node.close()
