@@ -27,6 +27,7 @@ from typing import Any, Callable, Optional, Union
 
 from ..core import validation
 from ..runtime import threads
+from .topics import DESCRIPTION_TOPIC, JOINT_STATE_DEPTH, description_qos, joint_state_qos
 
 DISCOVERY_DEFAULT = "LOCALHOST"
 SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
@@ -338,12 +339,6 @@ def duration_msg(seconds):
     return Duration(sec=sec, nanosec=nanosec)
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# Joint states from any publisher
-
-JOINT_STATE_DEPTH = 10000
-
-
 def set_tolerances(goal, joints, path=0.0, goal_position=0.0, goal_time=0.0):
     """Set a FollowJointTrajectory goal's position tolerances (rad, the same for every joint) on its path and at
     its end, and its goal time tolerance (s), each where > 0 (0 leaves the controller's own); returns the goal."""
@@ -358,14 +353,8 @@ def set_tolerances(goal, joints, path=0.0, goal_position=0.0, goal_time=0.0):
     return goal
 
 
-def joint_state_qos(depth=JOINT_STATE_DEPTH):
-    """QoS that matches every joint-state publisher: best-effort (a reliable publisher serves a best-effort
-    subscriber; the reverse is refused by DDS), volatile (which matches volatile and transient-local ones)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
-
+# ---------------------------------------------------------------------------------------------------------------
+# Joint states from any publisher (QoS: topics.joint_state_qos)
 
 def subscribe_joint_states(node, topic, callback, depth=JOINT_STATE_DEPTH, raw=False):
     """A sensor_msgs/JointState subscription with :func:`joint_state_qos`."""
@@ -453,17 +442,7 @@ class JointStateSource:
 # ---------------------------------------------------------------------------------------------------------------
 # The robot's own description (robot_state_publisher's robot_description topic)
 
-DESCRIPTION_TOPIC = "robot_description"
 DESCRIPTION_TIMEOUT = 30.0     # s a node without robot:= waits for the description before it refuses to start
-
-
-def description_qos():
-    """robot_state_publisher's QoS for ``robot_description``: reliable and transient-local, depth 1, so a
-    node that starts later still gets the description published once."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def robot_argument(node, robot, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):

@@ -35,7 +35,7 @@ from ..runtime.run import LearningRun, Outcome
 from ..runtime.summary import error_line, fmt_cost, write_summary
 from .common import (DESCRIPTION_TIMEOUT, SETS_ATTRIBUTE, Param, ParameterError, declare_all, duration_msg, node_main,
                      non_negative_int, now_s, one_of, positive, positive_int, robot_argument)
-from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
+from .topics import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS, ROLLOUT_REQUEST, ROLLOUT_RESULT, ROLLOUT_WORKERS
 
 ACK_TIMEOUT = 2.0      # s before a request the worker has not confirmed is sent again (same id)
 DISCOVERY_GRACE = 5.0  # s DDS discovery may take before "no worker" is worth a warning
@@ -244,10 +244,10 @@ class LearnerNode(Node):
 
     def _create_interfaces(self):
         """The workers' topics, and for an external task its rollout and cost topics."""
-        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", REQUEST_QOS)
-        self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
+        self.requests = self.create_publisher(Float64MultiArray, ROLLOUT_REQUEST, REQUEST_QOS)
+        self.results = self.create_subscription(Float64MultiArray, ROLLOUT_RESULT, self.on_result, RESULT_QOS,
                                                 raw=True)
-        self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, ROLLOUT_WORKERS, self.on_announce, ANNOUNCE_QOS, raw=True)
         from std_srvs.srv import Trigger
         self.operator_paused = False
         self.create_service(Trigger, "~/pause", self.on_pause)

@@ -33,8 +33,10 @@ from ..robot.model import load_robot_for_model
 from ..runtime import jtc, play, safety
 from ..runtime.reference import Reference
 from ..runtime.streaming import StateBuffer
-from .common import (Param, ParameterError, declare_all, description_qos, duration_msg, margin_fraction, node_main,
-                     non_negative, now_s, positive, robot_argument, set_tolerances, subscribe_joint_states)
+from .common import (Param, ParameterError, declare_all, duration_msg, margin_fraction, node_main, non_negative, now_s,
+                     positive, robot_argument, set_tolerances, subscribe_joint_states)
+from .topics import (FOLLOW_JOINT_TRAJECTORY, JOINT_STATES, PLAN, PLAN_REQUEST, PLAN_REQUEST_DEPTH, PLAN_STATUS,
+                     description_qos)
 
 #: s a goal waits for fresh joint states of an arm at rest before it fails with the reason.
 STATE_WAIT = 5.0
@@ -52,7 +54,7 @@ class Player(Node):
                            "robot_description"),
         Param("description_timeout", 30.0, "s to wait for robot_description when robot is ''", check=positive),
         Param("controller", "/arm_controller", "the joint_trajectory_controller's namespace"),
-        Param("joint_states", "/joint_states", "the robot's sensor_msgs/JointState topic (joints by name)"),
+        Param("joint_states", f"/{JOINT_STATES}", "the robot's sensor_msgs/JointState topic (joints by name)"),
         Param("approach_time", 3.0, "s of the minimum-jerk move from the measured state to a plan's start",
               check=positive),
         Param("settle_segment", 0.2, "s of the segment that brings a plan not ending at rest to rest",
@@ -91,13 +93,13 @@ class Player(Node):
         self.states = StateBuffer(self.joints, horizon=10.0)
         subscribe_joint_states(self, p.joint_states, self.on_state)
         latched = description_qos()
-        self.plan_pub = self.create_publisher(JointTrajectory, "~/plan", latched)
-        self.status_pub = self.create_publisher(String, "~/plan_status", latched)
-        self.create_subscription(JointTrajectory, "~/plan_request", self.on_plan_request, 10)
+        self.plan_pub = self.create_publisher(JointTrajectory, PLAN, latched)
+        self.status_pub = self.create_publisher(String, PLAN_STATUS, latched)
+        self.create_subscription(JointTrajectory, PLAN_REQUEST, self.on_plan_request, PLAN_REQUEST_DEPTH)
         from control_msgs.action import FollowJointTrajectory
         self.action_type = FollowJointTrajectory
         group = ReentrantCallbackGroup()
-        self.client = ActionClient(self, FollowJointTrajectory, f"{p.controller.rstrip('/')}/follow_joint_trajectory",
+        self.client = ActionClient(self, FollowJointTrajectory, f"{p.controller.rstrip('/')}/{FOLLOW_JOINT_TRAJECTORY}",
                                    callback_group=group)
         self.server = ActionServer(self, FollowJointTrajectory, "~/execute", self.execute,
                                    goal_callback=self.on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,

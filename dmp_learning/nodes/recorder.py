@@ -25,16 +25,15 @@ from std_srvs.srv import Trigger
 from ..bags import types
 from ..bags.writer import BagWriter
 from ..runtime.recording import MODES, RecordingGate
-from .common import (DESCRIPTION_TOPIC, JOINT_STATE_DEPTH, JointStateSource, Param, ParameterError, declare_all,
-                     description_qos, node_main, non_negative, now_s, one_of, positive, positive_int)
-
-INFO_TOPIC = "/recording_info"
+from .common import (JointStateSource, Param, ParameterError, declare_all, node_main, non_negative, now_s, one_of,
+                     positive, positive_int)
+from .topics import DESCRIPTION_TOPIC, INFO_TOPIC, JOINT_STATE_DEPTH, JOINT_STATES, description_qos
 
 
 class Recorder(Node):
     NODE_NAME = "recorder"
     PARAMETERS = (
-        Param("topic", "joint_states", "JointState topic to record"),
+        Param("topic", JOINT_STATES, "JointState topic to record"),
         Param("output", "", "bag folder to create (default: demo_<date-time>); an existing path is refused"),
         Param("robot", "", "robot the demonstration belongs to (metadata); '': the name in robot_description"),
         Param("joints", [""], "joints of interest; ['']: those of the first message"),

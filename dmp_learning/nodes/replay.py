@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ..bags.reader import Bag, joint_states
 from .common import Param, ParameterError, declare_all, node_main, non_negative, positive
+from .topics import JOINT_STATES, REPLAY_QOS
 
 
 def load_samples(bag_path, topic, update, index):
@@ -39,7 +39,7 @@ class Replay(Node):
         Param("topic", "", "JointState topic to read ('': /joint_states or the only one)"),
         Param("rollout_update", -1, "play a rollout of this update instead (>= 0)"),
         Param("rollout_index", -1, "index of that rollout (the noise-free one is the last)"),
-        Param("output_topic", "joint_states", "topic to publish on"),
+        Param("output_topic", JOINT_STATES, "topic to publish on"),
         Param("speed", 1.0, "playback speed factor (1.0: as recorded)", check=positive, apply="set_speed"),
         Param("restamp", True, "stamp with the node's clock (false: the recorded stamps)"),
         Param("wait_for_subscriber", 10.0, "s to wait for a subscriber before starting; 0: do not wait",
@@ -64,8 +64,7 @@ class Replay(Node):
         if update >= 0 and not self.restamp:
             self.get_logger().warning("a rollout has only relative times: it is always re-stamped")
             self.restamp = True
-        self.pub = self.create_publisher(JointState, p.output_topic,
-                                         QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.pub = self.create_publisher(JointState, p.output_topic, REPLAY_QOS)
         # playback follows the node's clock (simulation time under use_sim_time): bag time advances by
         # speed x the clock's advance, so a speed change holds from the next tick on
         self.i, self.played_ns, self.last_ns = 0, None, None

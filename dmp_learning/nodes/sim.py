@@ -47,7 +47,6 @@ from collections import deque
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -55,8 +54,11 @@ from trajectory_msgs.msg import JointTrajectory
 from ..robot.model import load_robot
 from ..robot.simulator import ComputedTorqueSim
 from ..runtime import jtc, wire
-from .common import (DESCRIPTION_TIMEOUT, DESCRIPTION_TOPIC, Param, ParameterError, declare_all, description_qos,
-                     named_check, node_main, non_negative, now_s, one_of, positive, robot_argument, stamp_msg)
+from .common import (DESCRIPTION_TIMEOUT, Param, ParameterError, declare_all, named_check, node_main, non_negative,
+                     now_s, one_of, positive, robot_argument, stamp_msg)
+from .topics import (BATCH_REQUEST, BATCH_RESULT, CONTROLLER_STATE, CONTROLLER_STATE_QOS, DESCRIPTION_TOPIC,
+                     FOLLOW_JOINT_TRAJECTORY, JOINT_STATES, JOINT_TRAJECTORY, SIM_QOS, SIM_STATE_QOS, TRAJECTORY_QOS,
+                     description_qos)
 
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages (the controller's action_monitor_rate, 20 Hz)
 BROADCASTER = "joint_state_broadcaster"
@@ -158,7 +160,7 @@ class Sim(Node):
         self._make_simulator(p)
         start = self._set_initial_state(p)
         self.done, self.exit_code = False, 0
-        self.state_pub = self.create_publisher(JointState, "joint_states", QoSProfile(depth=100))
+        self.state_pub = self.create_publisher(JointState, JOINT_STATES, SIM_STATE_QOS)
         offered = self._start_mode(p)
         self.get_logger().info(f"{self.robot_label} simulator in {self.mode} mode, {p.rate:g} Hz control{offered}; "
                                f"starts at {start}")
@@ -199,9 +201,9 @@ class Sim(Node):
         if self.mode == "batch":
             # reliable, volatile (a restarted sim gets no old request) and keep-all: a batch answers all its ids at
             # once, each result several MB, and none may be overwritten before its reader has it
-            reliable = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
-            self.result_pub = self.create_publisher(Float64MultiArray, "batch/result", reliable)
-            self.create_subscription(Float64MultiArray, "batch/request", self.on_batch, reliable, raw=True)
+            reliable = SIM_QOS
+            self.result_pub = self.create_publisher(Float64MultiArray, BATCH_RESULT, reliable)
+            self.create_subscription(Float64MultiArray, BATCH_REQUEST, self.on_batch, reliable, raw=True)
             self.outbox = deque()                           # results waiting for their reader to be matched
             # runs only while results wait: an idle executor wake-up costs about a millisecond of processor
             self.flush_timer = self.create_timer(0.05, self.flush, autostart=False)
@@ -310,8 +312,8 @@ class Sim(Node):
         self.hold = self.q.copy()                         # where the arm is held between trajectories
         self.controller_name = name.rstrip("/").rsplit("/", 1)[-1]
         self.states = {self.controller_name: "active" if active else "inactive", BROADCASTER: "active"}
-        self.create_subscription(JointTrajectory, f"{name}/joint_trajectory", self.on_trajectory_topic,
-                                 QoSProfile(depth=10))
+        self.create_subscription(JointTrajectory, f"{name}/{JOINT_TRAJECTORY}", self.on_trajectory_topic,
+                                 TRAJECTORY_QOS)
         self.action_type = _control_msgs()
         offered = f"; joint_trajectory_controller {name!r}: topic {name}/joint_trajectory"
         try:
@@ -320,14 +322,14 @@ class Sim(Node):
             self.state_type, self.controller_state = None, None
         else:
             self.state_type = JointTrajectoryControllerState
-            self.controller_state = self.create_publisher(JointTrajectoryControllerState, f"{name}/controller_state",
-                                                          QoSProfile(depth=10))
+            self.controller_state = self.create_publisher(JointTrajectoryControllerState, f"{name}/{CONTROLLER_STATE}",
+                                                          CONTROLLER_STATE_QOS)
             offered += f", {name}/controller_state"
         if self.action_type is not None:
             from rclpy.action import ActionServer, CancelResponse, GoalResponse
             self._goal_response = GoalResponse
             self.action_server = ActionServer(
-                self, self.action_type, f"{name}/follow_joint_trajectory", execute_callback=self.execute_goal,
+                self, self.action_type, f"{name}/{FOLLOW_JOINT_TRAJECTORY}", execute_callback=self.execute_goal,
                 goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
                 cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
             offered += f", action {name}/follow_joint_trajectory"
