@@ -159,6 +159,9 @@ def one_of(*options):
 #: ``Param(..., apply=SETS_ATTRIBUTE)``: a value set at run time is stored in the node's attribute of the
 #: parameter's name, which the node reads where it uses it.
 SETS_ATTRIBUTE = object()
+#: ``Param(..., apply=IN_PARAMS)``: a value set at run time is only stored in ``node.params``, which the node (or an
+#: object it handed ``node.params``) reads where it uses it.
+IN_PARAMS = object()
 
 
 @dataclass(frozen=True)
@@ -169,8 +172,9 @@ class Param:
     with a one-line message saying what was expected; the parameter's name is put in front of it.  A check
     made by :func:`named_check` (:func:`positive`, :func:`one_of`, ...) is called as ``check(value, name)``
     and names the parameter itself.  ``apply`` names the node method (or is a callable
-    ``f(node, value)``, or :data:`SETS_ATTRIBUTE` for the node's attribute of the parameter's name) that puts a
-    value set at run time into use; without it the parameter is read-only.
+    ``f(node, value)``, :data:`SETS_ATTRIBUTE` for the node's attribute of the parameter's name, or
+    :data:`IN_PARAMS` for ``node.params`` only) that puts a value set at run time into use; without it the parameter
+    is read-only.
     """
     name: str
     default: Any
@@ -244,6 +248,8 @@ def declare_all(node, table=None):
         for p, value in todo:
             if p.apply is SETS_ATTRIBUTE:
                 hook = lambda v, n=p.name: setattr(node, n, v)
+            elif p.apply is IN_PARAMS:
+                hook = lambda v: None
             elif isinstance(p.apply, str):
                 hook = getattr(node, p.apply)
             else:

@@ -28,11 +28,11 @@ def test_generator_sends_the_references_of_requests_that_came_together_as_one_si
     dmp = Dmp.load(short_model)
     thetas, msgs = requests(dmp, gen.id, 3)
     for msg in msgs:
-        gen.on_request(msg)
-    gen.send_batch()
+        gen.worker.on_request(msg)
+    gen.backend.send_batch()
     assert sent == []                                  # the last request is too recent: more may be coming
-    gen.last_request -= 1.0
-    gen.send_batch()
+    gen.backend.last_request -= 1.0
+    gen.backend.send_batch()
     assert len(sent) == 1
     pkt = wire.decode(sent[0])
     assert pkt.kind == "trajectory_request" and wire.batch_ids(pkt) == ["r0", "r1", "r2"]
@@ -40,17 +40,17 @@ def test_generator_sends_the_references_of_requests_that_came_together_as_one_si
     for k, theta in enumerate(thetas):
         ref = gen.gen.reference(theta)
         assert np.array_equal(t, ref.t) and np.array_equal(q[k], ref.q) and np.array_equal(qdd[k], ref.qdd)
-    gen.last_request -= 1.0
-    gen.send_batch()
+    gen.backend.last_request -= 1.0
+    gen.backend.send_batch()
     assert len(sent) == 1                              # nothing waits any more
     # a single request is an ordinary packet, as before batching; one given up while it waited (its sim went
     # away: announce() answers it lost and forgets it) is not sent
     _, more = requests(dmp, gen.id, 5)
-    gen.on_request(more[3])
-    gen.on_request(more[4])
-    del gen.in_sim["r4"]
-    gen.last_request -= 1.0
-    gen.send_batch()
+    gen.worker.on_request(more[3])
+    gen.worker.on_request(more[4])
+    del gen.backend.in_sim["r4"]
+    gen.backend.last_request -= 1.0
+    gen.backend.send_batch()
     assert len(sent) == 2
     single = wire.decode(sent[1])
     assert single.id == "r3" and "ids" not in single.meta and single.group("q").shape == q[0].shape
@@ -68,23 +68,23 @@ def test_a_request_marked_last_sends_what_the_generator_holds_at_once(ros, short
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 1)
     dmp = Dmp.load(short_model)
     _, msgs = requests(dmp, gen.id, 2)
-    gen.on_request(msgs[0])
+    gen.worker.on_request(msgs[0])
     assert sent == []
     rng = np.random.default_rng(1)
     last = wire.encode(wire.pack("rollout_request", "r9", {"theta": (dmp.theta + rng.standard_normal(
         dmp.theta.shape)).reshape(1, -1)}, list(dmp.joint_names), worker=gen.id, last=1))
-    gen.on_request(msgs[1])
-    gen.on_request(last)
+    gen.worker.on_request(msgs[1])
+    gen.worker.on_request(last)
     assert len(sent) == 1 and wire.batch_ids(wire.decode(sent[0])) == ["r0", "r1", "r9"]
-    gen.last_request -= 1.0
-    gen.send_batch()
-    assert len(sent) == 1 and gen.to_batch == []       # nothing was left waiting for the timer
+    gen.backend.last_request -= 1.0
+    gen.backend.send_batch()
+    assert len(sent) == 1 and gen.backend.to_batch == []       # nothing was left waiting for the timer
     # the sim goes away with them: each is answered lost, and nothing is kept for it
-    assert sorted(gen.commanded) == ["r0", "r1", "r9"]
+    assert sorted(gen.backend.commanded) == ["r0", "r1", "r9"]
     monkeypatch.setattr(gen.to_sim, "get_subscription_count", lambda: 0)
     gen.announce()
-    assert gen.in_sim == {} and gen.commanded == {}
-    lost = sorted(wire.decode(m).id for m in gen.outbox if wire.decode(m).meta["status"] == "lost")
+    assert gen.backend.in_sim == {} and gen.backend.commanded == {}
+    lost = sorted(wire.decode(m).id for m in gen.answers.outbox if wire.decode(m).meta["status"] == "lost")
     assert lost == ["r0", "r1", "r9"]
 
 
@@ -103,12 +103,12 @@ def test_the_answer_relays_the_sims_rows_and_the_commanded_reference(ros, short_
     monkeypatch.setattr(gen.results, "get_subscription_count", lambda: 1)
     dmp = Dmp.load(short_model)
     theta = dmp.theta + np.random.default_rng(2).standard_normal(dmp.theta.shape)
-    gen.on_request(wire.encode(wire.pack("rollout_request", "r0", {"theta": theta.reshape(1, -1)},
+    gen.worker.on_request(wire.encode(wire.pack("rollout_request", "r0", {"theta": theta.reshape(1, -1)},
                                          list(dmp.joint_names), worker=gen.id, last=1)))
     t, q_ref, qd_ref, qdd_ref = wire.split_batch(wire.decode(to_sim[0]), ("q", "qd", "qdd"))
     rng = np.random.default_rng(3)
     executed = {"t": t, **{name: rng.standard_normal(q_ref.shape[1:]) for name in ("q", "qd", "qdd", "effort")}}
-    gen.on_sim_result(wire.encode(wire.pack("trajectory_result", "r0", {c: executed[c] for c in sim_columns},
+    gen.backend.on_result(wire.encode(wire.pack("trajectory_result", "r0", {c: executed[c] for c in sim_columns},
                                             gen.joints, status="ok", compute_ms="12.5", batch=1)))
     pkt = wire.decode(answers[-1])
     assert pkt.kind == "rollout_result" and pkt.id == "r0" and pkt.meta["status"] == "ok"
@@ -118,7 +118,7 @@ def test_the_answer_relays_the_sims_rows_and_the_commanded_reference(ros, short_
     for name, ref in (("q_cmd", q_ref[0]), ("qd_cmd", qd_ref[0]), ("qdd_cmd", qdd_ref[0])):
         assert np.array_equal(pkt.group(name), ref), name
     assert pkt.columns == ["t", "q", "qd", "qdd", "effort", "q_cmd", "qd_cmd", "qdd_cmd"]
-    assert gen.in_sim == {} and gen.commanded == {}
+    assert gen.backend.in_sim == {} and gen.backend.commanded == {}
 
 
 def test_the_learner_marks_each_workers_last_request_of_a_tick(ros, short_model, tmp_path, monkeypatch):
