@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .. import kernels
 from ..validation import count, finite_array, increasing_times, joint_difference, positive
@@ -240,6 +239,8 @@ class Dmp:
 
     def reproduction_error(self, t, y):
         """RMS error per joint between the fitted rollout and a demonstration (resampled onto the grid)."""
+        from scipy.interpolate import CubicSpline
+
         t = increasing_times(t)
         y = finite_array(y, "y", shape=(t.size, self.n_dof))
         grid = t[0] + self.times()

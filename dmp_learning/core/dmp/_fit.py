@@ -16,8 +16,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy import linalg
-from scipy.interpolate import CubicSpline
 
 from ..validation import count, finite_array, increasing_times
 from ._trajectory import differentiate
@@ -65,6 +63,8 @@ def demonstration_on_grid(t, y, n_basis, *, yd=None, ydd=None, ridge=0.0, n_exc=
     n = t.size
     dt = (t[-1] - t[0]) / (n - 1)
     if np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+        from scipy.interpolate import CubicSpline      # here: a node that only loads models never needs it
+
         grid = t[0] + np.arange(n) * dt
         y, derivs = (CubicSpline(t, y, axis=0)(grid),
                      [None if v is None else CubicSpline(t, v, axis=0)(grid) for v in derivs])
@@ -88,6 +88,8 @@ def fit_weights(W, target, ridge=0.0):
     N_f x N_f, so memory stays O(N N_f).  If they are numerically singular (kernels far narrower than the
     sampling, say), falls back to ``numpy.linalg.lstsq`` on the stacked system, which is slower but robust.
     """
+    from scipy import linalg                               # here: a node that only loads models never needs it
+
     n_f = W.shape[1]
     gram = W.T @ W
     gram[np.diag_indices(n_f)] += ridge

@@ -19,7 +19,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
 
 ALPHA_Z = 25.0
 
@@ -31,6 +30,8 @@ def foh_filter(tau, dt, alpha_z, beta_z):
     Returns ``(phi, b_tilde, d_tilde, num, den)``: the discrete state map, the input vector, the direct term
     (equal to the hold correction Gamma_2, since C = I) and the transfer functions of ``(e, e')`` from ``f``.
     """
+    from scipy import signal      # here, not at import: loading scipy.signal costs about a second of processor
+
     a = np.array([[0.0, 1.0], [-alpha_z * beta_z / tau**2, -alpha_z / tau]])
     b = np.array([[0.0], [1.0 / tau**2]])
     phi, b_t, _, d_t, _ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method="foh")
@@ -74,6 +75,8 @@ def integrate_time_last(f, y0, goal, tau, dt, yd0, alpha_z, beta_z):
         s1 = np.einsum("ij,j...->i...", phi, w0) + b_t.reshape(col) * f[..., 0] + d_t.reshape(col) * f[..., 1]
         # From there the transfer function's recursion gives every sample.  lfilter's transposed direct form
         # II state zi is chosen so that its first two outputs are exactly samples 0 and 1.
+        from scipy import signal
+
         outputs = []
         for row in range(2):
             b0, b1, _ = num[row]
