@@ -56,9 +56,9 @@ from ..robot.simulator import ComputedTorqueSim
 from ..runtime import jtc, wire
 from .common import (DESCRIPTION_TIMEOUT, Param, ParameterError, declare_all, named_check, node_main, non_negative,
                      now_s, one_of, positive, robot_argument, stamp_msg)
-from .topics import (BATCH_REQUEST, BATCH_RESULT, CONTROLLER_STATE, CONTROLLER_STATE_QOS, DESCRIPTION_TOPIC,
-                     FOLLOW_JOINT_TRAJECTORY, JOINT_STATES, JOINT_TRAJECTORY, SIM_QOS, SIM_STATE_QOS, TRAJECTORY_QOS,
-                     description_qos)
+from .topics import (BATCH_REQUEST, BATCH_RESULT, CONTROLLER_STATE, CONTROLLER_STATE_QOS, DEFAULT_CONTROLLER,
+                     DEFAULT_CONTROLLER_MANAGER, DESCRIPTION_TOPIC, FOLLOW_JOINT_TRAJECTORY, JOINT_STATES,
+                     JOINT_TRAJECTORY, LIST_CONTROLLERS, SIM_QOS, SIM_STATE_QOS, TRAJECTORY_QOS, description_qos)
 
 FEEDBACK_PERIOD = 0.05          # s between action feedback messages (the controller's action_monitor_rate, 20 Hz)
 BROADCASTER = "joint_state_broadcaster"
@@ -116,7 +116,7 @@ class Sim(Node):
         Param("publish_rate", 500.0, "joint_states rate in realtime and teach modes (Hz)", check=positive),
         Param("initial_position", [0.0], "initial joint positions; [0.0]: the robot's default posture (WAM: q_c; "
               "else its SRDF posture, else the middle of the joint ranges)"),
-        Param("controller_name", "joint_trajectory_controller",
+        Param("controller_name", DEFAULT_CONTROLLER,
               "realtime mode: name of the simulated joint_trajectory_controller"),
         Param("path_tolerance", 0.0, "realtime mode: rad off the path that aborts a goal (0: not checked)",
               check=non_negative, apply="set_path_tolerance"),
@@ -132,7 +132,7 @@ class Sim(Node):
         Param("speed_scaling", 1.0, "realtime mode: fraction of their times' speed trajectories are played at "
               "(a speed-scaled controller; 1: as timed)", check=_fraction_up_to_1, apply="set_speed_scaling"),
         Param("active", True, "realtime mode: whether the controller is active", apply="set_active"),
-        Param("controller_manager", "controller_manager", "realtime mode: name of the list_controllers and "
+        Param("controller_manager", DEFAULT_CONTROLLER_MANAGER, "realtime mode: name of the list_controllers and "
               "switch_controller services offered where controller_manager_msgs is installed ('': none)"),
         Param("teach", "circle", "teach mode: circle (any arm of >= 6 DoF) | coaching (WAM only: moves J3 too, "
               "Sec. III-C)",
@@ -368,7 +368,7 @@ class Sim(Node):
                     self._switch(n, True)
             return response
 
-        self.create_service(ListControllers, f"{manager}/list_controllers", listed)
+        self.create_service(ListControllers, f"{manager}/{LIST_CONTROLLERS}", listed)
         self.create_service(SwitchController, f"{manager}/switch_controller", switch)
         return f", {manager}/list_controllers and switch_controller"
 
