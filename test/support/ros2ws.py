@@ -21,8 +21,9 @@ from rosproc import pick_domain_id, ros_env, run_command
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 ROS2_TOOLS = REPO.parent / "shared" / "ros2-tools"
-NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.py")
-                      if p.stem not in ("__init__", "common"))
+# the nodes' shared modules, not nodes: start-up and parameters, topic names and QoS, controller messages
+SHARED_MODULES = ("__init__", "common", "topics", "controller")
+NODE_MODULES = sorted(p.stem for p in (REPO / "dmp_learning" / "nodes").glob("*.py") if p.stem not in SHARED_MODULES)
 # Nodes still being converted to the PARAMETERS table (nodes/common.py).  Tests mark them as strict xfails:
 # once a node passes, the test fails ("XPASS(strict)") until its name is removed here.
 PENDING = set()

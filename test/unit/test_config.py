@@ -1,7 +1,8 @@
 """config/<node>.yaml lists exactly the parameters of the node's PARAMETERS table, with its defaults, and the
 running node declares exactly that table (names, descriptions, read-only flags) and loads the file.
 
-Every module in dmp_learning/nodes/ (but common.py) is a node and must have a table and a config file.
+Every module in dmp_learning/nodes/ (but the shared ones: ros2ws.SHARED_MODULES) is a node
+and must have a table and a config file.
 """
 from pathlib import Path
 
