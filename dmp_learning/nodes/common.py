@@ -27,6 +27,7 @@ from typing import Any, Callable, Optional, Union
 
 from ..core import validation
 from ..runtime import threads
+from .topics import DESCRIPTION_TOPIC, JOINT_STATE_DEPTH, description_qos, joint_state_qos
 
 DISCOVERY_DEFAULT = "LOCALHOST"
 SHUTDOWN_GRACE = 0.3   # s a node that finished stays alive (not spinning), so a service reply sent last arrives
@@ -158,6 +159,9 @@ def one_of(*options):
 #: ``Param(..., apply=SETS_ATTRIBUTE)``: a value set at run time is stored in the node's attribute of the
 #: parameter's name, which the node reads where it uses it.
 SETS_ATTRIBUTE = object()
+#: ``Param(..., apply=IN_PARAMS)``: a value set at run time is only stored in ``node.params``, which the node (or an
+#: object it handed ``node.params``) reads where it uses it.
+IN_PARAMS = object()
 
 
 @dataclass(frozen=True)
@@ -168,8 +172,9 @@ class Param:
     with a one-line message saying what was expected; the parameter's name is put in front of it.  A check
     made by :func:`named_check` (:func:`positive`, :func:`one_of`, ...) is called as ``check(value, name)``
     and names the parameter itself.  ``apply`` names the node method (or is a callable
-    ``f(node, value)``, or :data:`SETS_ATTRIBUTE` for the node's attribute of the parameter's name) that puts a
-    value set at run time into use; without it the parameter is read-only.
+    ``f(node, value)``, :data:`SETS_ATTRIBUTE` for the node's attribute of the parameter's name, or
+    :data:`IN_PARAMS` for ``node.params`` only) that puts a value set at run time into use; without it the parameter
+    is read-only.
     """
     name: str
     default: Any
@@ -243,6 +248,8 @@ def declare_all(node, table=None):
         for p, value in todo:
             if p.apply is SETS_ATTRIBUTE:
                 hook = lambda v, n=p.name: setattr(node, n, v)
+            elif p.apply is IN_PARAMS:
+                hook = lambda v: None
             elif isinstance(p.apply, str):
                 hook = getattr(node, p.apply)
             else:
@@ -338,12 +345,6 @@ def duration_msg(seconds):
     return Duration(sec=sec, nanosec=nanosec)
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# Joint states from any publisher
-
-JOINT_STATE_DEPTH = 10000
-
-
 def set_tolerances(goal, joints, path=0.0, goal_position=0.0, goal_time=0.0):
     """Set a FollowJointTrajectory goal's position tolerances (rad, the same for every joint) on its path and at
     its end, and its goal time tolerance (s), each where > 0 (0 leaves the controller's own); returns the goal."""
@@ -358,14 +359,8 @@ def set_tolerances(goal, joints, path=0.0, goal_position=0.0, goal_time=0.0):
     return goal
 
 
-def joint_state_qos(depth=JOINT_STATE_DEPTH):
-    """QoS that matches every joint-state publisher: best-effort (a reliable publisher serves a best-effort
-    subscriber; the reverse is refused by DDS), volatile (which matches volatile and transient-local ones)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
-
+# ---------------------------------------------------------------------------------------------------------------
+# Joint states from any publisher (QoS: topics.joint_state_qos)
 
 def subscribe_joint_states(node, topic, callback, depth=JOINT_STATE_DEPTH, raw=False):
     """A sensor_msgs/JointState subscription with :func:`joint_state_qos`."""
@@ -453,17 +448,7 @@ class JointStateSource:
 # ---------------------------------------------------------------------------------------------------------------
 # The robot's own description (robot_state_publisher's robot_description topic)
 
-DESCRIPTION_TOPIC = "robot_description"
 DESCRIPTION_TIMEOUT = 30.0     # s a node without robot:= waits for the description before it refuses to start
-
-
-def description_qos():
-    """robot_state_publisher's QoS for ``robot_description``: reliable and transient-local, depth 1, so a
-    node that starts later still gets the description published once."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def robot_argument(node, robot, topic=DESCRIPTION_TOPIC, timeout=DESCRIPTION_TIMEOUT):

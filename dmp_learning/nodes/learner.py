@@ -35,7 +35,7 @@ from ..runtime.scorer import ExternalScorer
 from ..runtime.workers import Workers
 from .common import (DESCRIPTION_TIMEOUT, SETS_ATTRIBUTE, Param, ParameterError, declare_all, duration_msg, node_main,
                      non_negative_int, one_of, positive, positive_int, robot_argument)
-from .generator import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS
+from .topics import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS, ROLLOUT_REQUEST, ROLLOUT_RESULT, ROLLOUT_WORKERS
 
 TICK_PERIOD = 0.1      # s between runs of the loop when no message comes (timeouts are checked this often)
 
@@ -249,10 +249,10 @@ class LearnerNode(Node):
 
     def _create_interfaces(self):
         """The workers' topics, and for an external task its rollout and cost topics."""
-        self.requests = self.create_publisher(Float64MultiArray, "rollout/request", REQUEST_QOS)
-        self.results = self.create_subscription(Float64MultiArray, "rollout/result", self.on_result, RESULT_QOS,
+        self.requests = self.create_publisher(Float64MultiArray, ROLLOUT_REQUEST, REQUEST_QOS)
+        self.results = self.create_subscription(Float64MultiArray, ROLLOUT_RESULT, self.on_result, RESULT_QOS,
                                                 raw=True)
-        self.create_subscription(Float64MultiArray, "rollout/workers", self.on_announce, ANNOUNCE_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, ROLLOUT_WORKERS, self.on_announce, ANNOUNCE_QOS, raw=True)
         from std_srvs.srv import Trigger
         self.create_service(Trigger, "~/pause", self.on_pause)
         self.create_service(Trigger, "~/resume", self.on_resume)
