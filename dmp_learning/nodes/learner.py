@@ -16,16 +16,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from ..bags import records
-from ..core.dmp import Dmp
 from ..core.exploration import OFF_SPAN
-from ..core.learning import LearnConfig, Learner
+from ..core.learning import LearnConfig
 from ..core.updaters import OPTIMIZERS
-from ..runtime.checkpoint import load_checkpoint, logged_outcomes, save_checkpoint
+from ..runtime import setup
+from ..runtime.checkpoint import save_checkpoint
 from ..runtime.dispatch import Dispatcher
 from ..runtime.output import RunOutput
 from ..runtime.remote import RemoteRun, seconds
@@ -40,30 +39,7 @@ from .topics import ANNOUNCE_QOS, REQUEST_QOS, RESULT_QOS, ROLLOUT_REQUEST, ROLL
 TICK_PERIOD = 0.1      # s between runs of the loop when no message comes (timeouts are checked this often)
 
 
-def _coordination(value):
-    value = str(value).strip()
-    if value in ("none", "cmu", "model"):
-        return value
-    if value.isdigit() and int(value) >= 1:
-        return int(value)
-    raise ValueError(f"expected none, cmu, model or a positive integer r, got {value!r}")
-
-
-def _task_spec(value):
-    """The form of a task name (whether it exists is checked when the task is built)."""
-    value = str(value).strip()
-    name, sep, attr = value.partition(":")
-    if name.replace(".", "_").isidentifier() and (not sep or attr.isidentifier()):
-        return value
-    raise ValueError(f"expected a built-in task name (circle, viapoint, track, external) or package.module:Name, "
-                     f"got {value!r}")
-
-
 _D = LearnConfig      # one place holds every learner default (dmp_learning.core.learning.LearnConfig)
-
-
-def _floor(value):
-    return None if float(value) < 0 else float(value)
 
 
 class LearnerNode(Node):
@@ -75,7 +51,7 @@ class LearnerNode(Node):
         Param("description_timeout", DESCRIPTION_TIMEOUT, "s to wait for robot_description when robot is ''",
               check=positive),
         Param("task", "circle", "circle (Sec. IV-B) | viapoint | track | external (costs from your node on "
-              "task/cost) | package.module:Name (your own Task class)", check=_task_spec),
+              "task/cost) | package.module:Name (your own Task class)", check=setup.task_spec),
         Param("task_params", "", "the task's settings: name=value pairs (\"timeout=30.0, cost_topic=/score\"), or "
               "YAML text of a mapping in a parameter file; entries override task_file's"),
         Param("task_file", "", "YAML file of the task's settings (a mapping)"),
@@ -93,7 +69,7 @@ class LearnerNode(Node):
         Param("floor", -1.0 if _D.floor is None else float(_D.floor),
               "minimum exploration variance; < 0: 1 % of variance"),
         Param("coordination", str(_D.coordination), "none | cmu (Algorithm 1) | model (K_co stored in the "
-              "model) | r (PCA, Eqs. 8-9)", check=_coordination),
+              "model) | r (PCA, Eqs. 8-9)", check=setup.coordination_value),
         Param("off_span", _D.off_span, "the model's weights outside span(K_co): project (Eq. 7: dropped, also at "
               "a CMU drop) | keep (a fixed offset: every r executes the whole model)", check=one_of(*OFF_SPAN)),
         Param("eta", float(_D.eta), "CMU threshold on sigma_1 / sigma_r", check=positive),
@@ -134,12 +110,12 @@ class LearnerNode(Node):
         p = declare_all(self)
         self.robot_name, self.output = p.robot, Path(p.output)
         self.dmp, robot = self._load_model(p.model, p.description_timeout)
-        learner = self._make_learner(p)
+        learner = self._built("", setup.make_learner, self.dmp, p)
         self.cfg = learner.config
-        self.task, settings = self._make_task(p, robot)
+        self.task, settings = self._built("task: ", setup.make_task, self.dmp, robot, p)
         self.external = bool(getattr(self.task, "asynchronous", False))
         self.run = LearningRun(learner, self.task, run_id=f"r{int(time.time())}")
-        logged, first = self._resume()
+        self.resumed, logged, first = self._built("output: ", setup.resume, self.output, self.run, self.dmp.n_dof)
         self.folder = RunOutput(self.output, self.run, self.cfg.strategy, self.dmp.n_dof, keep=p.rollout_record,
                                 first_noise_free=first)
         self._open_bag(p, settings)
@@ -179,72 +155,22 @@ class LearnerNode(Node):
         self.description = None if self.robot_name else robot_arg
         if self.description is not None:
             self.get_logger().info(f"robot: {label}")
-        try:
-            from ..robot.model import load_robot_for_model
-            dmp = Dmp.load(model)
-            robot = load_robot_for_model(robot_arg, dmp.joint_names)
-            return dmp.reordered(robot.joint_names), robot      # the robot's joint order, as every generator's
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
+        return self._built("", setup.load_model, model, robot_arg)
 
-    def _make_learner(self, p):
-        """The optimiser on ``self.dmp`` with the parameters' settings; ``coordination: model`` takes K_co from the
-        model."""
-        raw = dict(optimizer=p.optimizer, strategy=p.strategy, n_explore=p.n_explore, variance=p.variance,
-                   eliteness=p.eliteness, cma=p.cma, decay=p.decay, floor=_floor(p.floor), eta=p.eta, alpha=p.alpha,
-                   r_min=p.r_min, n_updates=p.n_updates, n_rollouts=p.n_rollouts, seed=p.seed,
-                   coordination=p.coordination, off_span=p.off_span)
-        k_co = None
+    @staticmethod
+    def _built(prefix, build, *args):
+        """``build(*args)``, its ValueError as the node's one-line parameter error (``prefix`` names the field)."""
         try:
-            if p.coordination == "model":
-                if "k_co" not in self.dmp.metadata:
-                    raise ValueError(f"coordination=model but {p.model} holds no k_co (use fit --coordination R)")
-                k_co = np.array(self.dmp.metadata["k_co"], dtype=float)
-                raw["coordination"] = k_co.shape[1]
-            return Learner(self.dmp, LearnConfig(**raw), k_co=k_co)
+            return build(*args)
         except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-
-    def _make_task(self, p, robot):
-        """The task named by ``task``, with its settings (``task_file``, then ``task_params`` over it)."""
-        try:
-            from ..tasks import make_task, task_settings
-            from ..tasks.base import TaskContext
-            settings = task_settings(p.task_params, p.task_file)
-            return make_task(p.task, TaskContext.from_dmp(self.dmp, robot), settings), settings
-        except ValueError as exc:
-            raise ParameterError(f"task: {exc}") from exc
-
-    def _resume(self):
-        """Create ``output``; if it holds a checkpoint, continue the run from it.  Returns ``(logged, first)``:
-        the rollouts of the interrupted update logged before the crash (not executed again), and the first
-        update's noise-free outcome."""
-        self.output.mkdir(parents=True, exist_ok=True)
-        self.resumed = False
-        ckpt = self.output / "checkpoint.npz"
-        if not ckpt.exists():
-            return {}, None
-        try:
-            load_checkpoint(ckpt, self.run)
-            logged = logged_outcomes(self.output, self.run.update, self.dmp.n_dof)
-            first = logged_outcomes(self.output, 0, self.dmp.n_dof).get(self.cfg.n_rollouts)
-        except ValueError as exc:
-            raise ParameterError(f"output: {exc}") from exc
-        self.resumed = True
-        return logged, None if first is None else first[1]
+            raise ParameterError(f"{prefix}{exc}") from exc
 
     def _open_bag(self, p, settings):
         """Open a new rollouts bag in ``output`` and write the run's configuration into it first."""
         if self.description is not None:                 # the run names a robot file that reports can load
             self.robot_name = str(self.folder.write_description(self.description))
-        self.config = {"model": str(p.model), "robot": self.robot_name, "task": p.task,
-                       "task_settings": settings, "task_description": self.task.describe(),
-                       **self.cfg.to_dict(), "coordination_param": str(p.coordination),
-                       "workers": list(p.workers), "rollout_timeout": p.rollout_timeout,
-                       "max_attempts": p.max_attempts, "max_in_flight": p.max_in_flight,
-                       "rollout_record": p.rollout_record,
-                       "resumed_at_update": self.run.update if self.resumed else None,
-                       "joint_names": list(self.dmp.joint_names), "dt": self.dmp.dt, "n_steps": self.dmp.n_steps}
+        self.config = setup.run_config(p, self.robot_name, settings, self.task, self.cfg, self.dmp,
+                                       self.run.update if self.resumed else None)
         self.folder.open(self.config, self.get_clock().now().nanoseconds)
 
     def _create_interfaces(self):
