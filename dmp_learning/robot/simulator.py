@@ -75,12 +75,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.validation import choice, count, finite_array, increasing_times, non_negative, positive
+from ._stepping import Stepper, Trace, resample
 from .model import RobotModel
 
 INTEGRATORS = ("semi-implicit-euler", "rk4")
 OUTPUTS = ("reference", "control")
-
-_SNAP = 1e-9  # interpolation weights this close to 0 or 1 (in sample periods) are snapped: samples are copied
 
 
 @dataclass
@@ -269,91 +268,32 @@ class ComputedTorqueSim:
             Naming the argument and the expected shape, for wrong shapes, NaN or infinite values, or times
             that are not strictly increasing.
         """
-        nv = self.nv
         output = choice(output, "output", OUTPUTS)
-        t_ref = increasing_times(t_ref, "t_ref")
-        n_ref = t_ref.size
-        q_ref = self._reference(q_ref, "q_ref", n_ref)
-        batched = q_ref.ndim == 3
-        qd_ref = self._reference(qd_ref, "qd_ref", n_ref, like=q_ref)
-        qdd_ref = self._reference(qdd_ref, "qdd_ref", n_ref, like=q_ref)
-        if not batched:
-            q_ref, qd_ref, qdd_ref = q_ref[None], qd_ref[None], qdd_ref[None]
-        n_traj = q_ref.shape[0]
-        q0 = self._initial(q0, "q0", q_ref[:, 0], batched)
-        qd0 = self._initial(qd0, "qd0", qd_ref[:, 0], batched)
-
-        n_ctrl = int(math.floor((t_ref[-1] - t_ref[0]) * self.rate + 1e-9)) + 1
-        if n_ctrl < 2:
-            raise ValueError(f"t_ref must span at least one control period ({self.dt} s), "
-                             f"got {t_ref[-1] - t_ref[0]} s")
-        t_ctrl = t_ref[0] + np.arange(n_ctrl) * self.dt
-        for k in range(n_traj):
-            self._check_friction_stability(q0[k], f"q0 of rollout {k}" if batched else "q0")
-
-        # The stepping works on time-major arrays (n_ctrl, K, nv): one control sample of the whole batch is a
-        # contiguous (K, nv) block, whose transpose is the (nv, K) column-major matrix Pinocchio's batched
-        # algorithms read and write in place.  The feedforward part of a_cmd, qdd_ref + Kd qd_ref + Kp q_ref, is
-        # linear in the reference, so it is formed on the reference grid and interpolated once, into that layout.
-        ff_ref = np.multiply(self.kd, qd_ref)
-        np.add(qdd_ref, ff_ref, out=ff_ref)
-        ff_ref += self.kp * q_ref
-        ff = _resample(t_ref, np.ascontiguousarray(ff_ref.transpose(1, 0, 2)), t_ctrl, axis=0)
-        del ff_ref
-
-        # Noise: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout 1, ...
-        # (exactly what K successive single runs draw; with ``rngs``, each from its own stream), before the
-        # rollouts are stepped together.
-        shape = (n_ctrl, n_traj, nv)
-        noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
-        noise_q = np.empty(shape) if noisy_q else None
-        noise_v = np.empty(shape) if noisy_v else None
-        if rngs is None:
-            rngs = [self.rng] * n_traj
-        elif len(rngs) != n_traj:
-            raise ValueError(f"rngs must hold one numpy Generator per rollout ({n_traj}), got {len(rngs)}")
-        for k, rng in enumerate(rngs):
-            if noisy_q:
-                noise_q[:, k] = rng.standard_normal((n_ctrl, nv)) * self.noise_std
-            if noisy_v:
-                noise_v[:, k] = rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
-
-        out = {key: np.empty(shape) for key in ("q_true", "qd_true", "qdd", "tau_cmd", "effort")}
-        hits = np.zeros(shape, dtype=bool)
-        out["q_true"][0] = q0
-        out["qd_true"][0] = qd0
-        self._simulate(ff, noise_q, noise_v, out["q_true"], out["qd_true"], out["qdd"], out["tau_cmd"],
-                       out["effort"], hits)
+        ref = self._checked_reference(t_ref, q_ref, qd_ref, qdd_ref)
+        q0 = self._initial(q0, "q0", ref.q[:, 0], ref.batched)
+        qd0 = self._initial(qd0, "qd0", ref.qd[:, 0], ref.batched)
+        t_ctrl = self._control_times(ref.t)
+        for k in range(ref.n_traj):
+            self._check_friction_stability(q0[k], f"q0 of rollout {k}" if ref.batched else "q0")
+        ff = self._feedforward(ref, t_ctrl)
+        noise_q, noise_v = self._draw_noise(t_ctrl.size, ref.n_traj, rngs)
+        trace = Trace.starting_at(q0, qd0, t_ctrl.size)
+        Stepper(self, ref.n_traj, noise_q, noise_v).run(ff, trace)
         del ff
-
-        sat = out["tau_cmd"] != out["effort"]
-        fast = np.abs(out["qd_true"]) > self._v_max
-        counts = {
-            "saturated": sat.any(axis=2).sum(axis=0),
-            "limit_hits": hits.any(axis=2).sum(axis=0),
-            "saturated_per_joint": sat.sum(axis=0),
-            "limit_hits_per_joint": hits.sum(axis=0),
-            "overspeed": fast.any(axis=2).sum(axis=0),
-        }
-        q_meas = out["q_true"] + noise_q if noisy_q else out["q_true"]
-        qd_meas = out["qd_true"] + noise_v if noisy_v else out["qd_true"]
-        arrays = {"q": q_meas, "qd": qd_meas, "qdd": out["qdd"], "effort": out["effort"],
-                  "q_true": out["q_true"], "qd_true": out["qd_true"]}
-        # Back to (K, M, nv), each result a new array of its own (q and q_true share no memory without noise).
-        if output == "reference":
-            arrays = {key: _resample(t_ctrl, value.transpose(1, 0, 2), t_ref) for key, value in arrays.items()}
-            arrays["q_ref"], arrays["qd_ref"] = q_ref.copy(), qd_ref.copy()
-            t_out = t_ref.copy()
-        else:
-            arrays = {key: value.transpose(1, 0, 2).copy() for key, value in arrays.items()}
-            arrays["q_ref"], arrays["qd_ref"] = _resample(t_ref, q_ref, t_ctrl), _resample(t_ref, qd_ref, t_ctrl)
-            t_out = t_ctrl
-        if not batched:
-            arrays = {key: value[0] for key, value in arrays.items()}
-            counts = {key: (int(value[0]) if value.ndim == 1 else value[0]) for key, value in counts.items()}
-        return SimResult(t=t_out, **arrays, **counts, rate=self.rate, output=output)
+        return self._result(ref, t_ctrl, trace, noise_q, noise_v, output)
 
     # ----------------------------------------------------------------------------------------------- private
+
+    def _checked_reference(self, t_ref, q_ref, qd_ref, qdd_ref):
+        """The reference as a :class:`_Reference` of (K, N, nv) arrays (K = 1 for a single trajectory)."""
+        t_ref = increasing_times(t_ref, "t_ref")
+        q_ref = self._reference(q_ref, "q_ref", t_ref.size)
+        qd_ref = self._reference(qd_ref, "qd_ref", t_ref.size, like=q_ref)
+        qdd_ref = self._reference(qdd_ref, "qdd_ref", t_ref.size, like=q_ref)
+        batched = q_ref.ndim == 3
+        if not batched:
+            q_ref, qd_ref, qdd_ref = q_ref[None], qd_ref[None], qdd_ref[None]
+        return _Reference(t_ref, q_ref, qd_ref, qdd_ref, batched)
 
     def _reference(self, value, name, n_ref, like=None):
         nv = self.nv
@@ -401,142 +341,86 @@ class ComputedTorqueSim:
                              f"would make the {self.integrator} integration unstable; use substeps >= {need}, a "
                              f"higher rate, or less friction on the light joints")
 
-    def _simulate(self, ff, noise_q, noise_v, Q, V, A, TAU, EFF, HITS):
-        """All K rollouts of a batch, stepped together.  Arrays are time-major, shape (n, K, nv): ``ff`` the
-        feedforward ``qdd_ref + Kd qd_ref + Kp q_ref``, ``noise_q``/``noise_v`` the measurement noise (or None);
-        fills Q, V (true state; sample 0 holds the initial state), A, TAU (commanded torque), EFF (applied
-        torque) and HITS (joints clamped at that sample).  Per step: one batched ``rnea`` for the controller,
-        one batched ``aba`` per plant evaluation, and a fixed number of numpy operations on (K, nv) blocks."""
-        n, n_traj, nv = Q.shape
-        rnea, aba, threads = pin.rneaInParallel, pin.abaInParallel, self.num_threads
-        ctrl, plant = self._ctrl_pool, self._plant_pool
-        has_friction = bool(np.any(self.viscous_friction > 0))
-        sub = self.substeps
-        h = self.dt / sub
-        rk4 = self.integrator == "rk4"
-        fast = sub == 1 and not rk4
-        # qdd = a_cmd wherever nothing saturates (see "Exact cancellation"): the plant state is what rnea saw
-        cancel = fast and self.exact_cancellation and noise_q is None and noise_v is None and not has_friction
-        clipped = np.empty((n_traj, nv), dtype=bool) if cancel else None
+    def _control_times(self, t_ref):
+        """The control grid ``t_ref[0] + k / rate`` over the reference's span."""
+        n_ctrl = int(math.floor((t_ref[-1] - t_ref[0]) * self.rate + 1e-9)) + 1
+        if n_ctrl < 2:
+            raise ValueError(f"t_ref must span at least one control period ({self.dt} s), "
+                             f"got {t_ref[-1] - t_ref[0]} s")
+        return t_ref[0] + np.arange(n_ctrl) * self.dt
 
-        # Every constant is spread to the (K, nv) block shape once: a numpy ufunc on equal shapes costs about half
-        # of one that broadcasts a (nv,) operand, and the values (so the results) are the same.
-        def block(x):
-            return np.ascontiguousarray(np.broadcast_to(x, (n_traj, nv)), dtype=float)
+    def _feedforward(self, ref, t_ctrl):
+        """The feedforward part of a_cmd, ``qdd_ref + Kd qd_ref + Kp q_ref``, on the control grid in the stepping's
+        time-major layout (n_ctrl, K, nv).  It is linear in the reference, so it is formed on the reference grid
+        and interpolated once."""
+        ff_ref = np.multiply(self.kd, ref.qd)
+        np.add(ref.qdd, ff_ref, out=ff_ref)
+        ff_ref += self.kp * ref.q
+        return resample(ref.t, np.ascontiguousarray(ff_ref.transpose(1, 0, 2)), t_ctrl, axis=0)
 
-        kp, kd, hi, friction = block(self.kp), block(self.kd), block(self._tau_max), block(self.viscous_friction)
-        lo, step = -hi, block(h)
-        limits = block(self._q_lower), block(self._q_upper)
-        # (nv, K) column-major views of every (K, nv) block, made once: indexing them costs no transposes.
-        Qt, Vt, At, TAUt = (x.transpose(0, 2, 1) for x in (Q, V, A, TAU))
-        qm = np.empty((n_traj, nv)) if noise_q is not None else None
-        vm = np.empty((n_traj, nv)) if noise_v is not None else None
-        a_cmd = np.empty((n_traj, nv))
-        tmp = np.empty((n_traj, nv))
-        tau_p = np.empty((n_traj, nv)) if has_friction else None  # plant torque: effort - B qd
-        a_cmd_t = a_cmd.T
-        qm_t = qm.T if qm is not None else None
-        vm_t = vm.T if vm is not None else None
-        tau_p_t = tau_p.T if has_friction else None
-        outside = np.empty((2, n_traj, nv), dtype=bool)  # [below q_lower, above q_upper]
-        below, above = outside[0], outside[1]
-        for k in range(n):
-            q, v = Q[k], V[k]
-            if noise_q is None:
-                qm_k, qm_kt = q, Qt[k]
-            else:
-                np.add(q, noise_q[k], out=qm)
-                qm_k, qm_kt = qm, qm_t
-            if noise_v is None:
-                vm_k, vm_kt = v, Vt[k]
-            else:
-                np.add(v, noise_v[k], out=vm)
-                vm_k, vm_kt = vm, vm_t
-            # a_cmd = ff - Kd qd_m - Kp q_m ;  tau = rnea(q_m, qd_m, a_cmd) ;  effort = clip(tau)
-            np.multiply(kd, vm_k, out=tmp)
-            np.subtract(ff[k], tmp, out=a_cmd)
-            np.multiply(kp, qm_k, out=tmp)
-            np.subtract(a_cmd, tmp, out=a_cmd)
-            rnea(threads, ctrl, qm_kt, vm_kt, a_cmd_t, TAUt[k])
-            eff = EFF[k]
-            np.minimum(TAU[k], hi, out=eff)
-            np.maximum(eff, lo, out=eff)
-            if has_friction:
-                np.multiply(friction, v, out=tmp)
-                np.subtract(eff, tmp, out=tau_p)
-                tau_t = tau_p_t
-            else:
-                tau_t = eff.T
-            if cancel and not np.count_nonzero(np.not_equal(eff, TAU[k], out=clipped)):
-                np.copyto(A[k], a_cmd)
-            elif k == n - 1 or fast:
-                aba(threads, plant, Qt[k], Vt[k], tau_t, At[k])
-                if cancel:       # the rollouts that did not saturate take a_cmd, as each would alone
-                    free = ~clipped.any(axis=1)
-                    A[k][free] = a_cmd[free]
-            if k == n - 1:
-                break
-            qn, vn = Q[k + 1], V[k + 1]
-            if fast:  # semi-implicit Euler, one substep: qd' = qd + h qdd ;  q' = q + h qd'
-                np.multiply(A[k], step, out=vn)
-                np.add(v, vn, out=vn)
-                np.multiply(vn, step, out=qn)
-                np.add(q, qn, out=qn)
-                _clamp(qn, vn, limits, outside, below, above, HITS[k + 1])
-                continue
-            qn[...] = q
-            vn[...] = v
-            for s in range(sub):
-                if s > 0 and has_friction:
-                    np.multiply(friction, vn, out=tmp)
-                    np.subtract(eff, tmp, out=tau_p)
-                if rk4:
-                    a1 = self._rk4_step(qn, vn, eff, h, friction, has_friction)
-                    if s == 0:
-                        A[k] = a1
-                else:
-                    a = A[k] if s == 0 else tmp
-                    aba(threads, plant, qn.T, vn.T, tau_t, a.T)
-                    vn += h * a
-                    qn += h * vn
-                _clamp(qn, vn, limits, outside, below, above, HITS[k + 1])
+    def _draw_noise(self, n_ctrl, n_traj, rngs):
+        """The measurement noise of positions and of velocities, (n_ctrl, K, nv) each or None where its standard
+        deviation is 0: drawn for the rollouts in order, positions then velocities of rollout 0, then of rollout
+        1, ... (exactly what K successive single runs draw; with ``rngs``, each from its own stream)."""
+        nv = self.nv
+        noisy_q, noisy_v = bool(np.any(self.noise_std > 0)), bool(np.any(self.velocity_noise_std > 0))
+        noise_q = np.empty((n_ctrl, n_traj, nv)) if noisy_q else None
+        noise_v = np.empty((n_ctrl, n_traj, nv)) if noisy_v else None
+        if rngs is None:
+            rngs = [self.rng] * n_traj
+        elif len(rngs) != n_traj:
+            raise ValueError(f"rngs must hold one numpy Generator per rollout ({n_traj}), got {len(rngs)}")
+        for k, rng in enumerate(rngs):
+            if noisy_q:
+                noise_q[:, k] = rng.standard_normal((n_ctrl, nv)) * self.noise_std
+            if noisy_v:
+                noise_v[:, k] = rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
+        return noise_q, noise_v
 
-    def _rk4_step(self, q, v, eff, h, friction, has_friction):
-        """Classical RK4 over one substep with the torque held, for a (K, nv) batch; updates q, v in place and
-        returns qdd(q, v) of the first stage."""
-        aba, threads, plant = pin.abaInParallel, self.num_threads, self._plant_pool
-
-        def acc(qq, vv):
-            tau = eff - friction * vv if has_friction else eff
-            return aba(threads, plant, qq.T, vv.T, tau.T).T
-
-        a1 = acc(q, v)
-        v2 = v + 0.5 * h * a1
-        a2 = acc(q + 0.5 * h * v, v2)
-        v3 = v + 0.5 * h * a2
-        a3 = acc(q + 0.5 * h * v2, v3)
-        v4 = v + h * a3
-        a4 = acc(q + h * v3, v4)
-        q += (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v += (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return a1
+    def _result(self, ref, t_ctrl, trace, noise_q, noise_v, output):
+        """The :class:`SimResult` of a stepped ``trace``: the counts, the measurements (the true state plus the
+        noise), on the ``output`` grid and back in the (K, M, nv) layout (without K for a single trajectory)."""
+        sat = trace.tau_cmd != trace.effort
+        fast = np.abs(trace.qd) > self._v_max
+        counts = {
+            "saturated": sat.any(axis=2).sum(axis=0),
+            "limit_hits": trace.hits.any(axis=2).sum(axis=0),
+            "saturated_per_joint": sat.sum(axis=0),
+            "limit_hits_per_joint": trace.hits.sum(axis=0),
+            "overspeed": fast.any(axis=2).sum(axis=0),
+        }
+        arrays = {"q": trace.q + noise_q if noise_q is not None else trace.q,
+                  "qd": trace.qd + noise_v if noise_v is not None else trace.qd,
+                  "qdd": trace.qdd, "effort": trace.effort, "q_true": trace.q, "qd_true": trace.qd}
+        # Each result a new array of its own (q and q_true share no memory without noise).
+        if output == "reference":
+            arrays = {key: resample(t_ctrl, value.transpose(1, 0, 2), ref.t) for key, value in arrays.items()}
+            arrays["q_ref"], arrays["qd_ref"] = ref.q.copy(), ref.qd.copy()
+            t_out = ref.t.copy()
+        else:
+            arrays = {key: value.transpose(1, 0, 2).copy() for key, value in arrays.items()}
+            arrays["q_ref"], arrays["qd_ref"] = resample(ref.t, ref.q, t_ctrl), resample(ref.t, ref.qd, t_ctrl)
+            t_out = t_ctrl
+        if not ref.batched:
+            arrays = {key: value[0] for key, value in arrays.items()}
+            counts = {key: (int(value[0]) if value.ndim == 1 else value[0]) for key, value in counts.items()}
+        return SimResult(t=t_out, **arrays, **counts, rate=self.rate, output=output)
 
 
-def _clamp(q, v, limits, outside, below, above, hits):
-    """Joint limits on a (K, nv) state, in place: clamp ``q`` to ``limits = (lower, upper)``, zero the velocity of
-    a clamped joint where it points out of the range, mark the clamped joints in ``hits``.  ``below`` and
-    ``above`` are the two halves of the boolean scratch array ``outside``, so one count decides whether anything
-    needs doing.  A rollout inside its limits is untouched, so each rollout is treated as if it ran alone."""
-    lower, upper = limits
-    np.less(q, lower, out=below)
-    np.greater(q, upper, out=above)
-    if not np.count_nonzero(outside):
-        return
-    np.clip(q, lower, upper, out=q)
-    v[below & (v < 0)] = 0.0
-    v[above & (v > 0)] = 0.0
-    hits |= below
-    hits |= above
+@dataclass
+class _Reference:
+    """A checked reference: times (N,) and positions, velocities, accelerations (K, N, nv); ``batched`` False for
+    a single trajectory given as (N, nv)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    batched: bool
+
+    @property
+    def n_traj(self):
+        return self.q.shape[0]
 
 
 def _per_joint(value, name, nv):
@@ -546,31 +430,3 @@ def _per_joint(value, name, nv):
     if np.any(arr < 0):
         raise ValueError(f"{name} must be non-negative, got {value!r}")
     return np.broadcast_to(arr, (nv,)).astype(float)
-
-
-def _resample(t_src, y, t_dst, axis=1):
-    """Linear interpolation of ``y`` along ``axis`` (1: shape (K, len(t_src), nv); 0: (len(t_src), K, nv)) at
-    ``t_dst``, holding the end values; always a new C-ordered array.
-
-    Where a destination time coincides with a source sample (to ``_SNAP`` of a sample period) the sample is
-    copied exactly; when all of them do (decimation), nothing is computed.
-    """
-    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, t_src.size - 2)
-    w = np.clip((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0.0, 1.0)
-    w[w < _SNAP] = 0.0
-    w[w > 1.0 - _SNAP] = 1.0
-    if np.all((w == 0.0) | (w == 1.0)):
-        take = np.where(w == 1.0, idx + 1, idx)
-        return np.ascontiguousarray(y[take] if axis == 0 else y[:, take])
-    # y0 (1 - w) + y1 w, computed in place in the gathered arrays (fresh temporaries of this size cost more
-    # than the arithmetic)
-    if axis == 0:
-        w = w[:, None, None]
-        first, second = y[idx], y[idx + 1]
-    else:
-        w = w[:, None]
-        first, second = y[:, idx], y[:, idx + 1]
-    first *= 1.0 - w
-    second *= w
-    first += second
-    return np.ascontiguousarray(first)
