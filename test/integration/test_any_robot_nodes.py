@@ -68,10 +68,11 @@ def test_sim_teaches_the_panda_and_refuses_coaching_in_one_line(tmp_path):
     from dmp_learning.nodes.common import ParameterError
     node = make_sim(tmp_path, "robot:=panda", "mode:=teach", "teach_duration:=4.0", "publish_rate:=100.0")
     try:
-        t, q, qd, effort = node.demo
+        demo = node.teacher.demo
+        q, effort = demo.q, demo.effort
         expected = circle_demonstration(load_robot("panda"), duration=4.0, rate=100.0, seed=0)[1]
         assert np.array_equal(q, expected) and effort.shape == q.shape
-        assert "radius 0.1 m" in node.teach_note
+        assert "radius 0.1 m" in demo.note
     finally:
         close(node)
     with pytest.raises(ParameterError, match="WAM only") as info:

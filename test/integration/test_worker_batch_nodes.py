@@ -154,9 +154,9 @@ def test_sim_simulates_a_batch_request_in_one_call_and_answers_every_id(ros, sho
     thetas, _ = requests(dmp, "w", 3)
     refs = [gen.reference(theta) for theta in thetas]
     items = [(f"r{k}", ref.t, {"q": ref.q, "qd": ref.qd, "qdd": ref.qdd}) for k, ref in enumerate(refs)]
-    sim.on_batch(wire.encode(wire.pack_batch("trajectory_request", items, list(robot.joint_names))))
+    sim.batch.on_batch(wire.encode(wire.pack_batch("trajectory_request", items, list(robot.joint_names))))
     assert calls == [(3, dmp.n_steps, 7)]              # one simulator call for the three
-    results = [wire.decode(m) for m in sim.outbox]
+    results = [wire.decode(m) for m in sim.batch.outbox]
     assert [r.id for r in results] == ["r0", "r1", "r2"]
     alone = ComputedTorqueSim(robot)                   # the node's defaults: 1 kHz, no noise
     for r, ref in zip(results, refs):
@@ -164,11 +164,11 @@ def test_sim_simulates_a_batch_request_in_one_call_and_answers_every_id(ros, sho
         single = alone.run(ref.t, ref.q, ref.qd, ref.qdd)
         assert np.array_equal(r.group("q"), single.q) and np.array_equal(r.group("effort"), single.effort)
     # references on different grids cannot share a batch: every id gets the error, none is lost
-    sim.outbox.clear()
+    sim.batch.outbox.clear()
     bad = items[:2]
     bad[1] = ("r1", refs[1].t * 1.1, bad[1][2])
-    sim.on_batch(wire.encode(wire.pack_batch("trajectory_request", bad, list(robot.joint_names))))
-    errors = [wire.decode(m) for m in sim.outbox]
+    sim.batch.on_batch(wire.encode(wire.pack_batch("trajectory_request", bad, list(robot.joint_names))))
+    errors = [wire.decode(m) for m in sim.batch.outbox]
     assert [e.id for e in errors] == ["r0", "r1"] and all(e.meta["status"] == "error" for e in errors)
     assert "share one time grid" in errors[0].meta["detail"]
 
@@ -177,14 +177,14 @@ def test_the_sim_wakes_to_flush_only_while_results_wait_for_their_reader(ros, mo
     from dmp_learning.nodes.sim import Sim
 
     sim = ros(Sim, "mode:=batch")
-    assert sim.flush_timer.is_canceled()               # idle: nothing to flush, no wake-ups
+    assert sim.batch.flush_timer.is_canceled()               # idle: nothing to flush, no wake-ups
     readers, published = [0], []
-    monkeypatch.setattr(sim.result_pub, "get_subscription_count", lambda: readers[0])
-    monkeypatch.setattr(sim.result_pub, "publish", published.append)
-    sim.on_batch(b"not a request")                     # answered with an error, which must wait for a reader
-    assert len(sim.outbox) == 1 and not sim.flush_timer.is_canceled()
-    sim.flush()
-    assert published == [] and not sim.flush_timer.is_canceled()
+    monkeypatch.setattr(sim.batch.result_pub, "get_subscription_count", lambda: readers[0])
+    monkeypatch.setattr(sim.batch.result_pub, "publish", published.append)
+    sim.batch.on_batch(b"not a request")                     # answered with an error, which must wait for a reader
+    assert len(sim.batch.outbox) == 1 and not sim.batch.flush_timer.is_canceled()
+    sim.batch.flush()
+    assert published == [] and not sim.batch.flush_timer.is_canceled()
     readers[0] = 1
-    sim.flush()
-    assert len(published) == 1 and not sim.outbox and sim.flush_timer.is_canceled()
+    sim.batch.flush()
+    assert len(published) == 1 and not sim.batch.outbox and sim.batch.flush_timer.is_canceled()
