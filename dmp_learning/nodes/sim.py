@@ -37,6 +37,11 @@ then publishes its URDF on ``robot_description`` (reliable + transient-local) as
 on a real arm, so nodes started without ``robot:=`` beside it use the same robot.  ``robot: ''`` takes the URDF
 from that topic instead (waiting up to ``description_timeout`` s), like ros2_control's ``ros2_control_node``.
 
+Each mode is a class of its own module over ROS-free runtime code: :class:`~.sim_batch.BatchMode`
+(:mod:`dmp_learning.runtime.batch`), :class:`~.sim_controller.ControllerMode`
+(:class:`dmp_learning.runtime.twin.ControllerTwin`) and :class:`~.sim_teach.TeachMode`
+(:class:`dmp_learning.runtime.demonstration.Demonstration`); only the running mode's module is imported.
+
 All names are relative, so ``--ros-args -r __ns:=/worker1`` runs a namespaced worker.  Gains, rates and the
 model mismatch are parameters (``config/sim.yaml``).
 """
