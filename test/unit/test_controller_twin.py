@@ -69,7 +69,8 @@ def test_a_goal_is_followed_to_its_end_and_the_arm_holds_its_last_point(wam):
     ex = goal_to(twin, 0.05, 0.3, 0.0, Goal())
     twin.replace(ex)
     run_until(twin, 0.01, 0.6)
-    assert ex.done.done() and ex.done.result(timeout=0).code == jtc.SUCCESSFUL and not ex.done.result(timeout=0).canceled
+    verdict = ex.done.result(timeout=0)
+    assert verdict.code == jtc.SUCCESSFUL and not verdict.canceled
     assert twin.execution is None
     np.testing.assert_array_equal(twin.hold, ex.spline.q_end)
     assert np.abs(twin.q - ex.spline.q_end).max() < 1e-3
