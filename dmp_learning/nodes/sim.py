@@ -37,9 +37,9 @@ then publishes its URDF on ``robot_description`` (reliable + transient-local) as
 on a real arm, so nodes started without ``robot:=`` beside it use the same robot.  ``robot: ''`` takes the URDF
 from that topic instead (waiting up to ``description_timeout`` s), like ros2_control's ``ros2_control_node``.
 
-Each mode is a class of its own module over ROS-free runtime code: :class:`~.sim_batch.BatchMode`
-(:mod:`dmp_learning.runtime.batch`), :class:`~.sim_controller.ControllerMode`
-(:class:`dmp_learning.runtime.twin.ControllerTwin`) and :class:`~.sim_teach.TeachMode`
+Each mode is a class of its own module over ROS-free runtime code: :class:`~.sim_modes.batch.BatchMode`
+(:mod:`dmp_learning.runtime.batch`), :class:`~.sim_modes.controller.ControllerMode`
+(:class:`dmp_learning.runtime.twin.ControllerTwin`) and :class:`~.sim_modes.teach.TeachMode`
 (:class:`dmp_learning.runtime.demonstration.Demonstration`); only the running mode's module is imported.
 
 All names are relative, so ``--ros-args -r __ns:=/worker1`` runs a namespaced worker.  Gains, rates and the
@@ -135,13 +135,13 @@ class Sim(Node):
         # one of them runs the mode; the modules of the others are not imported
         self.batch = self.controller = self.teacher = None
         if self.mode == "batch":
-            from .sim_batch import BatchMode
+            from .sim_modes.batch import BatchMode
             self.batch = running = BatchMode(self)
         elif self.mode == "realtime":
-            from .sim_controller import ControllerMode
+            from .sim_modes.controller import ControllerMode
             self.controller = running = ControllerMode(self, p)
         else:
-            from .sim_teach import TeachMode
+            from .sim_modes.teach import TeachMode
             self.teacher = running = TeachMode(self, p)
         self.get_logger().info(f"{self.robot_label} simulator in {self.mode} mode, {p.rate:g} Hz control"
                                f"{running.offered}; starts at {start}")

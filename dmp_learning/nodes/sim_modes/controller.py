@@ -6,9 +6,9 @@ from __future__ import annotations
 from rclpy.qos import QoSProfile
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..runtime import jtc
-from ..runtime.twin import BROADCASTER, ControllerTwin, Execution
-from .common import stamp_msg
+from ...runtime import jtc
+from ...runtime.twin import BROADCASTER, ControllerTwin, Execution
+from ..common import stamp_msg
 
 
 def _control_msgs():

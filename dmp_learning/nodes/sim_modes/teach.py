@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..runtime.demonstration import Demonstration
-from .common import ParameterError
+from ...runtime.demonstration import Demonstration
+from ..common import ParameterError
 
 
 class TeachMode:

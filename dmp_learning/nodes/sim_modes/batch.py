@@ -7,7 +7,7 @@ from collections import deque
 from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray
 
-from ..runtime import batch
+from ...runtime import batch
 
 
 class BatchMode:
