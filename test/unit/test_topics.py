@@ -33,7 +33,7 @@ def offences(path):
 
 
 def test_no_node_spells_a_topic_name_or_builds_a_qos_profile_of_its_own():
-    bad = [f"{p.name}:{line}: {what}" for p in sorted(NODES.glob("*.py")) if p.name != "topics.py"
+    bad = [f"{p.name}:{line}: {what}" for p in sorted(NODES.rglob("*.py")) if p.name != "topics.py"
            for line, what in offences(p)]
     assert not bad, "use dmp_learning.nodes.topics:\n" + "\n".join(bad)
 
