@@ -16,6 +16,15 @@ CLI = str(Path(sys.executable).parent / "dmp-learning")
 WAM = [f"wam_j{i}" for i in range(1, 8)]
 
 
+def three_joint_dmp(cut=0):
+    """The unit tests' small model: a minimum-jerk move of 3 joints (a, b, c) with a bump, 1 s on 101 samples,
+    8 kernels per joint; ``cut`` drops that many samples at the start (a demonstration starting late)."""
+    t = np.linspace(0, 1.0, 101)
+    y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
+    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
+    return Dmp.fit(t[cut:] - t[cut], y[cut:], n_basis=8, joint_names=["a", "b", "c"])
+
+
 def probe_node_class():
     """A node class with one parameter of each kind the nodes' tables use (nodes/common.py)."""
     from rclpy.node import Node

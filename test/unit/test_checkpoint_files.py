@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from samples import three_joint_dmp
 
 DATA = Path(__file__).resolve().parent / "data"
 CASES = {   # name: LearnConfig settings; a CMU run in both, so r has dropped and the updater was remapped
@@ -20,12 +21,7 @@ UPDATES = 6
 
 
 def demo_dmp():
-    from dmp_learning.core.dmp import Dmp, minimum_jerk
-
-    t = np.linspace(0, 1.0, 101)
-    y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
-    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
-    return Dmp.fit(t, y, n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp()
 
 
 class ViaTask:

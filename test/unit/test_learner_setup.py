@@ -4,16 +4,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dmp_learning.core.dmp import Dmp, minimum_jerk
 from dmp_learning.core.learning import LearnConfig
 from dmp_learning.runtime import setup
+from samples import three_joint_dmp
 
 
 @pytest.fixture
 def dmp():
-    t = np.linspace(0, 1.0, 101)
-    y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
-    return Dmp.fit(t, y + 0.05 * np.sin(np.pi * t)[:, None] ** 2, n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp()
 
 
 def params(**kw):

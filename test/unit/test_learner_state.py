@@ -4,17 +4,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dmp_learning.core.dmp import Dmp, minimum_jerk
 from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.core.updaters import OPTIMIZERS
+from samples import three_joint_dmp
 
 
 @pytest.fixture(scope="module")
 def dmp():
-    t = np.linspace(0, 1.0, 101)
-    y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
-    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
-    return Dmp.fit(t, y, n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp()
 
 
 def costs_of(learner, eps):

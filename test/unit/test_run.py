@@ -10,15 +10,13 @@ from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.runtime.reference import ReferenceGenerator
 from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, SimExecutor, Stalled, drive_together, learn
 from dmp_learning.runtime.safety import Limits, Refused
+from samples import three_joint_dmp
 
 D = 3
 
 
 def demo_dmp(cut=0):
-    t = np.linspace(0, 1.0, 101)
-    y, yd, ydd = minimum_jerk(np.zeros(D), np.array([0.6, -0.4, 0.2]), t)
-    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
-    return Dmp.fit(t[cut:] - t[cut], y[cut:], n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp(cut)
 
 
 class ReachTask:

@@ -11,15 +11,13 @@ from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.runtime.run import DmpExecutor, LearningRun, Outcome, learn
 from dmp_learning.tasks import BUILTIN, make_task, task_settings
 from dmp_learning.tasks.base import Evaluation, Rollout, Task, TaskContext
+from samples import three_joint_dmp
 
 D = 3
 
 
 def demo_dmp():
-    t = np.linspace(0, 1.0, 101)
-    y, _, _ = minimum_jerk(np.zeros(D), np.array([0.6, -0.4, 0.2]), t)
-    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
-    return Dmp.fit(t, y, n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp()
 
 
 def one_line_error(excinfo):

@@ -10,13 +10,13 @@ import pytest
 
 from dmp_learning.core import pibb
 from dmp_learning.core.cmaes import CmaEs
-from dmp_learning.core.dmp import Dmp, minimum_jerk
 from dmp_learning.core.learning import LearnConfig, Learner
 from dmp_learning.core.pi2 import Pi2
 from dmp_learning.core.pibb import Pibb
 from dmp_learning.core.updaters import OPTIMIZERS, make_updater
 from dmp_learning.runtime.checkpoint import load_checkpoint, save_checkpoint
 from dmp_learning.runtime.run import DmpExecutor, LearningRun, learn
+from samples import three_joint_dmp
 
 BASIS_1 = np.ones((1, 4))          # one timestep: the costs are each rollout's total
 
@@ -324,10 +324,7 @@ def test_state_and_restore_continue_bit_identically(name):
 # ------------------------------------------------------------------------------------------- in the learner
 @pytest.fixture(scope="module")
 def dmp():
-    t = np.linspace(0, 1.0, 101)
-    y, _, _ = minimum_jerk(np.zeros(3), np.array([0.6, -0.4, 0.2]), t)
-    y = y + 0.05 * np.sin(np.pi * t)[:, None] ** 2 * np.array([1.0, -1.0, 0.5])
-    return Dmp.fit(t, y, n_basis=8, joint_names=["a", "b", "c"])
+    return three_joint_dmp()
 
 
 class ViaTask:
