@@ -103,7 +103,7 @@ def round_trips(robot, dmp, env, n, tmp):
     from dmp_learning.runtime import wire
     from dmp_learning.runtime.run import Job, Outcome
 
-    from dmp_learning.nodes.common import keep_freed_memory
+    from dmp_learning.runtime.process_env import keep_freed_memory
 
     keep_freed_memory()                         # as every node does at start (nodes/common.py node_main)
     in_process = in_process_runner(robot, dmp)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from dmp_learning.nodes.common import configure_dds
+from dmp_learning.runtime.process_env import configure_dds
 from dmp_learning.runtime.processes import NodeProcess, batch_worker_commands, pick_domain_id
 
 

@@ -178,7 +178,7 @@ def execute(model, robot, request, controller, joint_states, record=None):
     ``record``: a bag folder that gets every JointState message on ``joint_states`` meanwhile."""
     import time as _time
 
-    from ..nodes.common import configure_dds
+    from ..runtime.process_env import configure_dds
 
     dmp, arm = load_model(model, robot)
     msg = request_message(dmp, arm, request)

@@ -83,7 +83,7 @@ def test_nodes_keep_freed_memory_so_trajectory_sized_buffers_do_not_fault_again(
 
     script = """
 import resource, numpy as np
-from dmp_learning.nodes.common import keep_freed_memory
+from dmp_learning.runtime.process_env import keep_freed_memory
 assert keep_freed_memory()
 def cycle():
     a = np.empty(2**20); a.fill(1.0)          # 8 MB, every page touched, then a copy of it as bytes
