@@ -25,6 +25,19 @@ def three_joint_dmp(cut=0):
     return Dmp.fit(t[cut:] - t[cut], y[cut:], n_basis=8, joint_names=["a", "b", "c"])
 
 
+class ViaCosts:
+    """A costs-only task of :func:`three_joint_dmp`: a small acceleration penalty plus a via point halfway, off
+    the demonstration in every joint."""
+
+    def __init__(self, dmp):
+        self.via = dmp.rollout()[0][50] + np.array([0.1, -0.1, 0.05])
+
+    def costs(self, y, yd, ydd):
+        c = 1e-6 * np.sum(ydd**2, axis=-1)
+        c[..., 50] += 10 * np.sum((y[..., 50, :] - self.via) ** 2, axis=-1)
+        return c
+
+
 def probe_node_class():
     """A node class with one parameter of each kind the nodes' tables use (nodes/common.py)."""
     from rclpy.node import Node

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import three_joint_dmp
+from samples import ViaCosts, three_joint_dmp
 
 DATA = Path(__file__).resolve().parent / "data"
 CASES = {   # name: LearnConfig settings; a CMU run in both, so r has dropped and the updater was remapped
@@ -24,16 +24,7 @@ def demo_dmp():
     return three_joint_dmp()
 
 
-class ViaTask:
-    """Costs only: a small acceleration penalty plus a via point halfway, off the demonstration."""
-
-    def __init__(self, dmp):
-        self.via = dmp.rollout()[0][50] + np.array([0.1, -0.1, 0.05])
-
-    def costs(self, y, yd, ydd):
-        c = 1e-6 * np.sum(ydd**2, axis=-1)
-        c[..., 50] += 10 * np.sum((y[..., 50, :] - self.via) ** 2, axis=-1)
-        return c
+ViaTask = ViaCosts
 
 
 def make_run(dmp, case):

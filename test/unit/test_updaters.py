@@ -16,7 +16,7 @@ from dmp_learning.core.pibb import Pibb
 from dmp_learning.core.updaters import OPTIMIZERS, make_updater
 from dmp_learning.runtime.checkpoint import load_checkpoint, save_checkpoint
 from dmp_learning.runtime.run import DmpExecutor, LearningRun, learn
-from samples import three_joint_dmp
+from samples import ViaCosts, three_joint_dmp
 
 BASIS_1 = np.ones((1, 4))          # one timestep: the costs are each rollout's total
 
@@ -327,16 +327,7 @@ def dmp():
     return three_joint_dmp()
 
 
-class ViaTask:
-    """A small acceleration penalty plus a via point halfway, off the demonstration in every joint."""
-
-    def __init__(self, dmp):
-        self.via = dmp.rollout()[0][50] + np.array([0.1, -0.1, 0.05])
-
-    def costs(self, y, yd, ydd):
-        c = 1e-6 * np.sum(ydd**2, axis=-1)
-        c[..., 50] += 10 * np.sum((y[..., 50, :] - self.via) ** 2, axis=-1)
-        return c
+ViaTask = ViaCosts
 
 
 def config(optimizer, strategy="standard", coordination="none", **kw):
