@@ -35,7 +35,7 @@ from ...runtime.summary import markdown_table
 from . import optimizers
 from .circle_bench import CircleSettings, RunSpec, batches, parse_variant, run_runs, uses_cmu
 from .pool import process_pool
-from .report import curve_stats, first_reaching, format_p, holm, mann_whitney
+from .report import curve_stats, format_p, holm, mann_whitney
 
 #: Half decades around the circle benchmark's variance of 1; a best value at an end is searched beyond it.
 GRID = (0.316, 1.0, 3.16)
@@ -171,11 +171,6 @@ def drop_updates(dims):
     return [int(u) for u in np.flatnonzero(np.diff(d) < 0) + 1]
 
 
-def reach(curves, level):
-    """Per run the first update whose noise-free cost is at most ``level``, None where it never is."""
-    return [first_reaching(c, level) for c in np.asarray(curves, dtype=float)]
-
-
 def combination_report(curves, dims, reference_curves, s, label="r=7"):
     """Markdown: does ``cmu+dual`` reach the best fixed-r final cost within half the updates, and what limits it.
 
@@ -193,9 +188,9 @@ def combination_report(curves, dims, reference_curves, s, label="r=7"):
     for v in s.strategies:
         c = curves[REFERENCE, v]
         st = curve_stats(c)
-        first = reach(c, level)
-        n_half = sum(u is not None and u <= half for u in first)
-        got = sorted(u for u in first if u is not None)
+        first, reached = optimizers.reach_updates(c, level)
+        n_half = int(np.sum(reached & (first <= half)))
+        got = first[reached]
         t = (mann_whitney(c[:, -1], np.asarray(reference_curves)[:, -1]) if v != label
              else mann_whitney([], []))                  # the reference itself: nothing to test
         ps.append(t.p)
@@ -203,8 +198,8 @@ def combination_report(curves, dims, reference_curves, s, label="r=7"):
         drops = [drop_updates(d) for d in run_dims]
         end_dim = [int(d[np.isfinite(d)][-1]) for d in run_dims if np.isfinite(d).any()]
         rows.append([v, f"{st.median[half]:.4g}", f"{st.median[-1]:.4g}", f"[{st.q1[-1]:.3g}, {st.q3[-1]:.3g}]",
-                     f"{n_half}/{len(first)}", f"{len(got)}/{len(first)}",
-                     f"{np.median(got):g}" if got else "never",
+                     f"{n_half}/{len(first)}", f"{got.size}/{len(first)}",
+                     f"{np.median(got):g}" if got.size else "never",
                      f"{t.effect:.2f}" if np.isfinite(t.effect) else "-", format_p(t.p), None,
                      (", ".join(f"{np.median([d[k] for d in drops if len(d) > k]):g}"
                                 for k in range(max((len(d) for d in drops), default=0))) or "none")

@@ -214,8 +214,6 @@ def summary_header(reference=REFERENCE, key="strategy"):
             "rollouts to level (median)")
 
 
-SUMMARY_HEADER = summary_header()
-
 
 def verdict(p_holm, effect, alpha=ALPHA):
     """Wording of a test from Holm's p and ``effect`` = U / (n_A n_B), the probability that a run of A has the
@@ -257,7 +255,7 @@ TEST_HEADER = ("strategy", "A vs B", "A: median", "B: median", "U", "U / (n_A n_
 
 
 # --------------------------------------------------------------------------------------------- the outputs
-def plot_optimizers(curves, s, variances, path, title, ylabel="cost of the noise-free policy"):
+def plot_optimizers(curves, s, variances, path, title):
     """One panel per strategy: per optimiser the median noise-free cost over the reps (line) and its quartiles
     (band), against the number of exploration rollouts (``update * rollouts``), on a log cost axis."""
     import matplotlib
@@ -281,7 +279,7 @@ def plot_optimizers(curves, s, variances, path, title, ylabel="cost of the noise
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, title="optimizer (variance)", title_fontsize=8)
     for ax in axes[:, 0]:
-        ax.set_ylabel(ylabel)
+        ax.set_ylabel("cost of the noise-free policy")
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle(textwrap.fill(title, 60 * cols), fontsize=11)
