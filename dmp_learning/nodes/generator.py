@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import uuid
 
+import scipy.signal  # noqa: F401  the DMP's rollout needs it; loaded later, the first request would stall the
+# executor (and the announcements the learner keeps workers by) for the second it takes
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
