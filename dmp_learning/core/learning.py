@@ -180,7 +180,7 @@ class Learner:
         if k_co.shape[0] != self.policy.k_co.shape[0] or mean.ndim != 2 or mean.shape[1] != self.mean.shape[1]:
             raise ValueError(f"the saved state belongs to a run with another model or strategy: its parameters "
                              f"have shape {mean.shape}, this run's {self.mean.shape}")
-        saved = state.get("optimizer", "pi2")          # states saved before there was a choice: PI2's
+        saved = state.get("optimizer", "pi2")          # a state that names no optimiser is PI2's
         if saved != self.config.optimizer:
             raise ValueError(f"optimizer: the checkpoint was written by a {saved!r} run, this run uses "
                              f"{self.config.optimizer!r}")

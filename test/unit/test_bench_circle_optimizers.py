@@ -137,3 +137,12 @@ def test_the_command_line_runs_the_comparison_and_rebuilds_the_combinations_repo
     assert main(["bench", "circle", "--combinations", "--report-from", str(out)] + small) == 0
     rebuilt = capsys.readouterr().out
     assert "## Does CMU + dual layer reach" in rebuilt and rebuilt.strip() in written
+
+
+def test_options_the_comparisons_do_not_take_are_refused_by_name(capsys):
+    from dmp_learning.tools.cli import main
+
+    assert main(["bench", "circle", "--optimizers", "pi2", "--variance", "3", "--eta", "10"]) == 2
+    assert "--variance, --eta: not an option of --optimizers / --combinations" in capsys.readouterr().err
+    assert main(["bench", "circle", "--optimizers", "pi2", "--report-from", "x"]) == 2
+    assert "--report-from: not an option" in capsys.readouterr().err

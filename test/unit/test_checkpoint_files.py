@@ -1,5 +1,5 @@
-"""Checkpoint files kept in ``data/``, written by an earlier version of the package: they still restore, the run
-resumed from them learns what the uninterrupted run learned, and a checkpoint written now has the same layout.
+"""Reference checkpoint files kept in ``data/``: they must keep restoring, the run resumed from them learns what
+the uninterrupted run learned, and a checkpoint written by the package has the same layout.
 
 ``python test/unit/test_checkpoint_files.py`` (with the package to pin on ``PYTHONPATH``) writes the files again.
 """

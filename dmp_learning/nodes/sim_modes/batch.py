@@ -19,9 +19,8 @@ class BatchMode:
         self.node = node
         # reliable, volatile (a restarted sim gets no old request) and keep-all: a batch answers all its ids at
         # once, each result several MB, and none may be overwritten before its reader has it
-        reliable = SIM_QOS
-        self.result_pub = node.create_publisher(Float64MultiArray, BATCH_RESULT, reliable)
-        node.create_subscription(Float64MultiArray, BATCH_REQUEST, self.on_batch, reliable, raw=True)
+        self.result_pub = node.create_publisher(Float64MultiArray, BATCH_RESULT, SIM_QOS)
+        node.create_subscription(Float64MultiArray, BATCH_REQUEST, self.on_batch, SIM_QOS, raw=True)
         self.outbox = deque()                           # results waiting for their reader to be matched
         # runs only while results wait: an idle executor wake-up costs about a millisecond of processor
         self.flush_timer = node.create_timer(0.05, self.flush, autostart=False)

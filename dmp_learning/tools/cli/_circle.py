@@ -71,7 +71,8 @@ def add_circle(sub):
     circ.add_argument("--seed", type=int, default=0)
     circ.add_argument("--report-from", default=None, metavar="CSV",
                       help="run nothing: rebuild circle.md, the statistics and the pictures from a finished run's "
-                           "circle.csv (give --eta, --variance, --rollouts if they were not the defaults)")
+                           "circle.csv (give --eta, --variance, --rollouts if they were not the defaults); with "
+                           "--combinations, the finished comparison's folder")
     circ.add_argument("--optimizers", type=arg.optimizers, default=None, metavar="NAME[,NAME...]",
                       help="compare these optimisers on --variants (default cmu), each at its best variance")
     circ.add_argument("--combinations", action="store_true",
@@ -93,6 +94,14 @@ def cmd_circle_comparison(args):
     from ..experiments import circle_optimizers as co
     if args.optimizers and args.combinations:
         raise ValueError("--optimizers and --combinations are two comparisons: give one")
+    given = [f"--{name.replace('_', '-')}" for name in ("full", "optimizer", "variance", "variances", "sim_rate", "eta",
+                                                         "eta_sweep", "mismatch", "mismatch_variants", "payload",
+                                                         "friction_share") if getattr(args, name) not in (None, False)]
+    if args.optimizers and args.report_from:
+        given.append("--report-from")
+    if given:
+        raise ValueError(f"{', '.join(given)}: not an option of --optimizers / --combinations, which sweep the "
+                         f"variance themselves (see --help)")
     kw = dict(reps=args.reps, updates=args.updates, rollouts=args.rollouts, seed=args.seed,
               sweep_updates=args.sweep_updates, sweep_reps=args.sweep_reps)
     for name in ("n_explore", "together", "off_span"):

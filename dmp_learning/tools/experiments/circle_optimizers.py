@@ -33,7 +33,7 @@ import numpy as np
 
 from ...runtime.summary import markdown_table
 from . import optimizers
-from .circle_bench import CircleSettings, RunSpec, batches, parse_variant, run_runs, uses_cmu
+from .circle_bench import CircleSettings, RunSpec, batches, drop_updates, parse_variant, run_runs, uses_cmu
 from .pool import process_pool
 from .report import curve_stats, format_p, holm, mann_whitney
 
@@ -165,12 +165,6 @@ def combination_settings(**kw):
 
 
 # ------------------------------------------------------------------------------ the combinations' question
-def drop_updates(dims):
-    """The updates at which a CMU run's coordination dimension fell (1-based), e.g. ``[12, 40]``."""
-    d = np.asarray(dims, dtype=float)
-    return [int(u) for u in np.flatnonzero(np.diff(d) < 0) + 1]
-
-
 def combination_report(curves, dims, reference_curves, s, label="r=7"):
     """Markdown: does ``cmu+dual`` reach the best fixed-r final cost within half the updates, and what limits it.
 
@@ -182,7 +176,7 @@ def combination_report(curves, dims, reference_curves, s, label="r=7"):
     dimension drops and the dimension at the end.  ``r=7+dual`` against ``cmu+dual`` isolates CMU's drops;
     ``r=7+dual`` against the reference isolates the dual layer.
     """
-    level = float(np.median(np.asarray(reference_curves)[:, -1]))
+    level = optimizers.final_median(reference_curves)
     half = s.updates // 2
     rows, ps = [], []
     for v in s.strategies:
