@@ -94,7 +94,7 @@ def test_the_dimension_file_reads_back_per_variant(tmp_path):
     co.LAST_RUNS["pi2-cma", "cmu", 1.0, "compare"] = [res, dataclasses.replace(res, spec=circle.RunSpec("cmu", 1))]
     co.LAST_RUNS["pi2-cma", "cmu", 1.0, "sweep"] = [res]
     path = co.write_dims_csv(tmp_path / "dims.csv")
-    back = co.read_dims_csv(path)
+    back, _ = co.read_dims_csv(path)
     assert list(back) == ["cmu"] and len(back["cmu"]) == 2
     np.testing.assert_array_equal(back["cmu"][0], [7.0, 6.0, np.nan])
     co.LAST_RUNS.clear()

@@ -228,7 +228,7 @@ def combinations_main(s, out, echo=print, progress_stream=None, jobs=1):
     curves, variances, text = main(s, out, echo=lambda _: None, progress_stream=progress_stream, jobs=jobs,
                                    bench=COMBINATIONS)
     out = Path(out)
-    dims = read_dims_csv(out / f"{COMBINATIONS.name}_dims.csv")
+    dims, _ = read_dims_csv(out / f"{COMBINATIONS.name}_dims.csv")
     extra = combination_report(curves, dims, curves[REFERENCE, FIXED_R], s, label=FIXED_R)
     picture = f"{COMBINATIONS.name}_curves.png"
     plot_variants(curves, s, variances, out / picture)
@@ -258,15 +258,10 @@ def read_curves_csv(path):
 def combinations_report_from(out, s=None, echo=print):
     """Rebuild the combinations' question and its plot from a finished run's files in ``out`` (runs nothing);
     returns the Markdown of the question."""
-    import csv
-
     out = Path(out)
     s = s or combination_settings()
     curves = read_curves_csv(out / f"{COMBINATIONS.name}.csv")
-    dims = read_dims_csv(out / f"{COMBINATIONS.name}_dims.csv")
-    with open(out / f"{COMBINATIONS.name}_dims.csv", newline="") as fh:
-        variances = {(r["optimizer"], r["variant"]): float(r["exploration"]) for r in csv.DictReader(fh)
-                     if r["stream"] == "compare"}
+    dims, variances = read_dims_csv(out / f"{COMBINATIONS.name}_dims.csv")
     s = dataclasses.replace(s, strategies=tuple(v for _, v in curves), reps=next(iter(curves.values())).shape[0],
                             updates=next(iter(curves.values())).shape[1] - 1)
     text = combination_report(curves, dims, curves[REFERENCE, FIXED_R], s, label=FIXED_R)
@@ -315,12 +310,14 @@ def write_dims_csv(path):
 
 
 def read_dims_csv(path, stream="compare"):
-    """{variant: [dims arrays of each run]} of the ``stream`` runs in a :func:`write_dims_csv` file."""
+    """Of the ``stream`` runs in a :func:`write_dims_csv` file: ``({variant: [dims array of each run]},
+    {(optimiser, variant): initial exploration variance})``."""
     import csv
 
-    out = {}
+    dims, variances = {}, {}
     with open(path, newline="") as fh:
         for row in csv.DictReader(fh):
             if row["stream"] == stream:
-                out.setdefault(row["variant"], []).append(np.array([float(x) for x in row["dims"].split()]))
-    return out
+                dims.setdefault(row["variant"], []).append(np.array([float(x) for x in row["dims"].split()]))
+                variances[row["optimizer"], row["variant"]] = float(row["exploration"])
+    return dims, variances
