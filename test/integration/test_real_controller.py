@@ -108,6 +108,24 @@ def stop_all(*procs):
     return [p.stop() for p in procs]
 
 
+def a_rollout_goal_just_began(arm, gen, watch, n_ok):
+    """Wait until ``n_ok`` rollouts were executed and the controller has just accepted the next rollout's goal
+    (each rollout is an approach goal, then the rollout's own), with the arm moving: an operator action taken
+    now lands with the whole rollout still ahead, never in the last moments of a goal that is about to end."""
+    assert wait_for(lambda: oks(gen) >= n_ok, 90), gen.log()
+    seen = controller_says(arm)["accepted"]
+
+    def began():
+        nonlocal seen
+        says = controller_says(arm)
+        fresh = says["accepted"] > seen and says["accepted"] % 2 == 0 and says["accepted"] > says["succeeded"]
+        seen = says["accepted"]
+        return fresh
+
+    assert wait_for(began, 60), arm.log()[-3000:]
+    assert wait_for(watch.moving, 10), arm.log()[-3000:]
+
+
 def test_learning_through_the_topic_interface_is_confirmed_from_controller_state(mock_arm, brief_model, tmp_path):
     """interface:=topic: the controller answers nothing on its topic; every rollout counts only once its
     ~/controller_state showed it following the trajectory, and the executed trajectory is what /joint_states
@@ -141,7 +159,7 @@ def test_stopping_the_worker_cancels_the_goal_and_the_arm_holds(mock_arm, brief_
     gen = generator(mock_arm, brief_model, tmp_path)
     lrn = learner(mock_arm, brief_model, out, tmp_path, n_updates=3)
     try:
-        assert wait_for(lambda: oks(gen) >= 1 and watch.moving(), 90), gen.log()
+        a_rollout_goal_just_began(mock_arm, gen, watch, 1)
         before = controller_says(mock_arm)
         gen.popen.send_signal(sig)
         assert gen.wait(timeout=30) == 0, gen.log()
@@ -168,7 +186,7 @@ def test_the_learners_stop_cancels_the_goal_and_ends_the_run_with_the_reason(moc
     gen = generator(mock_arm, brief_model, tmp_path)
     lrn = learner(mock_arm, brief_model, out, tmp_path, n_updates=3)
     try:
-        assert wait_for(lambda: oks(gen) >= 2 and watch.moving(), 90), gen.log()
+        a_rollout_goal_just_began(mock_arm, gen, watch, 2)
         before = controller_says(mock_arm)
         answer = call_trigger(mock_arm.env, "/learner/stop")
         assert answer.success and "canceled" in answer.message, answer.message
@@ -222,7 +240,7 @@ def test_a_controller_deactivated_mid_goal_pauses_the_worker_until_it_is_active_
     gen = generator(mock_arm, brief_model, tmp_path)
     lrn = learner(mock_arm, brief_model, out, tmp_path, n_updates=1)
     try:
-        assert wait_for(lambda: oks(gen) >= 1 and watch.moving(), 90), gen.log()
+        a_rollout_goal_just_began(mock_arm, gen, watch, 1)
         mock_arm.switch(deactivate=["arm_controller"])
         assert wait_for(lambda: "pausing this worker" in gen.log(), 15), gen.log()
         assert wait_for(lambda: "given back" in lrn.log(), 15), lrn.log()
