@@ -106,7 +106,7 @@ def test_robot_learning_launch_learns_on_the_real_controller(ros2_workspace, ros
     so), and the bag holds the executed trajectories as /joint_states reported them."""
     import numpy as np
 
-    from ros2control import MockArm
+    from ros2control import MockArm, farthest_from_path
     from test_real_controller import StateWatch, controller_says
 
     model = taught_model(tmp_path / "brief.yaml", duration=1.5, n_basis=10, seed=4, hold=0.2, ramp=0.5)
@@ -131,7 +131,8 @@ def test_robot_learning_launch_learns_on_the_real_controller(ros2_workspace, ros
     path = np.array([q for _, q, _ in watch.samples])
     for r in rolls:                                   # executed = what /joint_states reported (100 Hz samples)
         q = np.asarray(r.q).reshape(-1, 7)
-        assert np.min(np.max(np.abs(q[:, None, :] - path[None, :, :]), axis=2), axis=1).max() < 5e-3
+        off = farthest_from_path(q, path)
+        assert off < 1e-3, off
     assert "process has died" not in proc.stdout
 
 

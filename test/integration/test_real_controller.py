@@ -14,6 +14,7 @@ import threading
 import numpy as np
 import pytest
 
+from ros2control import farthest_from_path
 from rosproc import Proc, client_node, taught_model, wait_for
 
 CONTROLLER = "/arm_controller"
@@ -108,21 +109,25 @@ def stop_all(*procs):
     return [p.stop() for p in procs]
 
 
-def a_rollout_goal_just_began(arm, gen, watch, n_ok):
-    """Wait until ``n_ok`` rollouts were executed and the controller has just accepted the next rollout's goal
-    (each rollout is an approach goal, then the rollout's own), with the arm moving: an operator action taken
-    now lands with the whole rollout still ahead, never in the last moments of a goal that is about to end."""
+def a_rollout_goal_just_began(arm, gen, watch, n_ok, approach_time=0.5):
+    """Wait until ``n_ok`` rollouts were executed and the controller is early in the next rollout's own goal,
+    the arm moving: an operator action taken now lands with most of the rollout still ahead, never in the last
+    moments of a goal about to end.  A rollout's goal is told from its approach (``approach_time`` long, and
+    skipped where the arm is at the start already) by still running past ``approach_time`` + 0.2 s."""
+    import time
+
     assert wait_for(lambda: oks(gen) >= n_ok, 90), gen.log()
-    seen = controller_says(arm)["accepted"]
+    seen = {"accepted": controller_says(arm)["accepted"], "at": None}
 
-    def began():
-        nonlocal seen
-        says = controller_says(arm)
-        fresh = says["accepted"] > seen and says["accepted"] % 2 == 0 and says["accepted"] > says["succeeded"]
-        seen = says["accepted"]
-        return fresh
+    def under_way():
+        says, now = controller_says(arm), time.monotonic()
+        if says["accepted"] != seen["accepted"]:           # a new goal: time it from here
+            seen.update(accepted=says["accepted"], at=now if says["accepted"] > says["succeeded"] else None)
+        elif says["succeeded"] >= says["accepted"]:
+            seen["at"] = None                              # it ended: wait for the next one
+        return seen["at"] is not None and now - seen["at"] > approach_time + 0.2
 
-    assert wait_for(began, 60), arm.log()[-3000:]
+    assert wait_for(under_way, 60), arm.log()[-3000:]
     assert wait_for(watch.moving, 10), arm.log()[-3000:]
 
 
@@ -143,12 +148,11 @@ def test_learning_through_the_topic_interface_is_confirmed_from_controller_state
     rolls, updates = bag_of(out)
     assert len(rolls) == 3 + 1 and all(r.status == "ok" for r in rolls), [(r.status, r.detail) for r in rolls]
     assert len(updates) == 2
-    # every executed sample lies on the path /joint_states reported (100 Hz; <= 0.5 rad/s moves 5 mrad a step)
+    # every executed sample lies on the path /joint_states reported (interpolated between its 100 Hz states)
     path = np.array([q for _, q, _ in watch.samples])
     for r in rolls:
-        q = np.asarray(r.q).reshape(-1, 7)
-        nearest = np.min(np.max(np.abs(q[:, None, :] - path[None, :, :]), axis=2), axis=1)
-        assert nearest.max() < 5e-3, nearest.max()
+        off = farthest_from_path(np.asarray(r.q).reshape(-1, 7), path)
+        assert off < 1e-3, off
     assert "settle segment" in gen.log()                       # the DMP does not end at rest: brought to rest
 
 
