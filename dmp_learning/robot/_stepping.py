@@ -217,13 +217,23 @@ class Stepper:
         hits |= above
 
 
-def resample(t_src, y, t_dst, axis=1):
+def same_grid(t_src, t_dst):
+    """Whether every time of ``t_dst`` is the sample of ``t_src`` with its index, to well within ``_SNAP`` of a
+    sample period: :func:`resample` between them then copies every sample (a control-rate reference reported
+    at the control times, as the realtime mode asks every tick)."""
+    return t_dst.size == t_src.size > 1 and np.max(np.abs(t_dst - t_src)) < 0.5 * _SNAP * np.min(np.diff(t_src))
+
+
+def resample(t_src, y, t_dst, axis=1, same=None):
     """Linear interpolation of ``y`` along ``axis`` (1: shape (K, len(t_src), nv); 0: (len(t_src), K, nv)) at
     ``t_dst``, holding the end values; always a new C-ordered array.
 
     Where a destination time coincides with a source sample (to ``_SNAP`` of a sample period) the sample is
-    copied exactly; when all of them do (decimation), nothing is computed.
+    copied exactly; when all of them do (decimation), nothing is computed.  ``same`` is :func:`same_grid` of
+    the two grids where the caller knows it (None: checked here); then the copy is taken without the search.
     """
+    if same or (same is None and same_grid(t_src, t_dst)):
+        return np.array(y, order="C", copy=True)
     idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, t_src.size - 2)
     w = np.clip((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]), 0.0, 1.0)
     w[w < _SNAP] = 0.0

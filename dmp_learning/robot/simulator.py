@@ -75,7 +75,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.validation import choice, count, finite_array, increasing_times, non_negative, positive
-from ._stepping import Stepper, Trace, resample
+from ._stepping import Stepper, Trace, resample, same_grid
 from .model import RobotModel
 
 INTEGRATORS = ("semi-implicit-euler", "rk4")
@@ -275,12 +275,13 @@ class ComputedTorqueSim:
         t_ctrl = self._control_times(ref.t)
         for k in range(ref.n_traj):
             self._check_friction_stability(q0[k], f"q0 of rollout {k}" if ref.batched else "q0")
-        ff = self._feedforward(ref, t_ctrl)
+        same = same_grid(ref.t, t_ctrl)
+        ff = self._feedforward(ref, t_ctrl, same)
         noise_q, noise_v = self._draw_noise(t_ctrl.size, ref.n_traj, rngs)
         trace = Trace.starting_at(q0, qd0, t_ctrl.size)
         Stepper(self, ref.n_traj, noise_q, noise_v).run(ff, trace)
         del ff
-        return self._result(ref, t_ctrl, trace, noise_q, noise_v, output)
+        return self._result(ref, t_ctrl, trace, noise_q, noise_v, output, same)
 
     # ----------------------------------------------------------------------------------------------- private
 
@@ -349,14 +350,14 @@ class ComputedTorqueSim:
                              f"got {t_ref[-1] - t_ref[0]} s")
         return t_ref[0] + np.arange(n_ctrl) * self.dt
 
-    def _feedforward(self, ref, t_ctrl):
+    def _feedforward(self, ref, t_ctrl, same):
         """The feedforward part of a_cmd, ``qdd_ref + Kd qd_ref + Kp q_ref``, on the control grid in the stepping's
         time-major layout (n_ctrl, K, nv).  It is linear in the reference, so it is formed on the reference grid
         and interpolated once."""
         ff_ref = np.multiply(self.kd, ref.qd)
         np.add(ref.qdd, ff_ref, out=ff_ref)
         ff_ref += self.kp * ref.q
-        return resample(ref.t, np.ascontiguousarray(ff_ref.transpose(1, 0, 2)), t_ctrl, axis=0)
+        return resample(ref.t, np.ascontiguousarray(ff_ref.transpose(1, 0, 2)), t_ctrl, axis=0, same=same)
 
     def _draw_noise(self, n_ctrl, n_traj, rngs):
         """The measurement noise of positions and of velocities, (n_ctrl, K, nv) each or None where its standard
@@ -377,7 +378,7 @@ class ComputedTorqueSim:
                 noise_v[:, k] = rng.standard_normal((n_ctrl, nv)) * self.velocity_noise_std
         return noise_q, noise_v
 
-    def _result(self, ref, t_ctrl, trace, noise_q, noise_v, output):
+    def _result(self, ref, t_ctrl, trace, noise_q, noise_v, output, same):
         """The :class:`SimResult` of a stepped ``trace``: the counts, the measurements (the true state plus the
         noise), on the ``output`` grid and back in the (K, M, nv) layout (without K for a single trajectory)."""
         sat = trace.tau_cmd != trace.effort
@@ -394,12 +395,14 @@ class ComputedTorqueSim:
                   "qdd": trace.qdd, "effort": trace.effort, "q_true": trace.q, "qd_true": trace.qd}
         # Each result a new array of its own (q and q_true share no memory without noise).
         if output == "reference":
-            arrays = {key: resample(t_ctrl, value.transpose(1, 0, 2), ref.t) for key, value in arrays.items()}
+            arrays = {key: resample(t_ctrl, value.transpose(1, 0, 2), ref.t, same=same)
+                      for key, value in arrays.items()}
             arrays["q_ref"], arrays["qd_ref"] = ref.q.copy(), ref.qd.copy()
             t_out = ref.t.copy()
         else:
             arrays = {key: value.transpose(1, 0, 2).copy() for key, value in arrays.items()}
-            arrays["q_ref"], arrays["qd_ref"] = resample(ref.t, ref.q, t_ctrl), resample(ref.t, ref.qd, t_ctrl)
+            arrays["q_ref"], arrays["qd_ref"] = (resample(ref.t, ref.q, t_ctrl, same=same),
+                                                 resample(ref.t, ref.qd, t_ctrl, same=same))
             t_out = t_ctrl
         if not ref.batched:
             arrays = {key: value[0] for key, value in arrays.items()}

@@ -278,3 +278,25 @@ def test_any_other_plant_always_runs_aba(wam, monkeypatch, kwargs):
     result = ComputedTorqueSim(wam, kp=KP, kd=KD, **kwargs).run(t, q[:1], qd[:1], qdd[:1], output="control")
     per_step = 4 if kwargs.get("integrator") == "rk4" else kwargs.get("substeps", 1)
     assert len(calls) == (result.t.size - 1) * per_step + 1
+
+
+def test_a_reference_on_the_control_grid_is_copied_and_one_off_it_interpolated():
+    # The realtime mode simulates each tick on a control-rate grid built as k / rate, the simulator's control
+    # grid is t0 + k dt: the same to rounding, so every sample is copied, as the interpolation would give it.
+    # A grid of the same size off by a thousandth of a period is interpolated.
+    from dmp_learning.robot._stepping import resample, same_grid
+
+    rate = 1000.0
+    t_src = 100.0 + np.arange(7) * (1.0 / rate)
+    t_dst = 100.0 + np.arange(7) / rate
+    y = np.random.default_rng(1).standard_normal((2, 7, 3))
+    assert same_grid(t_src, t_dst)
+    copied = resample(t_src, y, t_dst)
+    np.testing.assert_array_equal(copied, resample(t_src, y, t_dst, same=False))
+    np.testing.assert_array_equal(copied, y)
+    assert copied.flags.c_contiguous and not np.shares_memory(copied, y)
+    off = t_dst + np.r_[0.0, np.full(5, 1e-3 / rate), 0.0]
+    assert not same_grid(t_src, off)
+    expected = np.stack([np.stack([np.interp(off, t_src, y[k, :, j]) for j in range(3)], axis=1) for k in range(2)])
+    np.testing.assert_allclose(resample(t_src, y, off), expected, rtol=0, atol=1e-12)
+    assert not np.array_equal(resample(t_src, y, off), y)
