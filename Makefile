@@ -81,6 +81,7 @@ $(BENCH)/.installed: setup.py setup.cfg package.xml benchmarks/requirements.txt
 bench: venv $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bench_dmp.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_sim.py --out $(OUT)/bench
+	$(PY) benchmarks/bench_realtime.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_pipeline.py --updates 8 --out $(OUT)/bench
 	$(PY) benchmarks/bench_analysis.py --out $(OUT)/bench
 	$(PY) benchmarks/bench_footprint.py --out $(OUT)/bench
