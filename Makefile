@@ -50,12 +50,13 @@ $(STAMP): setup.py setup.cfg package.xml
 demo: venv
 	$(VENV)/bin/dmp-learning demo
 
-# The tests run in TEST_JOBS processes (pytest-xdist; auto: one per core): most of them wait on the nodes they
-# started, each in a DDS domain and ROS_HOME of its own.  A test file is the unit handed to a process
-# (--dist loadscope; a class inside a file is one too), so a file's module fixtures are built once and its
-# real-time tests never overlap each other; tests that must share a process belong in one file.  The wall
+# The tests run in TEST_JOBS processes (pytest-xdist; default: one more than the cores).  Most of them wait on
+# the nodes they started, each in a DDS domain and ROS_HOME of its own, and a realtime rollout leaves its cores
+# idle while it waits for the arm; one more process than cores fills them.  A test file is the unit handed to
+# a process (--dist loadscope; a class inside a file is one too), so a file's module fixtures are built once;
+# tests that must share a process belong in one file, and a long file holds up the end of the run.  The wall
 # time is printed at the end (CI's log shows it).
-TEST_JOBS ?= auto
+TEST_JOBS ?= $(shell echo $$(( $$(nproc) + 1 )))
 test: venv
 	@start=$$(date +%s); status=0; \
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadscope test || status=$$?; \

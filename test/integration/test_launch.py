@@ -107,7 +107,7 @@ def test_robot_learning_launch_learns_on_the_real_controller(ros2_workspace, ros
     import numpy as np
 
     from ros2control import MockArm, farthest_from_path
-    from test_real_controller import StateWatch, controller_says
+    from real_arm import StateWatch, controller_says
 
     model = taught_model(tmp_path / "brief.yaml", duration=1.5, n_basis=10, seed=4, hold=0.2, ramp=0.5)
     out = tmp_path / "arm"
