@@ -10,7 +10,7 @@ from rosproc import taught_model
 def models(tmp_path_factory):
     root = tmp_path_factory.mktemp("models")
     return {"short": taught_model(root / "short.yaml"),
-            "quick": taught_model(root / "quick.yaml", duration=2.5, n_basis=10, seed=4, hold=0.3, ramp=0.8)}
+            "quick": taught_model(root / "quick.yaml", duration=1.5, n_basis=10, seed=4, hold=0.2, ramp=0.5)}
 
 
 def launch(ws, tmp_path, *args, timeout=240):

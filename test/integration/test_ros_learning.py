@@ -159,9 +159,9 @@ def test_learner_rejects_model_of_another_robot(tmp_path, env, short_model):
 
 @pytest.fixture(scope="module")
 def quick_model(tmp_path_factory):
-    """A 2.5 s taught loop at 50 Hz: rollouts on a (simulated) arm take their real duration."""
-    return taught_model(tmp_path_factory.mktemp("model") / "quick.yaml", duration=2.5, n_basis=10, seed=4,
-                        hold=0.3, ramp=0.8)
+    """A 1.5 s taught loop at 50 Hz: rollouts on a (simulated) arm take their real duration."""
+    return taught_model(tmp_path_factory.mktemp("model") / "quick.yaml", duration=1.5, n_basis=10, seed=4,
+                        hold=0.2, ramp=0.5)
 
 
 def arm_run(tmp_path, env, model, interface, n_updates=1, faults=None):
@@ -203,10 +203,10 @@ def test_learning_on_a_joint_trajectory_controller(tmp_path, env, quick_model, i
     dmp = Dmp.load(quick_model)
     noise_free = next(r for r in rolls if r.update == 1)
     q = np.asarray(noise_free.q).reshape(-1, 7)
-    # The arm followed the reference: the sim's computed-torque tracking error on this 2 s loop is ~1e-4 rad;
+    # The arm followed the reference: the sim's computed-torque tracking error on this loop is ~1e-4 rad;
     # the executed trajectory is rebuilt from 250 Hz states by their stamps, which adds at most one state
-    # period of interpolation at <= 0.5 rad/s.  0.01 rad leaves a margin, and a reference played late, early
-    # or not at all (the arm stays at the start) is off by more than 0.05 rad.
+    # period of interpolation at <= 1.2 rad/s (5 mrad).  0.01 rad leaves a margin, and a reference played
+    # late, early or not at all (the arm stays at the start) is off by more than 0.05 rad.
     assert q.shape == (dmp.n_steps, 7)
     assert np.max(np.abs(q - Dmp.load(out / "learned.yaml").rollout(from_rest=True)[0])) < 0.01
 
