@@ -4,6 +4,7 @@ environment; a node built in-process; a short taught model.
 The tests are in two tiers: ``unit/`` (no process started, no DDS: ``make test-fast``) and ``integration/``
 (nodes, the ros2 CLI, the real ros2_control, colcon).  The helper modules both use are in ``support/``.
 """
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -14,7 +15,28 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 
 import ros2control
 from ros2ws import BIN, ROS2_TOOLS, WHY_NO_ROS2, Workspace
-from rosproc import pick_domain_id, ros_env, taught_model
+from rosproc import left_running, pick_domain_id, ros_env, taught_model, wait_for
+
+
+@pytest.fixture(autouse=True)
+def nothing_left_running(request):
+    """An integration test fails if a process it started with ROS_HOME in its temporary folder outlives it (its
+    fixtures included); such processes are killed first, so they cannot disturb the tests after it."""
+    watched = "integration" in request.node.path.parts and "tmp_path" in request.fixturenames
+    root = request.getfixturevalue("tmp_path") if watched else None
+    yield
+    if root is None:
+        return
+    wait_for(lambda: not left_running(root), 10, step=0.2)       # a process told to stop may take a moment
+    left = left_running(root)
+    if left:
+        import signal as _signal
+        for pid in left:
+            try:
+                os.kill(pid, _signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        pytest.fail(f"left running after the test: {sorted(left.values())}")
 
 
 @pytest.fixture

@@ -75,9 +75,19 @@ class ManagerClient:
 
     _client = None
 
+    _cli_used = False
+
     def run(self, args, timeout=60):
         """A command in the tree's environment, to completion (:func:`rosproc.run_command`)."""
+        self._cli_used = self._cli_used or args[0] == "ros2"
         return run_command(args, self.env, self.cwd, timeout)
+
+    def _stop_cli_daemon(self):
+        """``ros2 daemon stop`` where a ``ros2`` command ran here: the CLI starts a daemon for the arm's domain,
+        which detaches from the command's process group and would outlive the test."""
+        if self._cli_used:
+            run_command(["ros2", "daemon", "stop"], self.env, self.cwd, 60)
+            self._cli_used = False
 
     def _start_client(self, manager="/controller_manager"):
         self._client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("cm_client.py")), manager],
@@ -187,6 +197,7 @@ class MockArm(ManagerClient):
             except ProcessLookupError:
                 self.node.wait()
         self._stop_client()
+        self._stop_cli_daemon()
         if self._ctx is not None:
             import rclpy
             self._rsp.destroy_node()
@@ -225,6 +236,7 @@ class SimArm(ManagerClient):
 
     def stop(self):
         self._stop_client()
+        self._stop_cli_daemon()
         return self.proc.stop()
 
 

@@ -26,6 +26,25 @@ def ros_env(tmp_path, domain_id):
     return env
 
 
+def left_running(root):
+    """``{pid: command line}`` of the processes still running with their ROS_HOME under ``root``: what a test
+    that used ``root`` as its temporary folder started and did not stop (a ``ros2`` CLI daemon detaches from
+    the process group that started it, so stopping that group leaves it behind)."""
+    prefix = str(root)
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            home = next((v[len(b"ROS_HOME="):].decode() for v in environ if v.startswith(b"ROS_HOME=")), "")
+            if home.startswith(prefix):
+                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+        except (OSError, UnicodeDecodeError):
+            continue                                   # gone meanwhile, or not ours to read
+    return {pid: cmd for pid, cmd in found.items() if cmd}
+
+
 class Proc(NodeProcess):
     """A node started as its own process by a test, its output in ``<cwd>/<name>.log``."""
 
