@@ -5,6 +5,7 @@ controller deactivated mid-goal, another client's goal on the controller.
 As in test_real_controller.py, what the controller did is read from its own log and from ``/joint_states``, never
 from our nodes' word alone; without the ros2_control tree these tests skip with the reason.
 """
+import re
 import signal
 
 import numpy as np
@@ -57,8 +58,9 @@ def test_the_learners_stop_cancels_the_goal_and_ends_the_run_with_the_reason(moc
     try:
         a_rollout_goal_just_began(mock_arm, gen, watch, 2)
         before = controller_says(mock_arm)
-        answer = call_trigger(mock_arm.env, "/learner/stop")
-        assert answer.success and "canceled" in answer.message, answer.message
+        # a stop is not sent twice: the learner ends with the first, and its answer may be lost on the way
+        answer = call_trigger(mock_arm.env, "/learner/stop", resend=False)
+        assert answer is None or (answer.success and "canceled" in answer.message), answer.message
         assert lrn.wait(timeout=30) == 0, lrn.log()
         assert wait_for(lambda: controller_says(mock_arm)["canceled"] > before["canceled"], 10), mock_arm.log()[-3000:]
         assert wait_for(lambda: "canceled by the learner" in gen.log(), 10), gen.log()
@@ -67,7 +69,7 @@ def test_the_learners_stop_cancels_the_goal_and_ends_the_run_with_the_reason(moc
         codes = stop_all(lrn, gen)
         watch.close()
     assert codes == [0, 0]
-    assert "~/stop: stopped at update" in lrn.log()
+    assert len(re.findall(r"~/stop: stopped at update \d+, [1-9]\d* rollout\(s\) under way canceled", lrn.log())) == 1
     rolls, _ = bag_of(out)
     assert sum(r.status == "ok" for r in rolls) == done >= 2
     assert (out / "summary.md").is_file()

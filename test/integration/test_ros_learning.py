@@ -3,7 +3,7 @@ over real DDS."""
 import numpy as np
 import pytest
 
-from rosproc import Proc, batch_worker, client_node, taught_model, wait_for
+from rosproc import Proc, batch_worker, call_until_answered, client_node, taught_model, wait_for
 
 
 def test_three_updates_two_workers_logged_to_mcap(tmp_path, env, short_model):
@@ -239,8 +239,8 @@ def test_rejected_and_aborted_goals_fail_their_rollout_and_the_run_goes_on(tmp_p
                     typed = (dict(type=ParameterType.PARAMETER_BOOL, bool_value=value) if isinstance(value, bool)
                              else dict(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
                     req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(**typed))])
-                    fut = client.call_async(req)
-                    assert wait_for(fut.done, 10, spin) and fut.result().results[0].successful
+                    answer = call_until_answered(client, req, spin)
+                    assert answer is not None and answer.results[0].successful
                     log.append((name, value))
 
                 done = lambda status, words: any(r.get("status") == status and words in r.get("detail", "")

@@ -5,7 +5,7 @@ import threading
 
 import numpy as np
 
-from rosproc import Proc, client_node, taught_model, wait_for
+from rosproc import Proc, call_until_answered, client_node, taught_model, wait_for
 
 CONTROLLER = "/arm_controller"
 
@@ -82,15 +82,16 @@ class StateWatch:
         self._thread.join(timeout=10)
 
 
-def call_trigger(env, service):
-    """Call a std_srvs/Trigger service; its response."""
+def call_trigger(env, service, resend=True):
+    """Call a std_srvs/Trigger service; the first response to come (with ``resend``, the request is sent again
+    while none comes: :func:`rosproc.call_until_answered`; without, None where its response was lost)."""
     from std_srvs.srv import Trigger
     with client_node(env, "operator") as (node, spin):
         client = node.create_client(Trigger, service)
         assert wait_for(client.service_is_ready, 30, spin), f"no service {service}"
-        future = client.call_async(Trigger.Request())
-        assert wait_for(future.done, 30, spin), f"no answer from {service}"
-        return future.result()
+        answer = call_until_answered(client, Trigger.Request(), spin, resend_after=5.0 if resend else 30.0)
+        assert answer is not None or not resend, f"no answer from {service}"
+        return answer
 
 
 def stop_all(*procs):

@@ -26,6 +26,20 @@ def ros_env(tmp_path, domain_id):
     return env
 
 
+def call_until_answered(client, request, spin, timeout=30.0, resend_after=5.0):
+    """``client``'s response to ``request``, sent again every ``resend_after`` s while none came.  A client whose
+    service is ready has its requests reach the server, but the server's response to it can still be lost:
+    discovery matches the two directions independently.  Only for requests that may be repeated; None when
+    nothing answered within ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    futures = []
+    while time.monotonic() < deadline:
+        futures.append(client.call_async(request))
+        if wait_for(lambda: any(f.done() for f in futures), min(resend_after, deadline - time.monotonic()), spin):
+            return next(f for f in futures if f.done()).result()
+    return None
+
+
 def left_running(root):
     """``{pid: command line}`` of the processes still running with their ROS_HOME under ``root``: what a test
     that used ``root`` as its temporary folder started and did not stop (a ``ros2`` CLI daemon detaches from
