@@ -27,7 +27,8 @@ def nothing_left_running(request):
     yield
     if root is None:
         return
-    wait_for(lambda: not left_running(root), 10, step=0.2)       # a process told to stop may take a moment
+    if not left_running(root) or wait_for(lambda: not left_running(root), 10, step=0.2):
+        return                                                   # (one told to stop may take a moment)
     left = left_running(root)
     if left:
         import signal as _signal
