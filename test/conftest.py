@@ -6,6 +6,7 @@ The tests are in two tiers: ``unit/`` (no process started, no DDS: ``make test-f
 """
 import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 
@@ -30,13 +31,12 @@ def nothing_left_running(request):
     if not left_running(root) or wait_for(lambda: not left_running(root), 10, step=0.2):
         return                                                   # (one told to stop may take a moment)
     left = left_running(root)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     if left:
-        import signal as _signal
-        for pid in left:
-            try:
-                os.kill(pid, _signal.SIGKILL)
-            except ProcessLookupError:
-                pass
         pytest.fail(f"left running after the test: {sorted(left.values())}")
 
 

@@ -74,7 +74,6 @@ class ManagerClient:
     services (cm_client.py, run in the tree's environment, which has controller_manager_msgs)."""
 
     _client = None
-
     _cli_used = False
 
     def run(self, args, timeout=60):
