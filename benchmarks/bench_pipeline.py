@@ -36,7 +36,7 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 
-from nodes import isolated_env, start, start_batch_worker, stop  # noqa: E402  (benchmarks/nodes.py)
+from nodes import cpu_seconds, isolated_env, start, start_batch_worker, stop  # noqa: E402  (benchmarks/nodes.py)
 
 TIMEOUT = 60.0      # s to wait for the worker, and for each result, before giving up
 IDLE_WINDOW = 3.0   # s over which the processes' idle processor time is measured before the round trips
@@ -49,18 +49,6 @@ def make_model(path):
     dmp = builtin_dmp(robot, rate=500.0)
     dmp.save(path)
     return robot, dmp
-
-
-def cpu_seconds(pid):
-    """Processor time (s) used so far by every thread of process ``pid`` (``/proc/<pid>/task/*/schedstat``,
-    nanoseconds): what a round trip costs whatever else the machine runs."""
-    total = 0
-    for stat in Path(f"/proc/{pid}/task").glob("*/schedstat"):
-        try:
-            total += int(stat.read_text().split()[0])
-        except (OSError, ValueError, IndexError):      # a thread that ended meanwhile
-            pass
-    return total * 1e-9
 
 
 def in_process_runner(robot, dmp):

@@ -34,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from nodes import isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
+from nodes import cpu_seconds, isolated_env, start, stop  # noqa: E402  (benchmarks/nodes.py)
 
 RATES = (500.0, 100.0)
 
@@ -76,16 +76,6 @@ def tick_costs(period, ticks):
     twin.replace(twin.plan(robot.joint_names, [2.0], [list(goal)], [[]], [[]], 0.0, now, twin.tolerances))
     follow = timed(min(ticks, int(2.0 / period)))
     return hold, follow
-
-
-def cpu_seconds(pid):
-    total = 0
-    for stat in Path(f"/proc/{pid}/task").glob("*/schedstat"):
-        try:
-            total += int(stat.read_text().split()[0])
-        except (OSError, ValueError, IndexError):
-            pass
-    return total * 1e-9
 
 
 def node_share(rate, window, tmp):

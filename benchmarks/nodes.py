@@ -1,5 +1,5 @@
-"""What the benchmark scripts share: an isolated DDS set-up and starting/stopping our executables (one at a
-time, or a batch worker: a batch-mode sim and the generator that drives it)."""
+"""What the benchmark scripts share: an isolated DDS set-up, starting/stopping our executables (one at a time,
+or a batch worker: a batch-mode sim and the generator that drives it) and reading a process's processor time."""
 from __future__ import annotations
 
 import os
@@ -41,3 +41,15 @@ def start_batch_worker(i, model, env, logdir, namespace=None, suffix=""):
             stop(p)
         raise
     return procs
+
+
+def cpu_seconds(pid):
+    """Processor time (s) used so far by every thread of process ``pid`` (``/proc/<pid>/task/*/schedstat``,
+    nanoseconds): what it used, however busy the machine is with other work."""
+    total = 0
+    for stat in Path(f"/proc/{pid}/task").glob("*/schedstat"):
+        try:
+            total += int(stat.read_text().split()[0])
+        except (OSError, ValueError, IndexError):      # a thread that ended meanwhile
+            pass
+    return total * 1e-9

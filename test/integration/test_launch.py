@@ -106,8 +106,8 @@ def test_robot_learning_launch_learns_on_the_real_controller(ros2_workspace, ros
     so), and the bag holds the executed trajectories as /joint_states reported them."""
     import numpy as np
 
-    from ros2control import MockArm, farthest_from_path
-    from real_arm import StateWatch, controller_says
+    from ros2control import MockArm
+    from real_arm import StateWatch, controller_says, farthest_from_path
 
     model = taught_model(tmp_path / "brief.yaml", duration=1.5, n_basis=10, seed=4, hold=0.2, ramp=0.5)
     out = tmp_path / "arm"

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 import real_arm
-from real_arm import StateWatch, bag_of, controller_says, generator, learner, stop_all
-from ros2control import farthest_from_path
+from real_arm import StateWatch, bag_of, controller_says, farthest_from_path, generator, learner, stop_all
 from rosproc import wait_for
 
 

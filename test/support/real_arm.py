@@ -118,3 +118,16 @@ def a_rollout_goal_just_began(arm, gen, watch, n_ok, approach_time=0.5):
 
     assert wait_for(under_way, 60), arm.log()[-3000:]
     assert wait_for(watch.moving, 10), arm.log()[-3000:]
+
+
+def farthest_from_path(q, path):
+    """How far (Euclidean, rad) the farthest of the samples ``q`` (n × dof) lies from the polyline through the
+    states ``path`` (m × dof) in their order.  An executed trajectory rebuilt by linear interpolation of the
+    joint states lies on it wherever those states were all heard; a state one listener missed changes the chord,
+    not the distance by a step's length."""
+    q, path = np.asarray(q, dtype=float), np.asarray(path, dtype=float)
+    a, d = path[:-1], np.diff(path, axis=0)                          # segments a + s d, s in [0, 1]
+    length2 = np.maximum(np.einsum("sj,sj->s", d, d), 1e-300)
+    s = np.clip(np.einsum("nsj,sj->ns", q[:, None, :] - a[None], d) / length2, 0.0, 1.0)
+    gap = q[:, None, :] - (a[None] + s[..., None] * d[None])
+    return float(np.sqrt(np.einsum("nsj,nsj->ns", gap, gap)).min(axis=1).max())
